@@ -1,0 +1,5 @@
+import sys
+
+from vinedesign.cli import main
+
+sys.exit(main())

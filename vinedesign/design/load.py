@@ -1,0 +1,268 @@
+"""Loading a design: TOML in, a validated :class:`Design` out, or every problem at once.
+
+Validation runs in three passes, and a later pass only runs when the earlier ones passed, so
+that a cross-field rule never sees a value of the wrong type:
+
+1. structure: unknown sections and keys (with a "did you mean" suggestion), missing keys;
+2. each value: its type and its range (:mod:`vinedesign.design.schema`);
+3. cross-field rules (:mod:`vinedesign.design.rules`).
+
+``--set section.key=value`` overrides are applied to the raw document before validation, so
+they get exactly the same checks as the file.
+"""
+
+from __future__ import annotations
+
+import copy
+import difflib
+import hashlib
+import json
+import math
+import tomllib
+from pathlib import Path
+from types import MappingProxyType
+from typing import Any, Iterable, Mapping
+
+from vinedesign.errors import DesignError, Problem
+from vinedesign.design.schema import SECTIONS, Field
+
+#: The reference design shipped with the project, relative to the repository root.
+REFERENCE_DESIGN = Path("parts") / "two-tape-prototype.toml"
+
+
+class Section:
+    """Read-only attribute access to one validated section: ``design.rollers.core_diameter_mm``."""
+
+    __slots__ = ("_name", "_values")
+
+    def __init__(self, name: str, values: Mapping[str, Any]):
+        object.__setattr__(self, "_name", name)
+        object.__setattr__(self, "_values", MappingProxyType(dict(values)))
+
+    def __getattr__(self, key: str) -> Any:
+        try:
+            return self._values[key]
+        except KeyError:
+            raise AttributeError(f"design section '{self._name}' has no key '{key}'") from None
+
+    def __setattr__(self, key: str, value: Any) -> None:
+        raise AttributeError("a Design is read-only; use Design.with_values() to change it")
+
+    def as_dict(self) -> dict[str, Any]:
+        return dict(self._values)
+
+
+class Design:
+    """A validated end-device design. Immutable; ``hash`` identifies its parameter values.
+
+    Build one with :func:`load_design` (from a file) or :func:`design_from_dict`.
+    """
+
+    def __init__(self, values: dict[str, dict[str, Any]], source: str | None = None):
+        self._values = {s: dict(v) for s, v in values.items()}
+        self.source = source
+        self._sections = {s: Section(s, v) for s, v in self._values.items()}
+        self.hash = design_hash(self._values)
+
+    def __getattr__(self, name: str) -> Section:
+        sections = self.__dict__.get("_sections", {})
+        if name in sections:
+            return sections[name]
+        raise AttributeError(f"a design has no section '{name}'; sections: {', '.join(SECTIONS)}")
+
+    def value(self, dotted: str) -> Any:
+        """The value of ``"section.key"``."""
+        section, _, key = dotted.partition(".")
+        return self._values[section][key]
+
+    def section(self, name: str) -> dict[str, Any]:
+        """A copy of one section as a plain dict."""
+        return dict(self._values[name])
+
+    def as_dict(self) -> dict[str, dict[str, Any]]:
+        """A deep copy of every value, as nested dicts (TOML-shaped)."""
+        return copy.deepcopy(self._values)
+
+    def with_values(self, overrides: Mapping[str, Any]) -> "Design":
+        """A new validated design with ``{"section.key": value}`` replaced."""
+        raw = self.as_dict()
+        problems: list[Problem] = []
+        apply_overrides(raw, overrides, problems)
+        return _validate_with(raw, self.source, problems)
+
+    def __repr__(self) -> str:
+        return f"Design(source={self.source!r}, hash={self.hash})"
+
+
+def design_hash(values: Mapping[str, Mapping[str, Any]]) -> str:
+    """A stable 16-hex-digit hash of the validated parameter values.
+
+    Canonical JSON (sorted keys, floats written with ``repr``) hashed with SHA-256, so the same
+    values give the same hash whatever the file's key order, comments or formatting.
+    """
+    canonical = json.dumps(values, sort_keys=True, separators=(",", ":"), allow_nan=False)
+    return hashlib.sha256(canonical.encode("utf-8")).hexdigest()[:16]
+
+
+def load_design(path: str | Path | None = None, overrides: Iterable[str] | Mapping[str, Any] | None = None) -> Design:
+    """Read, override and validate a design file.
+
+    ``path`` defaults to the reference design (``parts/two-tape-prototype.toml`` in the current
+    folder). ``overrides`` are ``"section.key=value"`` strings (as given to ``--set``) or a
+    ``{"section.key": value}`` mapping.
+    """
+    if path is None:
+        path = REFERENCE_DESIGN
+        if not path.exists():
+            raise DesignError([Problem("DESIGN", str(path), "no design file was given and the reference "
+                                       "design is not in the current folder",
+                                       "pass the path of a design TOML file")])
+    path = Path(path)
+    source = str(path)
+    try:
+        text = path.read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise DesignError([Problem("DESIGN", source, "the design file does not exist",
+                                   "the path of an existing TOML file")]) from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise DesignError([Problem("DESIGN", source, f"the design file cannot be read ({exc})",
+                                   "a readable UTF-8 TOML file")]) from None
+    try:
+        raw = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise DesignError([Problem("DESIGN", source, f"not valid TOML: {exc}",
+                                   "a TOML file with [section] tables of key = value lines")]) from None
+    problems: list[Problem] = []
+    if overrides:
+        mapping = parse_overrides(overrides, problems) if not isinstance(overrides, Mapping) else overrides
+        apply_overrides(raw, mapping, problems)
+    return _validate_with(raw, source, problems)
+
+
+def _validate_with(raw: dict, source: str | None, problems: list[Problem]) -> Design:
+    """Validate ``raw``; report earlier (override) problems together with the design's own."""
+    try:
+        design = design_from_dict(raw, source)
+    except DesignError as exc:
+        raise DesignError(problems + exc.problems, source) from None
+    if problems:
+        raise DesignError(problems, source)
+    return design
+
+
+def parse_overrides(items: Iterable[str], problems: list[Problem]) -> dict[str, Any]:
+    """Parse ``--set section.key=value`` strings. Values are TOML values; a bare word is a string."""
+    out: dict[str, Any] = {}
+    for item in items:
+        key, sep, text = item.partition("=")
+        key, text = key.strip(), text.strip()
+        if not sep or "." not in key or not text:
+            problems.append(Problem("--set", item, "an override must look like section.key=value",
+                                    "e.g. --set rollers.core_diameter_mm=32"))
+            continue
+        try:
+            out[key] = tomllib.loads(f"v = {text}")["v"]
+        except tomllib.TOMLDecodeError:
+            out[key] = text
+    return out
+
+
+def apply_overrides(raw: dict, overrides: Mapping[str, Any], problems: list[Problem]) -> None:
+    """Write overrides into the raw TOML document; an unknown key is a problem, not a new key."""
+    for dotted, value in overrides.items():
+        section, _, key = dotted.partition(".")
+        if section not in SECTIONS:
+            problems.append(Problem(dotted, value, f"unknown section '{section}'", _suggest(section, SECTIONS)))
+            continue
+        names = [f.key for f in SECTIONS[section]]
+        if key not in names:
+            problems.append(Problem(dotted, value, f"unknown key in [{section}]", _suggest(key, names)))
+            continue
+        table = raw.setdefault(section, {})
+        if not isinstance(table, dict):
+            problems.append(Problem(section, table, "must be a [table] of keys", f"a [{section}] table"))
+            continue
+        table[key] = value
+
+
+def design_from_dict(raw: Mapping[str, Any], source: str | None = None) -> Design:
+    """Validate a TOML-shaped dict and return the :class:`Design`, or raise :class:`DesignError`."""
+    from vinedesign.design.rules import check_rules
+
+    problems: list[Problem] = []
+    values: dict[str, dict[str, Any]] = {}
+    for section, content in raw.items():
+        if section not in SECTIONS:
+            problems.append(Problem(section, _short(content), "unknown section",
+                                    _suggest(section, SECTIONS)))
+        elif not isinstance(content, Mapping):
+            problems.append(Problem(section, content, "must be a [table] of keys", f"a [{section}] table"))
+    for section, fields in SECTIONS.items():
+        content = raw.get(section)
+        if not isinstance(content, Mapping):
+            if section not in raw:
+                problems.append(Problem(section, None, "section missing",
+                                        f"a [{section}] table with keys " + ", ".join(f.key for f in fields)))
+            continue
+        names = [f.key for f in fields]
+        for key in content:
+            if key not in names:
+                problems.append(Problem(f"{section}.{key}", content[key], f"unknown key in [{section}]",
+                                        _suggest(key, names)))
+        out: dict[str, Any] = {}
+        for f in fields:
+            dotted = f"{section}.{f.key}"
+            if f.key not in content:
+                problems.append(Problem(dotted, None, f"missing ({f.doc})", f.range_text()))
+                continue
+            ok, value, rule = _check_value(f, content[f.key])
+            if ok:
+                out[f.key] = value
+            else:
+                problems.append(Problem(dotted, content[f.key], rule, f.range_text()))
+        values[section] = out
+    if problems:
+        raise DesignError(problems, source)
+    problems = check_rules(values)
+    if problems:
+        raise DesignError(problems, source)
+    return Design(values, source)
+
+
+def _check_value(f: Field, value: Any) -> tuple[bool, Any, str]:
+    """Type and range check of one value; returns (ok, normalised value, broken rule)."""
+    if f.kind == "str":
+        if not isinstance(value, str):
+            return False, value, f"must be a string, not {_type_name(value)}"
+        if not value.strip():
+            return False, value, "must not be empty"
+        if f.choices and value not in f.choices:
+            return False, value, "not a known choice"
+        return True, value, ""
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        return False, value, f"must be {'an integer' if f.kind == 'int' else 'a number'}, not {_type_name(value)}"
+    if f.kind == "int":
+        if isinstance(value, float):
+            if not (math.isfinite(value) and value.is_integer()):
+                return False, value, "must be a whole number"
+            value = int(value)
+    else:
+        value = float(value)
+    if not f.in_range(value):
+        return False, value, "out of range" if math.isfinite(value) else "must be finite"
+    return True, value, ""
+
+
+def _type_name(value: Any) -> str:
+    return {bool: "a boolean", str: "a string", list: "a list", dict: "a table"}.get(type(value), type(value).__name__)
+
+
+def _suggest(word: str, options: Iterable[str]) -> str:
+    options = list(options)
+    close = difflib.get_close_matches(word, options, n=1, cutoff=0.6)
+    listing = ", ".join(options)
+    return f"did you mean '{close[0]}'? (known: {listing})" if close else f"one of {listing}"
+
+
+def _short(content: Any) -> Any:
+    return "{...}" if isinstance(content, Mapping) else content
