@@ -1,0 +1,144 @@
+"""The two rollers: printed cores that carry the rubber sleeves, feed the tube and seal the nip.
+
+The paper: "two adjacent 3D-printed rollers with an intermediate rubber layer. A DC motor drives
+these rollers, with side-mounted gears to prevent relative slippage between them."
+
+Each roller, in its own frame (axis along +z, printed standing on its motor end at z = 0):
+
+* a shoulder of diameter ``core + rubber thickness`` and width ``shoulder_width_mm`` at each end,
+  holding the sleeve axially;
+* between them the seat: the core, diameter ``core_diameter_mm``, length ``rollers.length_mm``,
+  on which the rubber sleeve sits;
+* a hexagon hub of length ``gear_face_width_mm`` beyond the far shoulder, on which the side gear
+  slides.
+
+The *driven* roller (upper, on the motor) has a D-bore of depth ``motor_coupling_depth_mm`` at
+z = 0 for the motor's D-shaft and a blind shaft bore from the hub end down to the roller's
+middle (genus 0). The *idler* roller has a shaft bore right through (genus 1). Every bore gets
+the fit clearance on its radius and is circumscribed, so it never prints undersized.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from vinedesign.design import Design
+from vinedesign.kernel import Kernel, Solid
+from vinedesign.parts.gear import hexagon
+
+DRIVEN = "roller_driven"
+IDLER = "roller_idler"
+
+
+@dataclass(frozen=True)
+class RollerDims:
+    """Derived sizes of a roller (mm), in the roller's own frame."""
+
+    core_diameter_mm: float
+    shoulder_diameter_mm: float
+    shoulder_width_mm: float
+    seat_length_mm: float
+    hub_across_flats_mm: float
+    hub_length_mm: float
+    shaft_bore_diameter_mm: float
+    motor_bore_diameter_mm: float
+    motor_bore_flat_mm: float
+    motor_bore_depth_mm: float
+    centre_distance_mm: float
+    rubber_outer_diameter_mm: float
+
+    @property
+    def body_length_mm(self) -> float:
+        """Shoulder + seat + shoulder."""
+        return self.seat_length_mm + 2.0 * self.shoulder_width_mm
+
+    @property
+    def total_length_mm(self) -> float:
+        return self.body_length_mm + self.hub_length_mm
+
+    @property
+    def seat_z_mm(self) -> tuple[float, float]:
+        """Axial span of the rubber seat."""
+        return self.shoulder_width_mm, self.shoulder_width_mm + self.seat_length_mm
+
+    @property
+    def hub_z_mm(self) -> tuple[float, float]:
+        return self.body_length_mm, self.total_length_mm
+
+    @property
+    def driven_shaft_bore_depth_mm(self) -> float:
+        """Blind shaft bore in the driven roller, from the hub end to the body's middle."""
+        return self.total_length_mm - self.body_length_mm / 2.0
+
+    def frames(self) -> dict[str, np.ndarray]:
+        """Named frames (4x4, roller coordinates): the shaft axis at the motor end, and the gear seat."""
+        shaft = np.eye(4)
+        gear_seat = np.eye(4)
+        gear_seat[2, 3] = self.hub_z_mm[0]
+        return {"shaft_axis": shaft, "gear_seat": gear_seat}
+
+
+def roller_dims(design: Design) -> RollerDims:
+    r, fit, motor = design.rollers, design.print_fit, design.roller_motor
+    c = fit.clearance_mm
+    return RollerDims(
+        core_diameter_mm=r.core_diameter_mm,
+        shoulder_diameter_mm=r.core_diameter_mm + r.rubber_thickness_mm,
+        shoulder_width_mm=r.shoulder_width_mm,
+        seat_length_mm=r.length_mm,
+        hub_across_flats_mm=r.hub_hex_across_flats_mm,
+        hub_length_mm=r.gear_face_width_mm,
+        shaft_bore_diameter_mm=r.shaft_diameter_mm + 2.0 * c,
+        motor_bore_diameter_mm=motor.shaft_diameter_mm + 2.0 * c,
+        motor_bore_flat_mm=motor.shaft_flat_mm + 2.0 * c,
+        motor_bore_depth_mm=r.motor_coupling_depth_mm,
+        centre_distance_mm=r.centre_distance_mm,
+        rubber_outer_diameter_mm=r.core_diameter_mm + 2.0 * r.rubber_thickness_mm,
+    )
+
+
+def _body(d: RollerDims, k: Kernel) -> Solid:
+    """Shoulders, seat and hexagon hub as one solid (revolved profile plus extruded hub)."""
+    rs, rc = d.shoulder_diameter_mm / 2.0, d.core_diameter_mm / 2.0
+    z0, z1 = d.seat_z_mm
+    zb = d.body_length_mm
+    profile = np.array([[0.0, 0.0], [rs, 0.0], [rs, z0], [rc, z0], [rc, z1], [rs, z1], [rs, zb], [0.0, zb]])
+    body = k.revolve(profile, step="revolve core and shoulders", radius_for_segments=rs)
+    # the hub overlaps the body by 0.1 mm so the union is one solid, never two touching faces
+    hub = k.extrude([hexagon(d.hub_across_flats_mm)], d.hub_length_mm + 0.1, step="hexagon hub").translate(
+        (0, 0, zb - 0.1))
+    return body.union(hub, step="join hub to core")
+
+
+def _d_bore(d: RollerDims, k: Kernel, depth: float) -> Solid:
+    """Cutter for the motor D-shaft: a circumscribed round bore cut by the flat (with clearance)."""
+    r = d.motor_bore_diameter_mm / 2.0
+    round_bore = k.hole(r, depth + 0.1, step="motor bore").translate((0, 0, -0.1))
+    # the flat lies at (flat - radius) from the axis; keep everything on the round side of it
+    keep_to = d.motor_bore_flat_mm - r
+    side = k.box((4 * r, 2 * r + keep_to + 1.0, depth + 0.4), step="motor bore flat").translate(
+        (-2 * r, -2 * r - 1.0, -0.2))
+    return round_bore.intersection(side, step="motor D-bore")
+
+
+def build_driven(design: Design) -> Solid:
+    """The driven roller: D-bore for the motor shaft at z = 0, blind shaft bore from the hub end."""
+    d = roller_dims(design)
+    k = Kernel(DRIVEN, design.print_fit.chord_error_mm)
+    body = _body(d, k)
+    depth = d.driven_shaft_bore_depth_mm
+    shaft = k.hole(d.shaft_bore_diameter_mm / 2.0, depth + 0.1, step="shaft bore").translate(
+        (0, 0, d.total_length_mm - depth))
+    return body.difference(_d_bore(d, k, d.motor_bore_depth_mm), shaft, step="cut bores")
+
+
+def build_idler(design: Design) -> Solid:
+    """The idler roller: a shaft bore right through."""
+    d = roller_dims(design)
+    k = Kernel(IDLER, design.print_fit.chord_error_mm)
+    body = _body(d, k)
+    shaft = k.hole(d.shaft_bore_diameter_mm / 2.0, d.total_length_mm + 2.0, step="shaft bore").translate((0, 0, -1.0))
+    return body.difference(shaft, step="cut shaft bore")
