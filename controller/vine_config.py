@@ -1,0 +1,248 @@
+"""Checks of controller.json and program.json on the device, and the values it will apply.
+
+Runs under MicroPython (floats are single precision on the RP2040) and CPython. Every check
+raises ``ProtoError(17 | 18, message)``; a message names the field, the value, the rule and
+what would be valid, so the host can show it unchanged.
+"""
+
+from vine_proto import ProtoError
+
+CONFIG_SCHEMA = "vinedesign.controller"
+PROGRAM_SCHEMA = "vinedesign.program"
+CONFIG_SCHEMA_VERSION = 1
+PROGRAM_SCHEMA_VERSION = 1
+
+# The wrinkle cycle, in the order of the paper (section III-B): compensate, induce and bond,
+# retract, then advance the roller so the fold passes the nip.
+CYCLE_STATES = ("compensate", "induce", "bond", "retract", "advance")
+SERVO_NAMES = ("inducer", "compensation_left", "compensation_right")
+OTHER_PINS = ("motor_pwm", "motor_dir", "encoder_a", "encoder_b")
+SIDES = ("left", "right")
+MAX_PROGRAM_STEPS = 1000
+ABS_PULSE_MIN_US = 200.0
+ABS_PULSE_MAX_US = 3000.0
+
+
+def _bad(field, value, rule, valid):
+    raise ProtoError(18, "%s = %r: %s; valid: %s" % (field, value, rule, valid))
+
+
+def _obj(doc, field):
+    v = doc.get(field.split(".")[-1]) if isinstance(doc, dict) else None
+    if not isinstance(v, dict):
+        _bad(field, v, "must be an object", "a JSON object")
+    return v
+
+
+def _num(d, key, field, lo, hi, lo_open=False):
+    v = d.get(key)
+    if isinstance(v, bool) or not isinstance(v, (int, float)):
+        _bad(field, v, "must be a number", "a number in [%g, %g]" % (lo, hi))
+    v = float(v)
+    if v != v or v < lo or v > hi or (lo_open and v == lo):
+        _bad(field, v, "out of range", "a number in %s%g, %g]" % ("(" if lo_open else "[", lo, hi))
+    return v
+
+
+def _int(d, key, field, lo, hi):
+    v = d.get(key)
+    if isinstance(v, bool) or not isinstance(v, int):
+        _bad(field, v, "must be an integer", "an integer in [%d, %d]" % (lo, hi))
+    if v < lo or v > hi:
+        _bad(field, v, "out of range", "an integer in [%d, %d]" % (lo, hi))
+    return v
+
+
+def _schema(doc, name, version, what):
+    if not isinstance(doc, dict):
+        raise ProtoError(17, "%s must be a JSON object" % what)
+    if doc.get("schema") != name:
+        raise ProtoError(17, "%s schema %r is not %r" % (what, doc.get("schema"), name))
+    v = doc.get("schema_version")
+    if v != version:
+        raise ProtoError(17, "%s schema_version %r is not supported: device supports %d"
+                         % (what, v, version))
+
+
+def pwm_slice(gpio):
+    """RP2040 PWM slice and channel (0 = A, 1 = B) of a GPIO number."""
+    return (gpio >> 1) & 7, gpio & 1
+
+
+def mm_to_counts(mm, mm_per_count):
+    """Encoder counts for a feed length in millimetres, rounded to the nearest count."""
+    return int(mm / mm_per_count + 0.5)
+
+
+def us_to_ns(us):
+    """Pulse width in whole nanoseconds, as written with ``PWM.duty_ns``."""
+    return int(us * 1000.0 + 0.5)
+
+
+def check_config(doc):
+    """Validate a parsed controller.json; return the dict of values the device will apply."""
+    _schema(doc, CONFIG_SCHEMA, CONFIG_SCHEMA_VERSION, "config")
+    pins = _obj(doc, "pins")
+    pwm = _obj(doc, "pwm")
+    rng = _obj(doc, "servo_range")
+    servos = _obj(doc, "servos")
+    roller = _obj(doc, "roller")
+    motion = _obj(doc, "motion")
+    turn = _obj(doc, "turn")
+    limits = _obj(doc, "limits")
+    prov = doc.get("provenance")
+    design_hash = prov.get("design_hash") if isinstance(prov, dict) else None
+    if not isinstance(design_hash, str):
+        _bad("provenance.design_hash", design_hash, "must be a string", "the design hash of the parts manifest")
+
+    servo_hz = _num(pwm, "servo_freq_hz", "pwm.servo_freq_hz", 40.0, 400.0)
+    motor_hz = _num(pwm, "motor_freq_hz", "pwm.motor_freq_hz", 100.0, 100000.0)
+
+    used = {}
+    gpio = {}
+    for name in tuple("servo_" + s for s in SERVO_NAMES) + OTHER_PINS:
+        g = _int(pins, name, "pins." + name, 0, 29)
+        if g in used:
+            _bad("pins." + name, g, "GPIO already used by pins." + used[g], "a GPIO 0..29 not used by another output")
+        used[g] = name
+        gpio[name] = g
+    # Both channels of an RP2040 PWM slice share one frequency; GPIOs n and n+16 share a channel.
+    outputs = [("servo_" + s, servo_hz) for s in SERVO_NAMES] + [("motor_pwm", motor_hz)]
+    seen = {}
+    for name, hz in outputs:
+        sl, ch = pwm_slice(gpio[name])
+        for other, (osl, och, ohz) in seen.items():
+            if osl == sl and och == ch:
+                _bad("pins." + name, gpio[name], "drives PWM slice %d channel %s, the same output as pins.%s = %d"
+                     % (sl, "AB"[ch], other, gpio[other]), "a GPIO on a free PWM channel")
+            if osl == sl and ohz != hz:
+                _bad("pins." + name, gpio[name], "shares PWM slice %d with pins.%s = %d at %g Hz, but needs %g Hz"
+                     % (sl, other, gpio[other], ohz, hz),
+                     "a GPIO on another slice (slice = (gpio >> 1) & 7)")
+        seen[name] = (sl, ch, hz)
+
+    pmin = _num(rng, "pulse_min_us", "servo_range.pulse_min_us", ABS_PULSE_MIN_US, ABS_PULSE_MAX_US)
+    pmax = _num(rng, "pulse_max_us", "servo_range.pulse_max_us", ABS_PULSE_MIN_US, ABS_PULSE_MAX_US)
+    lo, hi = (pmin, pmax) if pmin <= pmax else (pmax, pmin)
+    if hi >= 1e6 / servo_hz:
+        _bad("servo_range.pulse_max_us", hi, "longer than the PWM period %g us" % (1e6 / servo_hz), "below the period")
+    duty = {}
+    for s in SERVO_NAMES:
+        sv = _obj(servos, "servos." + s)
+        d = {"safe": us_to_ns(_num(sv, "safe_us", "servos.%s.safe_us" % s, lo, hi))}
+        for side in SIDES:
+            tab = _obj(sv, "servos.%s.%s" % (s, side))
+            d[side] = {}
+            for st in CYCLE_STATES:
+                d[side][st] = us_to_ns(_num(tab, st + "_us", "servos.%s.%s.%s_us" % (s, side, st), lo, hi))
+        duty[s] = d
+
+    cyc = doc.get("wrinkle_cycle")
+    if not isinstance(cyc, list) or len(cyc) != len(CYCLE_STATES):
+        _bad("wrinkle_cycle", cyc, "must list the %d cycle steps" % len(CYCLE_STATES), ", ".join(CYCLE_STATES))
+    mm_per_count = _num(roller, "mm_per_count", "roller.mm_per_count", 0.0, 10.0, lo_open=True)
+    cycle = []
+    for i, st in enumerate(CYCLE_STATES):
+        step = cyc[i]
+        f = "wrinkle_cycle[%d]" % i
+        if not isinstance(step, dict) or step.get("state") != st:
+            _bad(f + ".state", step.get("state") if isinstance(step, dict) else step, "steps run in a fixed order",
+                 " -> ".join(CYCLE_STATES))
+        if st == "advance":
+            adv = _num(step, "advance_mm", f + ".advance_mm", 0.0, 1000.0, lo_open=True)
+            cycle.append([st, 0, mm_to_counts(adv, mm_per_count)])
+        else:
+            cycle.append([st, int(_num(step, "duration_ms", f + ".duration_ms", 0.0, 60000.0)), 0])
+
+    speed = _num(motion, "growth_speed_mm_per_s", "motion.growth_speed_mm_per_s", 0.0, 1000.0, lo_open=True)
+    ff = _num(motion, "feedforward_duty_pct", "motion.feedforward_duty_pct", 0.0, 100.0)
+    kp = _num(motion, "kp_pct_per_mm_per_s", "motion.kp_pct_per_mm_per_s", 0.0, 100.0)
+    ki = _num(motion, "ki_pct_per_mm", "motion.ki_pct_per_mm", 0.0, 100.0)
+    period = _int(motion, "control_period_ms", "motion.control_period_ms", 5, 200)
+    angle = _num(turn, "planar_turn_angle_deg", "turn.planar_turn_angle_deg", 0.0, 180.0)
+    spacing = _num(turn, "min_wrinkle_spacing_mm", "turn.min_wrinkle_spacing_mm", 0.0, 10000.0)
+    max_step = _num(limits, "max_grow_step_mm", "limits.max_grow_step_mm", 0.0, 100000.0, lo_open=True)
+    max_len = _num(limits, "max_program_length_mm", "limits.max_program_length_mm", 0.0, 1e6, lo_open=True)
+    max_duty = _num(limits, "max_motor_duty_pct", "limits.max_motor_duty_pct", 0.0, 100.0, lo_open=True)
+    stall = _int(limits, "stall_timeout_ms", "limits.stall_timeout_ms", 50, 60000)
+    link = _int(limits, "link_timeout_ms", "limits.link_timeout_ms", 100, 60000)
+    factor = _num(limits, "step_time_factor", "limits.step_time_factor", 1.0, 100.0)
+    if ff > max_duty:
+        _bad("motion.feedforward_duty_pct", ff, "above limits.max_motor_duty_pct = %g" % max_duty, "<= %g" % max_duty)
+    return {
+        "design_hash": design_hash,
+        "gpio": gpio,
+        "servo_freq_hz": servo_hz,
+        "motor_freq_hz": motor_hz,
+        "servo_duty_ns": duty,
+        "cycle": cycle,
+        "mm_per_count": mm_per_count,
+        "growth_speed_mm_per_s": speed,
+        "feedforward_duty_pct": ff,
+        "kp_pct_per_mm_per_s": kp,
+        "ki_pct_per_mm": ki,
+        "control_period_ms": period,
+        "planar_turn_angle_deg": angle,
+        "min_wrinkle_spacing_mm": spacing,
+        "max_grow_step_mm": max_step,
+        "max_program_length_mm": max_len,
+        "max_motor_duty_pct": max_duty,
+        "stall_timeout_ms": stall,
+        "link_timeout_ms": link,
+        "step_time_factor": factor,
+    }
+
+
+def advance_mm(applied):
+    """Feed length of the cycle's advance step, in millimetres."""
+    return applied["cycle"][-1][2] * applied["mm_per_count"]
+
+
+def check_program(doc, applied):
+    """Validate a parsed program.json against an applied configuration.
+
+    Returns the steps as ``[("grow", counts) | ("wrinkle", "left"|"right"), ...]``. The feed
+    between two wrinkles (the first one's advance plus the grow steps between them) must be
+    at least the configuration's minimum wrinkle spacing.
+    """
+    _schema(doc, PROGRAM_SCHEMA, PROGRAM_SCHEMA_VERSION, "program")
+    if applied is None:
+        raise ProtoError(21, "a program is checked against the active configuration; push one first")
+    prov = doc.get("provenance")
+    h = prov.get("design_hash") if isinstance(prov, dict) else None
+    if h != applied["design_hash"]:
+        _bad("provenance.design_hash", h, "program was planned for another design",
+             "the active configuration's design hash %r" % applied["design_hash"])
+    steps = doc.get("steps")
+    if not isinstance(steps, list) or len(steps) > MAX_PROGRAM_STEPS:
+        _bad("steps", type(steps).__name__, "must be a list of at most %d steps" % MAX_PROGRAM_STEPS, "a JSON list")
+    out = []
+    total = 0.0
+    since = None  # feed since the last wrinkle, mm; None before the first
+    adv = advance_mm(applied)
+    spacing = applied["min_wrinkle_spacing_mm"]
+    for i, st in enumerate(steps):
+        f = "steps[%d]" % i
+        op = st.get("op") if isinstance(st, dict) else None
+        if op == "grow":
+            mm = _num(st, "length_mm", f + ".length_mm", 0.0, applied["max_grow_step_mm"], lo_open=True)
+            total += mm
+            if since is not None:
+                since += mm
+            out.append(("grow", mm_to_counts(mm, applied["mm_per_count"])))
+        elif op == "wrinkle":
+            side = st.get("side")
+            if side not in SIDES:
+                _bad(f + ".side", side, "unknown side", "'left' or 'right'")
+            if since is not None and since < spacing - 1e-3:
+                _bad(f, "%g mm since the previous wrinkle" % since, "closer than turn.min_wrinkle_spacing_mm = %g" % spacing,
+                     "grow steps (plus the %g mm advance) adding up to at least %g mm between wrinkles" % (adv, spacing))
+            since = adv
+            total += adv
+            out.append(("wrinkle", side))
+        else:
+            _bad(f + ".op", op, "unknown step", "'grow' or 'wrinkle'")
+    if total > applied["max_program_length_mm"]:
+        _bad("steps", "%g mm in total" % total, "longer than limits.max_program_length_mm",
+             "<= %g mm" % applied["max_program_length_mm"])
+    return out
