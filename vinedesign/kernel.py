@@ -134,13 +134,20 @@ class Solid:
         """Smallest distance to ``other`` up to ``search_length`` (mm); ``search_length`` if farther."""
         return float(self._m.min_gap(other._m, float(search_length)))
 
+    def slice_z(self, z: float) -> list[np.ndarray]:
+        """Outlines of the cross-section at height ``z``: a list of (k, 2) arrays.
+
+        Outer boundaries are counter-clockwise, holes clockwise (positive/negative signed area).
+        """
+        return [np.asarray(p, dtype=float) for p in self._m.slice(float(z)).to_polygons()]
+
     @property
     def triangles(self) -> int:
         return int(self._m.num_tri())
 
     def arrays(self) -> tuple[np.ndarray, np.ndarray]:
         """Vertices (n, 3) float64 and triangle indices (m, 3) int64."""
-        mesh = self._m.to_mesh()
+        mesh = self._m.to_mesh64()  # double precision: float32 would blur closed-form checks
         verts = np.asarray(mesh.vert_properties, dtype=np.float64)[:, :3]
         faces = np.asarray(mesh.tri_verts, dtype=np.int64)
         return verts, faces
