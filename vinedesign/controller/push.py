@@ -1,0 +1,230 @@
+"""Push controller.json / program.json to the device, and ask what it runs.
+
+A push: greeting (protocol, firmware and schema versions, active CRCs, state); refusal of
+mismatched versions, oversize documents or a busy robot; for each document a staged
+transfer (``begin`` / ``data`` with offsets / ``end``, after which the device has checked the
+size, the CRC-32 and every rule); a ``verify`` in which the device reports the values it will
+apply, compared here against what was sent (floats within single precision, nanosecond
+pulse widths exactly); an atomic ``commit`` on the device; a final readback of the stored
+bytes. Nothing on the device changes before a commit, and a commit is one rename.
+"""
+
+from __future__ import annotations
+
+import base64
+import json
+import math
+import struct
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Callable
+
+from vinedesign.controller.link import DeviceError, Link, crc32
+
+CHUNK = 288  # raw bytes per data frame: 384 base64 characters
+DOC_FILES = {"config": "controller.json", "program": "program.json"}
+LOCAL_SCHEMA = {"config": ("vinedesign.controller", 1), "program": ("vinedesign.program", 1)}
+
+
+@dataclass
+class PushResult:
+    """What a push did: the committed CRCs, bytes of payload, frames and seconds."""
+
+    crcs: dict[str, int] = field(default_factory=dict)
+    payload_bytes: int = 0
+    seconds: float = 0.0
+    frames: int = 0
+    link_bytes: int = 0
+
+
+def f32(x: float) -> float:
+    """``x`` rounded to single precision (the RP2040's float)."""
+    return struct.unpack("<f", struct.pack("<f", x))[0]
+
+
+def same_value(sent: Any, got: Any, path: str = "") -> str | None:
+    """Where ``got`` (the device's reading) differs from ``sent``: a path, or None.
+
+    Numbers are equal when they agree after rounding both to single precision.
+    """
+    if isinstance(sent, dict):
+        if not isinstance(got, dict) or set(sent) != set(got):
+            return path or "/"
+        for k in sent:
+            d = same_value(sent[k], got[k], f"{path}.{k}" if path else k)
+            if d:
+                return d
+        return None
+    if isinstance(sent, list):
+        if not isinstance(got, list) or len(sent) != len(got):
+            return path
+        for i, (a, b) in enumerate(zip(sent, got)):
+            d = same_value(a, b, f"{path}[{i}]")
+            if d:
+                return d
+        return None
+    if isinstance(sent, bool) or sent is None or isinstance(sent, str):
+        return None if sent == got else path
+    if isinstance(sent, (int, float)) and isinstance(got, (int, float)) and not isinstance(got, bool):
+        if isinstance(sent, int) and isinstance(got, int):
+            return None if sent == got else path
+        a, b = f32(float(sent)), f32(float(got))
+        return None if a == b or math.isclose(a, b, rel_tol=2.0 ** -23, abs_tol=0.0) else path
+    return path
+
+
+def expected_apply(doc_name: str, doc: dict[str, Any], config: dict[str, Any] | None) -> dict[str, Any]:
+    """What the device must report it applies, computed here independently of the firmware."""
+    if doc_name == "config":
+        ns = {}
+        for name, sv in doc["servos"].items():
+            ns[name] = {"safe": round(sv["safe_us"] * 1000)}
+            for side in ("left", "right"):
+                ns[name][side] = {k[:-3]: round(v * 1000) for k, v in sv[side].items()}
+        return {"servo_duty_ns": ns, "gpio": dict(doc["pins"]), "design_hash": doc["provenance"]["design_hash"]}
+    mpc = config["roller"]["mm_per_count"]
+    steps = []
+    for st in doc["steps"]:
+        steps.append(["grow", round(st["length_mm"] / mpc)] if st["op"] == "grow" else ["wrinkle", st["side"]])
+    return {"steps": steps}
+
+
+def check_applied(doc_name: str, doc: dict[str, Any], report: dict[str, Any], config: dict[str, Any] | None) -> None:
+    """Raise DeviceError(18) when the device's verify report differs from the document sent."""
+    if doc_name == "config":
+        where = same_value(doc, report.get("values"))
+        if where:
+            raise DeviceError(18, f"verify: the device read {where} differently from the file sent")
+    want = expected_apply(doc_name, doc, config)
+    got = report.get("apply", {})
+    for key, val in want.items():
+        if key == "steps":
+            g = got.get("steps", [])
+            ok = len(g) == len(val) and all(
+                a[0] == b[0] and (a[1] == b[1] if a[0] == "wrinkle" else abs(a[1] - b[1]) <= 1) for a, b in zip(val, g))
+            if not ok:
+                raise DeviceError(18, "verify: the device's program steps differ from the file sent")
+        elif got.get(key) != val:
+            raise DeviceError(18, f"verify: the device would apply {key} = {got.get(key)!r}, expected {val!r}")
+
+
+def read_local(directory: str | Path) -> dict[str, bytes]:
+    """The document files present in a config directory, as bytes."""
+    d = Path(directory)
+    out = {}
+    for doc, name in DOC_FILES.items():
+        p = d / name
+        if p.is_file():
+            out[doc] = p.read_bytes()
+    return out
+
+
+def check_local(doc_name: str, data: bytes, hello: dict[str, Any]) -> dict[str, Any]:
+    """Parse a local document and refuse it before sending when the device cannot take it."""
+    try:
+        doc = json.loads(data)
+    except (UnicodeDecodeError, json.JSONDecodeError) as e:
+        raise DeviceError(16, f"{DOC_FILES[doc_name]} is not valid JSON: {e}") from None
+    name, version = LOCAL_SCHEMA[doc_name]
+    dev_version = (hello.get("schema") or {}).get(doc_name)
+    file_version = doc.get("schema_version") if isinstance(doc, dict) else None
+    if not isinstance(doc, dict) or doc.get("schema") != name:
+        raise DeviceError(17, f"{DOC_FILES[doc_name]} schema {doc.get('schema') if isinstance(doc, dict) else None!r} is not {name!r}")
+    if file_version != dev_version:
+        raise DeviceError(17, f"{DOC_FILES[doc_name]} has schema_version {file_version!r}, the device's firmware "
+                              f"{hello.get('fw')} supports schema_version {dev_version!r}")
+    limit = (hello.get("max_bytes") or {}).get(doc_name)
+    if limit is not None and len(data) > limit:
+        raise DeviceError(11, f"{DOC_FILES[doc_name]} is {len(data)} bytes, the device accepts at most {limit}")
+    return doc
+
+
+def stage(link: Link, doc_name: str, data: bytes, chunk: int = CHUNK) -> dict[str, Any]:
+    """Staged transfer and device-side validation of one document; returns the verify report."""
+    crc = crc32(data)
+    link.request("begin", {"doc": doc_name, "size": len(data), "crc": crc})
+    off = 0
+    while off < len(data):
+        part = data[off:off + chunk]
+        r = link.request("data", {"off": off, "b64": base64.b64encode(part).decode("ascii")})
+        off = r["off"]
+    link.request("end", {}, timeout_s=max(link.timeout_s, 5.0))
+    return link.request("verify", {"doc": doc_name})
+
+
+def readback(link: Link, doc_name: str, chunk: int = 384) -> bytes:
+    """The bytes of the device's active document."""
+    out = bytearray()
+    size = None
+    while size is None or len(out) < size:
+        r = link.request("read", {"doc": doc_name, "off": len(out), "len": chunk})
+        size = r["size"]
+        part = base64.b64decode(r["b64"])
+        if not part and len(out) < size:
+            raise DeviceError(14, f"readback of {doc_name} stopped at {len(out)} of {size} bytes")
+        out += part
+    return bytes(out)
+
+
+def push(link: Link, docs: dict[str, bytes], chunk: int = CHUNK,
+         progress: Callable[[str], None] | None = None) -> PushResult:
+    """Push documents (``{"config": bytes, "program": bytes}``, either may be missing).
+
+    Both are staged and verified before either is committed; the configuration is committed
+    first, since the device checks a program against it.
+    """
+    say = progress or (lambda s: None)
+    t0 = time.perf_counter()
+    frames0, bytes0 = link.stats.frames, link.stats.bytes_sent + link.stats.bytes_received
+    hello = link.hello()
+    if hello.get("state") in ("running", "live"):
+        raise DeviceError(10, f"the robot is {hello['state']}; push refused until it is idle")
+    parsed = {name: check_local(name, data, hello) for name, data in docs.items()}
+    config_doc = parsed.get("config")
+    if config_doc is None and "program" in parsed:
+        config_doc = None  # checked on the device against its active configuration
+    res = PushResult()
+    order = [d for d in ("config", "program") if d in docs]
+    for name in order:
+        say(f"staging {DOC_FILES[name]} ({len(docs[name])} bytes)")
+        report = stage(link, name, docs[name], chunk)
+        if name == "program" and config_doc is None:
+            values = link.request("values", {"doc": "config"})["values"]
+            check_applied(name, parsed[name], report, values)
+        else:
+            check_applied(name, parsed[name], report, config_doc)
+        say(f"verified {DOC_FILES[name]}: the device applies the values sent")
+        if name == "config":
+            # Commit the configuration before staging the program: the device checks a program
+            # against its active configuration.
+            _commit(link, name, docs[name], res, say)
+    if "program" in docs:
+        _commit(link, "program", docs["program"], res, say)
+    res.payload_bytes = sum(len(b) for b in docs.values())
+    res.seconds = time.perf_counter() - t0
+    res.frames = link.stats.frames - frames0
+    res.link_bytes = link.stats.bytes_sent + link.stats.bytes_received - bytes0
+    return res
+
+
+def _commit(link: Link, name: str, data: bytes, res: PushResult, say: Callable[[str], None]) -> None:
+    crc = crc32(data)
+    link.request("commit", {"doc": name, "crc": crc}, timeout_s=max(link.timeout_s, 5.0))
+    back = readback(link, name)
+    if back != data:
+        raise DeviceError(15, f"readback of {DOC_FILES[name]} differs from the file sent "
+                              f"(device {crc32(back):08x}, local {crc:08x})")
+    res.crcs[name] = crc
+    say(f"committed {DOC_FILES[name]} crc {crc:08x}, read back identical")
+
+
+def status(link: Link, directory: str | Path | None = None) -> dict[str, Any]:
+    """The device's greeting plus, for each local document, whether the device runs it."""
+    info = link.hello()
+    if directory is not None:
+        local = read_local(directory)
+        info["match"] = {name: (crc32(local[name]) == info.get(f"{name}_crc")) if name in local else None
+                         for name in DOC_FILES}
+        info["local_crc"] = {name: crc32(data) for name, data in local.items()}
+    return info
