@@ -1,0 +1,93 @@
+"""Property test: every design across the valid parameter space gives valid meshes or a clear
+validation error -- never a broken mesh, never a traceback."""
+
+import copy
+
+import numpy as np
+import tomllib
+
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from vinedesign.build import build_parts
+from vinedesign.design import design_from_dict
+from vinedesign.errors import DesignError
+
+from conftest import REFERENCE
+
+BASE = tomllib.loads(REFERENCE.read_text())
+SEEN = {"valid": 0, "invalid": 0}
+
+
+@st.composite
+def designs(draw):
+    raw = copy.deepcopy(BASE)
+    # Uniform draws from a hypothesis-chosen seed: hypothesis's own float strategy piles up on the
+    # bounds, which here would make almost every design break a rule and test little geometry.
+    rng = np.random.default_rng(draw(st.integers(0, 2**63 - 1)))
+    f = lambda lo, hi: float(rng.uniform(lo, hi))  # noqa: E731
+    tube, tape, r, fit, motor = raw["tube"], raw["tape"], raw["rollers"], raw["print_fit"], raw["roller_motor"]
+    # Draws are coupled so that most designs are valid and the rest break a rule or two:
+    # the margins below go a little past each rule's boundary.
+    fit["clearance_mm"] = f(0.0, 0.6)
+    fit["min_wall_mm"] = f(0.4, 3.0)
+    fit["chord_error_mm"] = f(0.05, 0.3)
+    wall, gap = fit["min_wall_mm"], fit["clearance_mm"]
+    tube["flat_width_mm"] = f(40, 400)
+    tube["wall_thickness_mm"] = f(0.03, 0.5)
+    tape["thickness_mm"] = f(0.02, 0.4)
+    tape["width_mm"] = f(5, tube["flat_width_mm"] / 2 + 3)
+    r["shaft_diameter_mm"] = f(2, 12)
+    r["hub_hex_across_flats_mm"] = r["shaft_diameter_mm"] + 2 * gap + 2 * wall + f(-0.5, 8)
+    r["core_diameter_mm"] = 2 * r["hub_hex_across_flats_mm"] / 3**0.5 + 2 * wall + f(-1, 40)
+    r["rubber_thickness_mm"] = f(0.5, 12)
+    preload = f(-0.3, 2.5)
+    centre = r["core_diameter_mm"] + 2 * r["rubber_thickness_mm"] - preload
+    r["centre_distance_mm"] = centre
+    module = f(0.5, 3.0)
+    teeth = max(int(rng.integers(12, 20)), round(centre / module))
+    r["gear_teeth"] = teeth
+    # most draws mesh exactly; some keep a module that does not, to exercise the rule
+    r["gear_module_mm"] = centre / teeth if rng.random() < 0.9 else module
+    r["gear_pressure_angle_deg"] = f(16.0, 25.0)
+    r["gear_face_width_mm"] = f(2, 15)
+    r["length_mm"] = tube["flat_width_mm"] + f(-2, 60)
+    r["shoulder_width_mm"] = f(1, 8)
+    r["motor_coupling_depth_mm"] = f(2, 20)
+    motor["shaft_diameter_mm"] = f(2, 6)
+    motor["shaft_flat_mm"] = motor["shaft_diameter_mm"] * f(0.48, 0.98)
+    motor["shaft_length_mm"] = r["motor_coupling_depth_mm"] + f(-1, 10)
+    raw["frame"]["wall_mm"] = f(1, 6)
+    raw["frame"]["bearing_outer_diameter_mm"] = r["shaft_diameter_mm"] + 2 * wall + f(-0.3, 10)
+    return raw
+
+
+@settings(max_examples=250, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(designs())
+def test_valid_meshes_or_a_clear_error(raw):
+    try:
+        design = design_from_dict(raw, "drawn.toml")
+    except DesignError as err:
+        SEEN["invalid"] += 1
+        assert err.problems
+        for p in err.problems:
+            assert p.key and p.rule and p.valid
+            assert str(p).startswith(f"{p.key} = ")
+        return
+    SEEN["valid"] += 1
+    # build_parts raises GeometryError on any invalid solid or mesh: that would fail this test
+    built = build_parts(design)
+    for b in built:
+        assert b.mesh.is_watertight and b.mesh.is_winding_consistent and b.mesh.body_count == 1
+        assert b.mesh.volume > 0
+        lo, hi = b.mesh.bounds
+        assert (hi - lo).min() > 0
+
+
+def test_the_drawn_space_is_mostly_buildable():
+    """Guards the strategy itself: a property test that only ever hits validation errors proves nothing."""
+    total = SEEN["valid"] + SEEN["invalid"]
+    if total == 0:  # run alone: draw a fixed sample
+        test_valid_meshes_or_a_clear_error()
+        total = SEEN["valid"] + SEEN["invalid"]
+    assert SEEN["valid"] >= 0.25 * total, SEEN
