@@ -33,7 +33,7 @@ def check_rules(values: Values) -> list[Problem]:
 
 
 def _f(x: float) -> str:
-    return f"{x:.4g}"
+    return f"{x:.6g}"
 
 
 def shaft_bore_diameter_mm(v: Values) -> float:
@@ -271,3 +271,63 @@ def fit_is_printable(v: Values) -> list[Problem]:
                            "than a quarter of its radius",
                            f"chord_error_mm <= {_f(smallest_r / 4)}"))
     return out
+
+
+# Rules of the fold model (vinedesign.model.fold, docs/model.md): the support arms must lift a
+# fold the kinematic model describes and the tube can take.
+
+
+@rule
+def support_arms_tip_up_below_vertical(v: Values) -> list[Problem]:
+    wi = v["wrinkle_inducer"]
+    rest, rot = wi["rest_angle_deg"], wi["rotation_deg"]
+    total = rest + rot
+    if total <= 0.0 or total > 90.0:
+        return [Problem("wrinkle_inducer.rotation_deg", rot,
+                        f"induced, the support arms stand at rest_angle_deg + rotation_deg = {_f(total)} deg; they lift "
+                        "a fold only tipped up, and past 90 deg they tip back over the pivot and lift less",
+                        f"{_f(max(-rest, 0.0))} < rotation_deg <= {_f(90.0 - rest)} (with rest_angle_deg = {_f(rest)})")]
+    return []
+
+
+@rule
+def fold_fits_the_tube(v: Values) -> list[Problem]:
+    from vinedesign.model import fold
+
+    wi, tube = v["wrinkle_inducer"], v["tube"]
+    total = wi["rest_angle_deg"] + wi["rotation_deg"]
+    if total <= 0.0 or total > 90.0:
+        return []  # reported by support_arms_tip_up_below_vertical
+    D = float(fold.fold_length_mm(wi["support_arm_length_mm"], wi["pivot_z_mm"], wi["rest_angle_deg"],
+                                  wi["rotation_deg"], tube["wall_thickness_mm"]))
+    D_max = float(fold.max_fold_length_mm(tube["flat_width_mm"]))
+    s = math.sin(math.radians(total))
+    rise_max = D_max - tube["wall_thickness_mm"] - wi["pivot_z_mm"]
+    if D <= 0.0:
+        return [Problem("wrinkle_inducer.pivot_z_mm", wi["pivot_z_mm"],
+                        f"the support-arm tip ends {_f(-D)} mm below the tape (fold length D = pivot_z + "
+                        "support_arm_length x sin(rest + rotation) + wall thickness), so it lifts no fold",
+                        f"pivot_z_mm > {_f(-tube['wall_thickness_mm'] - wi['support_arm_length_mm'] * s)}")]
+    if D >= D_max:
+        return [Problem("wrinkle_inducer.support_arm_length_mm", wi["support_arm_length_mm"],
+                        f"a fold the tube cannot take: D = {_f(D)} mm, but a fold of half the flat width "
+                        f"(tube.flat_width_mm / 2 = {_f(D_max)} mm) already bends the tube by 90 deg",
+                        f"support_arm_length_mm < {_f(rise_max / s)} at this rotation, or a smaller rotation_deg")]
+    return []
+
+
+@rule
+def support_arm_tip_stays_upstream(v: Values) -> list[Problem]:
+    from vinedesign.model import fold
+
+    wi = v["wrinkle_inducer"]
+    tip_y = float(fold.support_arm_max_tip_y_mm(wi["support_arm_length_mm"], wi["pivot_y_mm"],
+                                                wi["rest_angle_deg"], wi["rotation_deg"]))
+    if tip_y >= 0.0:
+        reach = wi["support_arm_length_mm"] * math.cos(math.radians(min(max(0.0, wi["rest_angle_deg"]),
+                                                                       wi["rest_angle_deg"] + wi["rotation_deg"])))
+        return [Problem("wrinkle_inducer.pivot_y_mm", wi["pivot_y_mm"],
+                        f"the support-arm tip reaches y = {_f(tip_y)} mm during its stroke, at or past the nip "
+                        "line; it must stay on the uninflated side (y < 0)",
+                        f"pivot_y_mm < {_f(-reach)}")]
+    return []
