@@ -18,6 +18,7 @@ from vinedesign.errors import VineDesignError
 #: Modules that register subcommands, in the order of the work: design -> parts / model -> plan -> controller.
 COMMAND_MODULES = [
     "vinedesign.build",
+    "vinedesign.model.command",
 ]
 
 

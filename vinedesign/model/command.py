@@ -1,0 +1,131 @@
+"""The ``predict`` and ``calibrate`` subcommands.
+
+``vinedesign predict [DESIGN] [--set ...] [--calibration FILE] [--json] [--target-planar-turn-deg DEG]``
+prints the fold length, bend angle, planar turn angle with its spread, the minimum wrinkle
+spacing and the builder's checks (or one JSON object); with a target turn it also solves for
+the rotation (or arm length) that gives it.
+
+``vinedesign calibrate MEASUREMENTS.csv [--design DESIGN] [--set ...] [--out FILE]`` fits the turn
+model to measured turns and writes the calibration file ``predict``, ``plan`` and ``config``
+accept.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+from vinedesign.errors import InputError
+
+
+def add_parser(subparsers) -> None:
+    from vinedesign.cli import add_design_arguments
+
+    p = subparsers.add_parser("predict", help="predict fold, bend and planar turn angle, and run the builder's checks",
+                              description="Predict a design's fold length, bend angle, planar turn angle (with its "
+                              "spread) and minimum wrinkle spacing, and run the seal, torque, spacing and roller "
+                              "clearance checks. Equations and sources: docs/model.md.")
+    add_design_arguments(p)
+    p.add_argument("--calibration", metavar="FILE", default=None,
+                   help="calibration file written by 'vinedesign calibrate' (default: uncalibrated)")
+    p.add_argument("--json", action="store_true", help="print one JSON object instead of text")
+    p.add_argument("--target-planar-turn-deg", type=float, default=None, metavar="DEG",
+                   help="also solve for the value that gives this planar turn angle")
+    p.add_argument("--solve-for", choices=("rotation_deg", "support_arm_length_mm"), default="rotation_deg",
+                   help="which wrinkle_inducer key --target-planar-turn-deg solves for (default: rotation_deg)")
+    p.set_defaults(func=run_predict)
+
+    c = subparsers.add_parser("calibrate", help="fit the turn model to measured turns",
+                              description="Fit the turn model (factor, same-side streak decrement, spread) to "
+                              "measured turns by least squares and write a calibration file. Columns: "
+                              "sequence_id, turn_index, side, planar_angle_deg and optionally fold_length_mm.")
+    c.add_argument("measurements", metavar="MEASUREMENTS.csv", help="CSV file of measured turns")
+    c.add_argument("--design", default=None, metavar="DESIGN",
+                   help="design the turns were measured on (default: parts/two-tape-prototype.toml)")
+    c.add_argument("--set", dest="overrides", action="append", default=[], metavar="SECTION.KEY=VALUE",
+                   help="override one design value (repeatable), validated like the file")
+    c.add_argument("--out", default=None, metavar="FILE",
+                   help="calibration file to write (default: MEASUREMENTS.calibration.json beside the CSV)")
+    c.add_argument("--json", action="store_true", help="print the calibration as JSON instead of text")
+    c.set_defaults(func=run_calibrate)
+
+
+def _load(args):
+    from vinedesign.design import load_design
+    from vinedesign.model.calibration import load_calibration
+
+    design = load_design(args.design, args.overrides)
+    calibration = load_calibration(args.calibration) if args.calibration else None
+    return design, calibration
+
+
+def run_predict(args) -> int:
+    from vinedesign.model.inverse import inverse_design
+    from vinedesign.model.predict import predict_design
+
+    design, calibration = _load(args)
+    result = predict_design(design, calibration)
+    if args.target_planar_turn_deg is not None:
+        result["inverse"] = inverse_design(design, args.target_planar_turn_deg, args.solve_for, calibration)
+    if args.json:
+        print(json.dumps(result, indent=2, allow_nan=False))
+        return 0
+    print(format_prediction(result, design))
+    return 0
+
+
+def format_prediction(r: dict, design) -> str:
+    """The ``predict`` command's text output."""
+    tm = r["turn_model"]
+    cal = r["calibration"]
+    lines = [
+        f"design {design.source or '(in memory)'} (hash {r['design_hash']}), planar projection "
+        f"'{r['planar_projection']}', " + (f"calibration {cal['source']}" + ("" if cal["same_design"] else
+                                           " (fitted on another design)") if cal else "uncalibrated"),
+        f"fold length D          {r['fold_length_mm']:8.2f} mm   support-arm tip lift "
+        f"{r['support_arm_tip_lift_mm']:.2f} mm + one wall",
+        f"bend angle theta       {r['bend_angle_deg']:8.2f} deg  D pi / L",
+        f"planar turn angle      {r['planar_turn_angle_deg']:8.2f} deg  +/- {r['planar_turn_spread_deg']:.2f} deg "
+        "(1 sd per turn)",
+        f"  turn model: nominal {tm['nominal_deg']:.2f} deg x factor {tm['factor']:.3f}, "
+        f"minus {tm['streak_decrement_deg']:.2f} deg per previous same-side turn; "
+        f"at most {tm['max_same_side_turns']} same-side turns in a row (paper)",
+        f"min wrinkle spacing    {r['min_wrinkle_spacing_mm']:8.1f} mm",
+        "checks:",
+    ]
+    for name, c in r["checks"].items():
+        lines.append(f"  {name:<17} {c['status'].upper():<5} {c['summary']}")
+    if "inverse" in r:
+        inv = r["inverse"]
+        lines.append(f"for a {inv['planar_turn_angle_deg']:g} deg turn: {inv['key']} = {inv['value']:.3f} "
+                     f"(fold {inv['fold_length_mm']:.2f} mm; reach {inv['reach']['planar_turn_deg'][0]:.2f} to "
+                     f"{inv['reach']['planar_turn_deg'][1]:.2f} deg, limited by {inv['reach']['limit']})")
+    return "\n".join(lines)
+
+
+def run_calibrate(args) -> int:
+    from vinedesign.design import load_design
+    from vinedesign.model.calibration import calibrate, read_measurements, write_calibration
+
+    measurements = read_measurements(args.measurements)
+    design = load_design(args.design, args.overrides)
+    calibration = calibrate(measurements, design)
+    out = Path(args.out) if args.out else Path(args.measurements).with_suffix(".calibration.json")
+    if out.resolve() == Path(args.measurements).resolve():
+        raise InputError(f"--out {out} would overwrite the measurement file; valid: another path")
+    write_calibration(calibration, out)
+    if args.json:
+        print(json.dumps(calibration.as_dict(), indent=2))
+        return 0
+    c = calibration
+    dec = (f"{c.streak_decrement_deg:.3f} +/- {c.streak_decrement_std_deg:.3f} deg per previous same-side turn"
+           if c.decrement_identified else "0 (not identified: no turn follows a same-side turn)")
+    print(f"calibrated on {c.n_turns} turns in {c.n_sequences} sequences of {measurements.source} "
+          f"(design hash {c.design_hash}, nominal {c.nominal_deg:.2f} deg)\n"
+          f"  factor            {c.factor:.4f} +/- {c.factor_std:.4f}\n"
+          f"  streak decrement  {dec}\n"
+          f"  spread            {c.spread_deg:.3f} +/- {c.spread_std_deg:.3f} deg (1 sd per turn)\n"
+          f"  residual rms      {c.residual_rms_deg:.3f} deg\n"
+          f"wrote {out}")
+    return 0
