@@ -132,7 +132,9 @@ def predict_arrays(values: Mapping[str, object], base=None, calibration=None) ->
         "planar_turn_spread_deg": full(np.asarray(spread, dtype=float)),
         "min_wrinkle_spacing_mm": full(spacing["min_wrinkle_spacing_mm"]),
         "valid": full(valid),
-        "checks": {"seal": seal, "torque": torque, "spacing": spacing, "roller_clearance": clearance},
+        "checks": {name: {k: full(x) for k, x in c.items()}
+                   for name, c in (("seal", seal), ("torque", torque), ("spacing", spacing),
+                                   ("roller_clearance", clearance))},
     }
 
 
