@@ -2,7 +2,8 @@
 MicroPython unix port (this directory comes first on ``sys.path``).
 
 It records every output change as a JSON line in the file named by ``VINE_SIM_TRACE``
-(``{"t_ms", "pin", "what", "v"}``), models PWM slices (both channels of a slice share one
+(``{"t_ms", "pin", "what", "v"}``; a ``"loop"`` row ends each firmware loop that changed
+something, so outputs between two such rows changed together), models PWM slices (both channels of a slice share one
 frequency, as on the RP2040) and simulates the roller: the motor turns at
 ``VINE_SIM_COUNTS_PER_S`` encoder counts per second at full duty (default 6000), in the
 sense set by the direction pin, and ``idle()`` turns that motion into quadrature edges on
@@ -29,9 +30,18 @@ class _Trace:
     def __init__(self):
         path = os.getenv("VINE_SIM_TRACE")
         self.f = open(path, "a") if path else None
+        self.dirty = False
+
+    def loop_end(self):
+        # Outputs set within one firmware loop are simultaneous; mark where a loop ended.
+        if self.dirty:
+            self.dirty = False
+            self.log(-1, "loop", 0)
+            self.dirty = False
 
     def log(self, pin, what, v):
         if self.f is not None:
+            self.dirty = True
             self.f.write(json.dumps({"t_ms": time.ticks_diff(time.ticks_ms(), _T0), "pin": pin, "what": what, "v": v}))
             self.f.write("\n")
             self.f.flush()
@@ -123,9 +133,11 @@ class PWM:
             return _slice_freq.get(self.slice, 0)
         if not 8 <= f <= 62500000:
             raise ValueError("freq out of range")
-        if _slice_freq.get(self.slice) != f:
-            _slice_freq[self.slice] = f
-            _trace.log(self.gpio, "freq", f)
+        _slice_freq[self.slice] = f
+        # Both channels of the slice now run at f: record it for every output on the slice.
+        for g, p in _pwms.items():
+            if p.slice == self.slice:
+                _trace.log(g, "freq", f)
 
     def duty_ns(self, ns=None):
         f = _slice_freq.get(self.slice, 0)
@@ -207,6 +219,7 @@ _roller = _Roller()
 
 def idle():
     """Advance the simulation (roller, encoder edges, watchdog) and wait about a millisecond."""
+    _trace.loop_end()
     _roller.step()
     if _wdt is not None and time.ticks_diff(time.ticks_ms(), _wdt.fed) > _wdt.timeout:
         sys.stderr.write("simulated watchdog reset\n")

@@ -146,8 +146,15 @@ class Link:
         self._write(b"\n")  # ends any partial line a previous, interrupted session left
 
     def close(self) -> None:
+        """Close the port. pyserial's socket:// close sleeps 0.3 s; a socket is closed directly."""
+        sock = getattr(self.ser, "_socket", None)
         try:
-            self.ser.close()
+            if sock is not None:
+                sock.close()
+                self.ser._socket = None
+                self.ser.is_open = False
+            else:
+                self.ser.close()
         except Exception:
             pass
 
