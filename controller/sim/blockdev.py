@@ -2,14 +2,10 @@
 
 ``FileBlockDev`` keeps the littlefs image in a file, so the simulated board keeps its
 documents across restarts. ``RAMBlockDev`` holds it in memory and can fail after a given
-number of writes (``fail_after``), tearing the failing write in half, to model a power cut at
-every write point. Both follow the extended block protocol (``writeblocks(block, buf, off)``,
+number of writes (``fail_after``): the failing write is torn in half and it and every later
+write or erase report EIO (-5), to model a power cut at every write point. Both follow the extended block protocol (``writeblocks(block, buf, off)``,
 erase through ``ioctl(6)``), as littlefs uses.
 """
-
-
-class PowerCut(OSError):
-    pass
 
 
 class RAMBlockDev:
@@ -24,17 +20,25 @@ class RAMBlockDev:
         self.writes += 1
         return self.fail_after is not None and self.writes > self.fail_after
 
+    # Copies are byte loops: littlefs may call in while the heap is locked (a file closed by
+    # the garbage collector), where slicing, which allocates, would fail.
     def readblocks(self, block, buf, off=0):
         a = block * self.bs + off
-        buf[:] = self.data[a:a + len(buf)]
+        d = self.data
+        for i in range(len(buf)):
+            buf[i] = d[a + i]
 
     def writeblocks(self, block, buf, off=None):
         a = block * self.bs + (off or 0)
-        if self._write_point():
-            half = len(buf) // 2
-            self.data[a:a + half] = buf[:half]
-            raise PowerCut(5)
-        self.data[a:a + len(buf)] = buf
+        d = self.data
+        n = len(buf)
+        cut = self._write_point()
+        if cut:
+            n //= 2
+        for i in range(n):
+            d[a + i] = buf[i]
+        if cut:
+            return -5  # EIO: littlefs sees a failed program, like a flash driver's error
 
     def ioctl(self, op, arg):
         if op == 4:
@@ -43,9 +47,11 @@ class RAMBlockDev:
             return self.bs
         if op == 6:
             if self._write_point():
-                raise PowerCut(5)
+                return -5
             a = arg * self.bs
-            self.data[a:a + self.bs] = b"\xff" * self.bs
+            d = self.data
+            for i in range(a, a + self.bs):
+                d[i] = 0xFF
             return 0
         return 0
 
