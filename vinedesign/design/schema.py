@@ -135,8 +135,9 @@ SECTIONS: dict[str, tuple[Field, ...]] = {
               lo=-100.0, hi=100.0),
         _ang("rotation_deg", "rotation of the bonding arm from standby to pressed, opposite in sense "
              "to the support arms", 0.0, 90.0, lo_open=True),
-        _int("linkage_gear_teeth", "teeth on each gear of the pair that makes the bonding arm turn "
-             "opposite to the support arms from one servo", 8, 200),
+        _len("linkage_crank_mm", "length of the crank on the support-arm shaft; a crossed coupler link "
+             "from it to a crank on the bonding-arm shaft makes the bonding arm turn opposite to the support "
+             "arms from one servo", hi=100.0),
     ),
     "compensation_arm": (
         _int("count", "number of compensation arms (2: one per tape, since either side can be the "
