@@ -1,0 +1,365 @@
+"""Poses, the turn model, fixed-heading closure and body clearance for fixed-angle growth paths.
+
+Conventions used across :mod:`vinedesign.plan`:
+
+* positions in millimetres, headings in degrees counter-clockwise from +x;
+* a *left* wrinkle turns the tip counter-clockwise (heading increases), a *right* wrinkle
+  clockwise (heading decreases);
+* a path with ``n`` wrinkles has ``n + 1`` straight segments; segment ``i`` has heading
+  ``h_i`` and length ``l_i``; wrinkle ``k`` sits between segments ``k - 1`` and ``k``.
+
+The closure linear program (docs/planning.md, section "Closure LP"): for fixed headings the tip
+is ``start + sum_i l_i (cos h_i, sin h_i)``, linear in the lengths. Minimising ``sum_i l_i``
+subject to reaching the goal and ``l_i >= b_i`` is an LP with two equality rows; writing
+``l_i = b_i + t_i`` it becomes ``min sum t_i`` s.t. ``sum t_i u_i = r`` with
+``r = goal - start - sum b_i u_i``, whose optimum is the gauge of the unit vectors' hull at
+``r``: the two headings that bracket the direction of ``r`` carry all the extra length.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Iterable, Sequence
+
+import numpy as np
+
+from vinedesign.errors import VineDesignError
+
+LEFT = "left"
+RIGHT = "right"
+#: Sign of the heading change of a wrinkle on each side.
+SIDE_SIGN = {LEFT: 1, RIGHT: -1}
+
+#: Paper's planar turn angle (section MATHEMATICAL MODELING): theta' = theta * cos(45 deg) with the
+#: quoted theta = 30.3 deg. (Its own formula theta = D * pi / L with D = 19 mm, L = 105 mm gives
+#: 32.6 deg; the paper's figures are used as printed.)
+PAPER_PLANAR_ANGLE_DEG = 21.44
+#: Assumed minimum straight growth between wrinkles (the paper gives no figure).
+DEFAULT_SPACING_MM = 150.0
+#: Inflated tube diameter: the 105 mm lay-flat width is half the circumference, so 2 * 105 / pi.
+DEFAULT_BODY_WIDTH_MM = 2.0 * 105.0 / math.pi
+#: Number of wrinkles the free-space planner considers when no limit is given.
+DEFAULT_MAX_TURNS = 24
+
+#: Geometric tolerance in millimetres for "touching".
+EPS_MM = 1e-6
+
+
+class PlanInfeasible(VineDesignError):
+    """The goal cannot be reached; ``reason`` is one of ``heading_unreachable``, ``blocked``,
+    ``turn_limit``, ``no_path``."""
+
+    exit_code = 1
+
+    def __init__(self, reason: str, message: str):
+        self.reason = reason
+        super().__init__(f"goal infeasible ({reason}): {message}")
+
+
+def wrap_deg(angle_deg):
+    """Wrap an angle (scalar or array) in degrees to [-180, 180)."""
+    return (np.asarray(angle_deg, dtype=float) + 180.0) % 360.0 - 180.0
+
+
+@dataclass(frozen=True)
+class Pose:
+    """Planar pose of the tip: position in mm, heading in degrees CCW from +x."""
+
+    x_mm: float
+    y_mm: float
+    heading_deg: float
+
+    @property
+    def xy(self) -> np.ndarray:
+        return np.array([self.x_mm, self.y_mm], dtype=float)
+
+
+def streak_counts(sides: Sequence[str], initial_streak: tuple[str | None, int] = (None, 0)) -> list[int]:
+    """Number of immediately preceding same-side wrinkles for each wrinkle of ``sides``.
+
+    ``initial_streak = (side, count)`` says the last ``count`` wrinkles made before this sequence
+    were on ``side`` (used when replanning mid-run); ``(None, 0)`` means none.
+    """
+    prev, run = initial_streak
+    out = []
+    for side in sides:
+        if side == prev:
+            out.append(run)
+            run += 1
+        else:
+            out.append(0)
+            prev, run = side, 1
+    return out
+
+
+def final_streak(sides: Sequence[str], initial_streak: tuple[str | None, int] = (None, 0)) -> tuple[str | None, int]:
+    """``initial_streak`` to use after executing ``sides`` (same convention as :func:`streak_counts`)."""
+    prev, run = initial_streak
+    for side in sides:
+        if side == prev:
+            run += 1
+        else:
+            prev, run = side, 1
+    return prev, run
+
+
+@dataclass(frozen=True)
+class TurnModel:
+    """Planar turn angle of each wrinkle (prediction issue's model).
+
+    Angle of wrinkle ``k`` in degrees = ``nominal_deg * factor - streak_decrement_deg * s_k``
+    (clipped at zero), where ``s_k`` is the number of immediately preceding same-side wrinkles,
+    plus a Gaussian spread of standard deviation ``spread_deg`` when sampled. The paper reports
+    21.5 +/- 1.5 deg for single turns and a systematic decrease over consecutive same-side turns.
+    """
+
+    nominal_deg: float
+    factor: float = 1.0
+    streak_decrement_deg: float = 0.0
+    spread_deg: float = 0.0
+
+    @property
+    def base_deg(self) -> float:
+        """Calibrated angle of a wrinkle with no same-side predecessor."""
+        return self.nominal_deg * self.factor
+
+    def angle_deg(self, streak: int = 0) -> float:
+        """Deterministic angle in degrees of a wrinkle preceded by ``streak`` same-side wrinkles."""
+        return max(0.0, self.base_deg - self.streak_decrement_deg * streak)
+
+    def angles_deg(self, sides: Sequence[str], initial_streak: tuple[str | None, int] = (None, 0)) -> np.ndarray:
+        """Deterministic (unsigned) angle in degrees of each wrinkle of ``sides``."""
+        return np.array([self.angle_deg(s) for s in streak_counts(sides, initial_streak)], dtype=float)
+
+    def sample_angles_deg(self, sides: Sequence[str], rng: np.random.Generator,
+                          initial_streak: tuple[str | None, int] = (None, 0)) -> np.ndarray:
+        """One random draw of the (unsigned) angles: deterministic angle plus N(0, spread_deg^2)."""
+        base = self.angles_deg(sides, initial_streak)
+        if self.spread_deg <= 0.0:
+            return base
+        return base + rng.normal(0.0, self.spread_deg, size=base.shape)
+
+
+def headings_from_turns(start_heading_deg: float, sides: Sequence[str], angles_deg: Sequence[float]) -> np.ndarray:
+    """Heading in degrees of each of the ``len(sides) + 1`` segments."""
+    signed = np.array([SIDE_SIGN[s] for s in sides], dtype=float) * np.asarray(angles_deg, dtype=float)
+    return start_heading_deg + np.concatenate([[0.0], np.cumsum(signed)])
+
+
+def polyline(start_xy: Sequence[float], headings_deg: Sequence[float], lengths_mm: Sequence[float]) -> np.ndarray:
+    """Centreline vertices (start, each wrinkle point, tip) as an ``(n + 2, 2)`` array in mm."""
+    h = np.radians(np.asarray(headings_deg, dtype=float))
+    steps = np.asarray(lengths_mm, dtype=float)[:, None] * np.column_stack([np.cos(h), np.sin(h)])
+    return np.vstack([np.asarray(start_xy, dtype=float), np.asarray(start_xy, dtype=float) + np.cumsum(steps, axis=0)])
+
+
+@dataclass(frozen=True)
+class GrowthPath:
+    """A planned body: straight segments joined by wrinkles.
+
+    ``turn_angles_deg`` are the (unsigned, planning) angles of the wrinkles, so the headings are
+    exactly those the planner assumed; ``lengths_mm`` has one more entry than ``sides``.
+    """
+
+    start: Pose
+    sides: tuple[str, ...]
+    turn_angles_deg: tuple[float, ...]
+    lengths_mm: tuple[float, ...]
+    planner: str = "optimal"
+    stats: dict = field(default_factory=dict, compare=False)
+
+    def __post_init__(self):
+        if len(self.lengths_mm) != len(self.sides) + 1 or len(self.turn_angles_deg) != len(self.sides):
+            raise ValueError("a path with n wrinkles needs n turn angles and n + 1 lengths")
+
+    @property
+    def turns(self) -> int:
+        return len(self.sides)
+
+    @property
+    def length_mm(self) -> float:
+        return float(sum(self.lengths_mm))
+
+    def headings_deg(self) -> np.ndarray:
+        return headings_from_turns(self.start.heading_deg, self.sides, self.turn_angles_deg)
+
+    def points(self) -> np.ndarray:
+        """Centreline vertices in mm: start, wrinkle points, tip."""
+        return polyline(self.start.xy, self.headings_deg(), self.lengths_mm)
+
+    def tip(self) -> Pose:
+        p = self.points()[-1]
+        return Pose(float(p[0]), float(p[1]), float(self.headings_deg()[-1]))
+
+    def steps(self, decimals: int = 3) -> list[dict]:
+        """The command program: ``grow`` (mm) and ``wrinkle`` (side) steps in order.
+
+        Zero-length growth (a wrinkle right at the start, or ending on a wrinkle) is omitted.
+        """
+        out: list[dict] = []
+        for i, length in enumerate(self.lengths_mm):
+            if length > EPS_MM:
+                out.append({"op": "grow", "length_mm": round(float(length), decimals)})
+            if i < len(self.sides):
+                out.append({"op": "wrinkle", "side": self.sides[i]})
+        return out
+
+    def with_lengths(self, lengths_mm: Iterable[float], planner: str | None = None) -> "GrowthPath":
+        return GrowthPath(self.start, self.sides, self.turn_angles_deg, tuple(float(v) for v in lengths_mm),
+                          planner or self.planner, dict(self.stats))
+
+
+def segment_lower_bounds(n_turns: int, spacing_mm: float, first_mm: float = 0.0, last_mm: float = 0.0) -> np.ndarray:
+    """Lower bound of each of the ``n_turns + 1`` segment lengths.
+
+    Between two wrinkles the body must grow at least ``spacing_mm``; before the first wrinkle at
+    least ``first_mm`` and after the last at least ``last_mm``; with no wrinkle the single segment
+    is bounded by ``max(first_mm, last_mm)``.
+    """
+    if n_turns == 0:
+        return np.array([max(first_mm, last_mm)])
+    b = np.full(n_turns + 1, float(spacing_mm))
+    b[0] = first_mm
+    b[-1] = last_mm
+    return b
+
+
+def solve_closure(displacement_mm: Sequence[float], headings_deg: Sequence[float],
+                  lower_mm: Sequence[float]) -> np.ndarray | None:
+    """Shortest segment lengths with the given headings that move the tip by ``displacement_mm``.
+
+    Exact closed form of the closure LP (module docstring): all segments at their lower bound
+    except the first segment of each of the two headings that bracket the residual ``r``; those
+    take ``t_lo = |r| sin(up) / sin(up - lo)`` and ``t_up = |r| sin(-lo) / sin(up - lo)``, where
+    ``lo <= 0 <= up`` are the bracketing headings' angles relative to ``r``. Returns ``None`` when
+    ``r`` is outside the cone of the headings (no bracket within 180 deg).
+    """
+    h = np.asarray(headings_deg, dtype=float)
+    b = np.asarray(lower_mm, dtype=float)
+    hr = np.radians(h)
+    u = np.column_stack([np.cos(hr), np.sin(hr)])
+    r = np.asarray(displacement_mm, dtype=float) - b @ u
+    rn = float(math.hypot(r[0], r[1]))
+    lengths = b.copy()
+    if rn < 1e-9:
+        return lengths
+    delta = wrap_deg(h - math.degrees(math.atan2(r[1], r[0])))
+    tol = 1e-9
+    lo_mask = delta <= tol
+    up_mask = delta >= -tol
+    if not lo_mask.any() or not up_mask.any():
+        return None
+    i_lo = int(np.flatnonzero(lo_mask)[np.argmax(delta[lo_mask])])
+    i_up = int(np.flatnonzero(up_mask)[np.argmin(delta[up_mask])])
+    lo, up = min(delta[i_lo], 0.0), max(delta[i_up], 0.0)
+    gap = up - lo
+    if gap >= 180.0 - 1e-9:
+        return None
+    if gap < 1e-9:
+        lengths[i_lo] += rn
+        return lengths
+    s = math.sin(math.radians(gap))
+    lengths[i_lo] += rn * math.sin(math.radians(up)) / s
+    lengths[i_up] += rn * math.sin(math.radians(-lo)) / s
+    return lengths
+
+
+# ---------------------------------------------------------------------------------------------
+# Distances between segments (vectorised), used for the body's self-clearance.
+
+def point_segment_distance(p: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Distance from points ``p`` to segments ``a``-``b`` (broadcast over leading axes)."""
+    ab = b - a
+    denom = np.einsum("...i,...i->...", ab, ab)
+    t = np.where(denom > 0, np.einsum("...i,...i->...", p - a, ab) / np.where(denom > 0, denom, 1.0), 0.0)
+    t = np.clip(t, 0.0, 1.0)
+    q = a + t[..., None] * ab
+    return np.linalg.norm(p - q, axis=-1)
+
+
+def _cross(u: np.ndarray, v: np.ndarray) -> np.ndarray:
+    return u[..., 0] * v[..., 1] - u[..., 1] * v[..., 0]
+
+
+def segments_intersect(a0, a1, b0, b1) -> np.ndarray:
+    """Whether segments ``a0-a1`` and ``b0-b1`` cross or touch (broadcast), up to ``EPS_MM``."""
+    d1 = _cross(b1 - b0, a0 - b0)
+    d2 = _cross(b1 - b0, a1 - b0)
+    d3 = _cross(a1 - a0, b0 - a0)
+    d4 = _cross(a1 - a0, b1 - a0)
+    proper = (((d1 > 0) & (d2 < 0)) | ((d1 < 0) & (d2 > 0))) & (((d3 > 0) & (d4 < 0)) | ((d3 < 0) & (d4 > 0)))
+    return proper
+
+
+def segment_segment_distance(a0, a1, b0, b1) -> np.ndarray:
+    """Minimum distance between segments ``a0-a1`` and ``b0-b1`` (broadcast over leading axes)."""
+    d = np.minimum(np.minimum(point_segment_distance(a0, b0, b1), point_segment_distance(a1, b0, b1)),
+                   np.minimum(point_segment_distance(b0, a0, a1), point_segment_distance(b1, a0, a1)))
+    return np.where(segments_intersect(a0, a1, b0, b1), 0.0, d)
+
+
+def self_clearance_mm(points: np.ndarray, body_width_mm: float) -> float:
+    """Smallest surface gap between non-neighbouring parts of the body, in mm (inf if none).
+
+    Rule (docs/planning.md, "Self-collision"): segments ``i`` and ``j >= i + 2`` are compared
+    when the centreline between them (segments ``i+1 .. j-1``) is at least one body width long;
+    closer pairs are the same bend of the tube. The gap is centreline distance minus the width;
+    a negative value means the body crosses or touches itself.
+    """
+    pts = np.asarray(points, dtype=float)
+    seg_len = np.linalg.norm(np.diff(pts, axis=0), axis=1)
+    n = len(seg_len)
+    if n < 3:
+        return math.inf
+    ii, jj = np.triu_indices(n, k=2)
+    cum = np.concatenate([[0.0], np.cumsum(seg_len)])
+    between = cum[jj] - cum[ii + 1]
+    keep = between >= body_width_mm - EPS_MM
+    if not keep.any():
+        return math.inf
+    ii, jj = ii[keep], jj[keep]
+    d = segment_segment_distance(pts[ii], pts[ii + 1], pts[jj], pts[jj + 1])
+    return float(d.min() - body_width_mm)
+
+
+def body_clear_of_itself(points: np.ndarray, body_width_mm: float, spacing_mm: float) -> bool:
+    """Whether the body keeps a positive gap to itself (rule of :func:`self_clearance_mm`).
+
+    Fast path: if every heading lies within ``+/- phi`` of one direction, two centreline points
+    an arc length ``D`` apart are at least ``D cos(phi)`` apart, and compared pairs are at least
+    one interior segment (``spacing_mm``) apart along the arc; so ``spacing_mm * cos(phi) >
+    width`` proves clearance without pairwise distances.
+    """
+    pts = np.asarray(points, dtype=float)
+    if len(pts) < 4:
+        return True
+    steps = np.diff(pts, axis=0)
+    lens = np.hypot(steps[:, 0], steps[:, 1])
+    use = lens > EPS_MM
+    if use.sum() <= 2:
+        return True
+    h = np.unwrap(np.arctan2(steps[use, 1], steps[use, 0]))
+    half_span = 0.5 * (h.max() - h.min())
+    if half_span < 0.5 * math.pi and max(spacing_mm, body_width_mm) * math.cos(half_span) > body_width_mm + EPS_MM:
+        return True
+    return self_clearance_mm(pts, body_width_mm) > EPS_MM
+
+
+def new_segment_self_clearance_mm(points: np.ndarray, seg_start: np.ndarray, seg_end: np.ndarray,
+                                  body_width_mm: float) -> float:
+    """Self-clearance gap (mm) of one new segment appended after the polyline ``points``.
+
+    Same rule as :func:`self_clearance_mm`, only the pairs involving the new segment.
+    """
+    pts = np.asarray(points, dtype=float)
+    if len(pts) < 3:
+        return math.inf
+    seg_len = np.linalg.norm(np.diff(pts, axis=0), axis=1)
+    # arc length from the end of each old segment i to the start of the new one (= end of pts)
+    tail = np.concatenate([np.cumsum(seg_len[::-1])[::-1][1:], [0.0]])
+    idx = np.flatnonzero(tail >= body_width_mm - EPS_MM)
+    if idx.size == 0:
+        return math.inf
+    d = segment_segment_distance(pts[idx], pts[idx + 1], np.asarray(seg_start)[None, :], np.asarray(seg_end)[None, :])
+    return float(d.min() - body_width_mm)

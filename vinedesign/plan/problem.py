@@ -1,0 +1,142 @@
+"""The planning query: start pose, goal, turn model, spacing, body width, limits and cost weights.
+
+Validation follows the project rule: a bad value raises :class:`~vinedesign.errors.InputError`
+naming the field, the value, the rule and what would be valid.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field, replace
+
+from vinedesign.errors import InputError
+from vinedesign.plan.geometry import (
+    DEFAULT_BODY_WIDTH_MM,
+    DEFAULT_MAX_TURNS,
+    DEFAULT_SPACING_MM,
+    LEFT,
+    PAPER_PLANAR_ANGLE_DEG,
+    RIGHT,
+    Pose,
+    TurnModel,
+)
+
+
+def _bad(field_name: str, value, rule: str, valid: str) -> InputError:
+    return InputError(f"{field_name} = {value!r}: {rule}; valid: {valid}")
+
+
+def _finite(field_name: str, value, valid: str = "a finite number") -> float:
+    try:
+        v = float(value)
+    except (TypeError, ValueError):
+        raise _bad(field_name, value, "must be a number", valid) from None
+    if not math.isfinite(v):
+        raise _bad(field_name, value, "must be finite", valid)
+    return v
+
+
+@dataclass(frozen=True)
+class PlanProblem:
+    """One planning query. Lengths in mm, angles in degrees (CCW from +x).
+
+    * ``turn_model`` gives each wrinkle's deterministic angle; ``angle_options_deg`` lists
+      alternative nominal angles for designs that can vary their fold (each scaled by the model's
+      factor and streak decrement), empty for a single fixed angle.
+    * ``spacing_mm`` is the minimum straight growth between consecutive wrinkles; ``first_mm``
+      and ``last_mm`` bound the growth before the first and after the last wrinkle.
+    * ``goal_heading_tolerance_deg`` defaults to half the base angle, so every goal heading is
+      reachable with enough turns.
+    * ``turn_weight_mm`` and ``streak_weight_mm`` add to the cost per wrinkle and per preceding
+      same-side wrinkle (mm-equivalent); ``margin_mm`` is extra clearance beyond the body radius.
+    """
+
+    start: Pose
+    goal_xy: tuple[float, float]
+    goal_heading_deg: float | None = None
+    goal_tolerance_mm: float = 1.0
+    goal_heading_tolerance_deg: float | None = None
+    turn_model: TurnModel = field(default_factory=lambda: TurnModel(PAPER_PLANAR_ANGLE_DEG))
+    angle_options_deg: tuple[float, ...] = ()
+    spacing_mm: float = DEFAULT_SPACING_MM
+    body_width_mm: float = DEFAULT_BODY_WIDTH_MM
+    max_turns: int | None = None
+    first_mm: float = 0.0
+    last_mm: float = 0.0
+    initial_streak: tuple[str | None, int] = (None, 0)
+    turn_weight_mm: float = 0.0
+    streak_weight_mm: float = 0.0
+    margin_mm: float = 0.0
+
+    @property
+    def body_radius_mm(self) -> float:
+        return 0.5 * self.body_width_mm
+
+    @property
+    def nominal_angles_deg(self) -> tuple[float, ...]:
+        """Nominal angles available at each wrinkle (the model's nominal first)."""
+        opts = [self.turn_model.nominal_deg] + [a for a in self.angle_options_deg if a != self.turn_model.nominal_deg]
+        return tuple(opts)
+
+    @property
+    def heading_tolerance_deg(self) -> float:
+        if self.goal_heading_tolerance_deg is not None:
+            return self.goal_heading_tolerance_deg
+        return 0.5 * self.turn_model.base_deg + 1e-9
+
+    @property
+    def turn_cap(self) -> int:
+        return DEFAULT_MAX_TURNS if self.max_turns is None else self.max_turns
+
+    def with_start(self, start: Pose, *, first_mm: float | None = None, initial_streak=None,
+                   max_turns: int | None = None) -> "PlanProblem":
+        """The same query from another start (used for replanning after a wrinkle)."""
+        return replace(self, start=start,
+                       first_mm=self.first_mm if first_mm is None else first_mm,
+                       initial_streak=self.initial_streak if initial_streak is None else initial_streak,
+                       max_turns=self.max_turns if max_turns is None else max_turns)
+
+    def validate(self) -> "PlanProblem":
+        """Raise :class:`InputError` for the first rule this query breaks; return self."""
+        for name, v in (("start.x_mm", self.start.x_mm), ("start.y_mm", self.start.y_mm),
+                        ("start.heading_deg", self.start.heading_deg),
+                        ("goal.x_mm", self.goal_xy[0]), ("goal.y_mm", self.goal_xy[1])):
+            _finite(name, v)
+        if self.goal_heading_deg is not None:
+            _finite("goal.heading_deg", self.goal_heading_deg)
+        tm = self.turn_model
+        base = _finite("turn_model.nominal_deg * factor", tm.base_deg)
+        if not 0.0 < base < 90.0:
+            raise _bad("alpha_deg", base, "the planar turn angle must be positive and below 90 deg",
+                       "0 < alpha < 90 (the paper's is 21.44)")
+        for a in self.angle_options_deg:
+            av = _finite("angle_options_deg", a)
+            if not 0.0 < av * tm.factor < 90.0:
+                raise _bad("angle_options_deg", a, "each available angle must be in (0, 90) deg", "e.g. 15,21.44,28")
+        if _finite("turn_model.streak_decrement_deg", tm.streak_decrement_deg) < 0:
+            raise _bad("streak_decrement_deg", tm.streak_decrement_deg, "must not be negative", ">= 0")
+        if _finite("turn_model.spread_deg", tm.spread_deg) < 0:
+            raise _bad("spread_deg", tm.spread_deg, "must not be negative", ">= 0")
+        if _finite("spacing_mm", self.spacing_mm) <= 0:
+            raise _bad("spacing_mm", self.spacing_mm, "wrinkles need positive straight growth between them", "> 0 mm")
+        if _finite("body_width_mm", self.body_width_mm) <= 0:
+            raise _bad("body_width_mm", self.body_width_mm, "must be positive", "> 0 mm (paper: 66.8)")
+        for name, v in (("first_mm", self.first_mm), ("last_mm", self.last_mm), ("margin_mm", self.margin_mm),
+                        ("turn_weight_mm", self.turn_weight_mm), ("streak_weight_mm", self.streak_weight_mm)):
+            if _finite(name, v) < 0:
+                raise _bad(name, v, "must not be negative", ">= 0")
+        if _finite("goal_tolerance_mm", self.goal_tolerance_mm) <= 0:
+            raise _bad("goal_tolerance_mm", self.goal_tolerance_mm, "must be positive", "> 0 mm")
+        if self.goal_heading_tolerance_deg is not None:
+            t = _finite("goal_heading_tolerance_deg", self.goal_heading_tolerance_deg)
+            if not 0.0 <= t <= 180.0:
+                raise _bad("goal_heading_tolerance_deg", t, "must be an angle between 0 and 180", "0..180 deg")
+        if self.max_turns is not None:
+            if not isinstance(self.max_turns, int) or isinstance(self.max_turns, bool) or self.max_turns < 0:
+                raise _bad("max_turns", self.max_turns, "must be a whole number of wrinkles", "an integer >= 0")
+            if self.max_turns > 60:
+                raise _bad("max_turns", self.max_turns, "planning is limited to 60 wrinkles", "0..60")
+        side, count = self.initial_streak
+        if side not in (None, LEFT, RIGHT) or not isinstance(count, int) or count < 0:
+            raise _bad("initial_streak", self.initial_streak, "must be (side, count)", "(None, 0), ('left', n) or ('right', n)")
+        return self

@@ -1,0 +1,338 @@
+"""Planning among obstacles: best-first search over wrinkle points with a closure shot at every expansion.
+
+State (docs/planning.md, "Search among obstacles"): the tip just after a wrinkle (or at the
+start): position, heading, same-side streak and number of wrinkles so far. An expansion grows
+one straight run from a small set of lengths (the spacing times 1, 1.5, 2, 3, 5, 8, ...) and
+wrinkles left or right. At every expansion the free-space closure
+(:func:`vinedesign.plan.freespace.closure_paths`) is tried as a *shot* to the goal: its
+cheapest words are checked against the inflated map and the body grown so far, and a clear one
+is a candidate solution. Nodes are ordered by ``f = g + h``, ``g`` the cost grown so far and
+``h`` an admissible lower bound of the rest (:class:`GeodesicHeuristic`: shortest path of the
+centreline around the inflated obstacles on a visibility graph, or the straight distance); the
+search stops when the best open ``f`` cannot beat the best candidate. The result is then
+*polished*: with its heading sequence fixed, the lengths move along the straight line towards
+the closure LP optimum (the end point stays on the goal, because it is linear in the lengths)
+as far as the body stays clear.
+
+The optimum is over this lattice of run lengths plus exact closures, not over all paths.
+"""
+
+from __future__ import annotations
+
+import heapq
+import math
+import time
+
+import numpy as np
+
+from vinedesign.plan.freespace import closure_paths
+from vinedesign.plan.geometry import (
+    LEFT,
+    RIGHT,
+    SIDE_SIGN,
+    EPS_MM,
+    GrowthPath,
+    PlanInfeasible,
+    Pose,
+    body_clear_of_itself,
+    new_segment_self_clearance_mm,
+    segment_lower_bounds,
+    solve_closure,
+)
+from vinedesign.plan.maps import InflatedMap
+
+#: Run lengths tried at each expansion, in units of the spacing, added to the run's lower bound.
+LENGTH_STEPS = (0.0, 0.5, 1.0, 2.0, 4.0, 7.0, 12.0)
+
+
+class GeodesicHeuristic:
+    """Lower bound (mm) of the centreline length from a point to the goal around the obstacles.
+
+    Shortest paths of a point among polygons bend only at convex vertices, so distances on the
+    visibility graph of the obstacles' convex vertices are exact for the polygons used. To stay
+    admissible, the graph uses the obstacles inflated by the body radius with an *inscribed*
+    polygon (shapely's buffer with 2 segments per quarter circle), which lies inside the region
+    the body must avoid. Distances to the goal are computed once per query (Dijkstra from the
+    goal); a point's bound is ``min(|p - v| + D(v))`` over vertices ``v`` visible from it, or
+    ``|p - goal|`` when the goal is visible. Visibility from a point costs one vectorised test
+    against all edges, so it is evaluated lazily and cached on a grid cell basis only for
+    exactness-preserving reuse (the same point).
+    """
+
+    def __init__(self, imap: InflatedMap, goal_xy, *, enabled: bool = True, max_vertices: int = 600):
+        self.goal = np.asarray(goal_xy, dtype=float)
+        self.enabled = False
+        if not enabled or not imap.source.obstacles:
+            return
+        polys = [o.buffer(imap.radius_mm * 0.999, quad_segs=2) for o in imap.source.obstacles]
+        verts, edges = [], []
+        for poly in polys:
+            ring = np.asarray(poly.exterior.coords)[:-1, :2]
+            edges.append(np.stack([ring, np.roll(ring, -1, axis=0)], axis=1))
+            hull = poly.convex_hull
+            hull_pts = np.asarray(hull.exterior.coords)[:-1, :2] if hull.geom_type == "Polygon" else ring
+            # push vertices out a hair so that they are not "inside" their own polygon
+            c = np.asarray(poly.centroid.coords)[0]
+            out = hull_pts + 1e-3 * (hull_pts - c) / (np.linalg.norm(hull_pts - c, axis=1, keepdims=True) + 1e-12)
+            verts.append(out)
+        V = np.concatenate(verts)
+        if V.shape[0] > max_vertices:
+            return
+        self.edges = np.concatenate(edges)
+        self.vertices = V
+        vis = self._visible_many(V, V)
+        d = np.linalg.norm(V[:, None, :] - V[None, :, :], axis=-1)
+        W = np.where(vis, d, np.inf)
+        np.fill_diagonal(W, 0.0)
+        goal_vis = self._visible_many(self.goal[None, :], V)[0]
+        dist = np.where(goal_vis, np.linalg.norm(V - self.goal, axis=1), np.inf)
+        # Dijkstra (dense) from the goal
+        done = np.zeros(V.shape[0], dtype=bool)
+        for _ in range(V.shape[0]):
+            cand = np.where(done, np.inf, dist)
+            k = int(np.argmin(cand))
+            if not math.isfinite(cand[k]):
+                break
+            done[k] = True
+            dist = np.minimum(dist, dist[k] + W[k])
+        self.dist = dist
+        self.enabled = True
+
+    def _visible_many(self, P: np.ndarray, Q: np.ndarray) -> np.ndarray:
+        """``vis[i, j]``: segment ``P[i] -> Q[j]`` crosses no obstacle edge properly."""
+        a = P[:, None, None, :]
+        b = Q[None, :, None, :]
+        e0 = self.edges[None, None, :, 0, :]
+        e1 = self.edges[None, None, :, 1, :]
+
+        def orient(p, q, r):
+            return (q[..., 0] - p[..., 0]) * (r[..., 1] - p[..., 1]) - (q[..., 1] - p[..., 1]) * (r[..., 0] - p[..., 0])
+
+        d1 = orient(e0, e1, a)
+        d2 = orient(e0, e1, b)
+        d3 = orient(a, b, e0)
+        d4 = orient(a, b, e1)
+        cross = (d1 * d2 < -1e-9) & (d3 * d4 < -1e-9)
+        return ~cross.any(axis=-1)
+
+    def __call__(self, p) -> float:
+        p = np.asarray(p, dtype=float)
+        straight = float(np.hypot(*(p - self.goal)))
+        if not self.enabled:
+            return straight
+        both = np.vstack([self.goal[None, :], self.vertices])
+        vis = self._visible_many(p[None, :], both)[0]
+        if vis[0]:
+            return straight
+        d = np.linalg.norm(self.vertices - p, axis=1) + self.dist
+        d = np.where(vis[1:], d, np.inf)
+        best = float(d.min())
+        return best if math.isfinite(best) else straight
+
+
+class _Node:
+    __slots__ = ("xy", "heading", "streak", "turns", "g", "parent", "run_mm", "side", "angle", "points", "shot_done")
+
+    def __init__(self, xy, heading, streak, turns, g, parent, run_mm, side, angle, points):
+        self.xy, self.heading, self.streak, self.turns, self.g = xy, heading, streak, turns, g
+        self.parent, self.run_mm, self.side, self.angle, self.points = parent, run_mm, side, angle, points
+        self.shot_done = False
+
+
+def _prefix(node: _Node) -> tuple[list[str], list[float], list[float]]:
+    sides, angles, runs = [], [], []
+    while node.parent is not None:
+        sides.append(node.side)
+        angles.append(node.angle)
+        runs.append(node.run_mm)
+        node = node.parent
+    return sides[::-1], angles[::-1], runs[::-1]
+
+
+def _shoot(node: _Node, problem, imap: InflatedMap, goal, lb_run: float, is_root: bool, shot_tries: int):
+    """Free-space closure from ``node``: ``(free-space optimum cost, clear shot or None)``, or
+    ``None`` if no word reaches the goal at all from this state."""
+    width, s = problem.body_width_mm, problem.spacing_mm
+    prefix_pts = node.points
+
+    def accept(path: GrowthPath) -> bool:
+        pts = path.points()
+        if not imap.path_free(pts):
+            return False
+        return body_clear_of_itself(np.vstack([prefix_pts, pts[1:]]), width, s)
+
+    shot, info = closure_paths(
+        Pose(float(node.xy[0]), float(node.xy[1]), float(node.heading)), goal,
+        turn_model=problem.turn_model, nominals=problem.nominal_angles_deg, spacing_mm=s, first_lb_mm=lb_run,
+        single_lb_mm=max(problem.first_mm, problem.last_mm) if is_root else problem.last_mm,
+        last_mm=problem.last_mm, max_turns=problem.turn_cap - node.turns, goal_heading_deg=problem.goal_heading_deg,
+        heading_tol_deg=problem.heading_tolerance_deg, initial_streak=node.streak,
+        turn_weight_mm=problem.turn_weight_mm, streak_weight_mm=problem.streak_weight_mm,
+        accept=accept, max_accept_calls=shot_tries)
+    if "free_cost" not in info:
+        return None
+    return info["free_cost"], shot
+
+
+def plan_search(problem, imap: InflatedMap, *, max_expansions: int = 4000, shot_tries: int = 4,
+                time_limit_s: float = 20.0, use_geodesic: bool = True, polish: bool = True,
+                suboptimality: float = 0.0) -> GrowthPath:
+    """Shortest collision-free body from the start to the goal among ``imap``'s obstacles.
+
+    ``suboptimality`` (e.g. 0.01) stops the search once no open node can beat the best body by
+    more than that fraction. Raises :class:`PlanInfeasible`: ``blocked`` when the search exhausts its budget without a
+    clear body, ``turn_limit`` / ``heading_unreachable`` when even free space would not do.
+    """
+    t_start = time.perf_counter()
+    tm = problem.turn_model
+    s = problem.spacing_mm
+    width = problem.body_width_mm
+    cap = problem.turn_cap
+    goal = np.asarray(problem.goal_xy, dtype=float)
+    nominals = problem.nominal_angles_deg
+    heur = GeodesicHeuristic(imap, goal, enabled=use_geodesic)
+    cell = 0.25 * s
+    head_q = 0.01
+    streak_cap = 4 if tm.streak_decrement_deg > 0 else 1
+    tw, sw = problem.turn_weight_mm, problem.streak_weight_mm
+
+    start = problem.start
+    root = _Node(start.xy, start.heading_deg, problem.initial_streak, 0, 0.0, None, 0.0, None, 0.0,
+                 start.xy[None, :])
+    counter = 0
+    open_heap: list = [(heur(start.xy), 0, counter, root)]
+    best_g: dict = {}
+    best_cost = math.inf
+    best_path: GrowthPath | None = None
+    expansions = 0
+    shots = 0
+    root_unreachable = False
+
+    while open_heap:
+        f, _, _, node = heapq.heappop(open_heap)
+        if f >= best_cost / (1.0 + suboptimality) - 1e-9:
+            break
+        if expansions >= max_expansions or time.perf_counter() - t_start > time_limit_s:
+            break
+        is_root = node.parent is None
+        lb_run = problem.first_mm if is_root else s
+
+        if node.shot_done:
+            expansions += 1
+        else:
+            # --- shot: exact free-space closure from this node, checked against map and body;
+            # its free-space optimum also tightens the node's bound (lazy heuristic refinement)
+            node.shot_done = True
+            shots += 1
+            refined = _shoot(node, problem, imap, goal, lb_run, is_root, shot_tries)
+            if refined is None:
+                if is_root:
+                    root_unreachable = True
+                continue   # not even free space reaches the goal from here
+            free_cost, shot = refined
+            if shot is not None:
+                cost = node.g + _cost(shot, tw, sw, node.streak)
+                if cost < best_cost - 1e-9:
+                    sides, angles, runs = _prefix(node)
+                    best_cost = cost
+                    best_path = GrowthPath(start, tuple(sides) + shot.sides, tuple(angles) + shot.turn_angles_deg,
+                                           _join_runs(runs, shot.lengths_mm), "optimal")
+            f_new = max(f, node.g + free_cost)
+            if f_new < best_cost / (1.0 + suboptimality) - 1e-9:
+                counter += 1
+                heapq.heappush(open_heap, (f_new, -node.turns, counter, node))
+            continue
+        prefix_pts = node.points
+        if node.turns >= cap:
+            continue
+
+        # --- expansions: grow a run, then wrinkle
+        hr = math.radians(node.heading)
+        u = np.array([math.cos(hr), math.sin(hr)])
+        for step in LENGTH_STEPS:
+            run = lb_run + step * s
+            if run <= EPS_MM and not is_root:
+                continue
+            q = node.xy + run * u
+            if run > EPS_MM:
+                if not imap.segments_free(node.xy[None, :], q[None, :])[0]:
+                    break  # a longer run contains this one
+                if new_segment_self_clearance_mm(prefix_pts, node.xy, q, width) <= EPS_MM:
+                    break
+            for side in (LEFT, RIGHT):
+                prev_side, prev_count = node.streak
+                streak = prev_count if side == prev_side else 0
+                new_streak = (side, prev_count + 1) if side == prev_side else (side, 1)
+                for nom in nominals:
+                    angle = max(0.0, nom * tm.factor - tm.streak_decrement_deg * streak)
+                    heading = node.heading + SIDE_SIGN[side] * angle
+                    g = node.g + run + tw + sw * streak
+                    key = (int(round(q[0] / cell)), int(round(q[1] / cell)), int(round(heading / head_q)),
+                           side, min(new_streak[1], streak_cap))
+                    if best_g.get(key, math.inf) <= g + 1e-9:
+                        continue
+                    best_g[key] = g
+                    h = heur(q)
+                    if g + h >= best_cost - 1e-9:
+                        continue
+                    pts = np.vstack([prefix_pts, q[None, :]]) if run > EPS_MM else prefix_pts
+                    child = _Node(q, heading, new_streak, node.turns + 1, g, node, run, side, angle, pts)
+                    counter += 1
+                    heapq.heappush(open_heap, (g + h, -(node.turns + 1), counter, child))
+
+    stats = {"expansions": expansions, "shots": shots, "geodesic_heuristic": heur.enabled,
+             "search_ms": (time.perf_counter() - t_start) * 1e3}
+    if best_path is None:
+        if root_unreachable:
+            from vinedesign.plan.freespace import plan_free_space  # noqa: PLC0415
+            plan_free_space(problem)   # raises the free-space reason (turn limit, heading, ...)
+        raise PlanInfeasible("blocked", f"no collision-free body found among the {len(imap.source.obstacles)} "
+                                        f"obstacles (inflated by {imap.radius_mm:.1f} mm) within {cap} wrinkles "
+                                        f"after {expansions} expansions")
+    if polish:
+        best_path = polish_lengths(best_path, problem, imap)
+    best_path.stats.update(stats)
+    return best_path
+
+
+def _cost(path: GrowthPath, tw: float, sw: float, initial_streak) -> float:
+    from vinedesign.plan.geometry import streak_counts  # noqa: PLC0415
+    return path.length_mm + tw * path.turns + sw * sum(streak_counts(path.sides, initial_streak))
+
+
+def _join_runs(prefix_runs: list[float], shot_lengths: tuple[float, ...]) -> tuple[float, ...]:
+    """Segment lengths of prefix runs (each ending in a wrinkle) followed by the shot's segments."""
+    return tuple(float(v) for v in prefix_runs) + tuple(float(v) for v in shot_lengths)
+
+
+def polish_lengths(path: GrowthPath, problem, imap: InflatedMap, iterations: int = 14) -> GrowthPath:
+    """Shorten a clear body with its heading sequence fixed (closure LP plus a line search).
+
+    ``l(tau) = (1 - tau) l + tau l*`` with ``l*`` the closure LP optimum reaches the same goal for
+    every ``tau`` and is shorter as ``tau`` grows; the largest clear ``tau`` found by bisection
+    is kept (clearance is checked, not assumed monotone, so the result is always clear).
+    """
+    lb = segment_lower_bounds(path.turns, problem.spacing_mm, problem.first_mm, problem.last_mm)
+    l0 = np.asarray(path.lengths_mm, dtype=float)
+    target = np.asarray(problem.goal_xy, dtype=float) - path.start.xy
+    l_star = solve_closure(target, path.headings_deg(), lb)
+    if l_star is None or l_star.sum() >= l0.sum() - 1e-6:
+        return path
+
+    def clear(lengths) -> bool:
+        cand = path.with_lengths(lengths)
+        pts = cand.points()
+        return imap.path_free(pts) and body_clear_of_itself(pts, problem.body_width_mm, problem.spacing_mm)
+
+    if clear(l_star):
+        return path.with_lengths(l_star)
+    lo, hi = 0.0, 1.0
+    for _ in range(iterations):
+        mid = 0.5 * (lo + hi)
+        if clear((1 - mid) * l0 + mid * l_star):
+            lo = mid
+        else:
+            hi = mid
+    if lo <= 0.0:
+        return path
+    return path.with_lengths((1 - lo) * l0 + lo * l_star)
