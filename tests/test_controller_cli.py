@@ -1,0 +1,102 @@
+"""The controller subcommands end to end against the simulated board."""
+
+from __future__ import annotations
+
+import argparse
+import io
+import json
+import subprocess
+import sys
+import time
+
+import pytest
+
+from vinedesign.controller import command
+from vinedesign.controller.sim import SimBoard
+from vinedesign.errors import VineDesignError
+
+NO_LOAD_COUNTS_PER_S = 13906
+
+
+def cli(argv, stdin=None):
+    """Parse like ``vinedesign`` does and run the handler; returns (code, printed text)."""
+    parser = argparse.ArgumentParser(prog="vinedesign")
+    command.add_parser(parser.add_subparsers(dest="command"))
+    args = parser.parse_args(argv)
+    out = io.StringIO()
+    old = sys.stdout
+    sys.stdout = out
+    try:
+        code = args.func(args, stream=stdin) if stdin is not None else args.func(args)
+    except VineDesignError as e:
+        code = e.exit_code
+        print(str(e))
+    finally:
+        sys.stdout = old
+    return code, out.getvalue()
+
+
+@pytest.fixture(scope="module")
+def board():
+    with SimBoard(counts_per_s=NO_LOAD_COUNTS_PER_S) as b:
+        yield b
+
+
+def fast(design_args):
+    return design_args + ["--set", "operation.growth_speed_mm_per_s=60", "--set", "operation.compensate_ms=30",
+                          "--set", "operation.induce_ms=30", "--set", "operation.bond_ms=30", "--set", "operation.retract_ms=30"]
+
+
+def test_config_push_status_run(tmp_path, board):
+    plan = tmp_path / "plan.json"
+    plan.write_text(json.dumps({"steps": [{"op": "grow", "length_mm": 20.0}, {"op": "wrinkle", "side": "left"},
+                                          {"op": "grow", "length_mm": 20.0}], "length_mm": 40.0, "turns": 1}))
+    out = tmp_path / "ctl"
+    code, text = cli(["config"] + fast(["parts/two-tape-prototype.toml"]) + ["--plan", str(plan), "--out", str(out)])
+    assert code == 0 and "controller.json" in text and "program.json" in text
+    code, text = cli(["status", "--port", board.address, "--dir", str(out)])
+    assert code == 1 and "DIFFERS" in text
+    code, text = cli(["push", str(out), "--port", board.address])
+    assert code == 0 and "read back identical" in text
+    code, text = cli(["status", "--port", board.address, "--dir", str(out)])
+    assert code == 0 and text.count("matches the device") == 2
+    code, text = cli(["run", "--port", board.address, "--dir", str(out), "--max-seconds", "30"])
+    assert code == 0, text
+    assert "wrinkle left" in text and "done: grown" in text and "1 wrinkles" in text
+
+
+def test_drive_with_scripted_keys(tmp_path, board):
+    out = tmp_path / "ctl"
+    assert cli(["config"] + fast(["parts/two-tape-prototype.toml"]) + ["--out", str(out)])[0] == 0
+    assert cli(["push", str(out), "--port", board.address])[0] == 0
+    keys = io.StringIO("g 100\nw 20\nr\nw 20\nl\ns\nq\n")
+    code, text = cli(["drive", "--port", board.address], stdin=keys)
+    assert code == 0
+    assert "grow 100 mm" in text and "wrinkle right" in text
+    assert "error 29 E_SPACING" in text  # the left wrinkle came too soon after the right one
+
+
+def test_bad_input_gives_a_message_and_an_exit_code(tmp_path, board):
+    code, text = cli(["config", "parts/two-tape-prototype.toml", "--pin", "motor_pwm=3", "--out", str(tmp_path / "x")])
+    assert code == 2 and "slice" in text and not (tmp_path / "x").exists()
+    code, text = cli(["push", str(tmp_path), "--port", board.address])
+    assert code == 2 and "no controller.json" in text
+    code, text = cli(["status", "--port", "socket://127.0.0.1:1", "--timeout", "0.2"])
+    assert code == 4 and "cannot open port" in text
+    code, text = cli(["config", "parts/two-tape-prototype.toml", "--plan", str(tmp_path / "nope.json"), "--out", str(tmp_path)])
+    assert code == 2 and "does not exist" in text
+
+
+def test_controller_sim_prints_an_address_and_serves_it():
+    p = subprocess.Popen([sys.executable, "-c", "import sys; from vinedesign.controller.command import *; "
+                          "import argparse; ap = argparse.ArgumentParser(); add_parser(ap.add_subparsers()); "
+                          "a = ap.parse_args(sys.argv[1:]); sys.exit(a.func(a))", "controller-sim", "--seconds", "20"],
+                         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        address = p.stdout.readline().strip()
+        assert address.startswith("socket://127.0.0.1:")
+        code, text = cli(["status", "--port", address])
+        assert code == 0 and "state unconfigured" in text
+    finally:
+        p.terminate()
+        p.wait(timeout=10)

@@ -1,0 +1,138 @@
+"""controller.json / program.json export: values derived from the design, schemas, validation."""
+
+from __future__ import annotations
+
+import copy
+import json
+import math
+from pathlib import Path
+
+import jsonschema
+import pytest
+
+from vinedesign.controller import config as C
+from vinedesign.design import load_design
+
+SCHEMAS = Path(__file__).resolve().parents[1] / "controller"
+
+
+@pytest.fixture(scope="module")
+def design():
+    return load_design("parts/two-tape-prototype.toml")
+
+
+@pytest.fixture(scope="module")
+def cfg(design):
+    return C.build_config(design)
+
+
+def test_exported_documents_follow_the_json_schemas(tmp_path, design):
+    plan = {"steps": [{"op": "grow", "length_mm": 150.0}, {"op": "wrinkle", "side": "left"},
+                      {"op": "grow", "length_mm": 30.0}, {"op": "wrinkle", "side": "right"}], "length_mm": 180.0, "turns": 2}
+    paths = C.export(tmp_path, design, plan, "plan.json")
+    config = json.loads(paths["config"].read_text())
+    program = json.loads(paths["program"].read_text())
+    jsonschema.validate(config, json.loads((SCHEMAS / "controller.schema.json").read_text()))
+    jsonschema.validate(program, json.loads((SCHEMAS / "program.schema.json").read_text()))
+    assert config["provenance"]["design_hash"] == design.hash == program["provenance"]["design_hash"]
+    assert program["steps"] == plan["steps"] and program["turns"] == 2
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["controller.json", "program.json"]
+
+
+def test_pulse_widths_follow_the_servo_model(design, cfg):
+    # SG90 in the reference design: 500..2400 us over 180 deg, middle 1450 us.
+    span = 2400.0 - 500.0
+    rest = design.value("wrinkle_inducer.rest_angle_deg")
+    lift = rest + design.value("wrinkle_inducer.rotation_deg")
+    assert cfg["servos"]["inducer"]["safe_us"] == round(1450.0 + rest / 180.0 * span, 1)
+    assert cfg["servos"]["inducer"]["left"]["induce_us"] == round(1450.0 + lift / 180.0 * span, 1) == 1608.3
+    comp = design.value("compensation_arm.rotation_deg")
+    # A left wrinkle: the right arm pre-bonds its tape (mirrored: negative angle), the left stays.
+    assert cfg["servos"]["compensation_right"]["left"]["compensate_us"] == round(1450.0 - comp / 180.0 * span, 1)
+    assert cfg["servos"]["compensation_left"]["left"]["compensate_us"] == 1450.0
+    assert cfg["servos"]["compensation_left"]["right"]["compensate_us"] == round(1450.0 + comp / 180.0 * span, 1)
+    for arm in ("compensation_left", "compensation_right"):
+        for side in ("left", "right"):
+            assert cfg["servos"][arm][side]["induce_us"] == cfg["servos"][arm]["safe_us"]
+
+
+def test_roller_feed_per_count_and_cycle(design, cfg):
+    R = (design.value("rollers.centre_distance_mm") - 2 * design.value("tube.wall_thickness_mm")) / 2
+    counts = design.value("roller_motor.encoder_counts_per_motor_rev") * design.value("roller_motor.gear_ratio")
+    assert cfg["roller"]["mm_per_count"] == pytest.approx(2 * math.pi * R / counts, rel=1e-12)
+    op = design.section("operation")
+    assert [s["state"] for s in cfg["wrinkle_cycle"]] == list(C.CYCLE_STATES)
+    assert [s.get("duration_ms") for s in cfg["wrinkle_cycle"][:4]] == [op["compensate_ms"], op["induce_ms"],
+                                                                        op["bond_ms"], op["retract_ms"]]
+    assert cfg["wrinkle_cycle"][4]["advance_mm"] == -design.value("wrinkle_inducer.pivot_y_mm")
+    assert cfg["motion"]["growth_speed_mm_per_s"] == op["growth_speed_mm_per_s"]
+    pred = C.prediction(design)
+    assert cfg["turn"]["planar_turn_angle_deg"] == pred["planar_turn_angle_deg"]
+    assert cfg["turn"]["min_wrinkle_spacing_mm"] == pred["min_wrinkle_spacing_mm"]
+    assert 15.0 < pred["planar_turn_angle_deg"] < 30.0  # the paper's ~21 deg turns
+
+
+def test_calibration_trims_and_measured_feed(tmp_path, design):
+    f = tmp_path / "cal.json"
+    f.write_text(json.dumps({"servo_trim_us": {"inducer": 12.5}, "mm_per_count": 0.0151}))
+    cfg = C.build_config(design, C.load_calibration(f))
+    assert cfg["servos"]["inducer"]["left"]["induce_us"] == 1620.8
+    assert cfg["roller"]["mm_per_count"] == 0.0151
+    assert cfg["provenance"]["calibration"]["crc32"] == C.crc32(f.read_bytes())
+    f.write_text(json.dumps({"servo_trim_us": {"elbow": 1}}))
+    with pytest.raises(C.ConfigError, match="calibration.servo_trim_us.elbow"):
+        C.load_calibration(f)
+
+
+BAD = [
+    # (design overrides, pins, words in the message)
+    # A servo with less travel cannot reach the arms' angles within its pulse range.
+    (["servo.travel_deg=40", "wrinkle_inducer.rest_angle_deg=10"], {}, "wrinkle_inducer.rotation_deg"),
+    (["servo.travel_deg=40"], {}, "compensation_arm.rotation_deg"),
+    (["operation.growth_speed_mm_per_s=500"], {}, "no-load feed"),
+    ([], {"motor_pwm": 3}, "shares PWM slice 1"),
+    ([], {"motor_pwm": 18}, "slice 1"),  # GP18 is slice 1 too (n and n+16 share)
+    ([], {"servo_compensation_right": 20}, "the same output as pins.servo_compensation_left"),
+    ([], {"encoder_a": 2}, "already used by pins.servo_inducer"),
+    ([], {"buzzer": 3}, "unknown output"),
+]
+
+
+@pytest.mark.parametrize("overrides,pins,words", BAD)
+def test_what_would_break_on_the_board_is_refused(tmp_path, overrides, pins, words):
+    design = load_design("parts/two-tape-prototype.toml", overrides or None)
+    with pytest.raises(C.ConfigError) as e:
+        C.export(tmp_path, design, pins=pins)
+    assert words in str(e.value)
+    assert "valid" in str(e.value)
+    assert list(tmp_path.iterdir()) == []  # nothing half written
+
+
+def test_program_steps_shorter_than_the_spacing_are_refused(tmp_path, design, cfg):
+    spacing = cfg["turn"]["min_wrinkle_spacing_mm"]
+    advance = cfg["wrinkle_cycle"][4]["advance_mm"]
+    short = spacing - advance - 1.0
+    plan = {"steps": [{"op": "wrinkle", "side": "left"}, {"op": "grow", "length_mm": short},
+                      {"op": "wrinkle", "side": "left"}]}
+    with pytest.raises(C.ConfigError) as e:
+        C.export(tmp_path, design, plan)
+    assert "steps[2]" in str(e.value) and "min_wrinkle_spacing_mm" in str(e.value)
+    plan["steps"][1]["length_mm"] = spacing - advance + 0.01
+    C.export(tmp_path, design, plan)
+    for bad, words in [({"steps": [{"op": "jump"}]}, "plan.steps[0].op"),
+                       ({"steps": [{"op": "grow", "length_mm": -3}]}, "plan.steps[0].length_mm"),
+                       ({"steps": [{"op": "wrinkle", "side": "up"}]}, "plan.steps[0].side"),
+                       ({"turns": 3}, "plan.steps")]:
+        with pytest.raises(C.ConfigError, match=words.replace("[", r"\[").replace("]", r"\]")):
+            C.build_program(bad, cfg)
+
+
+def test_firmware_rules_are_the_ones_checked_on_the_host(cfg):
+    bad = copy.deepcopy(cfg)
+    bad["wrinkle_cycle"][1], bad["wrinkle_cycle"][2] = bad["wrinkle_cycle"][2], bad["wrinkle_cycle"][1]
+    with pytest.raises(C.ConfigError, match="compensate -> induce -> bond -> retract -> advance"):
+        C.validate(bad)
+    bad = copy.deepcopy(cfg)
+    bad["schema_version"] = 7
+    with pytest.raises(C.ConfigError, match="supports 1"):
+        C.validate(bad)
