@@ -111,3 +111,10 @@ def test_inverse_with_a_calibration_divides_by_the_factor(reference):
         factor = 0.9
     r = inverse_design(reference, 0.9 * 20.0, calibration=Cal())
     assert r["fold_length_mm"] == pytest.approx(turn.fold_for_bend_mm(20.0 / math.cos(math.pi / 4), 105.0))
+
+
+def test_exact_projection_of_the_reference(reference):
+    r = predict_design(reference.with_values({"model.planar_projection": "exact"}))
+    theta = math.radians(r["bend_angle_deg"])
+    assert r["planar_turn_angle_deg"] == pytest.approx(math.degrees(math.atan(math.tan(theta) * math.cos(math.pi / 4))))
+    assert r["planar_turn_angle_deg"] == pytest.approx(23.207, abs=1e-3)
