@@ -65,12 +65,15 @@ def test_roller_clearance_closest_point_matches_a_dense_sweep():
     assert c["lower_roller_gap_mm"] == pytest.approx(lower, abs=1e-6)
 
 
-def test_reference_arm_tip_runs_into_the_upper_roller(reference):
-    """A real finding about the reference geometry (see docs/model.md): the induced tip sits inside the upper roller."""
-    r = predict_design(reference)
-    assert r["checks"]["roller_clearance"]["status"] == "fail"
-    moved = predict_design(reference.with_values({"wrinkle_inducer.pivot_y_mm": -95.0}))
-    assert moved["checks"]["roller_clearance"]["status"] == "pass"
+def test_arm_tip_too_close_to_the_nip_runs_into_the_upper_roller(reference):
+    """The first reference geometry (pivot at y = -80 mm) put the induced tip 7 mm inside the upper roller."""
+    close = predict_design(reference.with_values({"wrinkle_inducer.pivot_y_mm": -80.0}))
+    assert close["checks"]["roller_clearance"]["status"] == "fail"
+    # the axis lies at atan(18.75 / 80) = 13.2 deg from the pivot, inside the 0..15 deg stroke, so the
+    # closest approach is |pivot - axis| - L_arm
+    assert close["checks"]["roller_clearance"]["upper_roller_gap_mm"] == pytest.approx(
+        math.hypot(80.0, 18.75) - 70.0 - 19.0 - 0.2)
+    assert predict_design(reference)["checks"]["roller_clearance"]["status"] == "pass"
 
 
 def test_predict_arrays_matches_predict_design_elementwise(reference):

@@ -103,7 +103,7 @@ def test_inverse_out_of_reach_says_the_reach(reference):
     with pytest.raises(OutOfReachError, match=rf"{hi_planar:.2f}\] deg.*servo's travel"):
         inverse_design(small_servo, 30.0)
     with pytest.raises(OutOfReachError, match="arm tip reaching the nip line"):
-        inverse_design(reference, 30.0, "support_arm_length_mm")
+        inverse_design(reference.with_values({"wrinkle_inducer.pivot_y_mm": -80.0}), 30.0, "support_arm_length_mm")
 
 
 def test_inverse_with_a_calibration_divides_by_the_factor(reference):
