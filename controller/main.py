@@ -11,6 +11,7 @@ board if this loop stalls.
 """
 
 import binascii
+import gc
 import json
 import select
 import sys
@@ -76,6 +77,8 @@ class Device:
                 raise
 
         self.program = self.store.load("program", check)
+        if self.program is not None:
+            self.program = (self.program[0], None, self.program[2], self.program[3])
         if self.program is None and holder:
             self.program_problem = holder[0]
 
@@ -112,6 +115,8 @@ class Device:
             return self._err(seq, P.ProtoError(5, "seq %d already answered a different frame" % seq))
         elif seq != self.last_seq + 1:
             return self._err(seq, P.ProtoError(5, "got seq %d, expected %d" % (seq, self.last_seq + 1)))
+        if kind in HEAVY:
+            gc.collect()  # large documents and replies: start from a compacted heap
         try:
             fn = getattr(self, "cmd_" + kind, None)
             if fn is None:
@@ -221,6 +226,7 @@ class Device:
                 checked = C.check_config(parsed)
             else:
                 checked = C.check_program(parsed, self.config[2] if self.config else None)
+                parsed = None  # the steps are all a program needs in RAM
         except P.ProtoError:
             self.store.abort()
             raise
@@ -257,12 +263,11 @@ class Device:
         n = self._arg(args, "len", int, "an integer byte count")
         if n < 1 or n > READ_CHUNK or off < 0:
             raise P.ProtoError(7, "len = %d, off = %d: valid len 1..%d, off >= 0" % (n, off, READ_CHUNK))
-        data = self.store.read(doc, "" if (doc == "config" and self.config and self.config[3] == "active")
-                               or (doc == "program" and self.program and self.program[3] == "active") else ".lkg")
-        if data is None:
+        entry = self.config if doc == "config" else self.program
+        if entry is None:
             raise P.ProtoError(21 if doc == "config" else 22, "no active %s" % doc)
-        chunk = data[off:off + n]
-        return {"doc": doc, "off": off, "size": len(data), "crc": P.crc32(data),
+        chunk, size = self.store.read_part(doc, "" if entry[3] == "active" else ".lkg", off, n)
+        return {"doc": doc, "off": off, "size": size, "crc": entry[0],
                 "b64": binascii.b2a_base64(chunk).decode().strip()}
 
     def cmd_values(self, args):
@@ -329,6 +334,7 @@ class Device:
 
 
 COMMANDS = [n[4:] for n in dir(Device) if n.startswith("cmd_")]
+HEAVY = ("hello", "end", "verify", "commit", "values")
 
 
 def run(root="", inp=None, out=None):

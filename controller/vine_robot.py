@@ -17,6 +17,7 @@ from vine_proto import ProtoError
 # Quadrature decoding: index (previous AB << 2 | new AB) -> count change.
 _QDEC = (0, 1, -1, 0, -1, 0, 0, 1, 1, 0, 0, -1, 0, -1, 1, 0)
 PROGRESS_MS = 250
+APPROACH_S = 0.25
 
 
 class Robot:
@@ -214,8 +215,12 @@ class Robot:
         dt = time.ticks_diff(now, j["t_ctl"])
         if dt >= c["control_period_ms"]:
             speed = (self.count - j["c_ctl"]) * c["mm_per_count"] * 1000.0 / dt
-            err = c["growth_speed_mm_per_s"] - speed
-            duty = c["feedforward_duty_pct"] + c["kp_pct_per_mm_per_s"] * err + c["ki_pct_per_mm"] * (j["integ"] + err * dt / 1000.0)
+            # Slow down over the last APPROACH_S of a move (to a tenth of the growth speed at
+            # least), so the roller stops on its count instead of coasting past it.
+            v = c["growth_speed_mm_per_s"]
+            target = min(v, max(0.1 * v, (j["target"] - self.count) * c["mm_per_count"] / APPROACH_S))
+            err = target - speed
+            duty = c["feedforward_duty_pct"] * target / v + c["kp_pct_per_mm_per_s"] * err + c["ki_pct_per_mm"] * (j["integ"] + err * dt / 1000.0)
             if 0.0 < duty < c["max_motor_duty_pct"]:
                 j["integ"] += err * dt / 1000.0  # integrate only when not saturated
             self.set_motor(min(max(duty, 0.0), c["max_motor_duty_pct"]))

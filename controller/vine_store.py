@@ -59,6 +59,16 @@ class Store:
         except OSError:
             return None
 
+    def read_part(self, doc, suffix, off, n):
+        """``(bytes, size)``: up to ``n`` bytes from ``off`` of a stored document."""
+        try:
+            size = os.stat(self.path(doc, suffix))[6]
+            with open(self.path(doc, suffix), "rb") as f:
+                f.seek(off)
+                return f.read(n), size
+        except OSError as e:
+            raise ProtoError(20, "cannot read %s: %s" % (doc, e))
+
     def load(self, doc, check):
         """``(crc, parsed, checked, source)`` of the active document, falling back to the
         last known good copy when the active one does not parse or check; None if neither."""

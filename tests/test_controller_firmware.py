@@ -111,7 +111,7 @@ def test_push_commit_readback_round_trip(board, base_config):
                 for state in C.CYCLE_STATES:
                     assert ns[name][side][state] == round(sv[side][state + "_us"] * 1000)
         mpc = base_config["roller"]["mm_per_count"]
-        assert values["apply"]["cycle"][-1] == ["advance", 0, round(80.0 / mpc)]
+        assert values["apply"]["cycle"][-1] == ["advance", 0, round(base_config["wrinkle_cycle"][-1]["advance_mm"] / mpc)]
         assert abs(values["apply"]["mm_per_count"] - mpc) <= mpc * 2 ** -23
         assert P.status(lk)["config_crc"] == res.crcs["config"]
     # The simulated board's outputs now carry those values.

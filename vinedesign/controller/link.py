@@ -12,6 +12,7 @@ from __future__ import annotations
 import binascii
 import json
 import random
+import select
 import time
 from dataclasses import dataclass, field
 from typing import Any, Callable
@@ -138,7 +139,8 @@ class Link:
         self.stats = LinkStats()
         self._buf = bytearray()
         try:
-            self.ser = serial_obj or serial.serial_for_url(port, baudrate=baudrate, timeout=0.02, write_timeout=5)
+            # Non-blocking reads return whatever has arrived; read_line waits with select.
+            self.ser = serial_obj or serial.serial_for_url(port, baudrate=baudrate, timeout=0, write_timeout=5)
         except (serial.SerialException, OSError, ValueError) as e:
             raise LinkError(f"cannot open port {port!r}: {e}; give a device path (e.g. /dev/ttyACM0) "
                             f"or a URL such as socket://127.0.0.1:PORT") from None
@@ -183,14 +185,26 @@ class Link:
                 return line
             if len(self._buf) > MAX_REPLY_BYTES:
                 self._buf.clear()
-            if time.monotonic() >= deadline:
+            left = deadline - time.monotonic()
+            if left <= 0:
                 return None
             try:
-                chunk = self.ser.read(max(1, getattr(self.ser, "in_waiting", 0) or 1))
+                chunk = self.ser.read(65536)
             except Exception as e:
                 raise LinkError(f"read from {self.port} failed: {e}") from None
             if chunk:
                 self._buf += chunk
+            else:
+                self._wait_readable(min(left, 0.05))
+
+    def _wait_readable(self, seconds: float) -> None:
+        sock = getattr(self.ser, "_socket", None)
+        try:
+            fd = sock.fileno() if sock is not None else self.ser.fileno()
+        except Exception:
+            time.sleep(min(seconds, 0.002))
+            return
+        select.select([fd], [], [], seconds)
 
     def send_raw(self, data: bytes) -> None:
         """Write bytes as they are (tests use it to send damaged frames)."""
