@@ -123,14 +123,30 @@ def _write_atomic(path: Path, data: bytes) -> None:
     os.replace(tmp, path)
 
 
-def write_build(design: Design, built: list[BuiltPart], out_dir: Path) -> Path:
-    """Write every STL (binary, mm) and the manifest; returns the manifest path."""
+ASSEMBLY_3MF = "assembly.3mf"
+PREVIEW_PNG = "assembly.png"
+
+
+def assembly_files(design: Design, built: list[BuiltPart]) -> dict[str, bytes]:
+    """The assembly (3MF, every part placed and named) and its preview picture (PNG)."""
+    from vinedesign.assembly import assemble
+    from vinedesign.assembly.export import assembly_3mf, preview_png
+
+    asm = assemble(design, {b.name: b.solid for b in built})
+    return {ASSEMBLY_3MF: assembly_3mf(asm), PREVIEW_PNG: preview_png(asm)}
+
+
+def write_build(design: Design, built: list[BuiltPart], out_dir: Path, extra: dict[str, bytes] | None = None) -> Path:
+    """Write every STL (binary, mm), the ``extra`` files and the manifest; returns the manifest path."""
     try:
         out_dir.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
         raise InputError(f"--out {out_dir}: cannot create the output folder ({exc}); give a writable folder") from None
     blobs = [(out_dir / b.filename, b.mesh.export(file_type="stl")) for b in built]
-    record = json.dumps(manifest(design, built), indent=2).encode("utf-8")
+    blobs += [(out_dir / name, data) for name, data in (extra or {}).items()]
+    record = manifest(design, built)
+    record["assembly"] = sorted(extra or {})
+    record = json.dumps(record, indent=2).encode("utf-8")
     try:
         for path, data in blobs:
             _write_atomic(path, data)
@@ -152,8 +168,10 @@ def run(args: argparse.Namespace) -> int:
 
     t0 = time.perf_counter()
     built = build_parts(design, progress=show)
-    path = write_build(design, built, out_dir)
-    print(f"wrote {len(built)} STL files and {path} in {time.perf_counter() - t0:.2f} s")
+    extra = assembly_files(design, built)
+    path = write_build(design, built, out_dir, extra)
+    print(f"wrote {len(built)} STL files, {ASSEMBLY_3MF}, {PREVIEW_PNG} and {path} "
+          f"in {time.perf_counter() - t0:.2f} s")
     return 0
 
 

@@ -18,6 +18,7 @@ from vinedesign.errors import VineDesignError
 #: Modules that register subcommands, in the order of the work: design -> parts / model -> plan -> controller.
 COMMAND_MODULES = [
     "vinedesign.build",
+    "vinedesign.assembly.command",
     "vinedesign.model.command",
 ]
 
@@ -53,6 +54,10 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         print(f"vinedesign {args.command}: interrupted", file=sys.stderr)
         return 130
+    except BrokenPipeError:
+        # the reader (e.g. `| head`) went away: stop quietly, as command-line tools do
+        sys.stderr.close()
+        return 141
 
 
 if __name__ == "__main__":

@@ -163,6 +163,8 @@ SECTIONS: dict[str, tuple[Field, ...]] = {
         _len("mount_hole_spacing_mm", "distance between the two tab mounting holes", hi=150.0),
         _len("mount_hole_diameter_mm", "diameter of the tab mounting holes", hi=10.0),
         _len("shaft_offset_mm", "distance of the output shaft axis from the nearer body end", hi=100.0),
+        _len("spline_diameter_mm", "outer diameter of the output spline the horn adapter fits on", hi=20.0),
+        _len("spline_length_mm", "length of the output spline above the body's top", hi=20.0),
         _num("pulse_min_us", "pulse width at one end of travel", 100.0, 5000.0),
         _num("pulse_max_us", "pulse width at the other end of travel", 100.0, 5000.0),
         _ang("travel_deg", "rotation between pulse_min_us and pulse_max_us", 0.0, 360.0, lo_open=True),

@@ -11,7 +11,20 @@ from typing import Callable
 
 from vinedesign.design import Design
 from vinedesign.kernel import Solid
-from vinedesign.parts import gear, mould, roller, sleeve
+from vinedesign.parts import (
+    bonding_arm,
+    compensation_arm,
+    frame,
+    gear,
+    horn_adapter,
+    linkage,
+    motor_clamp,
+    mould,
+    roller,
+    sleeve,
+    support_arm,
+    tape_guide,
+)
 
 
 @dataclass(frozen=True)
@@ -30,4 +43,15 @@ PARTS: list[PartSpec] = [
     PartSpec(sleeve.PART, sleeve.build, 2, "rollers", "rubber sleeve on each roller seat (cast, or for reference)"),
     PartSpec(mould.CUP, mould.build_cup, 1, "rollers", "casting mould for the sleeve: cup with core pin"),
     PartSpec(mould.LID, mould.build_lid, 1, "rollers", "casting mould for the sleeve: lid with pour and vent holes"),
+    PartSpec(support_arm.PART, support_arm.build, 2, "wrinkle_inducer", "support arm, left and right, lifts the fold"),
+    PartSpec(bonding_arm.PART, bonding_arm.build, 2, "wrinkle_inducer", "bonding arm, one under each tape"),
+    PartSpec(linkage.SUPPORT_CRANK, linkage.build_support_crank, 1, "wrinkle_inducer", "crank on the support-arm pin"),
+    PartSpec(linkage.BONDING_CRANK, linkage.build_bonding_crank, 1, "wrinkle_inducer", "crank on the bonding-arm pin"),
+    PartSpec(linkage.COUPLER, linkage.build_coupler, 1, "wrinkle_inducer",
+             "coupler link: bonding arm turns opposite to the support arms"),
+    PartSpec(compensation_arm.PART, compensation_arm.build, 2, "compensation", "compensation arm, one per tape"),
+    PartSpec(horn_adapter.PART, horn_adapter.build, 3, "servos", "servo spline to pin adapter, one per servo"),
+    PartSpec(tape_guide.PART, tape_guide.build, 2, "tape", "tape guide at each quarter point"),
+    PartSpec(motor_clamp.PART, motor_clamp.build, 1, "frame", "clamp for the roller gear motor"),
+    PartSpec(frame.PART, frame.build, 1, "frame", "cheeks and base plate holding every axis"),
 ]

@@ -1,0 +1,204 @@
+"""The end-device assembly: every part instance placed, in every state of the wrinkle cycle.
+
+An :class:`Assembly` holds each instance's solid in its own frame once, and its placement as a
+function of the :class:`~vinedesign.assembly.layout.State`; :meth:`Assembly.posed` gives the
+world solids of one state. Printed parts come from the same build as the STL files.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Callable
+
+import numpy as np
+
+from vinedesign.assembly.layout import (
+    AXIS_Z_TO_MINUS_X,
+    AXIS_Z_TO_X,
+    STATES,
+    Layout,
+    State,
+    layout,
+    move,
+    rot_x,
+    rot_z,
+)
+from vinedesign.design import Design
+from vinedesign.kernel import Solid
+from vinedesign.model import linkage
+from vinedesign.parts import vitamins
+from vinedesign.parts.vitamins import frame_from_columns
+
+STATIC = "static"
+
+
+@dataclass
+class Instance:
+    """One placed copy of a part (``part`` is the STL part name, or None for a bought part)."""
+
+    name: str
+    part: str | None
+    solid: Solid
+    group: str
+    placement: Callable[[State], np.ndarray]
+
+    def posed(self, state: State) -> Solid:
+        return self.solid.transform(self.placement(state))
+
+
+#: Pairs that touch or overlap by design, with the reason; the check reports them apart.
+CONTACTS: dict[frozenset, str] = {
+    frozenset({"rubber_sleeve_upper", "rubber_sleeve_lower"}): "rubber preload at the nip",
+    frozenset({"rubber_sleeve_upper", "roller_driven"}): "sleeve stretched on its seat",
+    frozenset({"rubber_sleeve_lower", "roller_idler"}): "sleeve stretched on its seat",
+    frozenset({"servo_inducer", "servo_horn_adapter_inducer"}): "adapter pressed on the spline",
+    frozenset({"servo_compensation_left", "servo_horn_adapter_compensation_left"}): "adapter pressed on the spline",
+    frozenset({"servo_compensation_right", "servo_horn_adapter_compensation_right"}): "adapter pressed on the spline",
+}
+
+
+@dataclass
+class Assembly:
+    design: Design
+    layout: Layout
+    instances: list[Instance]
+
+    def posed(self, state: State) -> dict[str, Solid]:
+        return {i.name: i.posed(state) for i in self.instances}
+
+    def instance(self, name: str) -> Instance:
+        for i in self.instances:
+            if i.name == name:
+                return i
+        raise KeyError(name)
+
+
+def _fixed(m: np.ndarray) -> Callable[[State], np.ndarray]:
+    return lambda state: m
+
+
+def assemble(design: Design, built: dict[str, Solid] | None = None) -> Assembly:
+    """Place every part. ``built`` maps part names to solids already built (else they are built)."""
+    from vinedesign.parts import PARTS
+    from vinedesign.parts.gear import gear_dims
+    from vinedesign.parts.horn_adapter import horn_adapter_dims
+    from vinedesign.parts.roller import roller_dims
+
+    lay = layout(design)
+    if built is None:
+        built = {p.name: p.build(design) for p in PARTS}
+    s, m, fit = design.servo, design.roller_motor, design.print_fit
+    d = roller_dims(design)
+    inst: list[Instance] = []
+
+    def add(name, part, solid, group, placement):
+        inst.append(Instance(name, part, solid, group, placement if callable(placement) else _fixed(placement)))
+
+    # rollers, sleeves, gears
+    zu, zl = lay.driven_axis_z_mm, lay.idler_axis_z_mm
+    add("roller_driven", "roller_driven", built["roller_driven"], STATIC, lay.roller_placement(zu))
+    add("roller_idler", "roller_idler", built["roller_idler"], STATIC, lay.roller_placement(zl))
+    seat_x = lay.roller_x0_mm + d.seat_z_mm[0]
+    for name, z in (("rubber_sleeve_upper", zu), ("rubber_sleeve_lower", zl)):
+        add(name, "rubber_sleeve", built["rubber_sleeve"], STATIC, move(seat_x, 0, z) @ AXIS_Z_TO_X)
+    pitch = 360.0 / gear_dims(design).teeth
+    # the upper gear's tooth 0 points down at the mesh; the lower gear turns a gap to face it
+    add("side_gear_upper", "side_gear", built["side_gear"], STATIC, move(lay.gear_x_mm, 0, zu) @ AXIS_Z_TO_X)
+    add("side_gear_lower", "side_gear", built["side_gear"], STATIC,
+        move(lay.gear_x_mm, 0, zl) @ AXIS_Z_TO_X @ rot_z((180.0 - pitch / 2) % pitch))
+    add("frame", "frame", built["frame"], STATIC, np.eye(4))
+
+    # the wrinkle inducer: support arms, bonding arms, linkage
+    x_t = lay.tape_x_mm
+    for side, sgn in (("left", -1), ("right", 1)):
+        add(f"support_arm_{side}", "support_arm", built["support_arm"], "inducer",
+            lambda st, x=sgn * x_t: lay.pivot_placement(x, lay.support_pivot, lay.support_arm_angle_deg(st.stroke)))
+        add(f"bonding_arm_{side}", "bonding_arm", built["bonding_arm"], "bonding",
+            lambda st, x=sgn * x_t: lay.pivot_placement(x, lay.bonding_pivot, lay.bonding_arm_angle_deg(st.stroke)))
+        pressed = (lambda st: st.compensate_left) if side == "left" else (lambda st: st.compensate_right)
+        add(f"compensation_arm_{side}", "compensation_arm", built["compensation_arm"], f"compensation_{side}",
+            lambda st, x=sgn * x_t, p=pressed: lay.pivot_placement(x, lay.compensation_pivot,
+                                                                    lay.compensation_angle_deg(p(st))))
+    rot_s = design.wrinkle_inducer.rotation_deg
+
+    def tips(st: State):
+        delta = st.stroke * rot_s
+        return linkage.crank_tips(lay.support_pivot, lay.bonding_pivot, lay.support_crank_mm, lay.bonding_crank_mm,
+                                  delta, lay.bonding_rotation_deg(st.stroke))
+
+    add("support_crank", "support_crank", built["support_crank"], "inducer",
+        lambda st: lay.pivot_placement(lay.linkage_x_mm, lay.support_pivot, -90.0 + st.stroke * rot_s))
+    add("bonding_crank", "bonding_crank", built["bonding_crank"], "bonding",
+        lambda st: lay.pivot_placement(lay.linkage_x_mm, lay.bonding_pivot, 90.0 - lay.bonding_rotation_deg(st.stroke)))
+
+    def coupler(st: State) -> np.ndarray:
+        a, b = tips(st)
+        ang = math.degrees(math.atan2(b[1] - a[1], b[0] - a[0]))
+        return move(lay.linkage_x_mm + lay.link_thickness_mm + fit.clearance_mm, a[0], a[1]) @ rot_x(ang)
+
+    add("coupler_link", "coupler_link", built["coupler_link"], "coupler", coupler)
+
+    # servos on the cheeks, their horn adapters, and the pins they turn
+    servo = vitamins.servo_body(design)
+    adapter = horn_adapter_dims(design)
+    above_tabs = s.body_height_mm - s.tab_height_mm - s.tab_thickness_mm
+    group_of = {"servo_inducer": "inducer", "servo_compensation_left": "compensation_left",
+                "servo_compensation_right": "compensation_right"}
+    adapter_inner_x = {}
+    for name, mount in lay.servo_mounts.items():
+        py, pz = mount["pivot"]
+        if mount["side"] == "right":
+            outer, inward = lay.right_cheek_outer_x_mm, -1.0
+        else:
+            outer, inward = lay.left_cheek_outer_x_mm, 1.0
+        bottom_x = outer - inward * (s.tab_height_mm + s.tab_thickness_mm)
+        z_axis = np.array([inward, 0.0, 0.0])
+        x_axis = np.array([0.0, 1.0, 0.0])
+        add(name, None, servo, STATIC, frame_from_columns(x_axis, np.cross(z_axis, x_axis), z_axis, (bottom_x, py, pz)))
+        top_x = outer + inward * above_tabs
+        turn = AXIS_Z_TO_MINUS_X if inward < 0 else AXIS_Z_TO_X
+        suffix = name.removeprefix("servo_")
+        add(f"servo_horn_adapter_{suffix}", "servo_horn_adapter", built["servo_horn_adapter"], group_of[name],
+            move(top_x, py, pz) @ turn)
+        adapter_inner_x[name] = top_x + inward * adapter.length_mm
+    pin_d = lay.pin_diameter_mm
+    sy, sz = lay.support_pivot
+    right_end = adapter_inner_x["servo_inducer"] + (adapter.pin_depth_mm - 0.5)
+    add("support_pin", None, vitamins.rod(design, "support_pin", pin_d, lay.left_cheek_outer_x_mm + 0.5, right_end,
+                                          0.0, 0.0), "inducer",
+        move(0, sy, sz))
+    by, bz = lay.bonding_pivot
+    add("bonding_pin", None, vitamins.rod(design, "bonding_pin", pin_d, lay.left_cheek_outer_x_mm + 0.5,
+                                          lay.right_cheek_outer_x_mm - 0.5, 0.0, 0.0), "bonding",
+        move(0, by, bz))
+    cy, cz = lay.compensation_pivot
+    w = design.compensation_arm.pad_width_mm
+    left_start = adapter_inner_x["servo_compensation_left"] - (adapter.pin_depth_mm - 0.5)
+    add("compensation_pin_left", None, vitamins.rod(design, "compensation_pin_left", pin_d, left_start,
+                                                    -x_t + w / 2 - 0.5, 0.0, 0.0), "compensation_left",
+        move(0, cy, cz))
+    right_stop = adapter_inner_x["servo_compensation_right"] + (adapter.pin_depth_mm - 0.5)
+    add("compensation_pin_right", None, vitamins.rod(design, "compensation_pin_right", pin_d, x_t - w / 2 + 0.5,
+                                                     right_stop, 0.0, 0.0), "compensation_right",
+        move(0, cy, cz))
+    # roller shafts
+    shaft_d = design.rollers.shaft_diameter_mm
+    add("shaft_idler", None, vitamins.rod(design, "shaft_idler", shaft_d, lay.left_cheek_outer_x_mm + 0.5,
+                                          lay.right_cheek_outer_x_mm - 0.5, 0.0, zl), STATIC, np.eye(4))
+    add("shaft_driven", None, vitamins.rod(design, "shaft_driven", shaft_d,
+                                           lay.roller_x0_mm + d.body_length_mm / 2 + 0.5,
+                                           lay.right_cheek_outer_x_mm - 0.5, 0.0, zu), STATIC, np.eye(4))
+    # the roller motor and its clamp on the left cheek
+    add("roller_motor", None, vitamins.roller_motor(design), STATIC,
+        frame_from_columns((0, 1, 0), (0, 0, 1), (1, 0, 0), (lay.left_cheek_inner_x_mm, 0.0, zu)))
+    add("motor_clamp", "motor_clamp", built["motor_clamp"], STATIC,
+        frame_from_columns((0, 1, 0), (0, 0, 1), (1, 0, 0), (lay.left_cheek_outer_x_mm, 0.0, zu)))
+    for side, sgn in (("left", -1), ("right", 1)):
+        add(f"tape_guide_{side}", "tape_guide", built["tape_guide"], STATIC,
+            move(sgn * x_t, lay.tape_guide_y_mm, lay.plate_top_z_mm))
+    return Assembly(design, lay, inst)
+
+
+def states() -> tuple[State, ...]:
+    return STATES

@@ -1,0 +1,173 @@
+"""``vinedesign check``: collisions and gaps in every state of the wrinkle cycle, and the fold lift.
+
+For each state every pair of instances whose bounding boxes come within ``GAP_SEARCH_MM`` is
+examined with the mesh kernel:
+
+* a **collision** is an intersection of more than ``COLLISION_MM3`` (pairs in
+  :data:`~vinedesign.assembly.assemble.CONTACTS` touch or overlap by design and are reported
+  apart, as contacts);
+* for pairs that **move relative to each other** (different motion groups, at least one not
+  static) the smallest gap up to ``GAP_SEARCH_MM`` is measured.
+
+Static pairs are the same in every state, so they are measured once. The support arms' tip lift
+above the nip plane in each state is measured on the posed mesh: the highest vertex of the arm's
+bar beyond its hub, which is the top-face tip corner -- the fold the mechanism lifts, to compare
+with :func:`vinedesign.model.fold.support_arm_tip_lift_mm`.
+"""
+
+from __future__ import annotations
+
+import itertools
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from vinedesign.assembly.assemble import CONTACTS, STATIC, Assembly, assemble
+from vinedesign.assembly.layout import STATES, State
+from vinedesign.design import Design
+from vinedesign.kernel import Solid
+
+COLLISION_MM3 = 1e-3
+GAP_SEARCH_MM = 10.0
+
+
+@dataclass
+class Collision:
+    state: str
+    a: str
+    b: str
+    volume_mm3: float
+
+
+@dataclass
+class Gap:
+    state: str
+    a: str
+    b: str
+    gap_mm: float
+
+
+@dataclass
+class StateReport:
+    state: State
+    collisions: list[Collision] = field(default_factory=list)
+    contacts: list[Collision] = field(default_factory=list)
+    gaps: list[Gap] = field(default_factory=list)
+    tip_lift_mm: float = float("nan")
+
+
+@dataclass
+class AssemblyReport:
+    design_hash: str
+    states: list[StateReport]
+
+    @property
+    def collisions(self) -> list[Collision]:
+        return [c for s in self.states for c in s.collisions]
+
+    @property
+    def ok(self) -> bool:
+        return not self.collisions
+
+    @property
+    def min_gap_mm(self) -> float:
+        gaps = [g.gap_mm for s in self.states for g in s.gaps]
+        return min(gaps) if gaps else float("inf")
+
+    @property
+    def tip_lift_mm(self) -> float:
+        """Support-arm tip lift in the fully induced state."""
+        return max(s.tip_lift_mm for s in self.states)
+
+    def as_dict(self) -> dict:
+        return {
+            "design_hash": self.design_hash,
+            "ok": self.ok,
+            "min_gap_mm": self.min_gap_mm,
+            "support_arm_tip_lift_mm": self.tip_lift_mm,
+            "states": [{
+                "state": s.state.name,
+                "description": s.state.description,
+                "support_arm_tip_lift_mm": s.tip_lift_mm,
+                "collisions": [{"a": c.a, "b": c.b, "volume_mm3": c.volume_mm3} for c in s.collisions],
+                "contacts": [{"a": c.a, "b": c.b, "volume_mm3": c.volume_mm3,
+                              "reason": CONTACTS[frozenset({c.a, c.b})]} for c in s.contacts],
+                "smallest_gaps": [{"a": g.a, "b": g.b, "gap_mm": g.gap_mm} for g in s.gaps],
+            } for s in self.states],
+        }
+
+
+def _boxes_near(a: tuple[np.ndarray, np.ndarray], b: tuple[np.ndarray, np.ndarray], margin: float) -> bool:
+    return bool(np.all(a[0] - margin <= b[1]) and np.all(b[0] - margin <= a[1]))
+
+
+def measure_tip_lift_mm(arm: Solid, pivot_yz: tuple[float, float], hub_radius: float) -> float:
+    """Highest z of the posed support arm's vertices farther from the pivot axis than its hub."""
+    verts, _ = arm.arrays()
+    r = np.hypot(verts[:, 1] - pivot_yz[0], verts[:, 2] - pivot_yz[1])
+    return float(verts[r > hub_radius + 1e-6, 2].max())
+
+
+def check_assembly(design: Design, assembly: Assembly | None = None, keep_gaps: int = 5) -> AssemblyReport:
+    """Check every state; ``keep_gaps`` smallest relative-motion gaps are kept per state."""
+    from vinedesign.parts.support_arm import support_arm_dims
+
+    asm = assembly or assemble(design)
+    groups = {i.name: i.group for i in asm.instances}
+    static_cache: dict[frozenset, tuple[float, float | None]] = {}
+    hub_r = support_arm_dims(design).hub_radius_mm
+    reports = []
+    for st in STATES:
+        posed = asm.posed(st)
+        boxes = {n: s.bounds for n, s in posed.items()}
+        rep = StateReport(st)
+        gaps: list[Gap] = []
+        for a, b in itertools.combinations(posed, 2):
+            if not _boxes_near(boxes[a], boxes[b], GAP_SEARCH_MM):
+                continue
+            key = frozenset({a, b})
+            moving = groups[a] != groups[b] and (groups[a] != STATIC or groups[b] != STATIC)
+            both_static = groups[a] == STATIC and groups[b] == STATIC
+            if both_static and key in static_cache:
+                vol, gap = static_cache[key]
+            else:
+                vol = 0.0
+                if _boxes_near(boxes[a], boxes[b], 0.0):
+                    try:
+                        vol = posed[a].intersection(posed[b], step="collision").volume
+                    except Exception:  # the kernel reports an empty intersection as an error: no overlap
+                        vol = 0.0
+                gap = posed[a].min_gap(posed[b], GAP_SEARCH_MM) if moving and vol <= COLLISION_MM3 else None
+                if both_static:
+                    static_cache[key] = (vol, gap)
+            if vol > COLLISION_MM3:
+                (rep.contacts if key in CONTACTS else rep.collisions).append(Collision(st.name, a, b, vol))
+            elif gap is not None and gap < GAP_SEARCH_MM and key not in CONTACTS:
+                gaps.append(Gap(st.name, a, b, gap))
+        rep.gaps = sorted(gaps, key=lambda g: g.gap_mm)[:keep_gaps]
+        rep.tip_lift_mm = max(measure_tip_lift_mm(posed[f"support_arm_{s}"], asm.layout.support_pivot, hub_r)
+                              for s in ("left", "right"))
+        reports.append(rep)
+    return AssemblyReport(design.hash, reports)
+
+
+def format_report(report: AssemblyReport, predicted_lift_mm: float | None = None) -> str:
+    lines = []
+    for s in report.states:
+        status = "ok" if not s.collisions else f"{len(s.collisions)} COLLISION(S)"
+        lines.append(f"{s.state.name:<20} {status:<16} tip lift {s.tip_lift_mm:7.3f} mm"
+                     f"   ({s.state.description})")
+        for c in s.collisions:
+            lines.append(f"    collision  {c.a} x {c.b}: overlap {c.volume_mm3:.3f} mm^3")
+        for c in s.contacts:
+            lines.append(f"    contact    {c.a} x {c.b}: {c.volume_mm3:.3f} mm^3 ({CONTACTS[frozenset({c.a, c.b})]})")
+        for g in s.gaps:
+            lines.append(f"    gap        {g.a} - {g.b}: {g.gap_mm:.3f} mm")
+    lines.append(f"fold lift of the support-arm tips (induced, measured on the mesh): {report.tip_lift_mm:.3f} mm"
+                 + (f"; kinematic model: {predicted_lift_mm:.3f} mm" if predicted_lift_mm is not None else ""))
+    lines.append("no collisions in any state" if report.ok else
+                 f"{len(report.collisions)} collision(s): the design does not work as drawn")
+    if math.isfinite(report.min_gap_mm):
+        lines.append(f"smallest gap between parts that move relative to each other: {report.min_gap_mm:.3f} mm")
+    return "\n".join(lines)

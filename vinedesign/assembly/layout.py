@@ -1,0 +1,275 @@
+"""Where everything sits: the end-device layout, derived from the design (pure math, no meshes).
+
+World frame (docs/design-file.md): the flat tube lies in the nip plane z = 0 and travels along +y
+through the nip line (the x axis); the roller axes run along x at y = 0, z = +/- C / 2 (driven
+roller on top); the uninflated side, where the wrinkle is made, is y < 0.
+
+Each part is built in its own frame and placed by a 4x4 matrix computed here, from the part's
+derived sizes and named frames, never from copied numbers:
+
+* rollers, gears, sleeves: their ``shaft_axis`` frame (local +z) onto the world x axis, body
+  centred on x = 0;
+* support arms, bonding arms, compensation arms, cranks: their ``pivot`` frame (local x axis)
+  onto their pivot axis, turned about x by the state's angle;
+* the frame's two cheeks stand beyond the roller ends (the motor side leaves the motor shaft's
+  spare length as a gap; the gear side a clearance gap) and carry every bore and pocket on the
+  axes computed here.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from vinedesign.design import Design
+from vinedesign.errors import DesignError, Problem
+from vinedesign.model import fold, linkage
+
+
+def rot_x(deg: float) -> np.ndarray:
+    """4x4 rotation about +x by ``deg`` (counter-clockwise seen from +x: +y turns towards +z)."""
+    c, s = math.cos(math.radians(deg)), math.sin(math.radians(deg))
+    m = np.eye(4)
+    m[1, 1], m[1, 2], m[2, 1], m[2, 2] = c, -s, s, c
+    return m
+
+
+def rot_y(deg: float) -> np.ndarray:
+    c, s = math.cos(math.radians(deg)), math.sin(math.radians(deg))
+    m = np.eye(4)
+    m[0, 0], m[0, 2], m[2, 0], m[2, 2] = c, s, -s, c
+    return m
+
+
+def rot_z(deg: float) -> np.ndarray:
+    c, s = math.cos(math.radians(deg)), math.sin(math.radians(deg))
+    m = np.eye(4)
+    m[0, 0], m[0, 1], m[1, 0], m[1, 1] = c, -s, s, c
+    return m
+
+
+def move(x: float, y: float, z: float) -> np.ndarray:
+    m = np.eye(4)
+    m[:3, 3] = (x, y, z)
+    return m
+
+
+#: local +z (a roller's or gear's shaft axis) onto world +x
+AXIS_Z_TO_X = rot_y(90.0)
+#: local +z onto world -x (for parts facing the other way)
+AXIS_Z_TO_MINUS_X = rot_y(-90.0)
+
+
+@dataclass(frozen=True)
+class State:
+    """One pose of the wrinkle cycle.
+
+    ``stroke`` is the inducer servo's stroke (0 standby, 1 full: support arms rotated by
+    ``wrinkle_inducer.rotation_deg`` and, through the linkage, the bonding arm pressed);
+    ``compensate_left`` / ``compensate_right`` say which compensation arm is pressed.
+    """
+
+    name: str
+    stroke: float
+    compensate_left: bool
+    compensate_right: bool
+    description: str
+
+
+#: The wrinkle cycle. A wrinkle on the right side is made with the LEFT tape pre-attached by the
+#: left compensation arm (the paper's Step 1), then induced and bonded (Step 2: one servo, so the
+#: support arms' full rotation and the bonding arm's press are one pose), then retracted (Step 3).
+STATES: tuple[State, ...] = (
+    State("standby", 0.0, False, False, "every arm at rest"),
+    State("compensation_left", 0.0, True, False, "left compensation arm presses the left tape (right wrinkle next)"),
+    State("compensation_right", 0.0, False, True, "right compensation arm presses the right tape (left wrinkle next)"),
+    State("inducing", 0.5, True, False, "servo half-way: support arms half-raised, bonding arm half-way"),
+    State("induced_right", 1.0, True, False, "support arms rotated, bonding arm pressed; left tape compensated"),
+    State("induced_left", 1.0, False, True, "support arms rotated, bonding arm pressed; right tape compensated"),
+    State("retracted", 0.0, False, False, "arms back at rest; the roller advances the wrinkle"),
+)
+
+
+def state(name: str) -> State:
+    for s in STATES:
+        if s.name == name:
+            return s
+    raise KeyError(f"unknown state '{name}'; states: {', '.join(s.name for s in STATES)}")
+
+
+@dataclass(frozen=True)
+class Layout:
+    """Derived positions of the end-device (mm, deg)."""
+
+    design: Design
+    # rollers
+    centre_distance_mm: float
+    rubber_radius_mm: float
+    roller_body_length_mm: float
+    roller_total_length_mm: float
+    roller_x0_mm: float  # motor end of both rollers
+    motor_gap_mm: float  # motor gearbox face to the driven roller's end
+    end_gap_mm: float  # gear face to the right cheek
+    # frame
+    cheek_thickness_mm: float
+    left_cheek_inner_x_mm: float
+    right_cheek_inner_x_mm: float
+    frame_y_mm: tuple[float, float]
+    frame_z_mm: tuple[float, float]
+    plate_thickness_mm: float
+    # mechanism
+    tape_x_mm: float
+    pin_diameter_mm: float
+    support_pivot: tuple[float, float]
+    bonding_pivot: tuple[float, float]
+    compensation_pivot: tuple[float, float]
+    linkage_x_mm: float
+    link_thickness_mm: float
+    support_crank_mm: float
+    bonding_crank_mm: float
+    bonding_pressed_psi_deg: float
+    tape_guide_y_mm: float
+    tape_level_z_mm: float
+    servo_mounts: dict = field(default_factory=dict)
+
+    # -- rollers ----------------------------------------------------------------------------
+    @property
+    def driven_axis_z_mm(self) -> float:
+        return self.centre_distance_mm / 2.0
+
+    @property
+    def idler_axis_z_mm(self) -> float:
+        return -self.centre_distance_mm / 2.0
+
+    @property
+    def gear_x_mm(self) -> float:
+        """Inner face of the side gears (the hub start)."""
+        return self.roller_x0_mm + self.roller_body_length_mm
+
+    @property
+    def left_cheek_outer_x_mm(self) -> float:
+        return self.left_cheek_inner_x_mm - self.cheek_thickness_mm
+
+    @property
+    def right_cheek_outer_x_mm(self) -> float:
+        return self.right_cheek_inner_x_mm + self.cheek_thickness_mm
+
+    @property
+    def plate_top_z_mm(self) -> float:
+        return self.frame_z_mm[0] + self.plate_thickness_mm
+
+    def roller_placement(self, axis_z: float) -> np.ndarray:
+        """Roller frame ``shaft_axis`` (local +z from the motor end) onto the world."""
+        return move(self.roller_x0_mm, 0.0, axis_z) @ AXIS_Z_TO_X
+
+    # -- poses -------------------------------------------------------------------------------
+    def support_arm_angle_deg(self, stroke: float) -> float:
+        wi = self.design.wrinkle_inducer
+        return wi.rest_angle_deg + stroke * wi.rotation_deg
+
+    def bonding_rotation_deg(self, stroke: float) -> float:
+        """Clockwise rotation of the bonding shaft from standby, through the linkage."""
+        delta = stroke * self.design.wrinkle_inducer.rotation_deg
+        return linkage.bonding_rotation_deg(delta, self.support_pivot, self.bonding_pivot,
+                                            self.support_crank_mm, self.bonding_crank_mm)
+
+    def bonding_arm_angle_deg(self, stroke: float) -> float:
+        """Direction of the bonding arm (counter-clockwise from +y): it points upstream, rising by psi."""
+        psi_standby = self.bonding_pressed_psi_deg - self.design.bonding_arm.rotation_deg
+        return 180.0 - (psi_standby + self.bonding_rotation_deg(stroke))
+
+    def compensation_angle_deg(self, pressed: bool) -> float:
+        """Compensation arms point downstream; pressing turns them clockwise (pad down)."""
+        return -self.design.compensation_arm.rotation_deg if pressed else 0.0
+
+    def pivot_placement(self, x: float, pivot: tuple[float, float], angle_deg: float) -> np.ndarray:
+        return move(x, pivot[0], pivot[1]) @ rot_x(angle_deg)
+
+    def support_arm_tip(self, stroke: float) -> np.ndarray:
+        """World (y, z) of the support arm's top-face tip corner."""
+        a = math.radians(self.support_arm_angle_deg(stroke))
+        L = self.design.wrinkle_inducer.support_arm_length_mm
+        return np.array([self.support_pivot[0] + L * math.cos(a), self.support_pivot[1] + L * math.sin(a)])
+
+
+def _servo_mount(design: Design, side: str, pivot: tuple[float, float]) -> dict:
+    """A servo on the outer face of a cheek, its output coaxial with ``pivot`` and pointing inwards.
+
+    Along the servo's own axis (from body bottom towards the output) the tabs' top faces rest on
+    the cheek's outer face; the body's length runs along +y with the output ``shaft_offset_mm``
+    from its upstream end.
+    """
+    s = design.servo
+    return {"side": side, "pivot": pivot,
+            "inward": 1.0 if side == "left" else -1.0,
+            "body_y_mm": (pivot[0] - s.shaft_offset_mm, pivot[0] - s.shaft_offset_mm + s.body_length_mm)}
+
+
+def layout(design: Design) -> Layout:
+    """Compute the layout; a design whose linkage cannot work is a :class:`DesignError`."""
+    from vinedesign.parts.roller import roller_dims
+
+    r, fit, fr, wi, ba, ca = (design.rollers, design.print_fit, design.frame, design.wrinkle_inducer,
+                              design.bonding_arm, design.compensation_arm)
+    d = roller_dims(design)
+    motor_gap = design.roller_motor.shaft_length_mm - r.motor_coupling_depth_mm
+    end_gap = max(1.0, 2.0 * fit.clearance_mm)
+    x0 = -d.body_length_mm / 2.0
+    cheek_t = max(fr.wall_mm, design.frame.bearing_width_mm + fit.min_wall_mm,
+                  design.servo.body_height_mm - design.servo.tab_height_mm - design.servo.tab_thickness_mm
+                  + design.servo.spline_length_mm + fit.min_wall_mm)
+    left_in = x0 - motor_gap
+    right_in = x0 + d.total_length_mm + end_gap
+    rubber_r = d.rubber_outer_diameter_mm / 2.0
+    support_pivot = (wi.pivot_y_mm, wi.pivot_z_mm)
+    bonding_pivot = (ba.pivot_y_mm, ba.pivot_z_mm)
+    comp_pivot = (ca.pivot_y_mm, ca.pivot_z_mm)
+    problems = []
+    if abs(ba.pivot_z_mm) >= ba.length_mm:
+        problems.append(Problem("bonding_arm.pivot_z_mm", ba.pivot_z_mm,
+                                "the bonding arm presses its pad up to the nip plane, so its pivot must lie "
+                                "closer to that plane than the arm is long",
+                                f"|pivot_z_mm| < bonding_arm.length_mm ({ba.length_mm:g})"))
+    psi_pressed = math.degrees(math.asin(max(-1.0, min(1.0, -ba.pivot_z_mm / ba.length_mm))))
+    try:
+        c_b = linkage.solve_bonding_crank_mm(support_pivot, bonding_pivot, ba.linkage_crank_mm,
+                                             wi.rotation_deg, ba.rotation_deg)
+    except ValueError as exc:
+        problems.append(Problem("bonding_arm.linkage_crank_mm", ba.linkage_crank_mm,
+                                f"the coupler linkage cannot turn the bonding arm {ba.rotation_deg:g} deg while the "
+                                f"support arms turn {wi.rotation_deg:g} deg ({exc})",
+                                "a crank and pivots for which the coupler reaches over the whole stroke, "
+                                "e.g. bonding_arm.rotation_deg close to wrinkle_inducer.rotation_deg"))
+        c_b = float("nan")
+    if problems:
+        raise DesignError(problems, design.source)
+    tape_x = float(fold.support_arm_x_mm(design.tube.flat_width_mm, design.tape.angle_deg))
+    half_tube = design.tube.flat_width_mm / 2.0
+    link_t = max(2.0 * fit.min_wall_mm, 3.0)
+    # cranks and coupler between the tube's edge and the right cheek
+    linkage_x = half_tube + (right_in - half_tube) / 2.0 - link_t
+    servo_h = design.servo.tab_span_mm / 2.0
+    y_min = min(ca.pivot_y_mm - design.servo.shaft_offset_mm - servo_h, wi.pivot_y_mm - servo_h) - 30.0
+    y_max = rubber_r + fr.wall_mm
+    z_top = max(d.centre_distance_mm / 2 + rubber_r, ca.pivot_z_mm + design.servo.body_width_mm / 2) + fr.wall_mm
+    z_bottom = -d.centre_distance_mm / 2 - rubber_r - 2.0 - fr.wall_mm
+    tape_level = wi.pivot_z_mm - wi.support_arm_thickness_mm - fit.clearance_mm
+    servos = {
+        "servo_inducer": _servo_mount(design, "right", support_pivot),
+        "servo_compensation_left": _servo_mount(design, "left", comp_pivot),
+        "servo_compensation_right": _servo_mount(design, "right", comp_pivot),
+    }
+    return Layout(
+        design=design, centre_distance_mm=r.centre_distance_mm, rubber_radius_mm=rubber_r,
+        roller_body_length_mm=d.body_length_mm, roller_total_length_mm=d.total_length_mm, roller_x0_mm=x0,
+        motor_gap_mm=motor_gap, end_gap_mm=end_gap, cheek_thickness_mm=cheek_t,
+        left_cheek_inner_x_mm=left_in, right_cheek_inner_x_mm=right_in,
+        frame_y_mm=(y_min, y_max), frame_z_mm=(z_bottom, z_top), plate_thickness_mm=fr.wall_mm,
+        tape_x_mm=tape_x, pin_diameter_mm=fr.fastener_diameter_mm,
+        support_pivot=support_pivot, bonding_pivot=bonding_pivot, compensation_pivot=comp_pivot,
+        linkage_x_mm=linkage_x, link_thickness_mm=link_t, support_crank_mm=ba.linkage_crank_mm,
+        bonding_crank_mm=c_b, bonding_pressed_psi_deg=psi_pressed,
+        tape_guide_y_mm=y_min + fr.wall_mm + 10.0, tape_level_z_mm=tape_level, servo_mounts=servos,
+    )

@@ -1,0 +1,28 @@
+"""The bonding arms (two, one under each tape): they press the tape onto the fold.
+
+The paper: "The bonding arm is placed beneath the outer face to control the adhesion between
+the tube and the tape ... the bonding arm compresses inward to secure the wrinkle in place."
+Each arm points upstream from its pivot (downstream of the fold, just before the lower roller);
+its pad face (the face line, on top when placed) rises to the nip plane when pressed. It turns
+opposite to the support arms, driven from the same servo by the coupler linkage
+(:mod:`vinedesign.model.linkage`).
+"""
+
+from __future__ import annotations
+
+from vinedesign.design import Design
+from vinedesign.kernel import Kernel, Solid
+from vinedesign.parts.pivot_bar import PivotBarDims, build_pivot_bar, pivot_bar_dims
+
+PART = "bonding_arm"
+
+
+def bonding_arm_dims(design: Design) -> PivotBarDims:
+    b = design.bonding_arm
+    # body on local +z: placed pointing upstream (turned ~180 deg about x) the body hangs below the pad face
+    return pivot_bar_dims(b.length_mm, b.width_mm, b.thickness_mm, +1, design.frame.fastener_diameter_mm,
+                          design.print_fit.clearance_mm, design.print_fit.min_wall_mm)
+
+
+def build(design: Design) -> Solid:
+    return build_pivot_bar(Kernel(PART, design.print_fit.chord_error_mm), bonding_arm_dims(design))

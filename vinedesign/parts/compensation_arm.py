@@ -1,0 +1,28 @@
+"""The compensation arms (one per tape): they press a tape onto the tube before a wrinkle.
+
+The paper: "When creating a directional turn, the compensation mechanism first activates on the
+non-wrinkle side ... A dedicated control arm presses down to bond the tape directly to the tube
+surface along its natural path before any wrinkle is formed." Either side can be the wrinkle
+side, so there is one arm per tape, each on its own servo. Each arm points downstream from its
+pivot above the tube; pressing turns it clockwise (seen from +x) so its pad face, the underside,
+comes down onto the tube over its tape.
+"""
+
+from __future__ import annotations
+
+from vinedesign.design import Design
+from vinedesign.kernel import Kernel, Solid
+from vinedesign.parts.pivot_bar import PivotBarDims, build_pivot_bar, pivot_bar_dims
+
+PART = "compensation_arm"
+
+
+def compensation_arm_dims(design: Design) -> PivotBarDims:
+    c = design.compensation_arm
+    return pivot_bar_dims(c.length_mm, c.pad_width_mm, c.thickness_mm, +1, design.frame.fastener_diameter_mm,
+                          design.print_fit.clearance_mm, design.print_fit.min_wall_mm)
+
+
+def build(design: Design) -> Solid:
+    """Pad face in z = 0 through the pivot axis, body above."""
+    return build_pivot_bar(Kernel(PART, design.print_fit.chord_error_mm), compensation_arm_dims(design))

@@ -1,0 +1,71 @@
+"""The shared shape of every pivoted arm: a bar with a hub on its pivot axis.
+
+Local frame (the arm's ``pivot`` frame): the pivot axis is the local x axis; the bar runs along
++y from the pivot to its tip; its *face line* (the top face of a support arm, the pad face of a
+bonding or compensation arm) is the plane z = 0 and contains the pivot axis; the bar's body lies
+on one side of it (``body_side`` -1: below, +1: above). The hub, a cylinder about the pivot axis,
+carries the pin bore (pin plus the fit clearance, circumscribed). Frames: ``pivot`` (identity)
+and ``tip`` (the face-line tip corner, at y = length).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from vinedesign.kernel import Kernel, Solid
+
+#: maps a (u, v) outline extruded along w onto (x = w, y = u, z = v)
+YZ_PLANE = np.array([[0, 0, 1, 0], [1, 0, 0, 0], [0, 1, 0, 0], [0, 0, 0, 1]], dtype=float)
+
+
+@dataclass(frozen=True)
+class PivotBarDims:
+    length_mm: float
+    width_mm: float
+    thickness_mm: float
+    body_side: int
+    pin_bore_diameter_mm: float
+    hub_radius_mm: float
+
+    def frames(self) -> dict[str, np.ndarray]:
+        tip = np.eye(4)
+        tip[1, 3] = self.length_mm
+        return {"pivot": np.eye(4), "tip": tip}
+
+
+def pivot_bar_dims(length, width, thickness, body_side, pin_diameter, clearance, min_wall) -> PivotBarDims:
+    bore = pin_diameter + 2.0 * clearance
+    return PivotBarDims(length, width, thickness, body_side, bore, bore / 2.0 + max(min_wall, 1.5))
+
+
+def build_pivot_bar(k: Kernel, d: PivotBarDims) -> Solid:
+    z0 = -d.thickness_mm if d.body_side < 0 else 0.0
+    bar = k.box((d.width_mm, d.length_mm, d.thickness_mm), step="bar").translate((-d.width_mm / 2, 0.0, z0))
+    hub = k.cylinder(d.hub_radius_mm, d.width_mm, step="hub", center=True).rotate((0, 90, 0))
+    bore = k.hole(d.pin_bore_diameter_mm / 2, d.width_mm + 2.0, step="pin bore", center=True).rotate((0, 90, 0))
+    return bar.union(hub, step="join hub").difference(bore, step="cut pin bore")
+
+
+def stadium(length: float, radius: float, chord_error: float) -> np.ndarray:
+    """Outline (u, v) of a slot shape from (0, 0) to (length, 0) with round ends of ``radius``."""
+    import math
+
+    from vinedesign.kernel import arc_points
+
+    right = arc_points(radius, -math.pi / 2, math.pi / 2, chord_error) + np.array([length, 0.0])
+    left = arc_points(radius, math.pi / 2, 3 * math.pi / 2, chord_error)
+    return np.vstack([right, left])
+
+
+def build_link_plate(k: Kernel, length: float, radius: float, thickness: float, hole_radii: tuple[float, float],
+                     step: str) -> Solid:
+    """A flat link in the local (y, z) plane, x in [0, thickness], holes at y = 0 and y = length."""
+    plate = k.extrude([stadium(length, radius, k.chord_error_mm)], thickness, step=step).transform(YZ_PLANE)
+    holes = []
+    for r, y in zip(hole_radii, (0.0, length)):
+        if r > 0:
+            holes.append(k.hole(r, thickness + 2.0, step=f"{step} hole", center=True).rotate((0, 90, 0)).translate(
+                (thickness / 2, y, 0.0)))
+    return plate.difference(*holes, step=f"{step} holes") if holes else plate

@@ -1,0 +1,28 @@
+"""The wrinkle inducer's support arms (two, identical, at the tapes' positions).
+
+The paper: "two support arms on the left and right sides ... the support arms lift the
+uninflated portion of the tube off the roller surface". Each arm lies between the tube and its
+tape; the tube rests on the arm's top face, whose tip corner lifts the fold: its height above
+the nip plane in the induced state is the model's ``support_arm_tip_lift_mm``
+(:mod:`vinedesign.model.fold`), measured on the posed mesh by ``vinedesign check``.
+"""
+
+from __future__ import annotations
+
+from vinedesign.design import Design
+from vinedesign.kernel import Kernel, Solid
+from vinedesign.parts.pivot_bar import PivotBarDims, build_pivot_bar, pivot_bar_dims
+
+PART = "support_arm"
+
+
+def support_arm_dims(design: Design) -> PivotBarDims:
+    wi = design.wrinkle_inducer
+    return pivot_bar_dims(wi.support_arm_length_mm, wi.support_arm_width_mm, wi.support_arm_thickness_mm, -1,
+                          design.frame.fastener_diameter_mm, design.print_fit.clearance_mm,
+                          design.print_fit.min_wall_mm)
+
+
+def build(design: Design) -> Solid:
+    """Top face in z = 0 through the pivot axis, body below, tip at +y."""
+    return build_pivot_bar(Kernel(PART, design.print_fit.chord_error_mm), support_arm_dims(design))
