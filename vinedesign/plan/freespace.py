@@ -37,6 +37,9 @@ from vinedesign.plan.geometry import (
     wrap_deg,
 )
 
+#: Free-space planning gives up (reason ``no_path``) after this many cheapest words all touch
+#: themselves: such goals sit inside a loop of the body and are not worth the enumeration.
+MAX_SELF_CONTACT_REJECTIONS = 64
 #: Words whose exact cost is computed per numpy batch.
 _BATCH = 48
 
@@ -279,7 +282,7 @@ def plan_free_space(problem, *, accept: Callable[[GrowthPath], bool] | None = No
             max_turns=max_turns, goal_heading_deg=problem.goal_heading_deg,
             heading_tol_deg=problem.heading_tolerance_deg, initial_streak=problem.initial_streak,
             turn_weight_mm=problem.turn_weight_mm, streak_weight_mm=problem.streak_weight_mm,
-            accept=no_self_contact)
+            accept=no_self_contact, max_accept_calls=MAX_SELF_CONTACT_REJECTIONS)
 
     path, info = attempt(problem.turn_cap)
     if path is not None:

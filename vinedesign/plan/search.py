@@ -42,7 +42,7 @@ from vinedesign.plan.geometry import (
 from vinedesign.plan.maps import InflatedMap
 
 #: Run lengths tried at each expansion, in units of the spacing, added to the run's lower bound.
-LENGTH_STEPS = (0.0, 0.5, 1.0, 2.0, 4.0, 7.0, 12.0)
+LENGTH_STEPS = (0.0, 1.0, 2.5, 5.0, 9.0)
 
 
 class GeodesicHeuristic:
@@ -131,12 +131,12 @@ class GeodesicHeuristic:
 
 
 class _Node:
-    __slots__ = ("xy", "heading", "streak", "turns", "g", "parent", "run_mm", "side", "angle", "points", "shot_done")
+    __slots__ = ("xy", "heading", "streak", "turns", "g", "parent", "run_mm", "side", "angle", "points", "stage")
 
     def __init__(self, xy, heading, streak, turns, g, parent, run_mm, side, angle, points):
         self.xy, self.heading, self.streak, self.turns, self.g = xy, heading, streak, turns, g
         self.parent, self.run_mm, self.side, self.angle, self.points = parent, run_mm, side, angle, points
-        self.shot_done = False
+        self.stage = 0   # 0: straight-line bound, 1: geodesic bound, 2: shot tried (free-space bound)
 
 
 def _prefix(node: _Node) -> tuple[list[str], list[float], list[float]]:
@@ -176,10 +176,10 @@ def _shoot(node: _Node, problem, imap: InflatedMap, goal, lb_run: float, is_root
 
 def plan_search(problem, imap: InflatedMap, *, max_expansions: int = 4000, shot_tries: int = 4,
                 time_limit_s: float = 20.0, use_geodesic: bool = True, polish: bool = True,
-                suboptimality: float = 0.0) -> GrowthPath:
+                suboptimality: float = 0.02) -> GrowthPath:
     """Shortest collision-free body from the start to the goal among ``imap``'s obstacles.
 
-    ``suboptimality`` (e.g. 0.01) stops the search once no open node can beat the best body by
+    ``suboptimality`` (default 2 %) stops the search once no open node can beat the best body by
     more than that fraction. Raises :class:`PlanInfeasible`: ``blocked`` when the search exhausts its budget without a
     clear body, ``turn_limit`` / ``heading_unreachable`` when even free space would not do.
     """
@@ -217,12 +217,22 @@ def plan_search(problem, imap: InflatedMap, *, max_expansions: int = 4000, shot_
         is_root = node.parent is None
         lb_run = problem.first_mm if is_root else s
 
-        if node.shot_done:
-            expansions += 1
-        else:
-            # --- shot: exact free-space closure from this node, checked against map and body;
-            # its free-space optimum also tightens the node's bound (lazy heuristic refinement)
-            node.shot_done = True
+        if node.stage == 0:
+            # lazy heuristic: the geodesic bound is computed only for nodes that reach the front
+            node.stage = 1
+            h_geo = heur(node.xy)
+            node_visible = h_geo <= float(np.hypot(*(node.xy - goal))) + 1e-6
+            if not (node_visible or is_root):
+                node.stage = 2   # the goal is hidden: a free-space shot would hit the obstacle
+            if node.g + h_geo > f + 1e-9:
+                counter += 1
+                heapq.heappush(open_heap, (node.g + h_geo, -node.turns, counter, node))
+                continue
+            f = max(f, node.g + h_geo)
+        if node.stage == 1:
+            # shot: exact free-space closure from this node, checked against map and body; its
+            # free-space optimum also tightens the node's bound
+            node.stage = 2
             shots += 1
             refined = _shoot(node, problem, imap, goal, lb_run, is_root, shot_tries)
             if refined is None:
@@ -238,10 +248,12 @@ def plan_search(problem, imap: InflatedMap, *, max_expansions: int = 4000, shot_
                     best_path = GrowthPath(start, tuple(sides) + shot.sides, tuple(angles) + shot.turn_angles_deg,
                                            _join_runs(runs, shot.lengths_mm), "optimal")
             f_new = max(f, node.g + free_cost)
-            if f_new < best_cost / (1.0 + suboptimality) - 1e-9:
-                counter += 1
-                heapq.heappush(open_heap, (f_new, -node.turns, counter, node))
-            continue
+            if f_new > f + 1e-9:
+                if f_new < best_cost / (1.0 + suboptimality) - 1e-9:
+                    counter += 1
+                    heapq.heappush(open_heap, (f_new, -node.turns, counter, node))
+                continue
+        expansions += 1
         prefix_pts = node.points
         if node.turns >= cap:
             continue
@@ -272,8 +284,8 @@ def plan_search(problem, imap: InflatedMap, *, max_expansions: int = 4000, shot_
                     if best_g.get(key, math.inf) <= g + 1e-9:
                         continue
                     best_g[key] = g
-                    h = heur(q)
-                    if g + h >= best_cost - 1e-9:
+                    h = float(np.hypot(q[0] - goal[0], q[1] - goal[1]))
+                    if g + h >= best_cost / (1.0 + suboptimality) - 1e-9:
                         continue
                     pts = np.vstack([prefix_pts, q[None, :]]) if run > EPS_MM else prefix_pts
                     child = _Node(q, heading, new_streak, node.turns + 1, g, node, run, side, angle, pts)

@@ -1,0 +1,104 @@
+"""Planning among obstacles: every body is checked independently with shapely."""
+
+import math
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings, strategies as st
+from shapely.geometry import LineString, Point
+
+from vinedesign.errors import InputError
+from vinedesign.plan import PlanInfeasible, PlanProblem, Pose, plan
+from vinedesign.plan.geometry import wrap_deg
+from vinedesign.plan.maps import load_map, random_map, shipped_maps
+
+
+def assert_body_clear(result, wmap):
+    """Independent check: shapely distances from the centreline to the raw polygons."""
+    p = result.problem
+    r = p.body_radius_mm
+    pts = result.path.points()
+    line = LineString(pts)
+    for k, obstacle in enumerate(wmap.obstacles):
+        assert line.distance(obstacle) >= r - 1e-6, f"body hits obstacle {k}"
+    if wmap.bounds is not None:
+        assert wmap.bounds.buffer(-r + 1e-6).covers(line), "body leaves the workspace"
+    # self: non-neighbouring segments at least one body width apart
+    segs = [LineString(pts[i:i + 2]) for i in range(len(pts) - 1)]
+    lengths = np.linalg.norm(np.diff(pts, axis=0), axis=1)
+    for i in range(len(segs)):
+        for j in range(i + 2, len(segs)):
+            if lengths[i + 1:j].sum() >= p.body_width_mm and lengths[i] > 0 and lengths[j] > 0:
+                assert segs[i].distance(segs[j]) >= p.body_width_mm - 1e-6
+
+
+def assert_program_valid(result):
+    p, path = result.problem, result.path
+    tip = path.tip()
+    assert math.hypot(tip.x_mm - p.goal_xy[0], tip.y_mm - p.goal_xy[1]) <= p.goal_tolerance_mm
+    if p.goal_heading_deg is not None:
+        assert abs(wrap_deg(tip.heading_deg - p.goal_heading_deg)) <= p.heading_tolerance_deg + 1e-9
+    assert all(v >= p.spacing_mm - 1e-9 for v in path.lengths_mm[1:-1])
+    assert path.turns <= p.turn_cap
+
+
+@settings(max_examples=10, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(st.integers(0, 10_000), st.floats(-60, 60), st.booleans())
+def test_random_maps_collision_free(seed, h0, with_heading):
+    rng = np.random.default_rng(seed)
+    start_xy, goal_xy = (200.0, 750.0), (2300.0, float(rng.uniform(300, 1200)))
+    wmap = random_map(rng, int(rng.integers(2, 6)), bounds=(0, 0, 2500, 1500), keep_clear=(start_xy, goal_xy),
+                      clear_radius_mm=180.0)
+    goal_heading = float(rng.uniform(-40, 40)) if with_heading else None
+    problem = PlanProblem(Pose(*start_xy, h0), goal_xy, goal_heading, goal_heading_tolerance_deg=21.44)
+    try:
+        result = plan(problem, wmap, search_options={"time_limit_s": 8.0})
+    except PlanInfeasible as exc:
+        assert exc.reason in ("blocked", "no_path")
+        return
+    assert_program_valid(result)
+    assert_body_clear(result, wmap)
+    assert result.min_clearance_mm >= -1e-6
+
+
+def test_shipped_map_detour_and_baseline():
+    wmap = load_map(shipped_maps()["clutter5"])
+    problem = PlanProblem(Pose(300, 300, 0), (3000, 1700))
+    best = plan(problem, wmap)
+    assert_program_valid(best)
+    assert_body_clear(best, wmap)
+    paper = plan(problem, wmap, planner="paper")
+    assert_body_clear(paper, wmap)
+    assert best.path.length_mm <= paper.path.length_mm + 1e-6
+    assert best.min_clearance_mm == pytest.approx(
+        min(LineString(best.path.points()).distance(o) for o in list(wmap.obstacles) + [wmap.bounds.boundary])
+        - problem.body_radius_mm, abs=1e-6)
+
+
+def test_wall_across_workspace_is_blocked():
+    from shapely.geometry import box
+
+    from vinedesign.plan.maps import WorkspaceMap
+    wmap = WorkspaceMap((box(900, -10, 1000, 1510),), box(0, 0, 2000, 1500))
+    with pytest.raises(PlanInfeasible) as exc:
+        plan(PlanProblem(Pose(200, 750, 0), (1800, 750)), wmap, search_options={"max_expansions": 300})
+    assert exc.value.reason == "blocked"
+
+
+def test_goal_or_start_inside_obstacle_is_input_error():
+    from shapely.geometry import box
+
+    from vinedesign.plan.maps import WorkspaceMap
+    wmap = WorkspaceMap((box(900, 600, 1100, 900),), None)
+    with pytest.raises(InputError, match="goal .* inside obstacle 0"):
+        plan(PlanProblem(Pose(0, 750, 0), (1000, 750)), wmap)
+    with pytest.raises(InputError, match="start .* inside obstacle 0"):
+        plan(PlanProblem(Pose(1110, 750, 0), (2000, 750)), wmap)   # 10 mm from the face: body overlaps
+
+
+def test_margin_increases_clearance():
+    wmap = load_map(shipped_maps()["clutter5"])
+    base = plan(PlanProblem(Pose(300, 300, 0), (3000, 1700)), wmap)
+    wide = plan(PlanProblem(Pose(300, 300, 0), (3000, 1700), margin_mm=40.0), wmap)
+    assert wide.min_clearance_mm >= 40.0 - 1e-6
+    assert base.min_clearance_mm >= 0.0
