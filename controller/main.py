@@ -308,7 +308,7 @@ class Device:
             raise P.ProtoError(21, "push a configuration first")
         self._idle("wrinkle")
         since, spacing = self.robot.since_wrinkle_mm, self.config[2]["min_wrinkle_spacing_mm"]
-        if since is not None and since < spacing - 1e-3:
+        if since is not None and since < spacing - self.config[2]["mm_per_count"]:
             raise P.ProtoError(29, "%.1f mm fed since the last wrinkle; grow at least %.1f mm more"
                                % (since, spacing - since))
         self.robot.start("live", [("wrinkle", side)])

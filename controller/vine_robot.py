@@ -166,7 +166,8 @@ class Robot:
             self._move(now, arg)
         else:
             spacing = self.cfg["min_wrinkle_spacing_mm"]
-            if self.since_wrinkle_mm is not None and self.since_wrinkle_mm < spacing - 1e-3:
+            # Within one encoder count: a grow of exactly the spacing may round half a count down.
+            if self.since_wrinkle_mm is not None and self.since_wrinkle_mm < spacing - self.cfg["mm_per_count"]:
                 self.fault(29, "%.1f mm fed since the last wrinkle, turn.min_wrinkle_spacing_mm = %g"
                            % (self.since_wrinkle_mm, spacing))
                 return
