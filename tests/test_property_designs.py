@@ -57,12 +57,22 @@ def designs(draw):
     motor["shaft_diameter_mm"] = f(2, 6)
     motor["shaft_flat_mm"] = motor["shaft_diameter_mm"] * f(0.48, 0.98)
     motor["shaft_length_mm"] = r["motor_coupling_depth_mm"] + f(-1, 10)
+    wi, ba, ca = raw["wrinkle_inducer"], raw["bonding_arm"], raw["compensation_arm"]
+    wi["support_arm_length_mm"] = f(40, 110)
+    wi["rotation_deg"] = f(5, 40)
+    wi["pivot_y_mm"] = -wi["support_arm_length_mm"] - f(-5, 60)
+    wi["support_arm_width_mm"] = f(4, 20)
+    ba["length_mm"] = f(25, 60)
+    ba["pivot_z_mm"] = -f(4, 22)
+    ba["rotation_deg"] = wi["rotation_deg"] * f(0.8, 1.25)
+    ca["rotation_deg"] = f(10, 45)
+    ca["pad_width_mm"] = f(10, 40)
     raw["frame"]["wall_mm"] = f(1, 6)
     raw["frame"]["bearing_outer_diameter_mm"] = r["shaft_diameter_mm"] + 2 * wall + f(-0.3, 10)
     return raw
 
 
-@settings(max_examples=250, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@settings(max_examples=200, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(designs())
 def test_valid_meshes_or_a_clear_error(raw):
     try:

@@ -24,7 +24,6 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from vinedesign.design import Design
-from vinedesign.errors import DesignError, Problem
 from vinedesign.model import fold, linkage
 
 
@@ -208,7 +207,7 @@ def _servo_mount(design: Design, side: str, pivot: tuple[float, float]) -> dict:
 
 
 def layout(design: Design) -> Layout:
-    """Compute the layout; a design whose linkage cannot work is a :class:`DesignError`."""
+    """Compute the layout of a validated design."""
     from vinedesign.parts.roller import roller_dims
 
     r, fit, fr, wi, ba, ca = (design.rollers, design.print_fit, design.frame, design.wrinkle_inducer,
@@ -226,25 +225,10 @@ def layout(design: Design) -> Layout:
     support_pivot = (wi.pivot_y_mm, wi.pivot_z_mm)
     bonding_pivot = (ba.pivot_y_mm, ba.pivot_z_mm)
     comp_pivot = (ca.pivot_y_mm, ca.pivot_z_mm)
-    problems = []
-    if abs(ba.pivot_z_mm) >= ba.length_mm:
-        problems.append(Problem("bonding_arm.pivot_z_mm", ba.pivot_z_mm,
-                                "the bonding arm presses its pad up to the nip plane, so its pivot must lie "
-                                "closer to that plane than the arm is long",
-                                f"|pivot_z_mm| < bonding_arm.length_mm ({ba.length_mm:g})"))
-    psi_pressed = math.degrees(math.asin(max(-1.0, min(1.0, -ba.pivot_z_mm / ba.length_mm))))
-    try:
-        c_b = linkage.solve_bonding_crank_mm(support_pivot, bonding_pivot, ba.linkage_crank_mm,
-                                             wi.rotation_deg, ba.rotation_deg)
-    except ValueError as exc:
-        problems.append(Problem("bonding_arm.linkage_crank_mm", ba.linkage_crank_mm,
-                                f"the coupler linkage cannot turn the bonding arm {ba.rotation_deg:g} deg while the "
-                                f"support arms turn {wi.rotation_deg:g} deg ({exc})",
-                                "a crank and pivots for which the coupler reaches over the whole stroke, "
-                                "e.g. bonding_arm.rotation_deg close to wrinkle_inducer.rotation_deg"))
-        c_b = float("nan")
-    if problems:
-        raise DesignError(problems, design.source)
+    # the loader's rules (bonding_arm_reaches_the_nip_plane, linkage_turns_the_bonding_arm) guarantee these
+    psi_pressed = math.degrees(math.asin(-ba.pivot_z_mm / ba.length_mm))
+    c_b = linkage.solve_bonding_crank_mm(support_pivot, bonding_pivot, ba.linkage_crank_mm,
+                                         wi.rotation_deg, ba.rotation_deg)
     tape_x = float(fold.support_arm_x_mm(design.tube.flat_width_mm, design.tape.angle_deg))
     half_tube = design.tube.flat_width_mm / 2.0
     link_t = max(2.0 * fit.min_wall_mm, 3.0)

@@ -331,3 +331,39 @@ def support_arm_tip_stays_upstream(v: Values) -> list[Problem]:
                         "line; it must stay on the uninflated side (y < 0)",
                         f"pivot_y_mm < {_f(-reach)}")]
     return []
+
+
+# Rules of the wrinkle-inducer linkage (vinedesign.model.linkage): one servo turns the support
+# arms and, through a coupler, the bonding arm the other way.
+
+
+@rule
+def bonding_arm_reaches_the_nip_plane(v: Values) -> list[Problem]:
+    b = v["bonding_arm"]
+    if abs(b["pivot_z_mm"]) >= b["length_mm"]:
+        return [Problem("bonding_arm.pivot_z_mm", b["pivot_z_mm"],
+                        "the bonding arm presses its pad up to the nip plane, so its pivot must lie closer "
+                        "to that plane than the arm is long",
+                        f"|pivot_z_mm| < bonding_arm.length_mm ({_f(b['length_mm'])})")]
+    return []
+
+
+@rule
+def linkage_turns_the_bonding_arm(v: Values) -> list[Problem]:
+    from vinedesign.model import linkage
+
+    wi, b = v["wrinkle_inducer"], v["bonding_arm"]
+    support, bonding = (wi["pivot_y_mm"], wi["pivot_z_mm"]), (b["pivot_y_mm"], b["pivot_z_mm"])
+    if math.dist(support, bonding) <= 2.0 * b["linkage_crank_mm"]:
+        return [Problem("bonding_arm.linkage_crank_mm", b["linkage_crank_mm"],
+                        f"the cranks on the support-arm and bonding-arm pins ({_f(math.dist(support, bonding))} mm "
+                        "apart) would reach each other",
+                        f"linkage_crank_mm < {_f(math.dist(support, bonding) / 2)}")]
+    try:
+        linkage.solve_bonding_crank_mm(support, bonding, b["linkage_crank_mm"], wi["rotation_deg"], b["rotation_deg"])
+    except ValueError as exc:
+        return [Problem("bonding_arm.rotation_deg", b["rotation_deg"],
+                        f"the coupler linkage cannot turn the bonding arm this far while the support arms turn "
+                        f"{_f(wi['rotation_deg'])} deg ({exc})",
+                        "a rotation near wrinkle_inducer.rotation_deg (the crank ratio sets it)")]
+    return []

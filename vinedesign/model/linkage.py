@@ -82,19 +82,27 @@ def solve_bonding_crank_mm(support_pivot, bonding_pivot, c_s: float, support_rot
                            bonding_rotation_target_deg: float) -> float:
     """The bonding crank length ``c_b`` that turns the bonding arm by the target at full stroke.
 
-    Raises ValueError when no crank between 0.2 and 5 times ``c_s`` does it.
+    Crank lengths from 0.2 to 5 times ``c_s`` are scanned (the coupler locks for some); the root
+    nearest the small-angle guess ``c_s x support / bonding`` is polished with Brent's method.
+    Raises ValueError when none does it.
     """
     def err(c_b: float) -> float:
         return bonding_rotation_deg(support_rotation_deg, support_pivot, bonding_pivot, c_s, c_b) - \
             bonding_rotation_target_deg
 
     guess = c_s * support_rotation_deg / bonding_rotation_target_deg
-    lo, hi = max(0.2 * c_s, 0.3 * guess), min(5.0 * c_s, 3.0 * guess)
-    try:
-        f_lo, f_hi = err(lo), err(hi)
-    except ValueError:
-        raise ValueError("the coupler link locks within the range of crank lengths searched") from None
-    if f_lo * f_hi > 0:
-        raise ValueError(f"no bonding crank between {lo:.3g} and {hi:.3g} mm turns the bonding arm "
+    # scan crank lengths (the coupler locks for some), then bracket the sign change nearest the guess
+    grid = np.geomspace(0.2 * c_s, 5.0 * c_s, 97)
+    values = []
+    for c_b in grid:
+        try:
+            values.append((c_b, err(c_b)))
+        except ValueError:
+            values.append((c_b, None))
+    brackets = [(a, b) for (a, fa), (b, fb) in zip(values, values[1:])
+                if fa is not None and fb is not None and fa * fb <= 0]
+    if not brackets:
+        raise ValueError(f"no bonding crank between {grid[0]:.3g} and {grid[-1]:.3g} mm turns the bonding arm "
                          f"{bonding_rotation_target_deg:g} deg")
+    lo, hi = min(brackets, key=lambda ab: abs(math.log(ab[0] / guess)))
     return float(brentq(err, lo, hi, xtol=1e-10))
