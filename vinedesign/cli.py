@@ -20,6 +20,7 @@ COMMAND_MODULES = [
     "vinedesign.build",
     "vinedesign.assembly.command",
     "vinedesign.model.command",
+    "vinedesign.sweep.command",
     "vinedesign.plan.command",
     "vinedesign.controller.command",
 ]

@@ -1,0 +1,77 @@
+"""The ``sweep`` subcommand.
+
+``vinedesign sweep [DESIGN] [--set ...] --vary KEY=START:STOP:STEP --vary KEY=V1,V2,...
+[--geometry] [--workers N] [--scheduler tcp://HOST:PORT] [--calibration FILE] --out DIR``
+evaluates every combination of the varied values and writes ``DIR/results.csv``,
+``DIR/sweep.json`` and ``DIR/plots/*.png`` (docs/sweeps.md).
+"""
+
+from __future__ import annotations
+
+import sys
+
+from vinedesign.errors import InputError
+
+
+def add_parser(subparsers) -> None:
+    from vinedesign.cli import add_design_arguments
+
+    p = subparsers.add_parser(
+        "sweep", help="evaluate every combination of varied design values (predictions, checks, optional geometry)",
+        description="Evaluate every combination of the --vary values around a design: predictions and checks "
+        "vectorised over the whole grid, and with --geometry the parts and the assembly check of every valid design "
+        "in worker processes. Writes OUT/results.csv (one row per design, invalid ones with their reason), "
+        "OUT/sweep.json and plots (lines for one varied key, heat maps for two). See docs/sweeps.md.")
+    add_design_arguments(p)
+    p.add_argument("--vary", action="append", default=[], metavar="KEY=START:STOP:STEP|KEY=V1,V2,...",
+                   help="a design key and its values: an inclusive range or a list (repeatable; one axis each)")
+    p.add_argument("--out", required=True, metavar="DIR", help="folder for results.csv, sweep.json and plots/")
+    p.add_argument("--geometry", action="store_true",
+                   help="also build the parts and check the assembly of every valid design")
+    p.add_argument("--workers", type=int, default=None, metavar="N",
+                   help="worker processes for --geometry (default: one per core)")
+    p.add_argument("--scheduler", default=None, metavar="tcp://HOST:PORT",
+                   help="run the --geometry builds on this Dask scheduler (needs the 'sweep' extra)")
+    p.add_argument("--calibration", default=None, metavar="FILE",
+                   help="calibration file from 'vinedesign calibrate' for the planar turn angle")
+    p.add_argument("--reasons", choices=("full", "rules"), default="full",
+                   help="invalid rows get the broken rules' messages (full, default) or only their names (rules, "
+                   "faster for grids that are mostly invalid)")
+    p.add_argument("--no-plots", action="store_true", help="write no plots")
+    p.add_argument("--no-progress", action="store_true", help="show no progress bar")
+    p.set_defaults(func=run)
+
+
+def run(args) -> int:
+    from vinedesign.design import load_design
+    from vinedesign.sweep.grid import make_grid
+    from vinedesign.sweep.run import run_sweep
+
+    if args.workers is not None and args.workers < 1:
+        raise InputError(f"--workers {args.workers}: must be at least 1; valid: a whole number >= 1")
+    if args.scheduler and not args.geometry:
+        raise InputError(f"--scheduler {args.scheduler}: only the --geometry builds run on a cluster (the analytic "
+                         "sweep is vectorised and runs here); valid: add --geometry, or drop --scheduler")
+    grid = make_grid(args.vary, args.overrides)
+    design = load_design(args.design, args.overrides)
+    calibration = None
+    if args.calibration:
+        from vinedesign.model.calibration import load_calibration
+
+        calibration = load_calibration(args.calibration)
+    result = run_sweep(design, grid, args.out, geometry=args.geometry, workers=args.workers,
+                       scheduler=args.scheduler, calibration=calibration, progress=not args.no_progress,
+                       plots=not args.no_plots, reasons=args.reasons)
+    s = result.seconds
+    shape = " x ".join(str(len(a)) for a in grid.axes)
+    lines = [f"{result.n_designs:,} designs ({shape}): {result.n_valid:,} valid, {result.n_feasible:,} feasible"
+             + (f", {result.n_built:,} built" if args.geometry else ""),
+             f"evaluated in {s['evaluate']:.2f} s ({result.record['designs_per_s']['evaluate']:,.0f} designs/s)"
+             + (f", geometry {s['geometry']:.2f} s" if args.geometry else "")
+             + f", csv {s['write_csv']:.2f} s, plots {s['plots']:.2f} s",
+             f"wrote {result.csv_path}" + (f" and {len(result.plots)} plots in {result.out_dir / 'plots'}"
+                                            if result.plots else "")]
+    if len(grid.axes) > 2 and not args.no_plots:
+        lines.append("no plots: they are drawn for one or two varied keys")
+    print("\n".join(lines), file=sys.stdout)
+    return 0
