@@ -86,9 +86,6 @@ def test_calibration_trims_and_measured_feed(tmp_path, design):
 
 BAD = [
     # (design overrides, pins, words in the message)
-    # A servo with less travel cannot reach the arms' angles within its pulse range.
-    (["servo.travel_deg=40", "wrinkle_inducer.rest_angle_deg=10"], {}, "wrinkle_inducer.rotation_deg"),
-    (["servo.travel_deg=40"], {}, "compensation_arm.rotation_deg"),
     (["operation.growth_speed_mm_per_s=500"], {}, "no-load feed"),
     ([], {"motor_pwm": 3}, "shares PWM slice 1"),
     ([], {"motor_pwm": 18}, "slice 1"),  # GP18 is slice 1 too (n and n+16 share)
@@ -96,6 +93,23 @@ BAD = [
     ([], {"encoder_a": 2}, "already used by pins.servo_inducer"),
     ([], {"buzzer": 3}, "unknown output"),
 ]
+
+
+def test_servo_angles_beyond_the_pulse_range_are_refused(tmp_path):
+    """A servo with less travel is refused when the design loads (the rule in design/rules.py);
+    a servo trim from a calibration that pushes a pulse out of range is refused by the export."""
+    from vinedesign.errors import DesignError
+
+    for overrides, key in ((["servo.travel_deg=40", "wrinkle_inducer.rest_angle_deg=10"], "wrinkle_inducer.rotation_deg"),
+                           (["servo.travel_deg=40"], "compensation_arm.rotation_deg")):
+        with pytest.raises(DesignError) as e:
+            load_design("parts/two-tape-prototype.toml", overrides)
+        assert key in str(e.value) and "each way from its middle" in str(e.value)
+    design = load_design("parts/two-tape-prototype.toml")
+    with pytest.raises(C.ConfigError) as e:
+        C.export(tmp_path, design, calibration={"servo_trim_us": {"inducer": 900.0}})
+    assert "wrinkle_inducer.rotation_deg" in str(e.value) and "pulse_min_us..pulse_max_us" in str(e.value)
+    assert list(tmp_path.iterdir()) == []
 
 
 @pytest.mark.parametrize("overrides,pins,words", BAD)

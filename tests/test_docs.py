@@ -2,7 +2,7 @@
 
 from conftest import ROOT
 
-from vinedesign.design.schema import SECTIONS
+from vinedesign.design.schema import SECTIONS, keys_markdown
 
 
 def test_every_key_is_documented():
@@ -11,3 +11,8 @@ def test_every_key_is_documented():
         assert f"### `[{section}]`" in text, section
         for f in fields:
             assert f"| `{f.key}` | {f.range_text()} |" in text, f"{section}.{f.key}"
+
+
+def test_the_key_tables_are_current():
+    text = (ROOT / "docs" / "design-file.md").read_text()
+    assert keys_markdown() in text, "regenerate with: python -m vinedesign.design.schema"

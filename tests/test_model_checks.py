@@ -118,7 +118,7 @@ def test_predict_arrays_without_a_design(reference):
       "wrinkle_inducer.support_arm_length_mm": 20.0}, "wrinkle_inducer.rotation_deg", "past 90 deg"),
     ({"wrinkle_inducer.pivot_z_mm": -30.0}, "wrinkle_inducer.pivot_z_mm", "lifts no fold"),
     ({"wrinkle_inducer.pivot_y_mm": -60.0}, "wrinkle_inducer.pivot_y_mm", "at or past the nip line"),
-    ({"servo.travel_deg": 10.0}, "wrinkle_inducer.rotation_deg", "the servo turns only"),
+    ({"servo.travel_deg": 20.0}, "wrinkle_inducer.rotation_deg", "the inducer servo turns 10 deg each way"),
 ])
 def test_bad_arm_geometry_is_refused_with_the_rule(reference, overrides, key, words):
     with pytest.raises(DesignError) as info:

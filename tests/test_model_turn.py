@@ -81,7 +81,10 @@ def test_inverse_of_forward_is_identity(reference, frac, proj, solve_for):
     reach = inverse.rotation_reach(design) if solve_for == "rotation_deg" else inverse.arm_length_reach(design)
     lo, hi = reach[solve_for if solve_for == "rotation_deg" else "support_arm_length_mm"]
     x = lo + frac * (hi - lo)
-    forward = predict_design(design.with_values({f"wrinkle_inducer.{solve_for}": x}))
+    changed = {f"wrinkle_inducer.{solve_for}": x}
+    if solve_for == "rotation_deg":  # one servo: the bonding arm's linkage follows the support arms' stroke
+        changed["bonding_arm.rotation_deg"] = x
+    forward = predict_design(design.with_values(changed))
     back = inverse_design(design, forward["planar_turn_angle_deg"], solve_for)
     assert back["value"] == pytest.approx(x, rel=1e-9)
     assert back["fold_length_mm"] == pytest.approx(forward["fold_length_mm"], rel=1e-9)
@@ -97,8 +100,8 @@ def test_inverse_for_the_papers_turn(reference):
 def test_inverse_out_of_reach_says_the_reach(reference):
     with pytest.raises(OutOfReachError, match=r"reaches \(0\.12, 63\.64\] deg.*largest fold the tube takes"):
         inverse_design(reference, 70.0)
-    small_servo = reference.with_values({"servo.travel_deg": 20.0, "compensation_arm.rotation_deg": 20.0})
-    hi = 70 * math.sin(math.radians(20.0)) + 0.1
+    small_servo = reference.with_values({"servo.travel_deg": 40.0, "compensation_arm.rotation_deg": 20.0})
+    hi = 70 * math.sin(math.radians(20.0)) + 0.1  # half the travel from the rest angle
     hi_planar = math.degrees(hi * math.pi / 105) * math.cos(math.pi / 4)
     with pytest.raises(OutOfReachError, match=rf"{hi_planar:.2f}\] deg.*servo's travel"):
         inverse_design(small_servo, 30.0)

@@ -15,8 +15,8 @@ angle, ``pulse_us = (pulse_min_us + pulse_max_us) / 2 + angle_deg / travel_deg *
 * The inducer servo sits on the support-arm pivot with its middle at the arms parallel to the
   nip plane: standby is ``wrinkle_inducer.rest_angle_deg``, induced is rest plus
   ``wrinkle_inducer.rotation_deg``. The bonding arm turns with it, opposite in sense, through
-  the linkage gears (paper: "synchronized but move in opposite directions and can be driven
-  by one servo").
+  the crank-and-coupler linkage (vinedesign.model.linkage; paper: "synchronized but move in
+  opposite directions and can be driven by one servo").
 * Each compensation arm has its standby at the middle of its travel and presses at
   ``compensation_arm.rotation_deg``; the right arm is mounted mirrored, so its pressed angle is
   negative. For a wrinkle on one side, the arm of the *other* side presses during

@@ -220,14 +220,24 @@ def servo_is_consistent(v: Values) -> list[Problem]:
 
 @rule
 def arms_within_servo_travel(v: Values) -> list[Problem]:
-    travel = v["servo"]["travel_deg"]
+    """Each servo's middle of travel is its arm's standby (controller/config.py), so an arm can turn
+    half the travel from there: the inducer from the support arms' rest angle, each compensation arm
+    from level. The bonding arm has no servo of its own (the linkage turns it)."""
+    half = v["servo"]["travel_deg"] / 2.0
+    wi = v["wrinkle_inducer"]
     out = []
-    for key in ("wrinkle_inducer.rotation_deg", "bonding_arm.rotation_deg", "compensation_arm.rotation_deg"):
-        section, _, k = key.partition(".")
-        rot = v[section][k]
-        if rot > travel:
-            out.append(Problem(key, rot, f"the servo turns only servo.travel_deg = {_f(travel)} deg",
-                               f"{k} <= {_f(travel)}"))
+    if abs(wi["rest_angle_deg"] + wi["rotation_deg"]) > half:
+        out.append(Problem("wrinkle_inducer.rotation_deg", wi["rotation_deg"],
+                           f"the inducer servo turns {_f(half)} deg each way from its middle (half of "
+                           f"servo.travel_deg = {_f(2 * half)} deg), which is the support arms' rest angle "
+                           f"({_f(wi['rest_angle_deg'])} deg)",
+                           f"rest_angle_deg + rotation_deg <= {_f(half)}"))
+    rot = v["compensation_arm"]["rotation_deg"]
+    if rot > half:
+        out.append(Problem("compensation_arm.rotation_deg", rot,
+                           f"each compensation servo turns {_f(half)} deg each way from its middle (half of "
+                           f"servo.travel_deg = {_f(2 * half)} deg)",
+                           f"rotation_deg <= {_f(half)}"))
     return out
 
 

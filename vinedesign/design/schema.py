@@ -140,8 +140,8 @@ SECTIONS: dict[str, tuple[Field, ...]] = {
              "arms from one servo", hi=100.0),
     ),
     "compensation_arm": (
-        _int("count", "number of compensation arms (2: one per tape, since either side can be the "
-             "wrinkle side)", 1, 2),
+        _int("count", "number of compensation arms: one per tape, since either side can be the "
+             "wrinkle side (the parts, the assembly and the controller are built for two)", 2, 2),
         _len("length_mm", "length of each compensation arm from pivot to pad", hi=500.0),
         _len("pad_width_mm", "width of the pad that presses the tape onto the tube", hi=200.0),
         _len("thickness_mm", "thickness of the compensation arm", hi=50.0),
@@ -226,3 +226,16 @@ def field(dotted: str) -> Field:
 def all_keys() -> list[str]:
     """Every ``section.key`` of the schema, in schema order."""
     return [f"{s}.{f.key}" for s, fields in SECTIONS.items() for f in fields]
+
+
+def keys_markdown() -> str:
+    """The "Every key" tables of docs/design-file.md (regenerate: ``python -m vinedesign.design.schema``)."""
+    out = []
+    for section, fields in SECTIONS.items():
+        out.append(f"\n### `[{section}]`\n\n| key | valid | meaning |\n| --- | --- | --- |")
+        out += [f"| `{f.key}` | {f.range_text()} | {f.doc} |" for f in fields]
+    return "\n".join(out) + "\n"
+
+
+if __name__ == "__main__":
+    print(keys_markdown(), end="")

@@ -87,7 +87,9 @@ def rotation_reach(design) -> dict:
     d = _design_terms(design)
     total_lo = max(d["rest"], 0.0)
     D_lo = max(float(fold_length_mm(d["arm"], d["pz"], total_lo, 0.0, d["w"])), 0.0)
-    candidates = [(d["travel"], f"the servo's travel (servo.travel_deg = {d['travel']:g} deg)"),
+    # the servo's middle of travel is the arms' rest (controller/config.py), so half the travel is left
+    half = d["travel"] / 2.0 - d["rest"]
+    candidates = [(half, f"the servo's travel (half of servo.travel_deg = {d['travel']:g} deg, from the rest angle)"),
                   (90.0 - d["rest"], "the support arm reaching the vertical (rest_angle_deg + rotation_deg = 90 deg)")]
     rot_tube = float(rotation_for_fold_deg(max_fold_length_mm(d["L"]), d["arm"], d["pz"], d["rest"], d["w"]))
     if np.isfinite(rot_tube):
