@@ -72,6 +72,23 @@ def test_roller_feed_per_count_and_cycle(design, cfg):
     assert 15.0 < pred["planar_turn_angle_deg"] < 30.0  # the paper's ~21 deg turns
 
 
+def test_config_takes_the_calibration_file_of_vinedesign_calibrate(tmp_path, design):
+    """The file `vinedesign calibrate` writes sets the calibrated turn angle in controller.json."""
+    from vinedesign.cli import main
+    from vinedesign.model import load_calibration, predict_design
+
+    cal_path = tmp_path / "cal.json"
+    assert main(["calibrate", "studies/data/synthetic-turns.csv", "--out", str(cal_path)]) == 0
+    out = tmp_path / "cfg"
+    assert main(["config", "parts/two-tape-prototype.toml", "--calibration", str(cal_path), "--out", str(out)]) == 0
+    cfg = json.loads((out / "controller.json").read_text())
+    turn = load_calibration(cal_path)
+    expected = predict_design(design, turn)["planar_turn_angle_deg"]
+    assert cfg["turn"]["planar_turn_angle_deg"] == pytest.approx(expected, rel=1e-12)
+    assert expected == pytest.approx(predict_design(design)["planar_turn_angle_deg"] * turn.factor, rel=1e-12)
+    assert turn.factor != 1.0
+
+
 def test_calibration_trims_and_measured_feed(tmp_path, design):
     f = tmp_path / "cal.json"
     f.write_text(json.dumps({"servo_trim_us": {"inducer": 12.5}, "mm_per_count": 0.0151}))

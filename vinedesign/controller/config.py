@@ -102,36 +102,13 @@ def mm_per_count(rolling_radius_mm: float, gear_ratio: float, encoder_counts_per
     return 2.0 * math.pi * rolling_radius_mm / (encoder_counts_per_motor_rev * gear_ratio)
 
 
-def prediction(design: Any) -> dict[str, float]:
-    """Planar turn angle, minimum wrinkle spacing and fold length of a design (deg, mm).
+def prediction(design: Any, turn_calibration: Any = None) -> dict[str, float]:
+    """Planar turn angle (calibrated when a turn calibration is given), minimum wrinkle spacing and
+    fold length of a design (deg, mm), from :func:`vinedesign.model.predict_design`."""
+    from vinedesign.model import predict_design
 
-    Uses ``vinedesign.model.predict(design)`` when the model package provides it, otherwise
-    composes the model's functions (fold length, bend, planar projection, spacing).
-    """
-    import numpy as np
-
-    from vinedesign import model
-
-    fn = getattr(model, "predict", None)
-    if callable(fn):
-        out = fn(design)
-        if isinstance(out, dict) and {"planar_turn_angle_deg", "min_wrinkle_spacing_mm"} <= set(out):
-            res = {k: float(np.asarray(out[k])) for k in ("planar_turn_angle_deg", "min_wrinkle_spacing_mm")}
-            res["fold_length_mm"] = float(np.asarray(out.get("fold_length_mm", float("nan"))))
-            return res
-    from vinedesign.model.checks import min_wrinkle_spacing_mm
-    from vinedesign.model.fold import fold_length_mm
-    from vinedesign.model.turn import bend_angle_deg, planar_turn_angle_deg
-
-    v = design.value
-    D = fold_length_mm(v("wrinkle_inducer.support_arm_length_mm"), v("wrinkle_inducer.pivot_z_mm"),
-                       v("wrinkle_inducer.rest_angle_deg"), v("wrinkle_inducer.rotation_deg"),
-                       v("tube.wall_thickness_mm"))
-    bend = bend_angle_deg(D, v("tube.flat_width_mm"))
-    turn = planar_turn_angle_deg(bend, v("tape.angle_deg"), v("model.planar_projection"))
-    spacing = min_wrinkle_spacing_mm(v("wrinkle_inducer.pivot_y_mm"), D)
-    return {"planar_turn_angle_deg": float(turn), "min_wrinkle_spacing_mm": float(spacing),
-            "fold_length_mm": float(D)}
+    out = predict_design(design, turn_calibration)
+    return {k: float(out[k]) for k in ("planar_turn_angle_deg", "min_wrinkle_spacing_mm", "fold_length_mm")}
 
 
 def _rolling_radius_mm(design: Any) -> float:
@@ -144,7 +121,13 @@ def _rolling_radius_mm(design: Any) -> float:
 
 
 def load_calibration(path: str | Path | None) -> dict[str, Any] | None:
-    """Read a calibration file: ``{"servo_trim_us": {servo: us}, "mm_per_count": mm}``, both optional."""
+    """Read a calibration file.
+
+    Either the file ``vinedesign calibrate`` writes (``"format": "vinedesign-calibration"``: the
+    turn model, which sets the calibrated planar turn angle), to which a builder may add the two
+    controller keys below, or a file with only the controller keys:
+    ``{"servo_trim_us": {servo: us}, "mm_per_count": mm}``, both optional.
+    """
     if path is None:
         return None
     p = Path(path)
@@ -157,9 +140,16 @@ def load_calibration(path: str | Path | None) -> dict[str, Any] | None:
     problems = []
     if not isinstance(cal, dict):
         raise InputError(f"--calibration {p}: must be a JSON object with 'servo_trim_us' and/or 'mm_per_count'")
-    for k in cal:
-        if k not in ("servo_trim_us", "mm_per_count", "note"):
-            problems.append(Problem(f"calibration.{k}", cal[k], "unknown key", "servo_trim_us, mm_per_count, note"))
+    turn = None
+    if "format" in cal:
+        from vinedesign.model import load_calibration as load_turn_calibration
+
+        turn = load_turn_calibration(p)  # the turn model; its own keys are checked there
+    else:
+        for k in cal:
+            if k not in ("servo_trim_us", "mm_per_count", "note"):
+                problems.append(Problem(f"calibration.{k}", cal[k], "unknown key",
+                                        "servo_trim_us, mm_per_count, note (or a file written by 'vinedesign calibrate')"))
     trims = cal.get("servo_trim_us", {})
     if not isinstance(trims, dict):
         problems.append(Problem("calibration.servo_trim_us", trims, "must be an object", "{servo name: trim in us}"))
@@ -174,6 +164,7 @@ def load_calibration(path: str | Path | None) -> dict[str, Any] | None:
         problems.append(Problem("calibration.mm_per_count", mpc, "measured feed per count out of range", "a number in (0, 10) mm"))
     if problems:
         raise ConfigError(problems, "calibration")
+    cal["_turn"] = turn
     cal["_crc32"] = crc32(p.read_bytes())
     cal["_source"] = str(p)
     return cal
@@ -219,7 +210,7 @@ def build_config(design: Any, calibration: dict[str, Any] | None = None,
             servos[arm][side] = {"compensate_us": press, "induce_us": standby, "bond_us": standby,
                                  "retract_us": standby, "advance_us": standby}
 
-    pred = prediction(design)
+    pred = prediction(design, (calibration or {}).get("_turn"))
     radius = _rolling_radius_mm(design)
     cpr = int(v("roller_motor.encoder_counts_per_motor_rev"))
     ratio = float(v("roller_motor.gear_ratio"))
