@@ -83,9 +83,12 @@ def test_dask_scheduler_runs_the_builds(tmp_path, capsys):
     assert "2 built" in capsys.readouterr().out
 
 
-def test_unreachable_scheduler_is_an_input_error(tmp_path, capsys):
+def test_unreachable_scheduler_is_an_input_error(tmp_path, capsys, monkeypatch):
     if importlib.util.find_spec("distributed") is None:
         pytest.skip("dask.distributed is not installed (pip install 'vinedesign[sweep]')")
+    import vinedesign.sweep.geometry as geo
+
+    monkeypatch.setattr(geo, "CONNECT_TIMEOUT_S", 1.0)
     rc = main(["sweep", str(REFERENCE), "--vary", "wrinkle_inducer.rotation_deg=15", "--geometry", "--no-plots",
                "--no-progress", "--scheduler", "tcp://127.0.0.1:9", "--out", str(tmp_path)])
     assert rc == 2

@@ -24,6 +24,8 @@ from typing import Callable, Iterator, Mapping, Sequence
 
 from vinedesign.errors import InputError
 
+#: Seconds to wait for a Dask scheduler before giving up (--scheduler).
+CONNECT_TIMEOUT_S = 10.0
 #: The base design each worker process last rebuilt, by hash (so a batch does not revalidate it).
 _BASE_CACHE: dict[str, object] = {}
 
@@ -166,7 +168,7 @@ def dask_executor(address: str) -> Iterator[tuple[cf.Executor, int]]:
     if "://" not in address:
         raise InputError(f"--scheduler {address!r}: not a scheduler address; valid: tcp://HOST:PORT")
     try:
-        client = Client(address, timeout=10, set_as_default=False)
+        client = Client(address, timeout=CONNECT_TIMEOUT_S, set_as_default=False)
     except (OSError, TimeoutError) as exc:
         raise InputError(f"--scheduler {address}: cannot connect to the Dask scheduler ({exc}); valid: the address "
                          "of a running scheduler (dask scheduler prints it), e.g. tcp://10.0.0.5:8786") from None

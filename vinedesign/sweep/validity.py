@@ -160,12 +160,6 @@ def _tapes_fit_ok(g):
     return np.logical_not(g("tape.width_mm") >= g("tube.flat_width_mm") / 2.0)
 
 
-def _arms_in_travel_ok(g):
-    travel = g("servo.travel_deg")
-    return np.logical_not((g("wrinkle_inducer.rotation_deg") > travel) | (g("bonding_arm.rotation_deg") > travel)
-             | (g("compensation_arm.rotation_deg") > travel))
-
-
 #: Rules of :mod:`vinedesign.design.rules` with a vectorised twin, by function name.
 VECTORISED_RULES: dict[str, Callable] = {
     "support_arms_tip_up_below_vertical": _tip_up_ok,
@@ -177,8 +171,10 @@ VECTORISED_RULES: dict[str, Callable] = {
     "side_gears_mesh": _gears_mesh_ok,
     "shoulders_clear_each_other": _shoulders_ok,
     "tapes_fit_on_their_half": _tapes_fit_ok,
-    "arms_within_servo_travel": _arms_in_travel_ok,
 }
+# Rules that read one varied key in a typical sweep (the servo travel rule, the gear and hub
+# rules, the slow linkage rule) have no twin on purpose: their sub-grid is one axis, and a
+# twin is one more copy of a rule that can drift (tests/test_sweep_validity.py catches that).
 
 
 class RuleMasks:
