@@ -15,7 +15,6 @@ Everything here is vectorised over words with numpy; the turn angles follow the
 
 from __future__ import annotations
 
-import heapq
 import math
 from dataclasses import dataclass
 from functools import lru_cache
@@ -120,8 +119,16 @@ def _word_geometry(max_turns: int, turn_model: TurnModel, nominals: tuple[float,
     c1 = np.where(left, c_left, c_right)
     streak_sum = a * c1 + a * (a - 1) // 2 + b * (b - 1) // 2 + c * (c - 1) // 2
     fixed = sum_lb + turn_weight_mm * n + streak_weight_mm * streak_sum
+    # heading of every segment of every word relative to the start heading (rows padded past n)
+    k = np.arange(max_turns + 1)[None, :]
+    A, B, SG = a[:, None], b[:, None], sig[:, None]
+    top = S0.shape[1] - 1
+    h_first = SG * np.where(SG > 0, S_l[o1[:, None], np.minimum(k, A)], S_r[o1[:, None], np.minimum(k, A)])
+    h_second = H1[:, None] - SG * S0[o2[:, None], np.clip(k - A, 0, top)]
+    h_third = H2[:, None] + SG * S0[o3[:, None], np.clip(k - A - B, 0, top)]
+    heads = np.where(k <= A, h_first, np.where(k <= A + B, h_second, h_third))
     return dict(sig=sig, a=a, b=b, c=c, o1=o1, o2=o2, o3=o3, n=n, H1=H1, H2=H2, H3=H3, F=F, fixed=fixed,
-                S_l=S_l, S_r=S_r, S0=S0)
+                heads=heads, n_list=n.tolist())
 
 
 def closure_paths(start: Pose, goal_xy, *, turn_model: TurnModel, nominals: tuple[float, ...],
@@ -142,6 +149,8 @@ def closure_paths(start: Pose, goal_xy, *, turn_model: TurnModel, nominals: tupl
     side0, count0 = initial_streak
     c_left = count0 if side0 == LEFT else 0
     c_right = count0 if side0 == RIGHT else 0
+    if turn_model.streak_decrement_deg == 0.0 and streak_weight_mm == 0.0:
+        c_left = c_right = 0   # the streak changes neither angles nor cost: share one cached table
     W = _word_geometry(int(max_turns), turn_model, tuple(nominals), c_left, c_right, float(spacing_mm),
                        float(first_lb_mm), float(single_lb_mm), float(last_mm), float(turn_weight_mm),
                        float(streak_weight_mm))
@@ -164,33 +173,40 @@ def closure_paths(start: Pose, goal_xy, *, turn_model: TurnModel, nominals: tupl
         mask[cand] = False
         lower = np.where(mask, np.inf, lower)
     pending = np.isfinite(lower)
-    heap: list[tuple[float, int, int, int, np.ndarray]] = []
+    # solved words waiting to be tried, in the order (cost rounded to 1 um, wrinkles, solve order)
+    order: list[tuple[float, int, int, int]] = []
+    lengths_of: dict[int, np.ndarray] = {}
+    n_list = W["n_list"]
+    seq = 0
     calls = 0
-    tie = 0
     while True:
-        if heap:
+        if order:
             # every word whose lower bound is not above the best exact cost so far must be solved
             # (ties included, so that the fewest wrinkles win among equal lengths)
-            batch = np.flatnonzero(pending & (lower <= heap[0][0] + 1e-6))
+            batch = np.flatnonzero(pending & (lower <= order[0][0] + 1e-6))
         else:
-            open_lb = np.where(pending, lower, np.inf)
-            k = min(_BATCH, int(pending.sum()))
-            if k == 0:
+            n_pending = int(np.count_nonzero(pending))
+            if n_pending == 0:
                 return None, info
-            batch = np.argpartition(open_lb, k - 1)[:k] if k < open_lb.size else np.flatnonzero(pending)
-            batch = batch[pending[batch]]
+            if n_pending <= _BATCH:
+                batch = np.flatnonzero(pending)
+            else:
+                batch = np.argpartition(np.where(pending, lower, np.inf), _BATCH - 1)[:_BATCH]
         if batch.size:
             pending[batch] = False
             costs, lengths = _solve_batch(batch, h0, W, r_all, spacing_mm, first_lb_mm, single_lb_mm, last_mm)
             info["solved"] += int(batch.size)
-            for k in np.flatnonzero(np.isfinite(costs)):
-                tie += 1
-                w = int(batch[k])
-                heapq.heappush(heap, (round(float(costs[k]), 6), int(W["n"][w]), tie, w, lengths[k, : W["n"][w] + 1]))
+            ok = np.flatnonzero(np.isfinite(costs))
+            if ok.size:
+                for k, w, c in zip(ok.tolist(), batch[ok].tolist(), np.round(costs[ok], 6).tolist()):
+                    order.append((c, n_list[w], seq, w))
+                    lengths_of[w] = lengths[k, : n_list[w] + 1]
+                    seq += 1
+                order.sort()
             continue
-        top_cost, _, _, w, lengths = heapq.heappop(heap)
+        top_cost, _, _, w = order.pop(0)
         info.setdefault("free_cost", top_cost)
-        path = _build(start, w, W, nominals, turn_model, c_left, c_right, lengths, planner)
+        path = _build(start, w, W, nominals, turn_model, c_left, c_right, lengths_of.pop(w), planner)
         if accept is None or accept(path):
             path.stats.update(info)
             return path, info
@@ -202,18 +218,11 @@ def closure_paths(start: Pose, goal_xy, *, turn_model: TurnModel, nominals: tupl
 
 def _solve_batch(batch, h0, W, r_all, s, first_lb, single_lb, last_mm):
     """Exact closure LP (bracketing headings) for the words ``batch``; returns costs and lengths."""
-    sg, aa, bb, nn = W["sig"][batch], W["a"][batch], W["b"][batch], W["n"][batch]
-    o1, o2, o3 = W["o1"][batch][:, None], W["o2"][batch][:, None], W["o3"][batch][:, None]
+    nn = W["n"][batch]
     m = int(nn.max()) + 1
     k = np.arange(m)[None, :]
-    A, B = aa[:, None], bb[:, None]
-    SG = sg[:, None]
-    ka = np.minimum(k, A)
-    first_tab = np.where(SG > 0, W["S_l"][o1, ka], W["S_r"][o1, ka])
-    h_first = SG * first_tab
-    h_second = W["H1"][batch][:, None] - SG * W["S0"][o2, np.clip(k - A, 0, W["S0"].shape[1] - 1)]
-    h_third = W["H2"][batch][:, None] + SG * W["S0"][o3, np.clip(k - A - B, 0, W["S0"].shape[1] - 1)]
-    heads = h0 + np.where(k <= A, h_first, np.where(k <= A + B, h_second, h_third))
+    rows = np.arange(batch.size)
+    heads = h0 + W["heads"][batch, :m]
     valid = k <= nn[:, None]
     rr = r_all[batch]
     theta = np.degrees(np.angle(rr))[:, None]
@@ -223,7 +232,6 @@ def _solve_batch(batch, h0, W, r_all, s, first_lb, single_lb, last_mm):
     up_vals = np.where(delta >= -tol, delta, np.inf)
     i_lo = np.argmax(lo_vals, axis=1)
     i_up = np.argmin(up_vals, axis=1)
-    rows = np.arange(batch.size)
     lo = np.minimum(lo_vals[rows, i_lo], 0.0)
     up = np.maximum(up_vals[rows, i_up], 0.0)
     gap = up - lo
@@ -243,8 +251,9 @@ def _solve_batch(batch, h0, W, r_all, s, first_lb, single_lb, last_mm):
     lengths[:, 0] = np.where(nn > 0, first_lb, single_lb)
     lengths[rows, nn] = np.where(nn > 0, last_mm, single_lb)
     lengths = np.where(valid, lengths, 0.0)
-    np.add.at(lengths, (rows, i_lo), np.where(feasible, t_lo, 0.0))
-    np.add.at(lengths, (rows, i_up), np.where(feasible, t_up, 0.0))
+    # one row per word, so plain fancy-index updates do not collide (i_lo == i_up has t_up = 0)
+    lengths[rows, i_lo] += np.where(feasible, t_lo, 0.0)
+    lengths[rows, i_up] += np.where(feasible, t_up, 0.0)
     return costs, lengths
 
 

@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from functools import lru_cache
 from typing import Iterable, Sequence
 
 import numpy as np
@@ -292,11 +293,48 @@ def segments_intersect(a0, a1, b0, b1) -> np.ndarray:
     return proper
 
 
+def _segment_distance_xy(ax0, ay0, ax1, ay1, bx0, by0, bx1, by1) -> np.ndarray:
+    """Distances between segments ``a`` and ``b`` given as 1-D coordinate arrays (same length):
+    the smaller of the four endpoint-to-segment distances, or 0 where they cross properly."""
+    m = ax0.shape[0]
+    px = np.concatenate([ax0, ax1, bx0, bx1])
+    py = np.concatenate([ay0, ay1, by0, by1])
+    sx = np.concatenate([bx0, bx0, ax0, ax0])
+    sy = np.concatenate([by0, by0, ay0, ay0])
+    ex = np.concatenate([bx1, bx1, ax1, ax1]) - sx
+    ey = np.concatenate([by1, by1, ay1, ay1]) - sy
+    px -= sx
+    py -= sy
+    den = ex * ex + ey * ey
+    t = np.minimum(np.maximum((px * ex + py * ey) / np.maximum(den, 1e-300), 0.0), 1.0)
+    dx = px - t * ex
+    dy = py - t * ey
+    d = np.sqrt((dx * dx + dy * dy).reshape(4, m).min(axis=0))
+    # proper crossing: each segment's endpoints strictly on both sides of the other's line
+    c = (ex * py - ey * px).reshape(4, m)   # b-line vs a0, a1; a-line vs b0, b1
+    return np.where((c[0] * c[1] < 0.0) & (c[2] * c[3] < 0.0), 0.0, d)
+
+
 def segment_segment_distance(a0, a1, b0, b1) -> np.ndarray:
-    """Minimum distance between segments ``a0-a1`` and ``b0-b1`` (broadcast over leading axes)."""
-    d = np.minimum(np.minimum(point_segment_distance(a0, b0, b1), point_segment_distance(a1, b0, b1)),
-                   np.minimum(point_segment_distance(b0, a0, a1), point_segment_distance(b1, a0, a1)))
-    return np.where(segments_intersect(a0, a1, b0, b1), 0.0, d)
+    """Minimum distance between segments ``a0-a1`` and ``b0-b1`` (broadcast over leading axes).
+
+    The smaller of the four endpoint-to-segment distances, or 0 where the segments cross. The
+    four point-segment distances are computed in one stacked pass (this is the inner loop of the
+    self-clearance checks, where numpy's per-call overhead dominates).
+    """
+    a0, a1, b0, b1 = np.broadcast_arrays(*(np.asarray(v, dtype=float) for v in (a0, a1, b0, b1)))
+    shape = a0.shape[:-1]
+    a0, a1, b0, b1 = (v.reshape(-1, 2) for v in (a0, a1, b0, b1))
+    d = _segment_distance_xy(a0[:, 0], a0[:, 1], a1[:, 0], a1[:, 1], b0[:, 0], b0[:, 1], b1[:, 0], b1[:, 1])
+    return d.reshape(shape)
+
+
+@lru_cache(maxsize=128)
+def _pair_indices(n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Segment pairs ``(i, j)`` with ``j >= i + 2`` of a polyline with ``n`` segments, with
+    ``i + 1`` and ``j + 1`` (the segments' end vertices)."""
+    ii, jj = np.triu_indices(n, k=2)
+    return ii, jj, ii + 1, jj + 1
 
 
 def self_clearance_mm(points: np.ndarray, body_width_mm: float) -> float:
@@ -308,18 +346,20 @@ def self_clearance_mm(points: np.ndarray, body_width_mm: float) -> float:
     a negative value means the body crosses or touches itself.
     """
     pts = np.asarray(points, dtype=float)
-    seg_len = np.linalg.norm(np.diff(pts, axis=0), axis=1)
-    n = len(seg_len)
+    n = pts.shape[0] - 1
     if n < 3:
         return math.inf
-    ii, jj = np.triu_indices(n, k=2)
-    cum = np.concatenate([[0.0], np.cumsum(seg_len)])
-    between = cum[jj] - cum[ii + 1]
-    keep = between >= body_width_mm - EPS_MM
+    x = pts[:, 0]
+    y = pts[:, 1]
+    dx = x[1:] - x[:-1]
+    dy = y[1:] - y[:-1]
+    cum = np.concatenate([[0.0], np.cumsum(np.sqrt(dx * dx + dy * dy))])
+    ii, jj, i1, j1 = _pair_indices(n)
+    keep = cum[jj] - cum[i1] >= body_width_mm - EPS_MM
     if not keep.any():
         return math.inf
-    ii, jj = ii[keep], jj[keep]
-    d = segment_segment_distance(pts[ii], pts[ii + 1], pts[jj], pts[jj + 1])
+    ii, jj, i1, j1 = ii[keep], jj[keep], i1[keep], j1[keep]
+    d = _segment_distance_xy(x[ii], y[ii], x[i1], y[i1], x[jj], y[jj], x[j1], y[j1])
     return float(d.min() - body_width_mm)
 
 
@@ -334,13 +374,14 @@ def body_clear_of_itself(points: np.ndarray, body_width_mm: float, spacing_mm: f
     pts = np.asarray(points, dtype=float)
     if len(pts) < 4:
         return True
-    steps = np.diff(pts, axis=0)
-    lens = np.hypot(steps[:, 0], steps[:, 1])
-    use = lens > EPS_MM
-    if use.sum() <= 2:
+    dx = pts[1:, 0] - pts[:-1, 0]
+    dy = pts[1:, 1] - pts[:-1, 1]
+    use = dx * dx + dy * dy > EPS_MM * EPS_MM
+    if np.count_nonzero(use) <= 2:
         return True
-    h = np.unwrap(np.arctan2(steps[use, 1], steps[use, 0]))
-    half_span = 0.5 * (h.max() - h.min())
+    h = np.arctan2(dy[use], dx[use])
+    turn = np.concatenate([[0.0], np.cumsum((np.diff(h) + math.pi) % (2.0 * math.pi) - math.pi)])
+    half_span = 0.5 * float(turn.max() - turn.min())
     if half_span < 0.5 * math.pi and max(spacing_mm, body_width_mm) * math.cos(half_span) > body_width_mm + EPS_MM:
         return True
     return self_clearance_mm(pts, body_width_mm) > EPS_MM
@@ -355,11 +396,17 @@ def new_segment_self_clearance_mm(points: np.ndarray, seg_start: np.ndarray, seg
     pts = np.asarray(points, dtype=float)
     if len(pts) < 3:
         return math.inf
-    seg_len = np.linalg.norm(np.diff(pts, axis=0), axis=1)
+    x = pts[:, 0]
+    y = pts[:, 1]
+    dx = x[1:] - x[:-1]
+    dy = y[1:] - y[:-1]
+    seg_len = np.sqrt(dx * dx + dy * dy)
     # arc length from the end of each old segment i to the start of the new one (= end of pts)
     tail = np.concatenate([np.cumsum(seg_len[::-1])[::-1][1:], [0.0]])
     idx = np.flatnonzero(tail >= body_width_mm - EPS_MM)
     if idx.size == 0:
         return math.inf
-    d = segment_segment_distance(pts[idx], pts[idx + 1], np.asarray(seg_start)[None, :], np.asarray(seg_end)[None, :])
+    k = idx.size
+    d = _segment_distance_xy(x[idx], y[idx], x[idx + 1], y[idx + 1], np.full(k, float(seg_start[0])),
+                             np.full(k, float(seg_start[1])), np.full(k, float(seg_end[0])), np.full(k, float(seg_end[1])))
     return float(d.min() - body_width_mm)

@@ -43,9 +43,18 @@ class WorkspaceMap:
     obstacles: tuple[Polygon, ...]
     bounds: Polygon | None = None
     name: str = ""
+    _inflated: dict = field(default_factory=dict, compare=False, hash=False, repr=False)
 
     def inflate(self, body_radius_mm: float, margin_mm: float = 0.0) -> "InflatedMap":
-        return InflatedMap.build(self, body_radius_mm, margin_mm)
+        """The map prepared for one body radius and margin; kept on the map, so that repeated
+        queries (replanning, a benchmark, a service) pay for inflation and the visibility graph
+        once. The map is immutable, so the cached preparation cannot go stale."""
+        key = (float(body_radius_mm), float(margin_mm))
+        if key not in self._inflated:
+            if len(self._inflated) >= 8:
+                self._inflated.pop(next(iter(self._inflated)))
+            self._inflated[key] = InflatedMap.build(self, body_radius_mm, margin_mm)
+        return self._inflated[key]
 
 
 def _err(where: str, value, rule: str, valid: str) -> InputError:
@@ -189,6 +198,16 @@ class InflatedMap:
     free_bounds: Polygon | None
     edges: np.ndarray  # (E, 2, 2) every boundary edge of the blocked region
     _prepared: object = field(default=None, repr=False)
+    _edge_lo: np.ndarray | None = field(default=None, repr=False)
+    _edge_hi: np.ndarray | None = field(default=None, repr=False)
+    _visibility: object = field(default=None, repr=False)
+
+    def visibility_graph(self):
+        """The reduced visibility graph of this map's inscribed inflated obstacles (built once)."""
+        if self._visibility is None:
+            from vinedesign.plan.visibility import VisibilityGraph  # noqa: PLC0415
+            self._visibility = VisibilityGraph(self.source.obstacles, self.radius_mm)
+        return self._visibility
 
     @classmethod
     def build(cls, wmap: WorkspaceMap, body_radius_mm: float, margin_mm: float = 0.0) -> "InflatedMap":
@@ -237,33 +256,35 @@ class InflatedMap:
         b = np.atleast_2d(np.asarray(b, dtype=float))
         if self.edges.shape[0] == 0:
             return np.ones(a.shape[0], dtype=bool)
-        e0 = self.edges[None, :, 0, :]
-        e1 = self.edges[None, :, 1, :]
-        A = a[:, None, :]
-        B = b[:, None, :]
-        lo = np.minimum(A, B) - EPS_MM
-        hi = np.maximum(A, B) + EPS_MM
-        elo = np.minimum(e0, e1)
-        ehi = np.maximum(e0, e1)
-        box = np.all((lo <= ehi) & (elo <= hi), axis=-1)
-        if not box.any():
-            return np.ones(a.shape[0], dtype=bool)
+        if self._edge_lo is None:
+            self._edge_lo = np.minimum(self.edges[:, 0, :], self.edges[:, 1, :])
+            self._edge_hi = np.maximum(self.edges[:, 0, :], self.edges[:, 1, :])
+        ax, ay, bx, by = a[:, 0:1], a[:, 1:2], b[:, 0:1], b[:, 1:2]
+        elo, ehi = self._edge_lo, self._edge_hi
+        # only edges whose bounding box meets the segment's (grown by EPS_MM) can be touched
+        box = ((np.minimum(ax, bx) - EPS_MM <= ehi[:, 0]) & (elo[:, 0] <= np.maximum(ax, bx) + EPS_MM)
+               & (np.minimum(ay, by) - EPS_MM <= ehi[:, 1]) & (elo[:, 1] <= np.maximum(ay, by) + EPS_MM))
+        seg, edge = np.nonzero(box)
+        free = np.ones(a.shape[0], dtype=bool)
+        if seg.size == 0:
+            return free
+        e0x, e0y = self.edges[edge, 0, 0], self.edges[edge, 0, 1]
+        e1x, e1y = self.edges[edge, 1, 0], self.edges[edge, 1, 1]
+        ax, ay, bx, by = a[seg, 0], a[seg, 1], b[seg, 0], b[seg, 1]
 
-        def orient(p, q, r):
-            return (q[..., 0] - p[..., 0]) * (r[..., 1] - p[..., 1]) - (q[..., 1] - p[..., 1]) * (r[..., 0] - p[..., 0])
+        def orient(px, py, qx, qy, rx, ry):
+            return (qx - px) * (ry - py) - (qy - py) * (rx - px)
 
-        d1 = orient(e0, e1, A)
-        d2 = orient(e0, e1, B)
-        d3 = orient(A, B, e0)
-        d4 = orient(A, B, e1)
-        scale_e = np.hypot(*(e1 - e0).transpose(2, 0, 1)) + 1e-12
-        scale_s = np.hypot(*(B - A).transpose(2, 0, 1)) + 1e-12
-        tol_e = EPS_MM * scale_e
-        tol_s = EPS_MM * scale_s
+        d1 = orient(e0x, e0y, e1x, e1y, ax, ay)
+        d2 = orient(e0x, e0y, e1x, e1y, bx, by)
+        d3 = orient(ax, ay, bx, by, e0x, e0y)
+        d4 = orient(ax, ay, bx, by, e1x, e1y)
+        tol_e = EPS_MM * (np.hypot(e1x - e0x, e1y - e0y) + 1e-12)
+        tol_s = EPS_MM * (np.hypot(bx - ax, by - ay) + 1e-12)
         hit = (d1 * d2 <= 0) | (np.abs(d1) <= tol_e) | (np.abs(d2) <= tol_e)
         hit &= (d3 * d4 <= 0) | (np.abs(d3) <= tol_s) | (np.abs(d4) <= tol_s)
-        hit &= box
-        return ~hit.any(axis=1)
+        free[seg[hit]] = False
+        return free
 
     def path_free(self, points: np.ndarray) -> bool:
         """Whether a whole centreline polyline (starting free) keeps the body clear of the map."""

@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 import time
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 from shapely.geometry import Point
@@ -25,10 +26,21 @@ class PlanResult:
 
     problem: PlanProblem
     path: GrowthPath
-    min_clearance_mm: float       # body surface to nearest obstacle / wall; inf without a map
-    self_clearance_mm: float      # body surface to itself (non-neighbouring parts); inf if none
     planning_time_ms: float
     inflated: InflatedMap | None = None
+
+    @cached_property
+    def min_clearance_mm(self) -> float:
+        """Body surface to the nearest obstacle or wall (shapely, original polygons); inf without a map.
+
+        Measured on first use, not during planning (it is a report figure, not a planning step).
+        """
+        return self.inflated.clearance_mm(self.path.points()) if self.inflated is not None else math.inf
+
+    @cached_property
+    def self_clearance_mm(self) -> float:
+        """Body surface to itself (non-neighbouring parts, rule of ``self_clearance_mm``); inf if none."""
+        return self_clearance_mm(self.path.points(), self.problem.body_width_mm)
 
     def to_json(self) -> dict:
         """The program and its figures as one JSON-ready object."""
@@ -109,5 +121,4 @@ def plan(problem: PlanProblem, wmap: WorkspaceMap | None = None, planner: str = 
             raise PlanInfeasible("heading_unreachable", f"the {planner} planner ends on heading {path.tip().heading_deg:.2f} deg, "
                                                         f"{off:.2f} deg from the goal heading (tolerance "
                                                         f"{problem.heading_tolerance_deg:.3g} deg)")
-    clearance = imap.clearance_mm(pts) if imap is not None else math.inf
-    return PlanResult(problem, path, clearance, self_clearance_mm(pts, width), elapsed, imap)
+    return PlanResult(problem, path, elapsed, imap)

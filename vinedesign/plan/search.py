@@ -40,94 +40,10 @@ from vinedesign.plan.geometry import (
     solve_closure,
 )
 from vinedesign.plan.maps import InflatedMap
+from vinedesign.plan.visibility import GeodesicBound
 
 #: Run lengths tried at each expansion, in units of the spacing, added to the run's lower bound.
 LENGTH_STEPS = (0.0, 1.0, 2.5, 5.0, 9.0)
-
-
-class GeodesicHeuristic:
-    """Lower bound (mm) of the centreline length from a point to the goal around the obstacles.
-
-    Shortest paths of a point among polygons bend only at convex vertices, so distances on the
-    visibility graph of the obstacles' convex vertices are exact for the polygons used. To stay
-    admissible, the graph uses the obstacles inflated by the body radius with an *inscribed*
-    polygon (shapely's buffer with 2 segments per quarter circle), which lies inside the region
-    the body must avoid. Distances to the goal are computed once per query (Dijkstra from the
-    goal); a point's bound is ``min(|p - v| + D(v))`` over vertices ``v`` visible from it, or
-    ``|p - goal|`` when the goal is visible. Visibility from a point costs one vectorised test
-    against all edges, so it is evaluated lazily and cached on a grid cell basis only for
-    exactness-preserving reuse (the same point).
-    """
-
-    def __init__(self, imap: InflatedMap, goal_xy, *, enabled: bool = True, max_vertices: int = 600):
-        self.goal = np.asarray(goal_xy, dtype=float)
-        self.enabled = False
-        if not enabled or not imap.source.obstacles:
-            return
-        polys = [o.buffer(imap.radius_mm * 0.999, quad_segs=2) for o in imap.source.obstacles]
-        verts, edges = [], []
-        for poly in polys:
-            ring = np.asarray(poly.exterior.coords)[:-1, :2]
-            edges.append(np.stack([ring, np.roll(ring, -1, axis=0)], axis=1))
-            hull = poly.convex_hull
-            hull_pts = np.asarray(hull.exterior.coords)[:-1, :2] if hull.geom_type == "Polygon" else ring
-            # push vertices out a hair so that they are not "inside" their own polygon
-            c = np.asarray(poly.centroid.coords)[0]
-            out = hull_pts + 1e-3 * (hull_pts - c) / (np.linalg.norm(hull_pts - c, axis=1, keepdims=True) + 1e-12)
-            verts.append(out)
-        V = np.concatenate(verts)
-        if V.shape[0] > max_vertices:
-            return
-        self.edges = np.concatenate(edges)
-        self.vertices = V
-        vis = self._visible_many(V, V)
-        d = np.linalg.norm(V[:, None, :] - V[None, :, :], axis=-1)
-        W = np.where(vis, d, np.inf)
-        np.fill_diagonal(W, 0.0)
-        goal_vis = self._visible_many(self.goal[None, :], V)[0]
-        dist = np.where(goal_vis, np.linalg.norm(V - self.goal, axis=1), np.inf)
-        # Dijkstra (dense) from the goal
-        done = np.zeros(V.shape[0], dtype=bool)
-        for _ in range(V.shape[0]):
-            cand = np.where(done, np.inf, dist)
-            k = int(np.argmin(cand))
-            if not math.isfinite(cand[k]):
-                break
-            done[k] = True
-            dist = np.minimum(dist, dist[k] + W[k])
-        self.dist = dist
-        self.enabled = True
-
-    def _visible_many(self, P: np.ndarray, Q: np.ndarray) -> np.ndarray:
-        """``vis[i, j]``: segment ``P[i] -> Q[j]`` crosses no obstacle edge properly."""
-        a = P[:, None, None, :]
-        b = Q[None, :, None, :]
-        e0 = self.edges[None, None, :, 0, :]
-        e1 = self.edges[None, None, :, 1, :]
-
-        def orient(p, q, r):
-            return (q[..., 0] - p[..., 0]) * (r[..., 1] - p[..., 1]) - (q[..., 1] - p[..., 1]) * (r[..., 0] - p[..., 0])
-
-        d1 = orient(e0, e1, a)
-        d2 = orient(e0, e1, b)
-        d3 = orient(a, b, e0)
-        d4 = orient(a, b, e1)
-        cross = (d1 * d2 < -1e-9) & (d3 * d4 < -1e-9)
-        return ~cross.any(axis=-1)
-
-    def __call__(self, p) -> float:
-        p = np.asarray(p, dtype=float)
-        straight = float(np.hypot(*(p - self.goal)))
-        if not self.enabled:
-            return straight
-        both = np.vstack([self.goal[None, :], self.vertices])
-        vis = self._visible_many(p[None, :], both)[0]
-        if vis[0]:
-            return straight
-        d = np.linalg.norm(self.vertices - p, axis=1) + self.dist
-        d = np.where(vis[1:], d, np.inf)
-        best = float(d.min())
-        return best if math.isfinite(best) else straight
 
 
 class _Node:
@@ -190,7 +106,7 @@ def plan_search(problem, imap: InflatedMap, *, max_expansions: int = 4000, shot_
     cap = problem.turn_cap
     goal = np.asarray(problem.goal_xy, dtype=float)
     nominals = problem.nominal_angles_deg
-    heur = GeodesicHeuristic(imap, goal, enabled=use_geodesic)
+    heur = GeodesicBound(imap.visibility_graph() if use_geodesic and imap.source.obstacles else None, goal)
     cell = 0.25 * s
     head_q = 0.01
     streak_cap = 4 if tm.streak_decrement_deg > 0 else 1
@@ -261,16 +177,20 @@ def plan_search(problem, imap: InflatedMap, *, max_expansions: int = 4000, shot_
         # --- expansions: grow a run, then wrinkle
         hr = math.radians(node.heading)
         u = np.array([math.cos(hr), math.sin(hr)])
-        for step in LENGTH_STEPS:
-            run = lb_run + step * s
-            if run <= EPS_MM and not is_root:
-                continue
-            q = node.xy + run * u
-            if run > EPS_MM:
-                if not imap.segments_free(node.xy[None, :], q[None, :])[0]:
-                    break  # a longer run contains this one
-                if new_segment_self_clearance_mm(prefix_pts, node.xy, q, width) <= EPS_MM:
+        runs = [lb_run + step * s for step in LENGTH_STEPS if lb_run + step * s > EPS_MM or is_root]
+        grown = [r for r in runs if r > EPS_MM]
+        n_clear = len(runs) - len(grown)   # a zero run at the root needs no check
+        if grown:
+            ends = node.xy[None, :] + np.asarray(grown)[:, None] * u[None, :]
+            # a longer run contains the shorter ones: keep the runs before the first blocked one
+            free = imap.segments_free(np.broadcast_to(node.xy, ends.shape), ends)
+            k_map = int(np.argmin(free)) if not free.all() else len(grown)
+            for k in range(k_map):
+                if new_segment_self_clearance_mm(prefix_pts, node.xy, ends[k], width) <= EPS_MM:
                     break
+                n_clear += 1
+        for run in runs[:n_clear]:
+            q = node.xy + run * u
             for side in (LEFT, RIGHT):
                 prev_side, prev_count = node.streak
                 streak = prev_count if side == prev_side else 0

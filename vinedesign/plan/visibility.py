@@ -1,0 +1,196 @@
+"""Geodesic lower bound for the obstacle search: a reduced visibility graph, built once per map.
+
+The centreline must stay outside every obstacle inflated by the body radius. A shortest path of a
+point among polygons bends only at convex vertices, and only where it is *tangent* to the
+polygon, so distances on the graph of mutually visible, bitangent convex vertices are exact
+shortest-path lengths for those polygons (the "reduced visibility graph"). To stay admissible the
+polygons are the obstacles inflated with an *inscribed* buffer (inside the region the body must
+avoid), so the bound never exceeds the true centreline length around the real inflated obstacles.
+
+Per map (cached on the :class:`~vinedesign.plan.maps.InflatedMap`): vertices, edges grouped by
+polygon with bounding boxes, and the vertex-vertex graph. Per goal: the goal's tangent edges and
+one Dijkstra (scipy). Per point: the tangent vertices seen from the point, tried in order of
+``|p - v| + D(v)`` until the first visible one (which is then the exact minimum).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from scipy.sparse import coo_matrix
+from scipy.sparse.csgraph import dijkstra
+
+#: Vertices are pushed out of their own polygon by this much (mm) so that a sight line to a
+#: vertex does not count as crossing the polygon it belongs to.
+PUSH_MM = 1e-3
+#: A neighbour vertex this close (mm) to a sight line counts as on either side of it.
+TANGENT_TOL_MM = 1e-2
+#: Candidate vertices tested for visibility per vectorised pass.
+CHUNK = 8
+
+
+def _orient(px, py, qx, qy, rx, ry):
+    return (qx - px) * (ry - py) - (qy - py) * (rx - px)
+
+
+class VisibilityGraph:
+    """Reduced visibility graph of the inscribed inflated obstacles of one map (mm)."""
+
+    def __init__(self, obstacles, radius_mm: float):
+        polys = [o.buffer(radius_mm * 0.999, quad_segs=2) for o in obstacles]
+        verts, prev, nxt, owner, edge_sets = [], [], [], [], []
+        for k, poly in enumerate(polys):
+            if poly.is_empty:
+                continue
+            geoms = getattr(poly, "geoms", [poly])
+            for g in geoms:
+                ring = np.asarray(g.exterior.coords)[:-1, :2]
+                if ring.shape[0] < 3:
+                    continue
+                area2 = np.sum(ring[:, 0] * np.roll(ring[:, 1], -1) - np.roll(ring[:, 0], -1) * ring[:, 1])
+                if area2 < 0:
+                    ring = ring[::-1]   # counter-clockwise
+                edge_sets.append(np.stack([ring, np.roll(ring, -1, axis=0)], axis=1))
+                a, c = np.roll(ring, 1, axis=0), np.roll(ring, -1, axis=0)
+                turn = _orient(a[:, 0], a[:, 1], ring[:, 0], ring[:, 1], c[:, 0], c[:, 1])
+                convex = turn > 1e-9
+                din = (ring - a) / (np.linalg.norm(ring - a, axis=1, keepdims=True) + 1e-12)
+                dout = (c - ring) / (np.linalg.norm(c - ring, axis=1, keepdims=True) + 1e-12)
+                bis = din - dout   # points out of the polygon at a convex vertex
+                bis /= np.linalg.norm(bis, axis=1, keepdims=True) + 1e-12
+                verts.append((ring + PUSH_MM * bis)[convex])
+                prev.append(a[convex])
+                nxt.append(c[convex])
+                owner.append(np.full(int(convex.sum()), len(edge_sets) - 1))
+        self.n_polys = len(edge_sets)
+        if not edge_sets:
+            self.V = np.zeros((0, 2))
+            return
+        self.V = np.concatenate(verts)
+        self.prev = np.concatenate(prev)
+        self.next = np.concatenate(nxt)
+        self.owner = np.concatenate(owner)
+        # edges grouped by polygon, padded with degenerate edges (never a proper crossing)
+        emax = max(e.shape[0] for e in edge_sets)
+        E = np.zeros((self.n_polys, emax, 2, 2))
+        for k, e in enumerate(edge_sets):
+            E[k, : e.shape[0]] = e
+            E[k, e.shape[0]:] = e[0, 0]
+        self.e0x, self.e0y = E[:, :, 0, 0].copy(), E[:, :, 0, 1].copy()
+        self.e1x, self.e1y = E[:, :, 1, 0].copy(), E[:, :, 1, 1].copy()
+        lo = E.reshape(self.n_polys, -1, 2).min(axis=1)
+        hi = E.reshape(self.n_polys, -1, 2).max(axis=1)
+        self.bx0, self.by0, self.bx1, self.by1 = lo[:, 0].copy(), lo[:, 1].copy(), hi[:, 0].copy(), hi[:, 1].copy()
+        self._build_graph()
+
+    # -- visibility ---------------------------------------------------------------------------
+    def visible(self, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+        """``vis[k]``: segment ``a[k] -> b[k]`` crosses no polygon edge properly."""
+        a = np.atleast_2d(a)
+        b = np.atleast_2d(b)
+        m = a.shape[0]
+        out = np.ones(m, dtype=bool)
+        if m == 0 or self.n_polys == 0:
+            return out
+        ax, ay, bx, by = a[:, 0:1], a[:, 1:2], b[:, 0:1], b[:, 1:2]
+        near = ((np.minimum(ax, bx) <= self.bx1) & (self.bx0 <= np.maximum(ax, bx))
+                & (np.minimum(ay, by) <= self.by1) & (self.by0 <= np.maximum(ay, by)))
+        seg, poly = np.nonzero(near)
+        if seg.size == 0:
+            return out
+        e0x, e0y, e1x, e1y = self.e0x[poly], self.e0y[poly], self.e1x[poly], self.e1y[poly]   # (K, emax)
+        ax, ay, bx, by = ax[seg], ay[seg], bx[seg], by[seg]
+        d1 = _orient(e0x, e0y, e1x, e1y, ax, ay)
+        d2 = _orient(e0x, e0y, e1x, e1y, bx, by)
+        d3 = _orient(ax, ay, bx, by, e0x, e0y)
+        d4 = _orient(ax, ay, bx, by, e1x, e1y)
+        cross = ((d1 * d2 < -1e-9) & (d3 * d4 < -1e-9)).any(axis=1)
+        out[seg[cross]] = False
+        return out
+
+    def tangent(self, p: np.ndarray, idx: np.ndarray | None = None) -> np.ndarray:
+        """``tan[k]``: the sight line from ``p[k]`` (or one point) to vertex ``idx[k]`` touches the
+        vertex's polygon only there (both neighbours on one side), so a shortest path may bend there."""
+        idx = np.arange(self.V.shape[0]) if idx is None else idx
+        p = np.broadcast_to(np.asarray(p, dtype=float), (idx.size, 2))
+        v, a, c = self.V[idx], self.prev[idx], self.next[idx]
+        scale = np.hypot(v[:, 0] - p[:, 0], v[:, 1] - p[:, 1]) * TANGENT_TOL_MM
+        s1 = _orient(p[:, 0], p[:, 1], v[:, 0], v[:, 1], a[:, 0], a[:, 1])
+        s2 = _orient(p[:, 0], p[:, 1], v[:, 0], v[:, 1], c[:, 0], c[:, 1])
+        # inclusive: an extra (visible) edge is still a real path, so distances stay exact
+        return ~(((s1 < -scale) & (s2 > scale)) | ((s1 > scale) & (s2 < -scale)))
+
+    def _build_graph(self) -> None:
+        n = self.V.shape[0]
+        i, j = np.triu_indices(n, k=1)
+        ok = self.tangent(self.V[i], j) & self.tangent(self.V[j], i)
+        i, j = i[ok], j[ok]
+        vis = np.zeros(i.size, dtype=bool)
+        for k in range(0, i.size, 4096):
+            vis[k:k + 4096] = self.visible(self.V[i[k:k + 4096]], self.V[j[k:k + 4096]])
+        i, j = i[vis], j[vis]
+        self.graph_i, self.graph_j = i, j
+        self.graph_w = np.linalg.norm(self.V[i] - self.V[j], axis=1)
+
+    def distances_to(self, goal: np.ndarray) -> np.ndarray:
+        """Shortest distance (mm) from every vertex to ``goal`` around the polygons (inf if none)."""
+        n = self.V.shape[0]
+        gi = np.flatnonzero(self.tangent(goal))
+        gi = gi[self.visible(np.broadcast_to(goal, (gi.size, 2)), self.V[gi])]
+        gw = np.linalg.norm(self.V[gi] - goal, axis=1)
+        rows = np.concatenate([self.graph_i, self.graph_j, gi, np.full(gi.size, n)])
+        cols = np.concatenate([self.graph_j, self.graph_i, np.full(gi.size, n), gi])
+        w = np.concatenate([self.graph_w, self.graph_w, gw, gw])
+        g = coo_matrix((w, (rows, cols)), shape=(n + 1, n + 1)).tocsr()
+        return dijkstra(g, directed=True, indices=n)[:n]
+
+
+class GeodesicBound:
+    """Lower bound (mm) of the centreline length from a point to one goal around the obstacles."""
+
+    def __init__(self, graph: VisibilityGraph | None, goal_xy):
+        self.goal = np.asarray(goal_xy, dtype=float)
+        self.graph = graph
+        self.enabled = graph is not None and graph.V.shape[0] > 0
+        if self.enabled:
+            dist = graph.distances_to(self.goal)
+            reach = np.flatnonzero(np.isfinite(dist))
+            # the vertices that lead to the goal, with their polygon neighbours, as flat arrays
+            self.vx, self.vy = graph.V[reach, 0].copy(), graph.V[reach, 1].copy()
+            self.ax, self.ay = graph.prev[reach, 0].copy(), graph.prev[reach, 1].copy()
+            self.cx, self.cy = graph.next[reach, 0].copy(), graph.next[reach, 1].copy()
+            self.dist = dist[reach]
+
+    def goal_visible(self, p) -> bool:
+        """Whether the straight line from ``p`` to the goal clears the (inscribed) polygons."""
+        if not self.enabled:
+            return True
+        return bool(self.graph.visible(np.asarray(p, dtype=float)[None, :], self.goal[None, :])[0])
+
+    def __call__(self, p) -> float:
+        """``min(|p - v| + D(v))`` over vertices ``v`` visible from ``p``, or ``|p - goal|`` when the
+        goal is visible (exact shortest-path length among the inscribed polygons)."""
+        p = np.asarray(p, dtype=float)
+        straight = math.hypot(p[0] - self.goal[0], p[1] - self.goal[1])
+        if not self.enabled or self.goal_visible(p):
+            return straight
+        x, y = float(p[0]), float(p[1])
+        dx, dy = self.vx - x, self.vy - y
+        near = np.sqrt(dx * dx + dy * dy)
+        scale = near * TANGENT_TOL_MM
+        s1 = dx * (self.ay - y) - dy * (self.ax - x)
+        s2 = dx * (self.cy - y) - dy * (self.cx - x)
+        tangent = ~(((s1 < -scale) & (s2 > scale)) | ((s1 > scale) & (s2 < -scale)))
+        idx = np.flatnonzero(tangent)
+        if idx.size == 0:
+            return straight
+        total = near[idx] + self.dist[idx]
+        order = idx[np.argsort(total)]
+        for k in range(0, order.size, CHUNK):
+            sel = order[k:k + CHUNK]
+            vis = self.graph.visible(np.broadcast_to(p, (sel.size, 2)), np.column_stack([self.vx[sel], self.vy[sel]]))
+            if vis.any():
+                w = sel[np.argmax(vis)]
+                return float(near[w] + self.dist[w])
+        return straight
