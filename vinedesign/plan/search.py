@@ -65,6 +65,33 @@ def _prefix(node: _Node) -> tuple[list[str], list[float], list[float]]:
     return sides[::-1], angles[::-1], runs[::-1]
 
 
+def _first_run_bound(node: _Node, heur: GeodesicBound, imap: InflatedMap, goal: np.ndarray, lb_run: float,
+                     cap: int, last_mm: float) -> float:
+    """Admissible bound (mm) of the rest of the body from ``node``, looking one run ahead.
+
+    Unless the goal lies straight ahead (then the body may end in one straight run), the body
+    first grows a run of length ``L >= lb_run`` on the node's heading and then wrinkles; the
+    rest is at least the geodesic distance ``D`` from there, and ``D`` drops by at most ``L -
+    lb_run`` along the (free) run, so the rest is at least ``lb_run + D(node + lb_run u)``.
+    ``inf`` when that first run is blocked (or no wrinkle is left) and the goal is not ahead.
+    """
+    hr = math.radians(node.heading)
+    ux, uy = math.cos(hr), math.sin(hr)
+    gx, gy = goal[0] - node.xy[0], goal[1] - node.xy[1]
+    straight = math.hypot(gx, gy)
+    # goal on the heading ray (1e-6 deg, looser than the closure's own test) and far enough
+    ahead = straight >= last_mm - EPS_MM and abs(ux * gy - uy * gx) <= straight * 1e-8 and ux * gx + uy * gy >= 0
+    bound = math.inf
+    if node.turns < cap:
+        if lb_run > EPS_MM:
+            end = node.xy + lb_run * np.array([ux, uy])
+            if imap.segments_free(node.xy[None, :], end[None, :])[0]:
+                bound = lb_run + heur(end)
+        else:
+            bound = heur(node.xy)
+    return min(bound, straight) if ahead else bound
+
+
 def _shoot(node: _Node, problem, imap: InflatedMap, goal, lb_run: float, is_root: bool, shot_tries: int):
     """Free-space closure from ``node``: ``(free-space optimum cost, clear shot or None)``, or
     ``None`` if no word reaches the goal at all from this state."""
@@ -136,9 +163,10 @@ def plan_search(problem, imap: InflatedMap, *, max_expansions: int = 4000, shot_
         if node.stage == 0:
             # lazy heuristic: the geodesic bound is computed only for nodes that reach the front
             node.stage = 1
-            h_geo = heur(node.xy)
-            node_visible = h_geo <= float(np.hypot(*(node.xy - goal))) + 1e-6
-            if not (node_visible or is_root):
+            h_geo = _first_run_bound(node, heur, imap, goal, lb_run, cap, problem.last_mm)
+            if not math.isfinite(h_geo):
+                continue   # the next run is blocked and the goal is not straight ahead
+            if not (is_root or heur.goal_visible(node.xy)):
                 node.stage = 2   # the goal is hidden: a free-space shot would hit the obstacle
             if node.g + h_geo > f + 1e-9:
                 counter += 1
