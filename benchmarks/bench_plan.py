@@ -4,6 +4,11 @@ Prints, per scenario set, median and p95 planning time, success rate, path lengt
 straight-line distance, number of wrinkles, and the speed ratio baseline / optimal on the queries
 both solve (same machine, same run). Then Monte Carlo tip errors under 1.5 and 2 deg spread,
 open loop against closed loop. Not a test: run ``python benchmarks/bench_plan.py [--quick]``.
+
+Times are end to end (``plan()``: validation, planner, goal checks), with the free-space word
+tables and each map's preparation built before the timed queries, as a long-running planner
+keeps them; the map preparation time is printed separately. Clearance figures are measured
+after the timed call.
 """
 
 from __future__ import annotations
@@ -76,7 +81,14 @@ def free_space(n: int, seed: int) -> list[dict]:
 
 def cluttered(name: str, n: int, seed: int, time_limit_s: float) -> list[dict]:
     wmap = load_map(shipped_maps()[name])
+    # map preparation (inflation, edge boxes, visibility graph) is kept on the map and paid once:
+    # time it on a fresh copy of the map so the figures below are per query
+    fresh = load_map(shipped_maps()[name])
+    t0 = time.perf_counter()
+    fresh.inflate(PlanProblem(Pose(0, 0, 0), (1, 1)).body_radius_mm).visibility_graph()
+    print(f"\n  {name}: map preparation (once per map and body radius) {(time.perf_counter() - t0) * 1e3:.1f} ms")
     imap = wmap.inflate(PlanProblem(Pose(0, 0, 0), (1, 1)).body_radius_mm)
+    imap.visibility_graph()
     rng = np.random.default_rng(seed)
     rows = []
     while len(rows) < n:

@@ -192,3 +192,17 @@ def test_turn_limit_and_unreachable_heading_reasons():
         plan_free_space(PlanProblem(Pose(0, 0, 0), (1500.0, 800.0), 10.0, goal_heading_tolerance_deg=0.5))
     assert exc.value.reason == "heading_unreachable"
     assert "4.48" in str(exc.value)
+
+
+def test_segment_distance_matches_shapely():
+    """The stacked segment-segment distance equals shapely's, including crossings and points."""
+    from shapely.geometry import LineString
+
+    from vinedesign.plan.geometry import segment_segment_distance
+    rng = np.random.default_rng(8)
+    a0, a1, b0, b1 = (rng.uniform(-200, 200, (300, 2)) for _ in range(4))
+    a1[:30] = a0[:30]   # degenerate segments (points)
+    ours = segment_segment_distance(a0, a1, b0, b1)
+    for k in range(300):
+        sa = LineString([a0[k], a1[k]]) if k >= 30 else LineString([a0[k], a0[k] + 1e-12])
+        assert ours[k] == pytest.approx(sa.distance(LineString([b0[k], b1[k]])), abs=1e-6)

@@ -102,3 +102,55 @@ def test_margin_increases_clearance():
     wide = plan(PlanProblem(Pose(300, 300, 0), (3000, 1700), margin_mm=40.0), wmap)
     assert wide.min_clearance_mm >= 40.0 - 1e-6
     assert base.min_clearance_mm >= 0.0
+
+
+def test_geodesic_bound_matches_shapely_visibility_graph():
+    """The reduced visibility graph gives the same distances as a full graph checked with shapely,
+    and never exceeds the length of a planned body (admissible)."""
+    from scipy.sparse.csgraph import dijkstra
+
+    from vinedesign.plan.visibility import GeodesicBound, VisibilityGraph
+    rng = np.random.default_rng(11)
+    wmap = random_map(rng, 6, bounds=(0, 0, 2500, 1500), keep_clear=((200.0, 750.0), (2300.0, 750.0)),
+                      clear_radius_mm=180.0)
+    r = PlanProblem(Pose(0, 0, 0), (1, 1)).body_radius_mm
+    polys = [o.buffer(r * 0.999, quad_segs=2) for o in wmap.obstacles]
+    goal = np.array([2300.0, 750.0])
+    bound = GeodesicBound(VisibilityGraph(wmap.obstacles, r), goal)
+    verts = []
+    for poly in polys:
+        ring = np.asarray(poly.exterior.coords)[:-1]
+        c = np.asarray(poly.centroid.coords)[0]
+        verts.append(ring + 1e-3 * (ring - c) / np.linalg.norm(ring - c, axis=1, keepdims=True))
+    nodes = np.vstack([np.concatenate(verts), goal])
+
+    def clear(p, q):
+        line = LineString([p, q])
+        return all(line.intersection(poly).length < 1e-6 for poly in polys)
+
+    n = len(nodes)
+    w = np.zeros((n, n))
+    for i in range(n):
+        for j in range(i + 1, n):
+            if clear(nodes[i], nodes[j]):
+                w[i, j] = w[j, i] = np.linalg.norm(nodes[i] - nodes[j])
+    dist = dijkstra(w, indices=n - 1)
+    imap = wmap.inflate(r)
+    pts = [p for p in rng.uniform([0, 0], [2500, 1500], (40, 2)) if imap.point_free(p)]
+    for p in pts:
+        full = min([np.linalg.norm(p - goal)] if clear(p, goal) else
+                   [np.linalg.norm(p - v) + d for v, d in zip(nodes[:-1], dist[:-1]) if clear(p, v)])
+        assert bound(p) == pytest.approx(full, abs=1e-2)
+    res = plan(PlanProblem(Pose(200, 750, 0), tuple(goal)), wmap)
+    assert bound(np.array([200.0, 750.0])) <= res.path.length_mm + 1e-6
+
+
+def test_search_result_does_not_depend_on_cached_map_preparation():
+    """A second query on the same map object (cached inflation and visibility graph) plans the same body."""
+    wmap = load_map(shipped_maps()["clutter5"])
+    problem = PlanProblem(Pose(300, 300, 0), (3000, 1700))
+    first = plan(problem, wmap).path
+    again = plan(problem, wmap).path
+    fresh = plan(problem, load_map(shipped_maps()["clutter5"])).path
+    assert first.sides == again.sides == fresh.sides
+    assert first.lengths_mm == pytest.approx(fresh.lengths_mm, abs=1e-9)
