@@ -370,10 +370,28 @@ def linkage_turns_the_bonding_arm(v: Values) -> list[Problem]:
                         "apart) would reach each other",
                         f"linkage_crank_mm < {_f(math.dist(support, bonding) / 2)}")]
     try:
-        linkage.solve_bonding_crank_mm(support, bonding, b["linkage_crank_mm"], wi["rotation_deg"], b["rotation_deg"])
+        c_b = linkage.solve_bonding_crank_mm(support, bonding, b["linkage_crank_mm"], wi["rotation_deg"],
+                                             b["rotation_deg"])
     except ValueError as exc:
         return [Problem("bonding_arm.rotation_deg", b["rotation_deg"],
                         f"the coupler linkage cannot turn the bonding arm this far while the support arms turn "
                         f"{_f(wi['rotation_deg'])} deg ({exc})",
                         "a rotation near wrinkle_inducer.rotation_deg (the crank ratio sets it)")]
-    return []
+    # the coupler's eye (pin + clearance + wall) must pass beside the other crank's pin
+    fit, pin_r = v["print_fit"], v["frame"]["fastener_diameter_mm"] / 2.0
+    eye = pin_r + fit["clearance_mm"] + max(fit["min_wall_mm"], 1.5)
+    shortest = eye + pin_r + fit["clearance_mm"]
+    out = []
+    if b["linkage_crank_mm"] < shortest:
+        out.append(Problem("bonding_arm.linkage_crank_mm", b["linkage_crank_mm"],
+                           f"the coupler's eye ({_f(eye)} mm radius) would rub the support-arm pin",
+                           f"linkage_crank_mm >= {_f(shortest)}"))
+    elif c_b < shortest:
+        ratio = wi["rotation_deg"] / b["rotation_deg"]
+        out.append(Problem("bonding_arm.rotation_deg", b["rotation_deg"],
+                           f"turning the bonding arm {_f(b['rotation_deg'])} deg for the support arms' "
+                           f"{_f(wi['rotation_deg'])} deg needs a bonding crank of {_f(c_b)} mm, too short for the "
+                           f"coupler's eye to pass beside the bonding-arm pin (at least {_f(shortest)} mm)",
+                           f"bonding_arm.rotation_deg <= about {_f(wi['rotation_deg'] * b['linkage_crank_mm'] / shortest)}, "
+                           f"or a longer linkage_crank_mm (crank ratio now {_f(ratio)})"))
+    return out
