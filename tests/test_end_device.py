@@ -132,7 +132,9 @@ def test_support_and_bonding_arms_turn_opposite_ways_and_both_press(reference, a
     assert np.all(np.diff(support) > 0)  # counter-clockwise seen from +x
     assert np.all(np.diff(bonding) < 0)  # clockwise
     assert support[-1] - support[0] == pytest.approx(reference.wrinkle_inducer.rotation_deg)
-    assert bonding[0] - bonding[-1] == pytest.approx(reference.bonding_arm.rotation_deg, abs=1e-9)
+    assert bonding[0] - bonding[-1] == pytest.approx(lay.bonding_stroke_deg, abs=1e-9)
+    # equal cranks: the bonding arm turns about as far as the support arms (exactly so for small angles)
+    assert lay.bonding_stroke_deg == pytest.approx(reference.wrinkle_inducer.rotation_deg, rel=0.05)
     # measured on the posed meshes: the support tips rise and the bonding pad rises to the nip plane
     from vinedesign.parts.bonding_arm import bonding_arm_dims
 
@@ -151,7 +153,7 @@ def test_tip_lift_on_the_mesh_matches_the_model(reference):
     cases = [(70, 15, 0, 0), (50, 25, 0, 0), (90, 8, 2, 0), (60, 20, -1, 5), (110, 30, 0, -10), (40, 45, 3, 0)]
     for length, rot, pz, rest in cases:
         d = reference.with_values({"wrinkle_inducer.support_arm_length_mm": length,
-                                   "wrinkle_inducer.rotation_deg": rot, "bonding_arm.rotation_deg": rot,
+                                   "wrinkle_inducer.rotation_deg": rot,
                                    "wrinkle_inducer.pivot_z_mm": pz, "wrinkle_inducer.rest_angle_deg": rest,
                                    "wrinkle_inducer.pivot_y_mm": -length - 35})
         asm = assemble(d)

@@ -81,10 +81,7 @@ def test_inverse_of_forward_is_identity(reference, frac, proj, solve_for):
     reach = inverse.rotation_reach(design) if solve_for == "rotation_deg" else inverse.arm_length_reach(design)
     lo, hi = reach[solve_for if solve_for == "rotation_deg" else "support_arm_length_mm"]
     x = lo + frac * (hi - lo)
-    changed = {f"wrinkle_inducer.{solve_for}": x}
-    if solve_for == "rotation_deg":  # one servo: the bonding arm's linkage follows the support arms' stroke
-        changed["bonding_arm.rotation_deg"] = x
-    forward = predict_design(design.with_values(changed))
+    forward = predict_design(design.with_values({f"wrinkle_inducer.{solve_for}": x}))
     back = inverse_design(design, forward["planar_turn_angle_deg"], solve_for)
     assert back["value"] == pytest.approx(x, rel=1e-9)
     assert back["fold_length_mm"] == pytest.approx(forward["fold_length_mm"], rel=1e-9)

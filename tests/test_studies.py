@@ -82,10 +82,7 @@ def test_02_design_space(tmp_path, reference):
     assert {float(r["planar_turn_deg"]) for r in inverse} == {15.0, 30.0, 45.0}
     for r in inverse:
         if r["value"]:
-            changed = {r["solve_for"]: float(r["value"])}
-            if r["solve_for"].endswith("rotation_deg"):
-                changed["bonding_arm.rotation_deg"] = float(r["value"])
-            design = reference.with_values(changed)
+            design = reference.with_values({r["solve_for"]: float(r["value"])})
             assert predict_design(design)["planar_turn_angle_deg"] == pytest.approx(float(r["planar_turn_deg"]), rel=1e-9)
         else:
             assert "out of reach" in r["reason"]
@@ -158,8 +155,7 @@ def test_05_variable_fold(tmp_path, reference, calibration):
         assert float(r["rotation_deg"]) == pytest.approx(reference.value("wrinkle_inducer.rotation_deg"), rel=1e-9)
     for r in angles:
         if r["rotation_deg"]:
-            rot = float(r["rotation_deg"])  # one servo: the bonding arm's linkage follows the stroke
-            design = reference.with_values({"wrinkle_inducer.rotation_deg": rot, "bonding_arm.rotation_deg": rot})
+            design = reference.with_values({"wrinkle_inducer.rotation_deg": float(r["rotation_deg"])})
             assert predict_design(design, calibration)["planar_turn_angle_deg"] == pytest.approx(
                 float(r["calibrated_deg"]), rel=1e-9)
     bodies = rows(tmp_path / "variable_fold.csv")

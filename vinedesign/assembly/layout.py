@@ -174,9 +174,16 @@ class Layout:
         return linkage.bonding_rotation_deg(delta, self.support_pivot, self.bonding_pivot,
                                             self.support_crank_mm, self.bonding_crank_mm)
 
+    @property
+    def bonding_stroke_deg(self) -> float:
+        """How far the linkage turns the bonding arm over the servo's full stroke (deg)."""
+        return self.bonding_rotation_deg(1.0)
+
     def bonding_arm_angle_deg(self, stroke: float) -> float:
-        """Direction of the bonding arm (counter-clockwise from +y): it points upstream, rising by psi."""
-        psi_standby = self.bonding_pressed_psi_deg - self.design.bonding_arm.rotation_deg
+        """Direction of the bonding arm (counter-clockwise from +y): it points upstream, rising by psi.
+
+        At full stroke the pad face reaches the nip plane (``bonding_pressed_psi_deg``)."""
+        psi_standby = self.bonding_pressed_psi_deg - self.bonding_stroke_deg
         return 180.0 - (psi_standby + self.bonding_rotation_deg(stroke))
 
     def compensation_angle_deg(self, pressed: bool) -> float:
@@ -227,8 +234,7 @@ def layout(design: Design) -> Layout:
     comp_pivot = (ca.pivot_y_mm, ca.pivot_z_mm)
     # the loader's rules (bonding_arm_reaches_the_nip_plane, linkage_turns_the_bonding_arm) guarantee these
     psi_pressed = math.degrees(math.asin(-ba.pivot_z_mm / ba.length_mm))
-    c_b = linkage.solve_bonding_crank_mm(support_pivot, bonding_pivot, ba.linkage_crank_mm,
-                                         wi.rotation_deg, ba.rotation_deg)
+    c_b = ba.bonding_crank_mm
     tape_x = float(fold.support_arm_x_mm(design.tube.flat_width_mm, design.tape.angle_deg))
     half_tube = design.tube.flat_width_mm / 2.0
     link_t = max(2.0 * fit.min_wall_mm, 3.0)
@@ -253,7 +259,7 @@ def layout(design: Design) -> Layout:
         frame_y_mm=(y_min, y_max), frame_z_mm=(z_bottom, z_top), plate_thickness_mm=fr.wall_mm,
         tape_x_mm=tape_x, pin_diameter_mm=fr.fastener_diameter_mm,
         support_pivot=support_pivot, bonding_pivot=bonding_pivot, compensation_pivot=comp_pivot,
-        linkage_x_mm=linkage_x, link_thickness_mm=link_t, support_crank_mm=ba.linkage_crank_mm,
+        linkage_x_mm=linkage_x, link_thickness_mm=link_t, support_crank_mm=ba.support_crank_mm,
         bonding_crank_mm=c_b, bonding_pressed_psi_deg=psi_pressed,
         tape_guide_y_mm=y_min + fr.wall_mm + 10.0, tape_level_z_mm=tape_level, servo_mounts=servos,
     )

@@ -360,38 +360,32 @@ def bonding_arm_reaches_the_nip_plane(v: Values) -> list[Problem]:
 
 @rule
 def linkage_turns_the_bonding_arm(v: Values) -> list[Problem]:
+    """The coupler must reach over the whole stroke, and each crank must be long enough for the
+    coupler's eye (pin + clearance + wall) to pass beside the other pin."""
     from vinedesign.model import linkage
 
     wi, b = v["wrinkle_inducer"], v["bonding_arm"]
     support, bonding = (wi["pivot_y_mm"], wi["pivot_z_mm"]), (b["pivot_y_mm"], b["pivot_z_mm"])
-    if math.dist(support, bonding) <= 2.0 * b["linkage_crank_mm"]:
-        return [Problem("bonding_arm.linkage_crank_mm", b["linkage_crank_mm"],
-                        f"the cranks on the support-arm and bonding-arm pins ({_f(math.dist(support, bonding))} mm "
-                        "apart) would reach each other",
-                        f"linkage_crank_mm < {_f(math.dist(support, bonding) / 2)}")]
-    try:
-        c_b = linkage.solve_bonding_crank_mm(support, bonding, b["linkage_crank_mm"], wi["rotation_deg"],
-                                             b["rotation_deg"])
-    except ValueError as exc:
-        return [Problem("bonding_arm.rotation_deg", b["rotation_deg"],
-                        f"the coupler linkage cannot turn the bonding arm this far while the support arms turn "
-                        f"{_f(wi['rotation_deg'])} deg ({exc})",
-                        "a rotation near wrinkle_inducer.rotation_deg (the crank ratio sets it)")]
-    # the coupler's eye (pin + clearance + wall) must pass beside the other crank's pin
+    c_s, c_b = b["support_crank_mm"], b["bonding_crank_mm"]
+    apart = math.dist(support, bonding)
+    if apart <= c_s + c_b:
+        return [Problem("bonding_arm.bonding_crank_mm", c_b,
+                        f"the cranks on the support-arm and bonding-arm pins ({_f(apart)} mm apart) would reach "
+                        "each other",
+                        f"support_crank_mm + bonding_crank_mm < {_f(apart)}")]
     fit, pin_r = v["print_fit"], v["frame"]["fastener_diameter_mm"] / 2.0
     eye = pin_r + fit["clearance_mm"] + max(fit["min_wall_mm"], 1.5)
     shortest = eye + pin_r + fit["clearance_mm"]
-    out = []
-    if b["linkage_crank_mm"] < shortest:
-        out.append(Problem("bonding_arm.linkage_crank_mm", b["linkage_crank_mm"],
-                           f"the coupler's eye ({_f(eye)} mm radius) would rub the support-arm pin",
-                           f"linkage_crank_mm >= {_f(shortest)}"))
-    elif c_b < shortest:
-        ratio = wi["rotation_deg"] / b["rotation_deg"]
-        out.append(Problem("bonding_arm.rotation_deg", b["rotation_deg"],
-                           f"turning the bonding arm {_f(b['rotation_deg'])} deg for the support arms' "
-                           f"{_f(wi['rotation_deg'])} deg needs a bonding crank of {_f(c_b)} mm, too short for the "
-                           f"coupler's eye to pass beside the bonding-arm pin (at least {_f(shortest)} mm)",
-                           f"bonding_arm.rotation_deg <= about {_f(wi['rotation_deg'] * b['linkage_crank_mm'] / shortest)}, "
-                           f"or a longer linkage_crank_mm (crank ratio now {_f(ratio)})"))
-    return out
+    out = [Problem(f"bonding_arm.{key}", c, f"the coupler's eye ({_f(eye)} mm radius) would rub the pin of this crank",
+                   f"{key} >= {_f(shortest)}")
+           for key, c in (("support_crank_mm", c_s), ("bonding_crank_mm", c_b)) if c < shortest]
+    if out:
+        return out
+    try:
+        for k in range(1, 9):
+            linkage.bonding_rotation_deg(wi["rotation_deg"] * k / 8, support, bonding, c_s, c_b)
+    except ValueError:
+        return [Problem("bonding_arm.bonding_crank_mm", c_b,
+                        f"the coupler link locks before the support arms have turned {_f(wi['rotation_deg'])} deg",
+                        "cranks closer in length, or a smaller wrinkle_inducer.rotation_deg")]
+    return []

@@ -133,11 +133,12 @@ SECTIONS: dict[str, tuple[Field, ...]] = {
               "from the nip line", lo=-500.0, hi=500.0),
         Field("pivot_z_mm", "float", "height of the bonding-arm pivot axis (negative: below the outer face)",
               lo=-100.0, hi=100.0),
-        _ang("rotation_deg", "rotation of the bonding arm from standby to pressed, opposite in sense "
-             "to the support arms", 0.0, 90.0, lo_open=True),
-        _len("linkage_crank_mm", "length of the crank on the support-arm shaft; a crossed coupler link "
-             "from it to a crank on the bonding-arm shaft makes the bonding arm turn opposite to the support "
-             "arms from one servo", hi=100.0),
+        _len("support_crank_mm", "length of the crank on the support-arm pin (it points down in standby); a "
+             "coupler link joins its tip to the bonding crank's, so one servo turns the bonding arm opposite "
+             "to the support arms", hi=100.0),
+        _len("bonding_crank_mm", "length of the crank on the bonding-arm pin (it points up in standby); the "
+             "bonding arm turns about wrinkle_inducer.rotation_deg x support_crank_mm / bonding_crank_mm",
+             hi=100.0),
     ),
     "compensation_arm": (
         _int("count", "number of compensation arms: one per tape, since either side can be the "

@@ -4,7 +4,7 @@ opposite senses.
 The paper: "The support arms and bonding arms are synchronized but move in opposite directions
 and can be driven by one servo." vinedesign's mechanism (its own choice; the paper shows no
 drawing): the servo turns the support-arm shaft; a crank of length ``c_s``
-(``bonding_arm.linkage_crank_mm``) on that shaft points down in standby, a crank of length
+(``bonding_arm.support_crank_mm``) on that shaft points down in standby, a crank of length
 ``c_b`` on the bonding-arm shaft points up, and a coupler link joins their tips. When the
 support shaft turns counter-clockwise (seen from +x; the support-arm tips rise), the coupler
 pushes the bonding crank's tip the same way, so the bonding shaft turns clockwise: the bonding
@@ -19,8 +19,10 @@ Angles are in the (y, z) plane, counter-clockwise from +y, in degrees.
   (radius ``c_b``) with the circle about ``A`` (radius ``l``) on the branch of the standby pose.
 
 For small angles the tips move by ``c_s delta`` and ``c_b eps`` along y, so
-``eps ~= (c_s / c_b) delta``. ``c_b`` is solved (Brent's method) so that the bonding arm turns
-exactly ``bonding_arm.rotation_deg`` when the support arms turn ``wrinkle_inducer.rotation_deg``.
+``eps ~= (c_s / c_b) delta``: the design sets the two crank lengths
+(``bonding_arm.support_crank_mm``, ``bonding_arm.bonding_crank_mm``) and the bonding arm's stroke
+follows from the support arms' ``wrinkle_inducer.rotation_deg``. :func:`solve_bonding_crank_mm`
+gives the bonding crank for a wanted bonding stroke (Brent's method), for inverse design.
 
 Pure math, no mesh kernel.
 """

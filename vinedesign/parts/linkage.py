@@ -51,13 +51,11 @@ def _crank(design: Design, part: str, length: float) -> Solid:
 
 
 def build_support_crank(design: Design) -> Solid:
-    return _crank(design, SUPPORT_CRANK, design.bonding_arm.linkage_crank_mm)
+    return _crank(design, SUPPORT_CRANK, design.bonding_arm.support_crank_mm)
 
 
 def build_bonding_crank(design: Design) -> Solid:
-    from vinedesign.assembly.layout import layout
-
-    return _crank(design, BONDING_CRANK, layout(design).bonding_crank_mm)
+    return _crank(design, BONDING_CRANK, design.bonding_arm.bonding_crank_mm)
 
 
 def build_coupler(design: Design) -> Solid:
