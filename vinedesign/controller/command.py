@@ -115,7 +115,9 @@ def cmd_status(args) -> int:
 
 
 def _describe(ev: dict[str, Any]) -> str:
-    where = f"step {ev.get('step', 0) + 1}/{ev.get('steps', '?')}" if ev.get("steps") else ""
+    steps = ev.get("steps")
+    # the device counts steps from 0 and reports steps done (= steps) when the program ends
+    where = f"step {min(ev.get('step', 0) + 1, steps)}/{steps}" if steps else ""
     body = f"grown {ev.get('grown_mm', 0.0):.1f} mm, wrinkles {ev.get('wrinkles', 0)}"
     if ev["ev"] == "step":
         what = f"grow {ev['arg']} counts" if ev["op"] == "grow" else f"wrinkle {ev['arg']}"
