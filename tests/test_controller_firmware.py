@@ -10,7 +10,6 @@ import base64
 import copy
 import json
 import random
-import socket
 import time
 
 import pytest

@@ -12,13 +12,10 @@ import argparse
 import json
 import os
 import platform
-import sys
 import time
 from dataclasses import dataclass
 from importlib.metadata import PackageNotFoundError, version
 from pathlib import Path
-
-import numpy as np
 
 from vinedesign import __version__
 from vinedesign.design import Design, load_design

@@ -16,7 +16,6 @@ import numpy as np
 from vinedesign.assembly.layout import (
     AXIS_Z_TO_MINUS_X,
     AXIS_Z_TO_X,
-    STATES,
     Layout,
     State,
     layout,
@@ -88,7 +87,7 @@ def assemble(design: Design, built: dict[str, Solid] | None = None) -> Assembly:
     lay = layout(design)
     if built is None:
         built = {p.name: p.build(design) for p in PARTS}
-    s, m, fit = design.servo, design.roller_motor, design.print_fit
+    s, fit = design.servo, design.print_fit
     d = roller_dims(design)
     inst: list[Instance] = []
 
@@ -198,7 +197,3 @@ def assemble(design: Design, built: dict[str, Solid] | None = None) -> Assembly:
         add(f"tape_guide_{side}", "tape_guide", built["tape_guide"], STATIC,
             move(sgn * x_t, lay.tape_guide_y_mm, lay.plate_top_z_mm))
     return Assembly(design, lay, inst)
-
-
-def states() -> tuple[State, ...]:
-    return STATES

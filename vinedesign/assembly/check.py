@@ -26,6 +26,7 @@ import numpy as np
 from vinedesign.assembly.assemble import CONTACTS, STATIC, Assembly, assemble
 from vinedesign.assembly.layout import STATES, State
 from vinedesign.design import Design
+from vinedesign.errors import GeometryError
 from vinedesign.kernel import Solid
 
 COLLISION_MM3 = 1e-3
@@ -136,7 +137,7 @@ def check_assembly(design: Design, assembly: Assembly | None = None, keep_gaps: 
                 if _boxes_near(boxes[a], boxes[b], 0.0):
                     try:
                         vol = posed[a].intersection(posed[b], step="collision").volume
-                    except Exception:  # the kernel reports an empty intersection as an error: no overlap
+                    except GeometryError:  # the kernel refuses an empty result: no overlap
                         vol = 0.0
                 gap = posed[a].min_gap(posed[b], GAP_SEARCH_MM) if moving and vol <= COLLISION_MM3 else None
                 if both_static:

@@ -12,7 +12,6 @@ accept.
 
 from __future__ import annotations
 
-import argparse
 import json
 from pathlib import Path
 

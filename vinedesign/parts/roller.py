@@ -20,7 +20,6 @@ the fit clearance on its radius and is circumscribed, so it never prints undersi
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import numpy as np
