@@ -227,7 +227,9 @@ def _solve_batch(batch, h0, W, r_all, s, first_lb, single_lb, last_mm):
     rr = r_all[batch]
     theta = np.degrees(np.angle(rr))[:, None]
     delta = np.where(valid, wrap_deg(heads - theta), np.nan)
-    tol = 1e-9
+    # a heading counts on both sides of r when growing along it misses r's end by <= EPS_MM
+    # (a goal 6e-8 mm off the start's heading line is reached by one straight run)
+    tol = np.maximum(1e-9, np.degrees(EPS_MM / np.maximum(np.abs(rr), 1e-300)))[:, None]
     lo_vals = np.where(delta <= tol, delta, -np.inf)
     up_vals = np.where(delta >= -tol, delta, np.inf)
     i_lo = np.argmax(lo_vals, axis=1)

@@ -410,3 +410,28 @@ def new_segment_self_clearance_mm(points: np.ndarray, seg_start: np.ndarray, seg
     d = _segment_distance_xy(x[idx], y[idx], x[idx + 1], y[idx + 1], np.full(k, float(seg_start[0])),
                              np.full(k, float(seg_start[1])), np.full(k, float(seg_end[0])), np.full(k, float(seg_end[1])))
     return float(d.min() - body_width_mm)
+
+
+def new_runs_self_clearance_mm(points: np.ndarray, seg_start: np.ndarray, seg_ends: np.ndarray,
+                               body_width_mm: float) -> np.ndarray:
+    """:func:`new_segment_self_clearance_mm` for several candidate segments from one start point
+    (the runs of one search expansion), in one vectorised pass: gap (mm) per row of ``seg_ends``."""
+    pts = np.asarray(points, dtype=float)
+    ends = np.atleast_2d(np.asarray(seg_ends, dtype=float))
+    k = ends.shape[0]
+    if len(pts) < 3 or k == 0:
+        return np.full(k, math.inf)
+    x = pts[:, 0]
+    y = pts[:, 1]
+    dx = x[1:] - x[:-1]
+    dy = y[1:] - y[:-1]
+    seg_len = np.sqrt(dx * dx + dy * dy)
+    tail = np.concatenate([np.cumsum(seg_len[::-1])[::-1][1:], [0.0]])
+    idx = np.flatnonzero(tail >= body_width_mm - EPS_MM)
+    if idx.size == 0:
+        return np.full(k, math.inf)
+    m = idx.size
+    ii = np.tile(idx, k)
+    d = _segment_distance_xy(x[ii], y[ii], x[ii + 1], y[ii + 1], np.full(m * k, float(seg_start[0])),
+                             np.full(m * k, float(seg_start[1])), np.repeat(ends[:, 0], m), np.repeat(ends[:, 1], m))
+    return d.reshape(k, m).min(axis=1) - body_width_mm

@@ -32,6 +32,10 @@ from vinedesign.plan.geometry import EPS_MM
 
 #: Segments per quarter circle of the inflated obstacles.
 QUAD_SEGS = 4
+#: Extra inflation, as a fraction of the distance: GEOS simplifies the buffer's input with a
+#: tolerance of 1 % of the distance, which can pull the offset up to that much inside the exact
+#: one (a planned body came 6 um too close to an obstacle before this).
+BUFFER_SLACK = 0.01
 #: Folder of the shipped example maps (GeoJSON in ``*.json`` files).
 MAPS_DIR = Path(__file__).with_name("maps")
 
@@ -198,8 +202,7 @@ class InflatedMap:
     free_bounds: Polygon | None
     edges: np.ndarray  # (E, 2, 2) every boundary edge of the blocked region
     _prepared: object = field(default=None, repr=False)
-    _edge_lo: np.ndarray | None = field(default=None, repr=False)
-    _edge_hi: np.ndarray | None = field(default=None, repr=False)
+    _blocked_all: object = field(default=None, repr=False)
     _visibility: object = field(default=None, repr=False)
 
     def visibility_graph(self):
@@ -212,7 +215,7 @@ class InflatedMap:
     @classmethod
     def build(cls, wmap: WorkspaceMap, body_radius_mm: float, margin_mm: float = 0.0) -> "InflatedMap":
         radius_mm = body_radius_mm + margin_mm
-        dist = radius_mm / math.cos(math.pi / (4 * QUAD_SEGS))
+        dist = radius_mm / math.cos(math.pi / (4 * QUAD_SEGS)) * (1.0 + BUFFER_SLACK)
         inflated = tuple(o.buffer(dist, quad_segs=QUAD_SEGS) for o in wmap.obstacles)
         union = unary_union(inflated) if inflated else Polygon()
         free_bounds = None
@@ -227,6 +230,16 @@ class InflatedMap:
         blocked = union
         m = cls(wmap, radius_mm, body_radius_mm, blocked, inflated, free_bounds, edges)
         m._prepared = shapely.prepared.prep(union) if not union.is_empty else None
+        # everything the centreline must not touch, obstacles and the outside of the bounds, as
+        # one prepared geometry: GEOS's indexed segment tests beat numpy's per-call overhead
+        parts = [union] if not union.is_empty else []
+        if free_bounds is not None:
+            x0, y0, x1, y1 = free_bounds.bounds
+            big = shapely.geometry.box(x0 - 1e3, y0 - 1e3, x1 + 1e3, y1 + 1e3)
+            parts.append(big.difference(free_bounds))
+        if parts:
+            m._blocked_all = unary_union(parts)
+            shapely.prepare(m._blocked_all)
         return m
 
     def point_free(self, xy) -> bool:
@@ -247,54 +260,27 @@ class InflatedMap:
         return None
 
     def segments_free(self, a: np.ndarray, b: np.ndarray) -> np.ndarray:
-        """For segments ``a[k] -> b[k]`` that start in free space: whether each stays free.
+        """For segments ``a[k] -> b[k]``: whether each keeps the body clear of the map (the
+        centreline does not touch the inflated obstacles or the outside of the eroded bounds).
 
-        A segment that starts free leaves the free region only by crossing or touching a boundary
-        edge, so one orientation test against every edge decides it (touching counts as blocked).
+        One vectorised GEOS ``intersects`` against the prepared blocked region (touching counts
+        as blocked).
         """
         a = np.atleast_2d(np.asarray(a, dtype=float))
         b = np.atleast_2d(np.asarray(b, dtype=float))
-        if self.edges.shape[0] == 0:
+        if self._blocked_all is None:
             return np.ones(a.shape[0], dtype=bool)
-        if self._edge_lo is None:
-            self._edge_lo = np.minimum(self.edges[:, 0, :], self.edges[:, 1, :])
-            self._edge_hi = np.maximum(self.edges[:, 0, :], self.edges[:, 1, :])
-        ax, ay, bx, by = a[:, 0:1], a[:, 1:2], b[:, 0:1], b[:, 1:2]
-        elo, ehi = self._edge_lo, self._edge_hi
-        # only edges whose bounding box meets the segment's (grown by EPS_MM) can be touched
-        box = ((np.minimum(ax, bx) - EPS_MM <= ehi[:, 0]) & (elo[:, 0] <= np.maximum(ax, bx) + EPS_MM)
-               & (np.minimum(ay, by) - EPS_MM <= ehi[:, 1]) & (elo[:, 1] <= np.maximum(ay, by) + EPS_MM))
-        seg, edge = np.nonzero(box)
-        free = np.ones(a.shape[0], dtype=bool)
-        if seg.size == 0:
-            return free
-        e0x, e0y = self.edges[edge, 0, 0], self.edges[edge, 0, 1]
-        e1x, e1y = self.edges[edge, 1, 0], self.edges[edge, 1, 1]
-        ax, ay, bx, by = a[seg, 0], a[seg, 1], b[seg, 0], b[seg, 1]
-
-        def orient(px, py, qx, qy, rx, ry):
-            return (qx - px) * (ry - py) - (qy - py) * (rx - px)
-
-        d1 = orient(e0x, e0y, e1x, e1y, ax, ay)
-        d2 = orient(e0x, e0y, e1x, e1y, bx, by)
-        d3 = orient(ax, ay, bx, by, e0x, e0y)
-        d4 = orient(ax, ay, bx, by, e1x, e1y)
-        tol_e = EPS_MM * (np.hypot(e1x - e0x, e1y - e0y) + 1e-12)
-        tol_s = EPS_MM * (np.hypot(bx - ax, by - ay) + 1e-12)
-        hit = (d1 * d2 <= 0) | (np.abs(d1) <= tol_e) | (np.abs(d2) <= tol_e)
-        hit &= (d3 * d4 <= 0) | (np.abs(d3) <= tol_s) | (np.abs(d4) <= tol_s)
-        free[seg[hit]] = False
-        return free
+        return ~shapely.intersects(self._blocked_all, shapely.linestrings(np.stack([a, b], axis=1)))
 
     def path_free(self, points: np.ndarray) -> bool:
-        """Whether a whole centreline polyline (starting free) keeps the body clear of the map."""
+        """Whether a whole centreline polyline keeps the body clear of the map."""
         pts = np.asarray(points, dtype=float)
-        if not self.point_free(pts[0]):
-            return False
-        keep = np.linalg.norm(np.diff(pts, axis=0), axis=1) > EPS_MM
-        if not keep.any():
+        if self._blocked_all is None:
             return True
-        return bool(self.segments_free(pts[:-1][keep], pts[1:][keep]).all())
+        keep = np.concatenate([[True], np.linalg.norm(np.diff(pts, axis=0), axis=1) > EPS_MM])
+        pts = pts[keep]
+        geom = LineString(pts) if len(pts) > 1 else Point(pts[0])
+        return not self._blocked_all.intersects(geom)
 
     def clearance_mm(self, points: np.ndarray) -> float:
         """Smallest gap (mm) between the body surface and any obstacle or the bounds wall.

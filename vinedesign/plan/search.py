@@ -35,7 +35,7 @@ from vinedesign.plan.geometry import (
     PlanInfeasible,
     Pose,
     body_clear_of_itself,
-    new_segment_self_clearance_mm,
+    new_runs_self_clearance_mm,
     segment_lower_bounds,
     solve_closure,
 )
@@ -44,15 +44,20 @@ from vinedesign.plan.visibility import GeodesicBound
 
 #: Run lengths tried at each expansion, in units of the spacing, added to the run's lower bound.
 LENGTH_STEPS = (0.0, 1.0, 2.5, 5.0, 9.0)
+#: Weight w of the expansion order g + (1 + w) h (the stopping rule does not depend on it).
+ORDER_WEIGHT = 0.02
 
 
 class _Node:
-    __slots__ = ("xy", "heading", "streak", "turns", "g", "parent", "run_mm", "side", "angle", "points", "stage")
+    __slots__ = ("xy", "heading", "streak", "turns", "g", "parent", "run_mm", "side", "angle", "points", "stage",
+                 "f", "open")
 
     def __init__(self, xy, heading, streak, turns, g, parent, run_mm, side, angle, points):
         self.xy, self.heading, self.streak, self.turns, self.g = xy, heading, streak, turns, g
         self.parent, self.run_mm, self.side, self.angle, self.points = parent, run_mm, side, angle, points
         self.stage = 0   # 0: straight-line bound, 1: geodesic bound, 2: shot tried (free-space bound)
+        self.f = math.inf   # current lower bound of the cost of any body through this node
+        self.open = False
 
 
 def _prefix(node: _Node) -> tuple[list[str], list[float], list[float]]:
@@ -66,8 +71,9 @@ def _prefix(node: _Node) -> tuple[list[str], list[float], list[float]]:
 
 
 def _first_run_bound(node: _Node, heur: GeodesicBound, imap: InflatedMap, goal: np.ndarray, lb_run: float,
-                     cap: int, last_mm: float) -> float:
-    """Admissible bound (mm) of the rest of the body from ``node``, looking one run ahead.
+                     cap: int, last_mm: float) -> tuple[float, bool | None]:
+    """Admissible bound (mm) of the rest of the body from ``node``, looking one run ahead, and
+    whether the goal is visible from the node (``None`` when that was not tested on the way).
 
     Unless the goal lies straight ahead (then the body may end in one straight run), the body
     first grows a run of length ``L >= lb_run`` on the node's heading and then wrinkles; the
@@ -82,14 +88,16 @@ def _first_run_bound(node: _Node, heur: GeodesicBound, imap: InflatedMap, goal: 
     # goal on the heading ray (1e-6 deg, looser than the closure's own test) and far enough
     ahead = straight >= last_mm - EPS_MM and abs(ux * gy - uy * gx) <= straight * 1e-8 and ux * gx + uy * gy >= 0
     bound = math.inf
+    sees_goal = None
     if node.turns < cap:
         if lb_run > EPS_MM:
-            end = node.xy + lb_run * np.array([ux, uy])
+            end = np.array([node.xy[0] + lb_run * ux, node.xy[1] + lb_run * uy])
             if imap.segments_free(node.xy[None, :], end[None, :])[0]:
-                bound = lb_run + heur(end)
+                d_end, sees_goal = heur.look_ahead(node.xy, end)
+                bound = lb_run + d_end
         else:
             bound = heur(node.xy)
-    return min(bound, straight) if ahead else bound
+    return (min(bound, straight) if ahead else bound), sees_goal
 
 
 def _shoot(node: _Node, problem, imap: InflatedMap, goal, lb_run: float, is_root: bool, shot_tries: int):
@@ -119,7 +127,7 @@ def _shoot(node: _Node, problem, imap: InflatedMap, goal, lb_run: float, is_root
 
 def plan_search(problem, imap: InflatedMap, *, max_expansions: int = 4000, shot_tries: int = 4,
                 time_limit_s: float = 20.0, use_geodesic: bool = True, polish: bool = True,
-                suboptimality: float = 0.02) -> GrowthPath:
+                suboptimality: float = 0.02, order_weight: float = ORDER_WEIGHT) -> GrowthPath:
     """Shortest collision-free body from the start to the goal among ``imap``'s obstacles.
 
     ``suboptimality`` (default 2 %) stops the search once no open node can beat the best body by
@@ -142,8 +150,29 @@ def plan_search(problem, imap: InflatedMap, *, max_expansions: int = 4000, shot_
     start = problem.start
     root = _Node(start.xy, start.heading_deg, problem.initial_streak, 0, 0.0, None, 0.0, None, 0.0,
                  start.xy[None, :])
+    # Two heaps over the same open nodes (stale entries skipped): ``by_f`` keeps the smallest
+    # lower bound, which decides when to stop; ``by_key`` chooses the next node by g + (1 + w) h,
+    # which goes deeper along the near-optimal band instead of widening it. The stopping rule only
+    # uses ``by_f``, so the result keeps the same guarantee (within ``suboptimality`` of the best
+    # open bound) whatever the order.
     counter = 0
-    open_heap: list = [(heur(start.xy), 0, counter, root)]
+    by_f: list = []
+    by_key: list = []
+    w1 = 1.0 + order_weight
+
+    def push(nd: _Node, f_new: float) -> None:
+        nonlocal counter
+        counter += 1
+        nd.f, nd.open = f_new, True
+        heapq.heappush(by_f, (f_new, counter, nd))
+        heapq.heappush(by_key, (nd.g + w1 * (f_new - nd.g), -nd.turns, counter, nd, f_new))
+
+    def f_min() -> float:
+        while by_f and (not by_f[0][2].open or by_f[0][2].f != by_f[0][0]):
+            heapq.heappop(by_f)
+        return by_f[0][0] if by_f else math.inf
+
+    push(root, heur(start.xy))
     best_g: dict = {}
     best_cost = math.inf
     best_path: GrowthPath | None = None
@@ -151,10 +180,15 @@ def plan_search(problem, imap: InflatedMap, *, max_expansions: int = 4000, shot_
     shots = 0
     root_unreachable = False
 
-    while open_heap:
-        f, _, _, node = heapq.heappop(open_heap)
-        if f >= best_cost / (1.0 + suboptimality) - 1e-9:
+    while by_key:
+        _, _, _, node, f = heapq.heappop(by_key)
+        if not node.open or node.f != f:
+            continue   # stale entry
+        if f_min() >= best_cost / (1.0 + suboptimality) - 1e-9:
             break
+        node.open = False
+        if f >= best_cost / (1.0 + suboptimality) - 1e-9:
+            continue   # cannot improve the best body by more than the tolerance
         if expansions >= max_expansions or time.perf_counter() - t_start > time_limit_s:
             break
         is_root = node.parent is None
@@ -163,14 +197,15 @@ def plan_search(problem, imap: InflatedMap, *, max_expansions: int = 4000, shot_
         if node.stage == 0:
             # lazy heuristic: the geodesic bound is computed only for nodes that reach the front
             node.stage = 1
-            h_geo = _first_run_bound(node, heur, imap, goal, lb_run, cap, problem.last_mm)
+            h_geo, sees_goal = _first_run_bound(node, heur, imap, goal, lb_run, cap, problem.last_mm)
             if not math.isfinite(h_geo):
                 continue   # the next run is blocked and the goal is not straight ahead
-            if not (is_root or heur.goal_visible(node.xy)):
+            if sees_goal is None and not is_root:
+                sees_goal = heur.goal_visible(node.xy)
+            if not (is_root or sees_goal):
                 node.stage = 2   # the goal is hidden: a free-space shot would hit the obstacle
             if node.g + h_geo > f + 1e-9:
-                counter += 1
-                heapq.heappush(open_heap, (node.g + h_geo, -node.turns, counter, node))
+                push(node, node.g + h_geo)
                 continue
             f = max(f, node.g + h_geo)
         if node.stage == 1:
@@ -194,8 +229,7 @@ def plan_search(problem, imap: InflatedMap, *, max_expansions: int = 4000, shot_
             f_new = max(f, node.g + free_cost)
             if f_new > f + 1e-9:
                 if f_new < best_cost / (1.0 + suboptimality) - 1e-9:
-                    counter += 1
-                    heapq.heappush(open_heap, (f_new, -node.turns, counter, node))
+                    push(node, f_new)
                 continue
         expansions += 1
         prefix_pts = node.points
@@ -213,12 +247,13 @@ def plan_search(problem, imap: InflatedMap, *, max_expansions: int = 4000, shot_
             # a longer run contains the shorter ones: keep the runs before the first blocked one
             free = imap.segments_free(np.broadcast_to(node.xy, ends.shape), ends)
             k_map = int(np.argmin(free)) if not free.all() else len(grown)
-            for k in range(k_map):
-                if new_segment_self_clearance_mm(prefix_pts, node.xy, ends[k], width) <= EPS_MM:
-                    break
-                n_clear += 1
+            if k_map:
+                gaps = new_runs_self_clearance_mm(prefix_pts, node.xy, ends[:k_map], width)
+                touching = gaps <= EPS_MM
+                n_clear += int(np.argmax(touching)) if touching.any() else k_map
         for run in runs[:n_clear]:
             q = node.xy + run * u
+            pts = np.vstack([prefix_pts, q[None, :]]) if run > EPS_MM else prefix_pts   # shared by the children
             for side in (LEFT, RIGHT):
                 prev_side, prev_count = node.streak
                 streak = prev_count if side == prev_side else 0
@@ -235,10 +270,8 @@ def plan_search(problem, imap: InflatedMap, *, max_expansions: int = 4000, shot_
                     h = float(np.hypot(q[0] - goal[0], q[1] - goal[1]))
                     if g + h >= best_cost / (1.0 + suboptimality) - 1e-9:
                         continue
-                    pts = np.vstack([prefix_pts, q[None, :]]) if run > EPS_MM else prefix_pts
                     child = _Node(q, heading, new_streak, node.turns + 1, g, node, run, side, angle, pts)
-                    counter += 1
-                    heapq.heappush(open_heap, (g + h, -(node.turns + 1), counter, child))
+                    push(child, g + h)
 
     stats = {"expansions": expansions, "shots": shots, "geodesic_heuristic": heur.enabled,
              "search_ms": (time.perf_counter() - t_start) * 1e3}

@@ -7,8 +7,8 @@ shortest-path lengths for those polygons (the "reduced visibility graph"). To st
 polygons are the obstacles inflated with an *inscribed* buffer (inside the region the body must
 avoid), so the bound never exceeds the true centreline length around the real inflated obstacles.
 
-Per map (cached on the :class:`~vinedesign.plan.maps.InflatedMap`): vertices, edges grouped by
-polygon with bounding boxes, and the vertex-vertex graph. Per goal: the goal's tangent edges and
+Per map (cached on the :class:`~vinedesign.plan.maps.InflatedMap`): vertices, the polygons as one
+prepared shapely geometry for sight-line tests, and the vertex-vertex graph. Per goal: the goal's tangent edges and
 one Dijkstra (scipy). Per point: the tangent vertices seen from the point, tried in order of
 ``|p - v| + D(v)`` until the first visible one (which is then the exact minimum).
 """
@@ -18,12 +18,19 @@ from __future__ import annotations
 import math
 
 import numpy as np
+import shapely
 from scipy.sparse import coo_matrix
+from shapely.geometry import Polygon
+from shapely.ops import unary_union
 from scipy.sparse.csgraph import dijkstra
 
 #: Vertices are pushed out of their own polygon by this much (mm) so that a sight line to a
 #: vertex does not count as crossing the polygon it belongs to.
 PUSH_MM = 1e-3
+#: The polygons' interiors are shrunk by this much (mm) for the sight-line test, so that touching
+#: a polygon (a tangent line through a vertex) is not entering it. Far below the gap between the
+#: inscribed and the true inflated obstacles, so the bound stays admissible.
+SOLID_SHRINK_MM = 1e-4
 #: A neighbour vertex this close (mm) to a sight line counts as on either side of it.
 TANGENT_TOL_MM = 1e-2
 #: Candidate vertices tested for visibility per vectorised pass.
@@ -64,6 +71,13 @@ class VisibilityGraph:
                 nxt.append(c[convex])
                 owner.append(np.full(int(convex.sum()), len(edge_sets) - 1))
         self.n_polys = len(edge_sets)
+        # the polygons' interiors (shrunk by SOLID_SHRINK_MM so that a sight line touching a
+        # polygon does not count as entering it), prepared for GEOS's indexed segment tests
+        solids = [Polygon(e[:, 0]).buffer(-SOLID_SHRINK_MM, join_style="mitre") for e in edge_sets]
+        solids = [g for g in solids if not g.is_empty]
+        self._solid = unary_union(solids) if solids else None
+        if self._solid is not None:
+            shapely.prepare(self._solid)
         if not edge_sets:
             self.V = np.zeros((0, 2))
             return
@@ -71,43 +85,17 @@ class VisibilityGraph:
         self.prev = np.concatenate(prev)
         self.next = np.concatenate(nxt)
         self.owner = np.concatenate(owner)
-        # edges grouped by polygon, padded with degenerate edges (never a proper crossing)
-        emax = max(e.shape[0] for e in edge_sets)
-        E = np.zeros((self.n_polys, emax, 2, 2))
-        for k, e in enumerate(edge_sets):
-            E[k, : e.shape[0]] = e
-            E[k, e.shape[0]:] = e[0, 0]
-        self.e0x, self.e0y = E[:, :, 0, 0].copy(), E[:, :, 0, 1].copy()
-        self.e1x, self.e1y = E[:, :, 1, 0].copy(), E[:, :, 1, 1].copy()
-        lo = E.reshape(self.n_polys, -1, 2).min(axis=1)
-        hi = E.reshape(self.n_polys, -1, 2).max(axis=1)
-        self.bx0, self.by0, self.bx1, self.by1 = lo[:, 0].copy(), lo[:, 1].copy(), hi[:, 0].copy(), hi[:, 1].copy()
         self._build_graph()
 
     # -- visibility ---------------------------------------------------------------------------
     def visible(self, a: np.ndarray, b: np.ndarray) -> np.ndarray:
-        """``vis[k]``: segment ``a[k] -> b[k]`` crosses no polygon edge properly."""
-        a = np.atleast_2d(a)
-        b = np.atleast_2d(b)
-        m = a.shape[0]
-        out = np.ones(m, dtype=bool)
-        if m == 0 or self.n_polys == 0:
-            return out
-        ax, ay, bx, by = a[:, 0:1], a[:, 1:2], b[:, 0:1], b[:, 1:2]
-        near = ((np.minimum(ax, bx) <= self.bx1) & (self.bx0 <= np.maximum(ax, bx))
-                & (np.minimum(ay, by) <= self.by1) & (self.by0 <= np.maximum(ay, by)))
-        seg, poly = np.nonzero(near)
-        if seg.size == 0:
-            return out
-        e0x, e0y, e1x, e1y = self.e0x[poly], self.e0y[poly], self.e1x[poly], self.e1y[poly]   # (K, emax)
-        ax, ay, bx, by = ax[seg], ay[seg], bx[seg], by[seg]
-        d1 = _orient(e0x, e0y, e1x, e1y, ax, ay)
-        d2 = _orient(e0x, e0y, e1x, e1y, bx, by)
-        d3 = _orient(ax, ay, bx, by, e0x, e0y)
-        d4 = _orient(ax, ay, bx, by, e1x, e1y)
-        cross = ((d1 * d2 < -1e-9) & (d3 * d4 < -1e-9)).any(axis=1)
-        out[seg[cross]] = False
-        return out
+        """``vis[k]``: segment ``a[k] -> b[k]`` does not enter any polygon's interior (touching is
+        allowed). One vectorised GEOS ``intersects`` against the prepared, slightly shrunk polygons."""
+        a = np.atleast_2d(np.asarray(a, dtype=float))
+        b = np.atleast_2d(np.asarray(b, dtype=float))
+        if a.shape[0] == 0 or self._solid is None:
+            return np.ones(a.shape[0], dtype=bool)
+        return ~shapely.intersects(self._solid, shapely.linestrings(np.stack([a, b], axis=1)))
 
     def tangent(self, p: np.ndarray, idx: np.ndarray | None = None) -> np.ndarray:
         """``tan[k]``: the sight line from ``p[k]`` (or one point) to vertex ``idx[k]`` touches the
@@ -168,14 +156,38 @@ class GeodesicBound:
             return True
         return bool(self.graph.visible(np.asarray(p, dtype=float)[None, :], self.goal[None, :])[0])
 
-    def __call__(self, p) -> float:
-        """``min(|p - v| + D(v))`` over vertices ``v`` visible from ``p``, or ``|p - goal|`` when the
-        goal is visible (exact shortest-path length among the inscribed polygons)."""
-        p = np.asarray(p, dtype=float)
-        straight = math.hypot(p[0] - self.goal[0], p[1] - self.goal[1])
-        if not self.enabled or self.goal_visible(p):
-            return straight
-        x, y = float(p[0]), float(p[1])
+    def look_ahead(self, node_xy, end_xy) -> tuple[float, bool]:
+        """``(D(end), goal visible from node)`` with one visibility pass for the common case.
+
+        Same values as ``(self(end_xy), self.goal_visible(node_xy))``: the sight lines node ->
+        goal, end -> goal and end -> its first ``CHUNK`` candidate vertices are tested together
+        (numpy's per-call overhead, not the arithmetic, is the cost of a bound).
+        """
+        if not self.enabled:
+            return math.hypot(end_xy[0] - self.goal[0], end_xy[1] - self.goal[1]), True
+        x, y = float(end_xy[0]), float(end_xy[1])
+        straight = math.hypot(x - self.goal[0], y - self.goal[1])
+        near, order = self._candidates(x, y)
+        sel = order[:CHUNK]
+        a = np.empty((2 + sel.size, 2))
+        a[0] = node_xy
+        a[1:] = (x, y)
+        b = np.empty_like(a)
+        b[:2] = self.goal
+        b[2:, 0] = self.vx[sel]
+        b[2:, 1] = self.vy[sel]
+        vis = self.graph.visible(a, b)
+        node_sees_goal = bool(vis[0])
+        if vis[1] or order.size == 0:
+            return straight, node_sees_goal
+        if vis[2:].any():
+            w = sel[np.argmax(vis[2:])]
+            return float(near[w] + self.dist[w]), node_sees_goal
+        return self._first_visible(np.array([x, y]), near, order, CHUNK, straight), node_sees_goal
+
+    def _candidates(self, x: float, y: float) -> tuple[np.ndarray, np.ndarray]:
+        """Distances from ``(x, y)`` to the vertices, and the tangent vertices in order of
+        ``|p - v| + D(v)``."""
         dx, dy = self.vx - x, self.vy - y
         near = np.sqrt(dx * dx + dy * dy)
         scale = near * TANGENT_TOL_MM
@@ -183,14 +195,24 @@ class GeodesicBound:
         s2 = dx * (self.cy - y) - dy * (self.cx - x)
         tangent = ~(((s1 < -scale) & (s2 > scale)) | ((s1 > scale) & (s2 < -scale)))
         idx = np.flatnonzero(tangent)
-        if idx.size == 0:
-            return straight
-        total = near[idx] + self.dist[idx]
-        order = idx[np.argsort(total)]
-        for k in range(0, order.size, CHUNK):
+        return near, idx[np.argsort(near[idx] + self.dist[idx])]
+
+    def _first_visible(self, p: np.ndarray, near: np.ndarray, order: np.ndarray, first: int,
+                       straight: float) -> float:
+        for k in range(first, order.size, CHUNK):
             sel = order[k:k + CHUNK]
             vis = self.graph.visible(np.broadcast_to(p, (sel.size, 2)), np.column_stack([self.vx[sel], self.vy[sel]]))
             if vis.any():
                 w = sel[np.argmax(vis)]
                 return float(near[w] + self.dist[w])
         return straight
+
+    def __call__(self, p) -> float:
+        """``min(|p - v| + D(v))`` over vertices ``v`` visible from ``p``, or ``|p - goal|`` when the
+        goal is visible (exact shortest-path length among the inscribed polygons)."""
+        p = np.asarray(p, dtype=float)
+        straight = math.hypot(p[0] - self.goal[0], p[1] - self.goal[1])
+        if not self.enabled or self.goal_visible(p):
+            return straight
+        near, order = self._candidates(float(p[0]), float(p[1]))
+        return self._first_visible(p, near, order, 0, straight)
