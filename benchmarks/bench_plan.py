@@ -51,6 +51,9 @@ def report(name: str, rows: list[dict]) -> None:
                      f"  turns median {np.median(turns):.0f}")
             if np.isfinite(clear).any():
                 line += f"  min clearance median {np.median(clear[np.isfinite(clear)]):.1f} mm"
+            expansions = [r[planner].path.stats["expansions"] for r in ok if "expansions" in r[planner].path.stats]
+            if expansions:
+                line += f"  expansions median {np.median(expansions):.0f} max {max(expansions)}"
         print(line)
     both = [r for r in rows if r["optimal"] is not None and r["paper"] is not None]
     if both:

@@ -59,9 +59,17 @@ def test_look_ahead_equals_separate_calls():
     bound = GeodesicBound(imap.visibility_graph(), np.array([3700.0, 900.0]))
     rng = np.random.default_rng(2)
     pts = [p for p in rng.uniform([0, 0], [4000, 2000], (200, 2)) if imap.point_free(p)]
+    blocked = 0
     for p in pts:
         end = p + 150.0 * np.array([math.cos(p[0]), math.sin(p[0])])
-        assert bound.look_ahead(p, end) == (pytest.approx(bound(end), abs=1e-9), bound.goal_visible(p))
+        run_free = bool(imap.segments_free(p[None, :], end[None, :])[0])
+        free, d_end, sees_goal = bound.look_ahead(p, end, imap.blocked_region)
+        assert (free, sees_goal) == (run_free, bound.goal_visible(p))
+        if free:
+            assert d_end == pytest.approx(bound(end), abs=1e-9)
+            assert bound.look_ahead(p, end)[1:] == (pytest.approx(bound(end), abs=1e-9), sees_goal)
+        blocked += not free
+    assert 0 < blocked < len(pts)
 
 
 @pytest.mark.parametrize("query", [0, 3])

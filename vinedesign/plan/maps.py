@@ -259,6 +259,12 @@ class InflatedMap:
                 return k
         return None
 
+    @property
+    def blocked_region(self):
+        """Prepared shapely geometry the centreline must not touch (inflated obstacles and the
+        outside of the eroded bounds), or ``None`` for an empty map."""
+        return self._blocked_all
+
     def segments_free(self, a: np.ndarray, b: np.ndarray) -> np.ndarray:
         """For segments ``a[k] -> b[k]``: whether each keeps the body clear of the map (the
         centreline does not touch the inflated obstacles or the outside of the eroded bounds).

@@ -9,7 +9,8 @@ cheapest words are checked against the inflated map and the body grown so far, a
 is a candidate solution. Nodes are ordered by ``f = g + h``, ``g`` the cost grown so far and
 ``h`` an admissible lower bound of the rest (:class:`GeodesicHeuristic`: shortest path of the
 centreline around the inflated obstacles on a visibility graph, or the straight distance); the
-search stops when the best open ``f`` cannot beat the best candidate. The result is then
+search stops when the best open ``f`` cannot beat the best candidate (nodes are *chosen* by
+``g + (1 + w) h``, which goes deeper along the near-optimal band; the stop test uses ``f``). The result is then
 *polished*: with its heading sequence fixed, the lengths move along the straight line towards
 the closure LP optimum (the end point stays on the goal, because it is linear in the lengths)
 as far as the body stays clear.
@@ -45,7 +46,7 @@ from vinedesign.plan.visibility import GeodesicBound
 #: Run lengths tried at each expansion, in units of the spacing, added to the run's lower bound.
 LENGTH_STEPS = (0.0, 1.0, 2.5, 5.0, 9.0)
 #: Weight w of the expansion order g + (1 + w) h (the stopping rule does not depend on it).
-ORDER_WEIGHT = 0.02
+ORDER_WEIGHT = 0.05
 
 
 class _Node:
@@ -92,8 +93,9 @@ def _first_run_bound(node: _Node, heur: GeodesicBound, imap: InflatedMap, goal: 
     if node.turns < cap:
         if lb_run > EPS_MM:
             end = np.array([node.xy[0] + lb_run * ux, node.xy[1] + lb_run * uy])
-            if imap.segments_free(node.xy[None, :], end[None, :])[0]:
-                d_end, sees_goal = heur.look_ahead(node.xy, end)
+            blocker = imap.blocked_region
+            run_free, d_end, sees_goal = heur.look_ahead(node.xy, end, blocker)
+            if run_free:
                 bound = lb_run + d_end
         else:
             bound = heur(node.xy)
@@ -131,7 +133,9 @@ def plan_search(problem, imap: InflatedMap, *, max_expansions: int = 4000, shot_
     """Shortest collision-free body from the start to the goal among ``imap``'s obstacles.
 
     ``suboptimality`` (default 2 %) stops the search once no open node can beat the best body by
-    more than that fraction. Raises :class:`PlanInfeasible`: ``blocked`` when the search exhausts its budget without a
+    more than that fraction. ``order_weight`` ``w`` picks the next node by ``g + (1 + w) h``; the
+    stopping rule uses the plain bounds, so ``w`` changes the speed and which body within the
+    tolerance is found, not the guarantee. Raises :class:`PlanInfeasible`: ``blocked`` when the search exhausts its budget without a
     clear body, ``turn_limit`` / ``heading_unreachable`` when even free space would not do.
     """
     t_start = time.perf_counter()
@@ -267,7 +271,7 @@ def plan_search(problem, imap: InflatedMap, *, max_expansions: int = 4000, shot_
                     if best_g.get(key, math.inf) <= g + 1e-9:
                         continue
                     best_g[key] = g
-                    h = float(np.hypot(q[0] - goal[0], q[1] - goal[1]))
+                    h = math.hypot(q[0] - goal[0], q[1] - goal[1])
                     if g + h >= best_cost / (1.0 + suboptimality) - 1e-9:
                         continue
                     child = _Node(q, heading, new_streak, node.turns + 1, g, node, run, side, angle, pts)

@@ -156,34 +156,55 @@ class GeodesicBound:
             return True
         return bool(self.graph.visible(np.asarray(p, dtype=float)[None, :], self.goal[None, :])[0])
 
-    def look_ahead(self, node_xy, end_xy) -> tuple[float, bool]:
-        """``(D(end), goal visible from node)`` with one visibility pass for the common case.
+    def look_ahead(self, node_xy, end_xy, run_blocker=None) -> tuple[bool, float, bool]:
+        """``(run free, D(end), goal visible from node)`` in one GEOS call for the common case.
 
-        Same values as ``(self(end_xy), self.goal_visible(node_xy))``: the sight lines node ->
+        Same values as ``(not run_blocker.intersects(node -> end), self(end_xy),
+        self.goal_visible(node_xy))``: the run against ``run_blocker`` (a prepared shapely
+        geometry, e.g. the map's blocked region; ``None``: not tested) and the sight lines node ->
         goal, end -> goal and end -> its first ``CHUNK`` candidate vertices are tested together
-        (numpy's per-call overhead, not the arithmetic, is the cost of a bound).
+        (numpy's and shapely's per-call overhead, not the arithmetic, is the cost of a bound).
+        ``D(end)`` is ``nan`` when the run is blocked.
         """
-        if not self.enabled:
-            return math.hypot(end_xy[0] - self.goal[0], end_xy[1] - self.goal[1]), True
         x, y = float(end_xy[0]), float(end_xy[1])
         straight = math.hypot(x - self.goal[0], y - self.goal[1])
-        near, order = self._candidates(x, y)
-        sel = order[:CHUNK]
-        a = np.empty((2 + sel.size, 2))
-        a[0] = node_xy
-        a[1:] = (x, y)
+        if self.enabled:
+            near, order = self._candidates(x, y)
+            sel = order[:CHUNK]
+        else:
+            sel = np.zeros(0, dtype=int)
+        k0 = 0 if run_blocker is None else 1
+        a = np.empty((k0 + 2 + sel.size, 2))
         b = np.empty_like(a)
-        b[:2] = self.goal
-        b[2:, 0] = self.vx[sel]
-        b[2:, 1] = self.vy[sel]
-        vis = self.graph.visible(a, b)
+        a[:k0] = node_xy
+        b[:k0] = (x, y)
+        a[k0] = node_xy
+        a[k0 + 1:] = (x, y)
+        b[k0:k0 + 2] = self.goal
+        b[k0 + 2:, 0] = self.vx[sel] if self.enabled else 0.0
+        b[k0 + 2:, 1] = self.vy[sel] if self.enabled else 0.0
+        lines = shapely.linestrings(np.stack([a, b], axis=1))
+        solid = self.graph._solid if self.enabled else None
+        if solid is None:
+            hit = np.zeros(lines.size, dtype=bool)
+            if k0:
+                hit[0] = shapely.intersects(run_blocker, lines[0])
+        else:
+            geoms = np.full(lines.size, solid, dtype=object)
+            if k0:
+                geoms[0] = run_blocker
+            hit = shapely.intersects(geoms, lines)
+        run_free = not (k0 and hit[0])
+        vis = ~hit[k0:]
         node_sees_goal = bool(vis[0])
-        if vis[1] or order.size == 0:
-            return straight, node_sees_goal
+        if not run_free:
+            return False, math.nan, node_sees_goal
+        if not self.enabled or vis[1] or order.size == 0:
+            return True, straight, node_sees_goal
         if vis[2:].any():
             w = sel[np.argmax(vis[2:])]
-            return float(near[w] + self.dist[w]), node_sees_goal
-        return self._first_visible(np.array([x, y]), near, order, CHUNK, straight), node_sees_goal
+            return True, float(near[w] + self.dist[w]), node_sees_goal
+        return True, self._first_visible(np.array([x, y]), near, order, CHUNK, straight), node_sees_goal
 
     def _candidates(self, x: float, y: float) -> tuple[np.ndarray, np.ndarray]:
         """Distances from ``(x, y)`` to the vertices, and the tangent vertices in order of
