@@ -45,6 +45,8 @@ from vinedesign.plan.visibility import GeodesicBound
 
 #: Run lengths tried at each expansion, in units of the spacing, added to the run's lower bound.
 LENGTH_STEPS = (0.0, 1.0, 2.5, 5.0, 9.0)
+#: Duplicate states are merged on a grid of this many spacings (with the heading to 0.01 deg).
+MERGE_CELL = 0.25
 #: Weight w of the expansion order g + (1 + w) h (the stopping rule does not depend on it).
 ORDER_WEIGHT = 0.05
 
@@ -129,7 +131,8 @@ def _shoot(node: _Node, problem, imap: InflatedMap, goal, lb_run: float, is_root
 
 def plan_search(problem, imap: InflatedMap, *, max_expansions: int = 4000, shot_tries: int = 4,
                 time_limit_s: float = 20.0, use_geodesic: bool = True, polish: bool = True,
-                suboptimality: float = 0.02, order_weight: float = ORDER_WEIGHT) -> GrowthPath:
+                suboptimality: float = 0.02, order_weight: float = ORDER_WEIGHT,
+                merge_cell: float = MERGE_CELL) -> GrowthPath:
     """Shortest collision-free body from the start to the goal among ``imap``'s obstacles.
 
     ``suboptimality`` (default 2 %) stops the search once no open node can beat the best body by
@@ -146,7 +149,7 @@ def plan_search(problem, imap: InflatedMap, *, max_expansions: int = 4000, shot_
     goal = np.asarray(problem.goal_xy, dtype=float)
     nominals = problem.nominal_angles_deg
     heur = GeodesicBound(imap.visibility_graph() if use_geodesic and imap.source.obstacles else None, goal)
-    cell = 0.25 * s
+    cell = merge_cell * s
     head_q = 0.01
     streak_cap = 4 if tm.streak_decrement_deg > 0 else 1
     tw, sw = problem.turn_weight_mm, problem.streak_weight_mm
