@@ -10,7 +10,7 @@ import sys
 
 import pytest
 
-from vinedesign.controller import command
+from vinedesign.commands import controller as command
 from vinedesign.controller.sim import SimBoard
 from vinedesign.errors import VineDesignError
 
@@ -87,7 +87,7 @@ def test_bad_input_gives_a_message_and_an_exit_code(tmp_path, board):
 
 
 def test_controller_sim_prints_an_address_and_serves_it():
-    p = subprocess.Popen([sys.executable, "-c", "import sys; from vinedesign.controller.command import *; "
+    p = subprocess.Popen([sys.executable, "-c", "import sys; from vinedesign.commands.controller import *; "
                           "import argparse; ap = argparse.ArgumentParser(); add_parser(ap.add_subparsers()); "
                           "a = ap.parse_args(sys.argv[1:]); sys.exit(a.func(a))", "controller-sim", "--seconds", "20"],
                          stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)

@@ -5,7 +5,7 @@ import json
 
 import pytest
 
-from vinedesign.plan import command
+from vinedesign.commands import plan as command
 
 
 def run_plan(argv, capsys):

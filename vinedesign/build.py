@@ -1,4 +1,4 @@
-"""``vinedesign build``: every end-device part as a printable STL, plus a manifest.
+"""The build: every end-device part as a printable STL, the assembly and a manifest (``vinedesign build``).
 
 The build is all-or-nothing: every part is built and checked in memory first; only when all of
 them are closed, consistently oriented, single-body volumes are files written, each to a
@@ -8,7 +8,6 @@ output folder as it was.
 
 from __future__ import annotations
 
-import argparse
 import json
 import os
 import platform
@@ -18,7 +17,10 @@ from importlib.metadata import PackageNotFoundError, version
 from pathlib import Path
 
 from vinedesign import __version__
-from vinedesign.design import Design, load_design
+from vinedesign.assembly import assemble
+from vinedesign.assembly.export import assembly_3mf, preview_png
+from vinedesign.design import Design
+from vinedesign.device import Device, derive
 from vinedesign.errors import GeometryError, InputError
 from vinedesign.kernel import Solid, to_trimesh
 from vinedesign.parts import PARTS, PartSpec
@@ -58,16 +60,17 @@ def check_printable(name: str, mesh) -> None:
                             "(inside out or flat)")
 
 
-def build_part(spec: PartSpec, design: Design) -> BuiltPart:
+def build_part(spec: PartSpec, design: Design | Device) -> BuiltPart:
     t0 = time.perf_counter()
-    solid = spec.build(design)
+    solid = spec.build(derive(design))
     mesh = to_trimesh(solid)
     check_printable(spec.name, mesh)
     return BuiltPart(spec, solid, mesh, time.perf_counter() - t0)
 
 
-def build_parts(design: Design, parts: list[PartSpec] | None = None, progress=None) -> list[BuiltPart]:
+def build_parts(design: Design | Device, parts: list[PartSpec] | None = None, progress=None) -> list[BuiltPart]:
     """Build and check every part; ``progress(built_part)`` is called after each."""
+    design = derive(design)
     out = []
     for spec in parts if parts is not None else PARTS:
         built = build_part(spec, design)
@@ -124,12 +127,9 @@ ASSEMBLY_3MF = "assembly.3mf"
 PREVIEW_PNG = "assembly.png"
 
 
-def assembly_files(design: Design, built: list[BuiltPart]) -> dict[str, bytes]:
+def assembly_files(design: Design | Device, built: list[BuiltPart]) -> dict[str, bytes]:
     """The assembly (3MF, every part placed and named) and its preview picture (PNG)."""
-    from vinedesign.assembly import assemble
-    from vinedesign.assembly.export import assembly_3mf, preview_png
-
-    asm = assemble(design, {b.name: b.solid for b in built})
+    asm = assemble(derive(design), {b.name: b.solid for b in built})
     return {ASSEMBLY_3MF: assembly_3mf(asm), PREVIEW_PNG: preview_png(asm)}
 
 
@@ -151,33 +151,3 @@ def write_build(design: Design, built: list[BuiltPart], out_dir: Path, extra: di
     except OSError as exc:
         raise InputError(f"--out {out_dir}: cannot write the build ({exc}); give a writable folder") from None
     return out_dir / MANIFEST
-
-
-def run(args: argparse.Namespace) -> int:
-    design = load_design(args.design, args.overrides)
-    out_dir = Path(args.out)
-    print(f"building {len(PARTS)} parts of {design.source} (design {design.hash}, "
-          f"chord error {design.print_fit.chord_error_mm:g} mm)")
-
-    def show(b: BuiltPart) -> None:
-        print(f"  {b.name:<20} {b.mesh.volume:>12.1f} mm^3 {len(b.mesh.faces):>7d} triangles "
-              f"{b.seconds * 1000:>7.1f} ms", flush=True)
-
-    t0 = time.perf_counter()
-    built = build_parts(design, progress=show)
-    extra = assembly_files(design, built)
-    path = write_build(design, built, out_dir, extra)
-    print(f"wrote {len(built)} STL files, {ASSEMBLY_3MF}, {PREVIEW_PNG} and {path} "
-          f"in {time.perf_counter() - t0:.2f} s")
-    return 0
-
-
-def add_parser(sub) -> None:
-    from vinedesign.cli import add_design_arguments
-
-    p = sub.add_parser("build", help="build every end-device part as STL, with a manifest",
-                       description="Build every end-device part of DESIGN as a binary STL (mm) and write "
-                                   "DIR/manifest.json. Nothing is written unless every part is a valid solid.")
-    add_design_arguments(p)
-    p.add_argument("--out", default="out", metavar="DIR", help="output folder (default: out)")
-    p.set_defaults(func=run)

@@ -1,9 +1,10 @@
 """The ``vinedesign`` command.
 
-Each subcommand lives in its own module with ``add_parser(subparsers)``, which registers one or
-more subcommands and sets ``func`` to a handler ``(args) -> int``. Every user error is a
-:class:`~vinedesign.errors.VineDesignError`: it is printed without a traceback and the
-command exits with the error's code (2 for bad input, 3 for a geometry failure).
+Each group of subcommands lives in a module of :mod:`vinedesign.commands` with
+``add_parser(subparsers)``, which registers its subcommands and sets ``func`` to a handler
+``(args) -> int``. Every user error is a :class:`~vinedesign.errors.VineDesignError`: it is
+printed without a traceback and the command exits with the error's code
+(:data:`vinedesign.commands.common.EXIT_CODES`).
 """
 
 from __future__ import annotations
@@ -13,25 +14,18 @@ import importlib
 import sys
 
 from vinedesign import __version__
+from vinedesign.commands.common import add_design_arguments, join_signed_values  # noqa: F401 (re-exported)
 from vinedesign.errors import VineDesignError
 
 #: Modules that register subcommands, in the order of the work: design -> parts / model -> plan -> controller.
 COMMAND_MODULES = [
-    "vinedesign.build",
-    "vinedesign.assembly.command",
-    "vinedesign.model.command",
-    "vinedesign.sweep.command",
-    "vinedesign.plan.command",
-    "vinedesign.controller.command",
+    "vinedesign.commands.build",
+    "vinedesign.commands.check",
+    "vinedesign.commands.predict",
+    "vinedesign.commands.sweep",
+    "vinedesign.commands.plan",
+    "vinedesign.commands.controller",
 ]
-
-
-def add_design_arguments(parser: argparse.ArgumentParser) -> None:
-    """The design file and ``--set`` overrides, shared by every command that reads a design."""
-    parser.add_argument("design", nargs="?", default=None, metavar="DESIGN",
-                        help="design TOML file (default: parts/two-tape-prototype.toml)")
-    parser.add_argument("--set", dest="overrides", action="append", default=[], metavar="SECTION.KEY=VALUE",
-                        help="override one design value (repeatable), validated like the file")
 
 
 def make_parser() -> argparse.ArgumentParser:
@@ -45,7 +39,7 @@ def make_parser() -> argparse.ArgumentParser:
 
 def main(argv: list[str] | None = None) -> int:
     parser = make_parser()
-    args = parser.parse_args(argv)
+    args = parser.parse_args(join_signed_values(list(sys.argv[1:] if argv is None else argv)))
     if not getattr(args, "func", None):
         parser.print_help()
         return 2

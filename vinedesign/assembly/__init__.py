@@ -2,7 +2,7 @@
 
 from vinedesign.assembly.assemble import CONTACTS, Assembly, assemble
 from vinedesign.assembly.check import AssemblyReport, check_assembly, format_report
-from vinedesign.assembly.layout import STATES, Layout, State, layout, state
+from vinedesign.device.layout import STATES, Layout, State, state
 
 __all__ = ["CONTACTS", "STATES", "Assembly", "AssemblyReport", "Layout", "State", "assemble", "check_assembly",
-           "format_report", "layout", "state"]
+           "format_report", "state"]

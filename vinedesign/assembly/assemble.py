@@ -13,20 +13,12 @@ from typing import Callable
 
 import numpy as np
 
-from vinedesign.assembly.layout import (
-    AXIS_Z_TO_MINUS_X,
-    AXIS_Z_TO_X,
-    Layout,
-    State,
-    layout,
-    move,
-    rot_x,
-    rot_z,
-)
 from vinedesign.design import Design
+from vinedesign.device import Device, derive
+from vinedesign.device.layout import AXIS_Z_TO_MINUS_X, AXIS_Z_TO_X, Layout, State, move, rot_x, rot_z
 from vinedesign.kernel import Solid
 from vinedesign.model import linkage
-from vinedesign.parts import vitamins
+from vinedesign.parts import PARTS, vitamins
 from vinedesign.parts.vitamins import frame_from_columns
 
 STATIC = "static"
@@ -59,9 +51,16 @@ CONTACTS: dict[frozenset, str] = {
 
 @dataclass
 class Assembly:
-    design: Design
-    layout: Layout
+    device: Device
     instances: list[Instance]
+
+    @property
+    def design(self) -> Design:
+        return self.device.design
+
+    @property
+    def layout(self) -> Layout:
+        return self.device.layout
 
     def posed(self, state: State) -> dict[str, Solid]:
         return {i.name: i.posed(state) for i in self.instances}
@@ -77,18 +76,14 @@ def _fixed(m: np.ndarray) -> Callable[[State], np.ndarray]:
     return lambda state: m
 
 
-def assemble(design: Design, built: dict[str, Solid] | None = None) -> Assembly:
+def assemble(design: Design | Device, built: dict[str, Solid] | None = None) -> Assembly:
     """Place every part. ``built`` maps part names to solids already built (else they are built)."""
-    from vinedesign.parts import PARTS
-    from vinedesign.parts.gear import gear_dims
-    from vinedesign.parts.horn_adapter import horn_adapter_dims
-    from vinedesign.parts.roller import roller_dims
-
-    lay = layout(design)
+    dev = derive(design)
+    design, lay = dev.design, dev.layout
     if built is None:
-        built = {p.name: p.build(design) for p in PARTS}
+        built = {p.name: p.build(dev) for p in PARTS}
     s, fit = design.servo, design.print_fit
-    d = roller_dims(design)
+    d = dev.roller
     inst: list[Instance] = []
 
     def add(name, part, solid, group, placement):
@@ -101,7 +96,7 @@ def assemble(design: Design, built: dict[str, Solid] | None = None) -> Assembly:
     seat_x = lay.roller_x0_mm + d.seat_z_mm[0]
     for name, z in (("rubber_sleeve_upper", zu), ("rubber_sleeve_lower", zl)):
         add(name, "rubber_sleeve", built["rubber_sleeve"], STATIC, move(seat_x, 0, z) @ AXIS_Z_TO_X)
-    pitch = 360.0 / gear_dims(design).teeth
+    pitch = 360.0 / dev.gear.teeth
     # the upper gear's tooth 0 points down at the mesh; the lower gear turns a gap to face it
     add("side_gear_upper", "side_gear", built["side_gear"], STATIC, move(lay.gear_x_mm, 0, zu) @ AXIS_Z_TO_X)
     add("side_gear_lower", "side_gear", built["side_gear"], STATIC,
@@ -119,15 +114,13 @@ def assemble(design: Design, built: dict[str, Solid] | None = None) -> Assembly:
         add(f"compensation_arm_{side}", "compensation_arm", built["compensation_arm"], f"compensation_{side}",
             lambda st, x=sgn * x_t, p=pressed: lay.pivot_placement(x, lay.compensation_pivot,
                                                                     lay.compensation_angle_deg(p(st))))
-    rot_s = design.wrinkle_inducer.rotation_deg
-
     def tips(st: State):
-        delta = st.stroke * rot_s
+        delta = lay.support_rotation_deg(st.stroke)
         return linkage.crank_tips(lay.support_pivot, lay.bonding_pivot, lay.support_crank_mm, lay.bonding_crank_mm,
                                   delta, lay.bonding_rotation_deg(st.stroke))
 
     add("support_crank", "support_crank", built["support_crank"], "inducer",
-        lambda st: lay.pivot_placement(lay.linkage_x_mm, lay.support_pivot, -90.0 + st.stroke * rot_s))
+        lambda st: lay.pivot_placement(lay.linkage_x_mm, lay.support_pivot, -90.0 + lay.support_rotation_deg(st.stroke)))
     add("bonding_crank", "bonding_crank", built["bonding_crank"], "bonding",
         lambda st: lay.pivot_placement(lay.linkage_x_mm, lay.bonding_pivot, 90.0 - lay.bonding_rotation_deg(st.stroke)))
 
@@ -140,7 +133,7 @@ def assemble(design: Design, built: dict[str, Solid] | None = None) -> Assembly:
 
     # servos on the cheeks, their horn adapters, and the pins they turn
     servo = vitamins.servo_body(design)
-    adapter = horn_adapter_dims(design)
+    adapter = dev.horn_adapter
     above_tabs = s.body_height_mm - s.tab_height_mm - s.tab_thickness_mm
     group_of = {"servo_inducer": "inducer", "servo_compensation_left": "compensation_left",
                 "servo_compensation_right": "compensation_right"}
@@ -196,4 +189,4 @@ def assemble(design: Design, built: dict[str, Solid] | None = None) -> Assembly:
     for side, sgn in (("left", -1), ("right", 1)):
         add(f"tape_guide_{side}", "tape_guide", built["tape_guide"], STATIC,
             move(sgn * x_t, lay.tape_guide_y_mm, lay.plate_top_z_mm))
-    return Assembly(design, lay, inst)
+    return Assembly(dev, inst)

@@ -24,8 +24,9 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from vinedesign.assembly.assemble import CONTACTS, STATIC, Assembly, assemble
-from vinedesign.assembly.layout import STATES, State
+from vinedesign.device.layout import STATES, State
 from vinedesign.design import Design
+from vinedesign.device import Device, derive
 from vinedesign.errors import GeometryError
 from vinedesign.kernel import Solid
 
@@ -110,14 +111,13 @@ def measure_tip_lift_mm(arm: Solid, pivot_yz: tuple[float, float], hub_radius: f
     return float(verts[r > hub_radius + 1e-6, 2].max())
 
 
-def check_assembly(design: Design, assembly: Assembly | None = None, keep_gaps: int = 5) -> AssemblyReport:
+def check_assembly(design: Design | Device, assembly: Assembly | None = None, keep_gaps: int = 5) -> AssemblyReport:
     """Check every state; ``keep_gaps`` smallest relative-motion gaps are kept per state."""
-    from vinedesign.parts.support_arm import support_arm_dims
-
-    asm = assembly or assemble(design)
+    dev = derive(design)
+    asm = assembly or assemble(dev)
     groups = {i.name: i.group for i in asm.instances}
     static_cache: dict[frozenset, tuple[float, float | None]] = {}
-    hub_r = support_arm_dims(design).hub_radius_mm
+    hub_r = dev.support_arm.hub_radius_mm
     reports = []
     for st in STATES:
         posed = asm.posed(st)
@@ -150,7 +150,7 @@ def check_assembly(design: Design, assembly: Assembly | None = None, keep_gaps: 
         rep.tip_lift_mm = max(measure_tip_lift_mm(posed[f"support_arm_{s}"], asm.layout.support_pivot, hub_r)
                               for s in ("left", "right"))
         reports.append(rep)
-    return AssemblyReport(design.hash, reports)
+    return AssemblyReport(dev.hash, reports)
 
 
 def format_report(report: AssemblyReport, predicted_lift_mm: float | None = None) -> str:

@@ -8,7 +8,7 @@ import io
 import numpy as np
 
 from vinedesign.assembly.assemble import Assembly
-from vinedesign.assembly.layout import State, state
+from vinedesign.device.layout import State, state
 from vinedesign.kernel import to_trimesh
 
 #: colours by kind of part (printed parts by family, bought parts grey)

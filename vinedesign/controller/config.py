@@ -1,12 +1,15 @@
 """Export and validation of ``controller.json`` and ``program.json``.
 
 ``controller.json`` is everything the firmware needs and nothing it must compute from the
-design: the pin map, PWM frequencies, each servo's pulse width in every state of the wrinkle
-cycle for a left and a right wrinkle, the cycle's timings, roller millimetres per encoder
-count, the turn angle and minimum wrinkle spacing from the prediction, the growth speed and
-the limits. ``program.json`` is a plan's steps. Both carry a schema version (JSON Schemas in
+design, all read from the design's derived device (:func:`vinedesign.device.derive`): the pin
+map, PWM frequencies, each servo's pulse width in every state of the wrinkle cycle for a left and
+a right wrinkle (from the device's servo angles), the cycle's timings and advance
+(:mod:`vinedesign.model.cycle`), roller millimetres per encoder count (the device's roller
+drive), the turn model and the minimum wrinkle spacing, the growth speed and the limits.
+``program.json`` is a plan's board program. Both carry a schema version (JSON Schemas in
 ``controller/``), units in their key names and provenance: the design hash that is also in the
-parts manifest.
+parts manifest and the id of the turn model; :func:`check_plan` refuses a plan (and
+:func:`build_config` a calibration) made for another design or turn model.
 
 Servo model (vinedesign's; the paper gives no pulse widths): a servo's pulse is linear in its
 angle, ``pulse_us = (pulse_min_us + pulse_max_us) / 2 + angle_deg / travel_deg *
@@ -32,6 +35,7 @@ import importlib.util
 import json
 import math
 import os
+import sys
 import tempfile
 import zlib
 from datetime import datetime, timezone
@@ -39,15 +43,18 @@ from pathlib import Path
 from typing import Any
 
 from vinedesign import __version__
+from vinedesign.controller.sim import firmware_dir
+from vinedesign.device import Device, derive
 from vinedesign.errors import InputError, Problem, VineDesignError
+from vinedesign.model.calibration import load_calibration as load_turn_calibration
+from vinedesign.model.cycle import CYCLE_STATES
+from vinedesign.model.turns import SIDES, TurnModel, differences
 
 CONFIG_SCHEMA = "vinedesign.controller"
 PROGRAM_SCHEMA = "vinedesign.program"
 CONFIG_SCHEMA_VERSION = 1
 PROGRAM_SCHEMA_VERSION = 1
-CYCLE_STATES = ("compensate", "induce", "bond", "retract", "advance")
 SERVOS = ("inducer", "compensation_left", "compensation_right")
-SIDES = ("left", "right")
 
 #: Default pin map (Raspberry Pi Pico GPIO numbers). Servos on PWM slices 1 and 2 (50 Hz),
 #: the motor PWM alone on slice 3, so the frequencies never collide (slice = (gpio >> 1) & 7).
@@ -93,33 +100,6 @@ def servo_pulse_us(angle_deg: float, pulse_min_us: float, pulse_max_us: float, t
     return round(mid + angle_deg / travel_deg * (pulse_max_us - pulse_min_us), 1)
 
 
-def mm_per_count(rolling_radius_mm: float, gear_ratio: float, encoder_counts_per_motor_rev: int) -> float:
-    """Tube fed per encoder count (mm): ``2 pi R / (counts per motor rev x gear ratio)``.
-
-    The motor (through its gearbox) drives one roller directly and the side gears are 1:1,
-    so one output revolution feeds one rolling circumference ``2 pi R``.
-    """
-    return 2.0 * math.pi * rolling_radius_mm / (encoder_counts_per_motor_rev * gear_ratio)
-
-
-def prediction(design: Any, turn_calibration: Any = None) -> dict[str, float]:
-    """Planar turn angle (calibrated when a turn calibration is given), minimum wrinkle spacing and
-    fold length of a design (deg, mm), from :func:`vinedesign.model.predict_design`."""
-    from vinedesign.model import predict_design
-
-    out = predict_design(design, turn_calibration)
-    return {k: float(out[k]) for k in ("planar_turn_angle_deg", "min_wrinkle_spacing_mm", "fold_length_mm")}
-
-
-def _rolling_radius_mm(design: Any) -> float:
-    try:
-        from vinedesign.model.checks import rolling_radius_mm
-
-        return float(rolling_radius_mm(design.value("rollers.centre_distance_mm"), design.value("tube.wall_thickness_mm")))
-    except ImportError:
-        return design.value("rollers.core_diameter_mm") / 2.0 + design.value("rollers.rubber_thickness_mm")
-
-
 def load_calibration(path: str | Path | None) -> dict[str, Any] | None:
     """Read a calibration file.
 
@@ -142,8 +122,6 @@ def load_calibration(path: str | Path | None) -> dict[str, Any] | None:
         raise InputError(f"--calibration {p}: must be a JSON object with 'servo_trim_us' and/or 'mm_per_count'")
     turn = None
     if "format" in cal:
-        from vinedesign.model import load_calibration as load_turn_calibration
-
         turn = load_turn_calibration(p)  # the turn model; its own keys are checked there
     else:
         for k in cal:
@@ -170,20 +148,53 @@ def load_calibration(path: str | Path | None) -> dict[str, Any] | None:
     return cal
 
 
+class MismatchError(VineDesignError):
+    """A plan or calibration was made for another design or turn model."""
+
+
+def check_binding(what: str, source: str | None, design_hash: str | None, turn_model: dict | None,
+                  device: Device, expected: TurnModel, allow_mismatch: bool) -> None:
+    """Refuse (or, with ``allow_mismatch``, warn loudly about) a ``what`` made for another design or turn model."""
+    diffs = []
+    if design_hash != device.hash:
+        diffs.append(f"design hash {design_hash!r}, not this design's {device.hash!r}")
+    if turn_model is not None:
+        try:
+            theirs = TurnModel.from_dict(turn_model)
+        except (TypeError, ValueError) as exc:
+            diffs.append(f"an unreadable turn model ({exc})")
+        else:
+            d = differences(theirs, expected)
+            if d:
+                diffs.append(f"turn model {theirs.id} ({', '.join(d)}), not {expected.id}")
+    if not diffs:
+        return
+    msg = (f"{what} {source or ''} was made for another design or turn model: " + "; ".join(diffs)
+           + "; valid: re-make it for this design (and calibration), or pass --allow-mismatch to use it anyway")
+    if not allow_mismatch:
+        raise MismatchError(msg)
+    print(f"vinedesign: WARNING (--allow-mismatch): {msg}", file=sys.stderr)
+
+
 def build_config(design: Any, calibration: dict[str, Any] | None = None,
-                 pins: dict[str, int] | None = None) -> dict[str, Any]:
-    """The controller.json document of a validated design (raises ConfigError)."""
+                 pins: dict[str, int] | None = None, allow_mismatch: bool = False) -> dict[str, Any]:
+    """The controller.json document of a validated design (or its device); raises ConfigError.
+
+    A turn calibration made for another design is refused (:class:`MismatchError`) unless
+    ``allow_mismatch``.
+    """
+    dev = derive(design)
+    design = dev.design
     v = design.value
     problems: list[Problem] = []
-    if v("compensation_arm.count") != 2:
-        problems.append(Problem("compensation_arm.count", v("compensation_arm.count"),
-                                "the controller drives one compensation servo per tape", "2"))
     pmin, pmax, travel = v("servo.pulse_min_us"), v("servo.pulse_max_us"), v("servo.travel_deg")
     lo, hi = min(pmin, pmax), max(pmin, pmax)
     trims = (calibration or {}).get("servo_trim_us", {})
-    rest = v("wrinkle_inducer.rest_angle_deg")
-    lift = rest + v("wrinkle_inducer.rotation_deg")
-    comp = v("compensation_arm.rotation_deg")
+    turn_cal = (calibration or {}).get("_turn")
+    if turn_cal is not None:
+        check_binding("--calibration", turn_cal.source, turn_cal.design_hash, None, dev, dev.turn_model(turn_cal),
+                      allow_mismatch)
+    angles = dev.servos
 
     def pulse(servo: str, angle: float, key: str) -> float:
         us = round(servo_pulse_us(angle, pmin, pmax, travel) + trims.get(servo, 0.0), 1)
@@ -194,15 +205,15 @@ def build_config(design: Any, calibration: dict[str, Any] | None = None,
                                     f"(|angle| <= {travel / 2:g} deg about the middle of travel)"))
         return us
 
-    ind_rest = pulse("inducer", rest, "wrinkle_inducer.rest_angle_deg")
-    ind_lift = pulse("inducer", lift, "wrinkle_inducer.rotation_deg")
+    ind_rest = pulse("inducer", angles.inducer_standby_deg, "wrinkle_inducer.rest_angle_deg")
+    ind_lift = pulse("inducer", angles.inducer_induced_deg, "wrinkle_inducer.rotation_deg")
     servos: dict[str, Any] = {"inducer": {"safe_us": ind_rest}}
     for side in SIDES:
         servos["inducer"][side] = {"compensate_us": ind_rest, "induce_us": ind_lift, "bond_us": ind_lift,
                                    "retract_us": ind_rest, "advance_us": ind_rest}
-    for arm, sign in (("compensation_left", 1.0), ("compensation_right", -1.0)):
-        standby = pulse(arm, 0.0, "compensation_arm.rotation_deg")
-        pressed = pulse(arm, sign * comp, "compensation_arm.rotation_deg")
+    for arm in ("compensation_left", "compensation_right"):
+        standby = pulse(arm, angles.compensation_deg(arm, False), "compensation_arm.rotation_deg")
+        pressed = pulse(arm, angles.compensation_deg(arm, True), "compensation_arm.rotation_deg")
         servos[arm] = {"safe_us": standby}
         for side in SIDES:
             # The arm of the side opposite the wrinkle pre-bonds its tape.
@@ -210,23 +221,18 @@ def build_config(design: Any, calibration: dict[str, Any] | None = None,
             servos[arm][side] = {"compensate_us": press, "induce_us": standby, "bond_us": standby,
                                  "retract_us": standby, "advance_us": standby}
 
-    pred = prediction(design, (calibration or {}).get("_turn"))
-    radius = _rolling_radius_mm(design)
-    cpr = int(v("roller_motor.encoder_counts_per_motor_rev"))
-    ratio = float(v("roller_motor.gear_ratio"))
-    mpc = float((calibration or {}).get("mm_per_count") or mm_per_count(radius, ratio, cpr))
+    turn_model = dev.turn_model(turn_cal)
+    drive = dev.drive
+    radius = drive.rolling_radius_mm
+    mpc = float((calibration or {}).get("mm_per_count") or drive.mm_per_count)
     speed = float(v("operation.growth_speed_mm_per_s"))
-    no_load_mm_per_s = v("roller_motor.no_load_speed_rpm") / 60.0 * 2.0 * math.pi * radius
+    no_load_mm_per_s = drive.no_load_feed_mm_per_s
     if speed >= no_load_mm_per_s:
         problems.append(Problem("operation.growth_speed_mm_per_s", speed,
                                 f"faster than the roller motor's no-load feed {no_load_mm_per_s:.1f} mm/s",
                                 f"< {no_load_mm_per_s:.1f} mm/s"))
-    pivot_y = v("wrinkle_inducer.pivot_y_mm")
-    fold = pred.get("fold_length_mm", float("nan"))
-    advance = max(-pivot_y, fold if math.isfinite(fold) else 0.0)
-    if not advance > 0:
-        problems.append(Problem("wrinkle_inducer.pivot_y_mm", pivot_y, "the fold must travel to the nip after bonding",
-                                "a pivot upstream of the nip (negative)"))
+    cycle = dev.cycle
+    fold = dev.fold_length_mm
     if problems:
         raise ConfigError(problems)
     pin_map = dict(DEFAULT_PINS)
@@ -234,7 +240,6 @@ def build_config(design: Any, calibration: dict[str, Any] | None = None,
         if name not in pin_map:
             raise ConfigError([Problem(f"pins.{name}", gpio, "unknown output", ", ".join(pin_map))])
         pin_map[name] = gpio
-    op = design.section("operation")
     cal_prov = None
     if calibration:
         cal_prov = {"source": calibration["_source"], "crc32": calibration["_crc32"]}
@@ -247,6 +252,7 @@ def build_config(design: Any, calibration: dict[str, Any] | None = None,
             "vinedesign_version": __version__,
             "created_utc": datetime.now(timezone.utc).strftime("%Y-%m-%dT%H:%M:%SZ"),
             "calibration": cal_prov,
+            "turn_model_id": turn_model.id,
             "servo_model": v("servo.model"),
             "roller_motor_model": v("roller_motor.model"),
         },
@@ -254,14 +260,10 @@ def build_config(design: Any, calibration: dict[str, Any] | None = None,
         "pwm": {"servo_freq_hz": SERVO_FREQ_HZ, "motor_freq_hz": MOTOR_FREQ_HZ},
         "servo_range": {"pulse_min_us": float(lo), "pulse_max_us": float(hi), "travel_deg": float(travel)},
         "servos": servos,
-        "wrinkle_cycle": [
-            {"state": "compensate", "duration_ms": float(op["compensate_ms"])},
-            {"state": "induce", "duration_ms": float(op["induce_ms"])},
-            {"state": "bond", "duration_ms": float(op["bond_ms"])},
-            {"state": "retract", "duration_ms": float(op["retract_ms"])},
-            {"state": "advance", "advance_mm": round(advance, 3)},
-        ],
-        "roller": {"mm_per_count": mpc, "rolling_radius_mm": radius, "counts_per_roller_rev": cpr * ratio},
+        "wrinkle_cycle": [{"state": st, "duration_ms": float(ms)} for st, ms in zip(CYCLE_STATES, cycle.durations_ms)]
+        + [{"state": "advance", "advance_mm": round(cycle.advance_mm, 6),
+            "fold_offset_mm": round(cycle.fold_offset_mm, 6)}],
+        "roller": {"mm_per_count": mpc, "rolling_radius_mm": radius, "counts_per_roller_rev": drive.counts_per_roller_rev},
         "motion": {
             "growth_speed_mm_per_s": speed,
             # Open-loop share of the duty: the speed's fraction of the no-load feed.
@@ -270,9 +272,10 @@ def build_config(design: Any, calibration: dict[str, Any] | None = None,
             "ki_pct_per_mm": 2.0,
             "control_period_ms": 20,
         },
-        "turn": {"planar_turn_angle_deg": pred["planar_turn_angle_deg"],
-                 "min_wrinkle_spacing_mm": pred["min_wrinkle_spacing_mm"],
-                 "fold_length_mm": fold if math.isfinite(fold) else None},
+        "turn": {"planar_turn_angle_deg": turn_model.base_deg,
+                 "min_wrinkle_spacing_mm": cycle.min_spacing_mm,
+                 "fold_length_mm": fold if math.isfinite(fold) else None,
+                 "model": turn_model.as_dict()},
         "limits": dict(DEFAULT_LIMITS),
     }
 
@@ -308,6 +311,7 @@ def build_program(plan: dict[str, Any], config: dict[str, Any], source: str | No
         "schema": PROGRAM_SCHEMA,
         "schema_version": PROGRAM_SCHEMA_VERSION,
         "provenance": {"design_hash": config["provenance"]["design_hash"], "plan_source": source,
+                       "turn_model_id": config["provenance"].get("turn_model_id"),
                        "vinedesign_version": __version__,
                        "created_utc": datetime.now(timezone.utc).strftime("%Y-%m-%dT%H:%M:%SZ")},
         "length_mm": plan.get("length_mm"),
@@ -318,11 +322,7 @@ def build_program(plan: dict[str, Any], config: dict[str, Any], source: str | No
 
 def firmware_checks():
     """The firmware's own ``vine_config`` module, loaded in CPython: the board's rules, once."""
-    from vinedesign.controller.sim import firmware_dir
-
     d = firmware_dir()
-    import sys
-
     if str(d) not in sys.path:
         sys.path.append(str(d))  # vine_config imports vine_proto by name
     spec = importlib.util.spec_from_file_location("vine_config", d / "vine_config.py")
@@ -380,13 +380,37 @@ def write_atomic(path: Path, data: bytes) -> None:
         raise
 
 
+def check_plan(plan: Any, device: Device, turn_model: TurnModel, source: str | None, allow_mismatch: bool) -> None:
+    """Refuse a plan made for another design or turn model, or one whose program does not feed its length."""
+    if not isinstance(plan, dict):
+        raise ConfigError([Problem("plan", type(plan).__name__, "must be a JSON object", "a file written by 'vinedesign plan --json'")], "plan")
+    check_binding("--plan", source, plan.get("design_hash"), plan.get("turn_model") or {"nominal_deg": float("nan")},
+                  device, turn_model, allow_mismatch)
+    length = plan.get("length_mm")
+    steps = plan.get("steps")
+    if isinstance(length, (int, float)) and isinstance(steps, list) and all(isinstance(st, dict) for st in steps):
+        try:
+            fed = device.cycle.fed_mm(steps)
+        except (KeyError, TypeError):
+            return  # the step checks of build_program name what is wrong
+        if abs(fed - length) > 1e-3 and not allow_mismatch:
+            raise MismatchError(f"--plan {source}: its steps feed {fed:.3f} mm with this design's wrinkle cycle "
+                                f"(advance {device.cycle.advance_mm:.3f} mm per wrinkle) but the plan says "
+                                f"length_mm = {length:.3f}; valid: a plan made by 'vinedesign plan' for this design")
+
+
 def export(out_dir: str | Path, design: Any, plan: dict[str, Any] | None = None, plan_source: str | None = None,
-           calibration: dict[str, Any] | None = None, pins: dict[str, int] | None = None) -> dict[str, Path]:
+           calibration: dict[str, Any] | None = None, pins: dict[str, int] | None = None,
+           allow_mismatch: bool = False) -> dict[str, Path]:
     """Write controller.json and program.json (an empty program without a plan) into ``out_dir``.
 
-    Both are validated with the board's rules before anything is written.
+    The plan must have been made for this design and turn model (:func:`check_plan`); both
+    documents are validated with the board's rules before anything is written.
     """
-    config = build_config(design, calibration, pins)
+    dev = derive(design)
+    config = build_config(dev, calibration, pins, allow_mismatch)
+    if plan is not None:
+        check_plan(plan, dev, dev.turn_model((calibration or {}).get("_turn")), plan_source, allow_mismatch)
     program = build_program(plan if plan is not None else {"steps": []}, config, plan_source)
     validate(config, program)
     out = Path(out_dir)

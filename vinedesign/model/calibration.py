@@ -18,7 +18,7 @@ column                 required  meaning
 =====================  ========  ==============================================================
 
 The fit (:func:`fit_turn_model`) is ordinary least squares of the model in
-:mod:`vinedesign.model.variability`,
+:mod:`vinedesign.model.turns`,
 
     angle_i = factor x nominal_i - streak_decrement x streak_i + e_i,
 
@@ -45,7 +45,8 @@ import numpy as np
 import scipy.linalg
 
 from vinedesign.errors import InputError, Problem
-from vinedesign.model.variability import parse_side, same_side_streaks
+from vinedesign.model.turn import bend_angle_deg, planar_turn_angle_deg
+from vinedesign.model.turns import parse_side, same_side_streaks
 
 REQUIRED_COLUMNS = ("sequence_id", "turn_index", "side", "planar_angle_deg")
 OPTIONAL_COLUMNS = ("fold_length_mm",)
@@ -304,17 +305,15 @@ def fit_turn_model(angle_deg, nominal_deg, streak, *, design_hash=None, nominal_
     )
 
 
-def calibrate(measurements: Measurements, design) -> Calibration:
+def calibrate(measurements: Measurements, design, nominal_design_deg: float) -> Calibration:
     """Fit the turn model of ``design`` (a validated :class:`~vinedesign.design.Design`) to measured turns.
 
-    A turn's nominal angle is the design's predicted planar turn angle, or, where the file
+    A turn's nominal angle is the design's predicted planar turn angle ``nominal_design_deg``
+    (its device's, :attr:`vinedesign.device.Device.nominal_planar_turn_deg`), or, where the file
     gives a fold length, the planar angle of that fold through the same bend and projection
     equations (:mod:`vinedesign.model.turn`).
     """
-    from vinedesign.model.predict import predict_design
-    from vinedesign.model.turn import bend_angle_deg, planar_turn_angle_deg
-
-    nominal_design = predict_design(design)["turn_model"]["nominal_deg"]
+    nominal_design = float(nominal_design_deg)
     fold = measurements.fold_length_mm
     from_fold = planar_turn_angle_deg(bend_angle_deg(np.where(np.isnan(fold), 1.0, fold),
                                                      design.tube.flat_width_mm),

@@ -14,7 +14,6 @@ from __future__ import annotations
 import numpy as np
 
 from vinedesign.model import nip
-from vinedesign.model.fold import support_arm_max_tip_y_mm
 from vinedesign.model.turn import inflated_radius_mm
 
 PASS, WARN, FAIL = 0, 1, 2
@@ -134,39 +133,27 @@ def torque_check(pressure_kpa, flat_width_mm, wall_thickness_mm, centre_distance
     }
 
 
-def min_wrinkle_spacing_mm(pivot_y_mm, fold_length_mm_):
-    """Straight growth needed between two wrinkles so the next forms on flat material (mm).
+def spacing_check(min_wrinkle_spacing_mm_, lifted_span_mm, max_tip_y_mm, flat_width_mm):
+    """Minimum wrinkle spacing (the wrinkle cycle's advance, :mod:`vinedesign.model.cycle`) against
+    the tube's diameter.
 
-    The support arms lift the tube over the span from their pivot to the nip, ``-pivot_y`` long.
-    A taped fold lies somewhere in that span and, flattened, reaches up to its length D on one
-    side of its taped foot. The next wrinkle forms on flat material once all of the previous
-    fold has passed the nip; in the worst case (foot at the pivot, fin folded upstream) that
-    takes ``-pivot_y + D`` of growth. vinedesign's model; the paper gives no spacing.
-    """
-    return -_a(pivot_y_mm) + _a(fold_length_mm_)
-
-
-def spacing_check(pivot_y_mm, support_arm_length_mm, rest_angle_deg, rotation_deg, fold_length_mm_,
-                  flat_width_mm):
-    """Minimum wrinkle spacing against the tube's diameter.
-
-    * fail: the support-arm tip reaches the nip line at some point of its stroke (the lifted
-      span would include material already in the nip);
+    * fail: the support-arm tip reaches the nip line at some point of its stroke
+      (``max_tip_y_mm >= 0``: the lifted span would include material already in the nip);
     * warn: the minimum spacing is shorter than the inflated diameter ``2 r = 2 L / pi``: at that
       spacing consecutive bends overlap (each kink shortens its side over about one diameter),
       so the independent-wrinkle turn model is optimistic there; plan wider spacing;
     * pass otherwise.
     """
-    spacing = min_wrinkle_spacing_mm(pivot_y_mm, fold_length_mm_)
-    tip_y = support_arm_max_tip_y_mm(support_arm_length_mm, pivot_y_mm, rest_angle_deg, rotation_deg)
+    spacing = _a(min_wrinkle_spacing_mm_)
+    tip_y = _a(max_tip_y_mm)
     diameter = 2.0 * inflated_radius_mm(flat_width_mm)
     fail = (tip_y >= 0.0) | ~np.isfinite(spacing)
     warn = spacing < diameter
     return {
         "status": _grade(fail, warn),
-        "min_wrinkle_spacing_mm": spacing,
-        "lifted_span_mm": -_a(pivot_y_mm) + 0.0 * spacing,
-        "max_tip_y_mm": tip_y,
+        "min_wrinkle_spacing_mm": spacing + 0.0 * tip_y,
+        "lifted_span_mm": _a(lifted_span_mm) + 0.0 * spacing,
+        "max_tip_y_mm": tip_y + 0.0 * spacing,
         "tube_diameter_mm": diameter + 0.0 * spacing,
     }
 

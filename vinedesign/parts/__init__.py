@@ -1,15 +1,17 @@
 """End-device parts. Each part module holds its parameters, its derived sizes and a build function.
 
-:data:`PARTS` lists every part the build writes, in order: name, build function, and how many of
-it the device needs.
+A part's derived sizes (``*_dims``) are computed once per design by
+:func:`vinedesign.device.derive` and held by the :class:`~vinedesign.device.Device`; its build
+function takes that device and reads its own sizes (and, for parts placed against the frame, the
+device's layout) from it. :data:`PARTS` lists every part the build writes, in order: name,
+build function, and how many of it the device needs.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Callable
+from typing import TYPE_CHECKING, Callable
 
-from vinedesign.design import Design
 from vinedesign.kernel import Solid
 from vinedesign.parts import (
     bonding_arm,
@@ -27,10 +29,14 @@ from vinedesign.parts import (
 )
 
 
+if TYPE_CHECKING:
+    from vinedesign.device import Device
+
+
 @dataclass(frozen=True)
 class PartSpec:
     name: str
-    build: Callable[[Design], Solid]
+    build: Callable[["Device"], Solid]
     quantity: int
     family: str
     description: str

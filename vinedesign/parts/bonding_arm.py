@@ -10,19 +10,24 @@ opposite to the support arms, driven from the same servo by the coupler linkage
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 from vinedesign.design import Design
 from vinedesign.kernel import Kernel, Solid
 from vinedesign.parts.pivot_bar import PivotBarDims, build_pivot_bar, pivot_bar_dims
 
+if TYPE_CHECKING:
+    from vinedesign.device import Device
+
 PART = "bonding_arm"
 
 
-def bonding_arm_dims(design: Design) -> PivotBarDims:
+def bonding_arm_dims(design: Design, eye_wall_mm: float) -> PivotBarDims:
     b = design.bonding_arm
     # body on local +z: placed pointing upstream (turned ~180 deg about x) the body hangs below the pad face
     return pivot_bar_dims(b.length_mm, b.width_mm, b.thickness_mm, +1, design.frame.fastener_diameter_mm,
-                          design.print_fit.clearance_mm, design.print_fit.min_wall_mm)
+                          design.print_fit.clearance_mm, eye_wall_mm)
 
 
-def build(design: Design) -> Solid:
-    return build_pivot_bar(Kernel(PART, design.print_fit.chord_error_mm), bonding_arm_dims(design))
+def build(device: "Device") -> Solid:
+    return build_pivot_bar(Kernel(PART, device.chord_error_mm), device.bonding_arm)

@@ -10,19 +10,24 @@ comes down onto the tube over its tape.
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 from vinedesign.design import Design
 from vinedesign.kernel import Kernel, Solid
 from vinedesign.parts.pivot_bar import PivotBarDims, build_pivot_bar, pivot_bar_dims
 
+if TYPE_CHECKING:
+    from vinedesign.device import Device
+
 PART = "compensation_arm"
 
 
-def compensation_arm_dims(design: Design) -> PivotBarDims:
+def compensation_arm_dims(design: Design, eye_wall_mm: float) -> PivotBarDims:
     c = design.compensation_arm
     return pivot_bar_dims(c.length_mm, c.pad_width_mm, c.thickness_mm, +1, design.frame.fastener_diameter_mm,
-                          design.print_fit.clearance_mm, design.print_fit.min_wall_mm)
+                          design.print_fit.clearance_mm, eye_wall_mm)
 
 
-def build(design: Design) -> Solid:
+def build(device: "Device") -> Solid:
     """Pad face in z = 0 through the pivot axis, body above."""
-    return build_pivot_bar(Kernel(PART, design.print_fit.chord_error_mm), compensation_arm_dims(design))
+    return build_pivot_bar(Kernel(PART, device.chord_error_mm), device.compensation_arm)

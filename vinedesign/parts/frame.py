@@ -20,8 +20,14 @@ Printing: on the base plate, cheeks up; the horizontal bores in the cheeks bridg
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 from vinedesign.design import Design
 from vinedesign.kernel import Kernel, Solid
+
+if TYPE_CHECKING:
+    from vinedesign.device import Device
+    from vinedesign.device.layout import Layout
 
 PART = "frame"
 
@@ -43,13 +49,9 @@ def servo_pocket_bounds(design: Design, pivot: tuple[float, float]) -> tuple[flo
     return y0, y1, pivot[1] - s.body_width_mm / 2 - c, pivot[1] + s.body_width_mm / 2 + c
 
 
-def build(design: Design) -> Solid:
-    from vinedesign.assembly.layout import layout
-    from vinedesign.parts.motor_clamp import motor_clamp_dims
-    from vinedesign.parts.tape_guide import tape_guide_dims
-
-    lay = layout(design)
-    k = Kernel(PART, design.print_fit.chord_error_mm)
+def build(device: "Device") -> Solid:
+    design, lay = device.design, device.layout
+    k = Kernel(PART, device.chord_error_mm)
     fit, fr, s, m = design.print_fit, design.frame, design.servo, design.roller_motor
     c = fit.clearance_mm
     (y0, y1), (z0, z1) = lay.frame_y_mm, lay.frame_z_mm
@@ -75,7 +77,7 @@ def build(design: Design) -> Solid:
     mw, mh = m.body_width_mm / 2 + c, m.body_height_mm / 2 + c
     zd = lay.driven_axis_z_mm
     cuts.append(_x_box(k, lo - 1.0, li + 1.0, -mw, mw, zd - mh, zd + mh, "motor pocket"))
-    clamp = motor_clamp_dims(design)
+    clamp = device.motor_clamp
     for sgn in (-1, 1):
         cuts.append(_x_cylinder(k, fr.fastener_diameter_mm / 2 + c, lo - 1.0, li + 1.0, sgn * clamp.hole_offset_mm,
                                 zd, "motor clamp hole"))
@@ -94,7 +96,7 @@ def build(design: Design) -> Solid:
             cuts.append(_x_cylinder(k, s.mount_hole_diameter_mm / 2, xa, xb, centre + sgn * s.mount_hole_spacing_mm / 2,
                                     mount["pivot"][1], f"{name} tab hole"))
     # tape guide holes and mounting holes through the base plate
-    g = tape_guide_dims(design)
+    g = device.tape_guide
     plate_z = z0 - 1.0
     for x in (-lay.tape_x_mm, lay.tape_x_mm):
         for sgn in (-1, 1):

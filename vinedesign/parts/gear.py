@@ -25,6 +25,8 @@ tooth is thinned by half of it, ``s_p = pi m / 2 - clearance / 2``. Below the ba
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import math
 from dataclasses import dataclass
 
@@ -33,6 +35,9 @@ import numpy as np
 from vinedesign.design import Design
 from vinedesign.errors import GeometryError
 from vinedesign.kernel import Kernel, Solid, arc_points
+
+if TYPE_CHECKING:
+    from vinedesign.device import Device
 
 PART = "side_gear"
 
@@ -154,9 +159,9 @@ def hexagon(across_flats_mm: float) -> np.ndarray:
     return np.column_stack([rc * np.cos(t), rc * np.sin(t)])
 
 
-def build(design: Design, part: str = PART) -> Solid:
+def build(device: "Device", part: str = PART) -> Solid:
     """One side gear in print orientation: axis along +z, faces at z = 0 and z = face width."""
-    g = gear_dims(design)
-    k = Kernel(part, design.print_fit.chord_error_mm)
+    g = device.gear
+    k = Kernel(part, device.chord_error_mm)
     outline = gear_outline(g, k.chord_error_mm)
     return k.extrude([outline, hexagon(g.bore_hex_across_flats_mm)], g.face_width_mm, step="extrude tooth outline")

@@ -9,9 +9,14 @@ reaches past the cheek's inner face by ``PIN_ENGAGEMENT_MM`` so the pin can ente
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 from vinedesign.design import Design
 from vinedesign.kernel import Kernel, Solid
+
+if TYPE_CHECKING:
+    from vinedesign.device import Device
+    from vinedesign.device.layout import Layout
 
 PART = "servo_horn_adapter"
 PIN_ENGAGEMENT_MM = 4.0
@@ -27,13 +32,10 @@ class HornAdapterDims:
     pin_depth_mm: float
 
 
-def horn_adapter_dims(design: Design) -> HornAdapterDims:
-    from vinedesign.assembly.layout import layout
-
+def horn_adapter_dims(design: Design, lay: "Layout", eye_wall_mm: float) -> HornAdapterDims:
     s, fit = design.servo, design.print_fit
-    lay = layout(design)
     c = fit.clearance_mm
-    wall = max(fit.min_wall_mm, 1.5)
+    wall = eye_wall_mm
     spline_r = s.spline_diameter_mm / 2 + c
     pin_r = design.frame.fastener_diameter_mm / 2 + c
     # from the servo's top face, inside the cheek, to past the cheek's inner face
@@ -44,9 +46,9 @@ def horn_adapter_dims(design: Design) -> HornAdapterDims:
     return HornAdapterDims(max(spline_r, pin_r) + wall, length, spline_r, spline_depth, pin_r, pin_depth)
 
 
-def build(design: Design) -> Solid:
-    d = horn_adapter_dims(design)
-    k = Kernel(PART, design.print_fit.chord_error_mm)
+def build(device: "Device") -> Solid:
+    d = device.horn_adapter
+    k = Kernel(PART, device.chord_error_mm)
     boss = k.cylinder(d.radius_mm, d.length_mm, step="boss")
     spline = k.hole(d.spline_bore_radius_mm, d.spline_depth_mm + 0.1, step="spline bore").translate((0, 0, -0.1))
     pin = k.hole(d.pin_bore_radius_mm, d.pin_depth_mm + 0.1, step="pin bore").translate(

@@ -12,10 +12,16 @@ in x in [0, t]; the coupler's frame has its first hole at the origin and runs al
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 from vinedesign.design import Design
 from vinedesign.kernel import Kernel, Solid
+from vinedesign.model.linkage import coupler_length_mm
 from vinedesign.parts.pivot_bar import build_link_plate
+
+if TYPE_CHECKING:
+    from vinedesign.device import Device
+    from vinedesign.device.layout import Layout
 
 SUPPORT_CRANK = "support_crank"
 BONDING_CRANK = "bonding_crank"
@@ -29,20 +35,24 @@ class LinkDims:
     pin_radius_mm: float
     pin_bore_radius_mm: float
     clearance_mm: float
+    support_crank_mm: float
+    bonding_crank_mm: float
+    coupler_mm: float  # hole to hole, the standby distance between the crank tips
 
 
-def link_dims(design: Design) -> LinkDims:
-    from vinedesign.assembly.layout import layout
-
-    lay = layout(design)
+def link_dims(design: Design, lay: "Layout", eye_wall_mm: float) -> LinkDims:
+    """Sizes of the cranks and the coupler: pin eyes of ``eye_wall_mm`` around the pin bore."""
     pin_r = design.frame.fastener_diameter_mm / 2.0
     c = design.print_fit.clearance_mm
-    return LinkDims(lay.link_thickness_mm, pin_r + c + max(design.print_fit.min_wall_mm, 1.5), pin_r, pin_r + c, c)
+    b = design.bonding_arm
+    coupler = coupler_length_mm(lay.support_pivot, lay.bonding_pivot, b.support_crank_mm, b.bonding_crank_mm)
+    return LinkDims(lay.link_thickness_mm, pin_r + c + eye_wall_mm, pin_r, pin_r + c, c,
+                    b.support_crank_mm, b.bonding_crank_mm, coupler)
 
 
-def _crank(design: Design, part: str, length: float) -> Solid:
-    d = link_dims(design)
-    k = Kernel(part, design.print_fit.chord_error_mm)
+def _crank(device: "Device", part: str, length: float) -> Solid:
+    d = device.link
+    k = Kernel(part, device.chord_error_mm)
     plate = build_link_plate(k, length, d.hub_radius_mm, d.thickness_mm, (d.pin_bore_radius_mm, 0.0), "crank plate")
     pin_len = d.clearance_mm + d.thickness_mm + 0.5  # through the coupler, 0.5 mm proud
     pin = k.cylinder(d.pin_radius_mm, pin_len + 0.1, step="crank pin").rotate((0, 90, 0)).translate(
@@ -50,21 +60,16 @@ def _crank(design: Design, part: str, length: float) -> Solid:
     return plate.union(pin, step="join crank pin")
 
 
-def build_support_crank(design: Design) -> Solid:
-    return _crank(design, SUPPORT_CRANK, design.bonding_arm.support_crank_mm)
+def build_support_crank(device: "Device") -> Solid:
+    return _crank(device, SUPPORT_CRANK, device.link.support_crank_mm)
 
 
-def build_bonding_crank(design: Design) -> Solid:
-    return _crank(design, BONDING_CRANK, design.bonding_arm.bonding_crank_mm)
+def build_bonding_crank(device: "Device") -> Solid:
+    return _crank(device, BONDING_CRANK, device.link.bonding_crank_mm)
 
 
-def build_coupler(design: Design) -> Solid:
-    from vinedesign.assembly.layout import layout
-    from vinedesign.model.linkage import coupler_length_mm
-
-    lay = layout(design)
-    d = link_dims(design)
-    length = coupler_length_mm(lay.support_pivot, lay.bonding_pivot, lay.support_crank_mm, lay.bonding_crank_mm)
-    k = Kernel(COUPLER, design.print_fit.chord_error_mm)
-    return build_link_plate(k, length, d.hub_radius_mm, d.thickness_mm,
+def build_coupler(device: "Device") -> Solid:
+    d = device.link
+    k = Kernel(COUPLER, device.chord_error_mm)
+    return build_link_plate(k, d.coupler_mm, d.hub_radius_mm, d.thickness_mm,
                             (d.pin_bore_radius_mm, d.pin_bore_radius_mm), "coupler plate")

@@ -13,9 +13,14 @@ the cap extends to negative z.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 from vinedesign.design import Design
 from vinedesign.kernel import Kernel, Solid
+
+if TYPE_CHECKING:
+    from vinedesign.device import Device
+    from vinedesign.device.layout import Layout
 
 PART = "motor_clamp"
 
@@ -31,10 +36,7 @@ class MotorClampDims:
     hole_offset_mm: float
 
 
-def motor_clamp_dims(design: Design) -> MotorClampDims:
-    from vinedesign.assembly.layout import layout
-
-    lay = layout(design)
+def motor_clamp_dims(design: Design, lay: "Layout") -> MotorClampDims:
     m, fit, fr = design.roller_motor, design.print_fit, design.frame
     c = fit.clearance_mm
     wall = max(fr.wall_mm, 2 * fit.min_wall_mm)
@@ -45,9 +47,9 @@ def motor_clamp_dims(design: Design) -> MotorClampDims:
                           2 * (offset + fr.fastener_head_diameter_mm / 2 + wall), hole_r, offset)
 
 
-def build(design: Design) -> Solid:
-    d = motor_clamp_dims(design)
-    k = Kernel(PART, design.print_fit.chord_error_mm)
+def build(device: "Device") -> Solid:
+    d = device.motor_clamp
+    k = Kernel(PART, device.chord_error_mm)
     outer_w, outer_h = d.pocket_w_mm + 2 * d.wall_mm, d.pocket_h_mm + 2 * d.wall_mm
     cap = k.box((outer_w, outer_h, d.pocket_depth_mm + d.wall_mm), step="cap").translate(
         (-outer_w / 2, -outer_h / 2, -(d.pocket_depth_mm + d.wall_mm)))

@@ -12,12 +12,17 @@ Both parts print without support: the cup on its floor, the lid on its plate.
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import math
 from dataclasses import dataclass
 
 from vinedesign.design import Design
 from vinedesign.kernel import Kernel, Solid
-from vinedesign.parts.sleeve import sleeve_dims
+from vinedesign.parts.sleeve import SleeveDims
+
+if TYPE_CHECKING:
+    from vinedesign.device import Device
 
 CUP = "sleeve_mould_cup"
 LID = "sleeve_mould_lid"
@@ -61,24 +66,23 @@ class MouldDims:
         return 0.5 * (self.well_outer_radius_mm + self.well_inner_radius_mm)
 
 
-def mould_dims(design: Design) -> MouldDims:
-    s = sleeve_dims(design)
+def mould_dims(design: Design, s: SleeveDims) -> MouldDims:
     return MouldDims(s.inner_diameter_mm / 2.0, s.outer_diameter_mm / 2.0, s.length_mm,
                      max(design.frame.wall_mm, 2.0 * design.print_fit.min_wall_mm), design.print_fit.clearance_mm)
 
 
-def build_cup(design: Design) -> Solid:
-    d = mould_dims(design)
-    k = Kernel(CUP, design.print_fit.chord_error_mm)
+def build_cup(device: "Device") -> Solid:
+    d = device.mould
+    k = Kernel(CUP, device.chord_error_mm)
     body = k.cylinder(d.cup_radius_mm, d.cup_height_mm, step="cup body")
     well = k.cylinder(d.well_outer_radius_mm, d.well_depth_mm + 1.0, step="well").translate((0, 0, d.wall_mm))
     pin = k.cylinder(d.well_inner_radius_mm, d.well_depth_mm + 0.1, step="core pin").translate((0, 0, d.wall_mm - 0.1))
     return body.difference(well, step="cut well").union(pin, step="add core pin")
 
 
-def build_lid(design: Design) -> Solid:
-    d = mould_dims(design)
-    k = Kernel(LID, design.print_fit.chord_error_mm)
+def build_lid(device: "Device") -> Solid:
+    d = device.mould
+    k = Kernel(LID, device.chord_error_mm)
     plate = k.cylinder(d.lid_radius_mm, d.wall_mm + d.skirt_height_mm, step="lid plate")
     skirt_cut = k.hole(d.skirt_inner_radius_mm, d.skirt_height_mm + 1.0, step="skirt bore").translate(
         (0, 0, d.wall_mm))

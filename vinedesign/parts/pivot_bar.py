@@ -10,11 +10,12 @@ and ``tip`` (the face-line tip corner, at y = length).
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
 
-from vinedesign.kernel import Kernel, Solid
+from vinedesign.kernel import Kernel, Solid, arc_points
 
 #: maps a (u, v) outline extruded along w onto (x = w, y = u, z = v)
 YZ_PLANE = np.array([[0, 0, 1, 0], [1, 0, 0, 0], [0, 1, 0, 0], [0, 0, 0, 1]], dtype=float)
@@ -35,9 +36,10 @@ class PivotBarDims:
         return {"pivot": np.eye(4), "tip": tip}
 
 
-def pivot_bar_dims(length, width, thickness, body_side, pin_diameter, clearance, min_wall) -> PivotBarDims:
+def pivot_bar_dims(length, width, thickness, body_side, pin_diameter, clearance, eye_wall) -> PivotBarDims:
+    """A pivoted bar's sizes: the pin bore is the pin plus the clearance, the hub ``eye_wall`` around it."""
     bore = pin_diameter + 2.0 * clearance
-    return PivotBarDims(length, width, thickness, body_side, bore, bore / 2.0 + max(min_wall, 1.5))
+    return PivotBarDims(length, width, thickness, body_side, bore, bore / 2.0 + eye_wall)
 
 
 def build_pivot_bar(k: Kernel, d: PivotBarDims) -> Solid:
@@ -50,10 +52,6 @@ def build_pivot_bar(k: Kernel, d: PivotBarDims) -> Solid:
 
 def stadium(length: float, radius: float, chord_error: float) -> np.ndarray:
     """Outline (u, v) of a slot shape from (0, 0) to (length, 0) with round ends of ``radius``."""
-    import math
-
-    from vinedesign.kernel import arc_points
-
     right = arc_points(radius, -math.pi / 2, math.pi / 2, chord_error) + np.array([length, 0.0])
     left = arc_points(radius, math.pi / 2, 3 * math.pi / 2, chord_error)
     return np.vstack([right, left])

@@ -20,6 +20,8 @@ the fit clearance on its radius and is circumscribed, so it never prints undersi
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 from dataclasses import dataclass
 
 import numpy as np
@@ -27,6 +29,9 @@ import numpy as np
 from vinedesign.design import Design
 from vinedesign.kernel import Kernel, Solid
 from vinedesign.parts.gear import hexagon
+
+if TYPE_CHECKING:
+    from vinedesign.device import Device
 
 DRIVEN = "roller_driven"
 IDLER = "roller_idler"
@@ -123,10 +128,10 @@ def _d_bore(d: RollerDims, k: Kernel, depth: float) -> Solid:
     return round_bore.intersection(side, step="motor D-bore")
 
 
-def build_driven(design: Design) -> Solid:
+def build_driven(device: "Device") -> Solid:
     """The driven roller: D-bore for the motor shaft at z = 0, blind shaft bore from the hub end."""
-    d = roller_dims(design)
-    k = Kernel(DRIVEN, design.print_fit.chord_error_mm)
+    d = device.roller
+    k = Kernel(DRIVEN, device.chord_error_mm)
     body = _body(d, k)
     depth = d.driven_shaft_bore_depth_mm
     shaft = k.hole(d.shaft_bore_diameter_mm / 2.0, depth + 0.1, step="shaft bore").translate(
@@ -134,10 +139,10 @@ def build_driven(design: Design) -> Solid:
     return body.difference(_d_bore(d, k, d.motor_bore_depth_mm), shaft, step="cut bores")
 
 
-def build_idler(design: Design) -> Solid:
+def build_idler(device: "Device") -> Solid:
     """The idler roller: a shaft bore right through."""
-    d = roller_dims(design)
-    k = Kernel(IDLER, design.print_fit.chord_error_mm)
+    d = device.roller
+    k = Kernel(IDLER, device.chord_error_mm)
     body = _body(d, k)
     shaft = k.hole(d.shaft_bore_diameter_mm / 2.0, d.total_length_mm + 2.0, step="shaft bore").translate((0, 0, -1.0))
     return body.difference(shaft, step="cut shaft bore")

@@ -12,10 +12,16 @@ shoulders). Casting shrinkage is not compensated: cast silicones shrink well und
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
+import math
 from dataclasses import dataclass
 
 from vinedesign.design import Design
 from vinedesign.kernel import Kernel, Solid, arc_points
+
+if TYPE_CHECKING:
+    from vinedesign.device import Device
 
 PART = "rubber_sleeve"
 
@@ -34,15 +40,13 @@ def sleeve_dims(design: Design) -> SleeveDims:
 
 def annulus(k: Kernel, inner_r: float, outer_r: float):
     """Outlines of a ring: outer circle and inner circle, each at its own chord-error resolution."""
-    import math
-
     outer = arc_points(outer_r, 0.0, 2 * math.pi, k.chord_error_mm, endpoint=False)
     inner = arc_points(inner_r, 0.0, 2 * math.pi, k.chord_error_mm, endpoint=False)
     return [outer, inner]
 
 
-def build(design: Design) -> Solid:
+def build(device: "Device") -> Solid:
     """The sleeve in print (and cast) orientation: axis along +z from z = 0."""
-    d = sleeve_dims(design)
-    k = Kernel(PART, design.print_fit.chord_error_mm)
+    d = device.sleeve
+    k = Kernel(PART, device.chord_error_mm)
     return k.extrude(annulus(k, d.inner_diameter_mm / 2, d.outer_diameter_mm / 2), d.length_mm, step="extrude ring")

@@ -9,20 +9,24 @@ the nip plane in the induced state is the model's ``support_arm_tip_lift_mm``
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 from vinedesign.design import Design
 from vinedesign.kernel import Kernel, Solid
 from vinedesign.parts.pivot_bar import PivotBarDims, build_pivot_bar, pivot_bar_dims
 
+if TYPE_CHECKING:
+    from vinedesign.device import Device
+
 PART = "support_arm"
 
 
-def support_arm_dims(design: Design) -> PivotBarDims:
+def support_arm_dims(design: Design, eye_wall_mm: float) -> PivotBarDims:
     wi = design.wrinkle_inducer
     return pivot_bar_dims(wi.support_arm_length_mm, wi.support_arm_width_mm, wi.support_arm_thickness_mm, -1,
-                          design.frame.fastener_diameter_mm, design.print_fit.clearance_mm,
-                          design.print_fit.min_wall_mm)
+                          design.frame.fastener_diameter_mm, design.print_fit.clearance_mm, eye_wall_mm)
 
 
-def build(design: Design) -> Solid:
+def build(device: "Device") -> Solid:
     """Top face in z = 0 through the pivot axis, body below, tip at +y."""
-    return build_pivot_bar(Kernel(PART, design.print_fit.chord_error_mm), support_arm_dims(design))
+    return build_pivot_bar(Kernel(PART, device.chord_error_mm), device.support_arm)

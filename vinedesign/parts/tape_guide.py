@@ -13,9 +13,14 @@ Local frame: the foot's underside is z = 0 (the plate's top), the guide centred 
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 from vinedesign.design import Design
 from vinedesign.kernel import Kernel, Solid
+
+if TYPE_CHECKING:
+    from vinedesign.device import Device
+    from vinedesign.device.layout import Layout
 
 PART = "tape_guide"
 
@@ -34,12 +39,9 @@ class TapeGuideDims:
     hole_offset_y_mm: float
 
 
-def tape_guide_dims(design: Design) -> TapeGuideDims:
-    from vinedesign.assembly.layout import layout
-
-    lay = layout(design)
+def tape_guide_dims(design: Design, lay: "Layout", eye_wall_mm: float) -> TapeGuideDims:
     t, fit, fr = design.tape, design.print_fit, design.frame
-    c, wall = fit.clearance_mm, max(fit.min_wall_mm, 1.5)
+    c, wall = fit.clearance_mm, eye_wall_mm
     slot_w = t.width_mm + 2 * c
     slot_h = t.thickness_mm + 2 * c + 0.5
     centre = lay.tape_level_z_mm - t.thickness_mm / 2 - lay.plate_top_z_mm
@@ -50,9 +52,9 @@ def tape_guide_dims(design: Design) -> TapeGuideDims:
                          post_d + 4 * (head_r + c) + 2 * wall, fr.wall_mm, hole_r, post_d / 2 + head_r + c + wall / 2)
 
 
-def build(design: Design) -> Solid:
-    d = tape_guide_dims(design)
-    k = Kernel(PART, design.print_fit.chord_error_mm)
+def build(device: "Device") -> Solid:
+    d = device.tape_guide
+    k = Kernel(PART, device.chord_error_mm)
     post = k.box((d.post_width_mm, d.post_depth_mm, d.height_mm), step="post").translate(
         (-d.post_width_mm / 2, -d.post_depth_mm / 2, 0.0))
     foot = k.box((d.post_width_mm, d.foot_depth_mm, d.foot_thickness_mm), step="foot").translate(

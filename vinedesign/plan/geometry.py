@@ -26,19 +26,17 @@ from typing import Iterable, Sequence
 import numpy as np
 
 from vinedesign.errors import VineDesignError
-
-LEFT = "left"
-RIGHT = "right"
-#: Sign of the heading change of a wrinkle on each side.
-SIDE_SIGN = {LEFT: 1, RIGHT: -1}
+from vinedesign.model.turns import LEFT, RIGHT, SIDE_SIGN, TurnModel, same_side_streaks  # noqa: F401 (the one turn model)
 
 #: Paper's planar turn angle (section MATHEMATICAL MODELING): theta' = theta * cos(45 deg) with the
 #: quoted theta = 30.3 deg. (Its own formula theta = D * pi / L with D = 19 mm, L = 105 mm gives
 #: 32.6 deg; the paper's figures are used as printed.)
 PAPER_PLANAR_ANGLE_DEG = 21.44
-#: Assumed minimum straight growth between wrinkles (the paper gives no figure).
+#: The planner's stand-alone defaults, used only when a query is built without a design (the
+#: commands take them from the design's device: its wrinkle cycle's advance and its inflated
+#: diameter). An assumed minimum straight growth between wrinkles (the paper gives no figure):
 DEFAULT_SPACING_MM = 150.0
-#: Inflated tube diameter: the 105 mm lay-flat width is half the circumference, so 2 * 105 / pi.
+#: and the inflated diameter of the paper's 105 mm lay-flat tube (half the circumference is the flat width).
 DEFAULT_BODY_WIDTH_MM = 2.0 * 105.0 / math.pi
 #: Number of wrinkles the free-space planner considers when no limit is given.
 DEFAULT_MAX_TURNS = 24
@@ -77,21 +75,9 @@ class Pose:
 
 
 def streak_counts(sides: Sequence[str], initial_streak: tuple[str | None, int] = (None, 0)) -> list[int]:
-    """Number of immediately preceding same-side wrinkles for each wrinkle of ``sides``.
-
-    ``initial_streak = (side, count)`` says the last ``count`` wrinkles made before this sequence
-    were on ``side`` (used when replanning mid-run); ``(None, 0)`` means none.
-    """
-    prev, run = initial_streak
-    out = []
-    for side in sides:
-        if side == prev:
-            out.append(run)
-            run += 1
-        else:
-            out.append(0)
-            prev, run = side, 1
-    return out
+    """Number of immediately preceding same-side wrinkles for each wrinkle of ``sides``
+    (:func:`vinedesign.model.turns.same_side_streaks`, as ints)."""
+    return [int(k) for k in same_side_streaks(sides, initial_streak)]
 
 
 def final_streak(sides: Sequence[str], initial_streak: tuple[str | None, int] = (None, 0)) -> tuple[str | None, int]:
@@ -103,43 +89,6 @@ def final_streak(sides: Sequence[str], initial_streak: tuple[str | None, int] = 
         else:
             prev, run = side, 1
     return prev, run
-
-
-@dataclass(frozen=True)
-class TurnModel:
-    """Planar turn angle of each wrinkle (prediction issue's model).
-
-    Angle of wrinkle ``k`` in degrees = ``nominal_deg * factor - streak_decrement_deg * s_k``
-    (clipped at zero), where ``s_k`` is the number of immediately preceding same-side wrinkles,
-    plus a Gaussian spread of standard deviation ``spread_deg`` when sampled. The paper reports
-    21.5 +/- 1.5 deg for single turns and a systematic decrease over consecutive same-side turns.
-    """
-
-    nominal_deg: float
-    factor: float = 1.0
-    streak_decrement_deg: float = 0.0
-    spread_deg: float = 0.0
-
-    @property
-    def base_deg(self) -> float:
-        """Calibrated angle of a wrinkle with no same-side predecessor."""
-        return self.nominal_deg * self.factor
-
-    def angle_deg(self, streak: int = 0) -> float:
-        """Deterministic angle in degrees of a wrinkle preceded by ``streak`` same-side wrinkles."""
-        return max(0.0, self.base_deg - self.streak_decrement_deg * streak)
-
-    def angles_deg(self, sides: Sequence[str], initial_streak: tuple[str | None, int] = (None, 0)) -> np.ndarray:
-        """Deterministic (unsigned) angle in degrees of each wrinkle of ``sides``."""
-        return np.array([self.angle_deg(s) for s in streak_counts(sides, initial_streak)], dtype=float)
-
-    def sample_angles_deg(self, sides: Sequence[str], rng: np.random.Generator,
-                          initial_streak: tuple[str | None, int] = (None, 0)) -> np.ndarray:
-        """One random draw of the (unsigned) angles: deterministic angle plus N(0, spread_deg^2)."""
-        base = self.angles_deg(sides, initial_streak)
-        if self.spread_deg <= 0.0:
-            return base
-        return base + rng.normal(0.0, self.spread_deg, size=base.shape)
 
 
 def headings_from_turns(start_heading_deg: float, sides: Sequence[str], angles_deg: Sequence[float]) -> np.ndarray:

@@ -12,7 +12,7 @@ from typing import Mapping
 import numpy as np
 
 from vinedesign.model.checks import FAIL, STATUS_NAMES
-from vinedesign.model.predict import CHECK_NAMES, PREDICTION_KEYS, predict_arrays
+from vinedesign.device.predict import CHECK_NAMES, PREDICTION_KEYS, predict_arrays
 from vinedesign.sweep.grid import Grid
 from vinedesign.sweep.validity import REASON_SEPARATOR, RuleMasks
 

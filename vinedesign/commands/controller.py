@@ -14,19 +14,11 @@ import time
 from pathlib import Path
 from typing import Any
 
+from vinedesign.commands.common import add_design_arguments, load_device, print_json
+from vinedesign.controller import config as C
 from vinedesign.errors import InputError
 
 PING_S = 0.2  # keep-alive period while the robot moves; well under limits.link_timeout_ms
-
-
-def _design_args(p: argparse.ArgumentParser) -> None:
-    try:
-        from vinedesign.cli import add_design_arguments
-
-        add_design_arguments(p)
-    except ImportError:
-        p.add_argument("design", nargs="?", default=None, metavar="DESIGN")
-        p.add_argument("--set", dest="overrides", action="append", default=[], metavar="SECTION.KEY=VALUE")
 
 
 def _port_args(p: argparse.ArgumentParser) -> None:
@@ -56,10 +48,7 @@ def _pins(items: list[str]) -> dict[str, int]:
 
 
 def cmd_config(args) -> int:
-    from vinedesign.controller import config as C
-    from vinedesign.design import load_design
-
-    design = load_design(args.design, args.overrides or None)
+    device = load_device(args)
     cal = C.load_calibration(args.calibration)
     plan = None
     if args.plan:
@@ -69,11 +58,15 @@ def cmd_config(args) -> int:
             raise InputError(f"--plan {args.plan}: the file does not exist") from None
         except (OSError, UnicodeDecodeError, json.JSONDecodeError) as e:
             raise InputError(f"--plan {args.plan}: not a readable JSON plan ({e})") from None
-    paths = C.export(args.out, design, plan, args.plan, cal, _pins(args.pin))
-    for name, p in paths.items():
-        data = p.read_bytes()
-        print(f"wrote {p} ({len(data)} bytes, crc32 {C.crc32(data):08x})")
-    print(f"design hash {design.hash}")
+    paths = C.export(args.out, device, plan, args.plan, cal, _pins(args.pin), allow_mismatch=args.allow_mismatch)
+    written = {name: {"path": str(p), "bytes": len(p.read_bytes()), "crc32": C.crc32(p.read_bytes())}
+               for name, p in paths.items()}
+    if args.json:
+        print_json({"design_hash": device.hash, "files": written})
+        return 0
+    for name, w in written.items():
+        print(f"wrote {w['path']} ({w['bytes']} bytes, crc32 {w['crc32']:08x})")
+    print(f"design hash {device.hash}")
     return 0
 
 
@@ -283,9 +276,14 @@ def add_parser(sub) -> None:
     p = sub.add_parser("config", help="write controller.json and program.json for the controller",
                        description="Export the controller configuration of DESIGN (and the program of a plan) "
                                    "into DIR, checked with the board's own rules.")
-    _design_args(p)
-    p.add_argument("--calibration", metavar="FILE", help='calibration JSON: {"servo_trim_us": {...}, "mm_per_count": x}')
+    add_design_arguments(p, calibration=False)
+    p.add_argument("--calibration", metavar="FILE",
+                   help="the file 'vinedesign calibrate' writes (turn model), optionally with the controller keys "
+                        '{"servo_trim_us": {...}, "mm_per_count": x}, or a file of those keys only')
     p.add_argument("--plan", metavar="PLAN.json", help="plan whose steps become program.json (default: an empty program)")
+    p.add_argument("--allow-mismatch", action="store_true",
+                   help="use a plan or calibration made for another design or turn model (warns loudly)")
+    p.add_argument("--json", action="store_true", help="print what was written as one JSON object")
     p.add_argument("--pin", action="append", default=[], metavar="NAME=GPIO", help="override one pin of the pin map")
     p.add_argument("--out", required=True, metavar="DIR", help="output folder")
     p.set_defaults(func=cmd_config)

@@ -5,32 +5,38 @@ prints the fold length, bend angle, planar turn angle with its spread, the minim
 spacing and the builder's checks (or one JSON object); with a target turn it also solves for
 the rotation (or arm length) that gives it.
 
-``vinedesign calibrate MEASUREMENTS.csv [--design DESIGN] [--set ...] [--out FILE]`` fits the turn
-model to measured turns and writes the calibration file ``predict``, ``plan`` and ``config``
+``vinedesign calibrate [DESIGN] [--set ...] --measurements TURNS.csv [--out FILE]`` fits the
+turn model to measured turns and writes the calibration file ``predict``, ``plan`` and ``config``
 accept.
 """
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 
+from vinedesign.assembly.inverse import checked_inverse_design
+from vinedesign.commands.common import (
+    add_design_arguments,
+    add_json_argument,
+    load_design_of,
+    print_json,
+    turn_calibration,
+)
+from vinedesign.device import derive, predict_design
 from vinedesign.errors import InputError
+from vinedesign.model.calibration import calibrate, read_measurements, write_calibration
 
 
 def add_parser(subparsers) -> None:
-    from vinedesign.cli import add_design_arguments
-
     p = subparsers.add_parser("predict", help="predict fold, bend and planar turn angle, and run the builder's checks",
                               description="Predict a design's fold length, bend angle, planar turn angle (with its "
                               "spread) and minimum wrinkle spacing, and run the seal, torque, spacing and roller "
                               "clearance checks. Equations and sources: docs/model.md.")
     add_design_arguments(p)
-    p.add_argument("--calibration", metavar="FILE", default=None,
-                   help="calibration file written by 'vinedesign calibrate' (default: uncalibrated)")
-    p.add_argument("--json", action="store_true", help="print one JSON object instead of text")
+    add_json_argument(p)
     p.add_argument("--target-planar-turn-deg", type=float, default=None, metavar="DEG",
-                   help="also solve for the value that gives this planar turn angle")
+                   help="also solve for the value that gives this planar turn angle (the proposed design is "
+                        "checked by the loader and by the assembly check in every state)")
     p.add_argument("--solve-for", choices=("rotation_deg", "support_arm_length_mm"), default="rotation_deg",
                    help="which wrinkle_inducer key --target-planar-turn-deg solves for (default: rotation_deg)")
     p.set_defaults(func=run_predict)
@@ -39,36 +45,23 @@ def add_parser(subparsers) -> None:
                               description="Fit the turn model (factor, same-side streak decrement, spread) to "
                               "measured turns by least squares and write a calibration file. Columns: "
                               "sequence_id, turn_index, side, planar_angle_deg and optionally fold_length_mm.")
-    c.add_argument("measurements", metavar="MEASUREMENTS.csv", help="CSV file of measured turns")
-    c.add_argument("--design", default=None, metavar="DESIGN",
-                   help="design the turns were measured on (default: parts/two-tape-prototype.toml)")
-    c.add_argument("--set", dest="overrides", action="append", default=[], metavar="SECTION.KEY=VALUE",
-                   help="override one design value (repeatable), validated like the file")
+    add_design_arguments(c, calibration=False)
+    c.add_argument("--measurements", required=True, metavar="TURNS.csv",
+                   help="CSV file of turns measured on DESIGN")
     c.add_argument("--out", default=None, metavar="FILE",
                    help="calibration file to write (default: MEASUREMENTS.calibration.json beside the CSV)")
-    c.add_argument("--json", action="store_true", help="print the calibration as JSON instead of text")
+    add_json_argument(c)
     c.set_defaults(func=run_calibrate)
 
 
-def _load(args):
-    from vinedesign.design import load_design
-    from vinedesign.model.calibration import load_calibration
-
-    design = load_design(args.design, args.overrides)
-    calibration = load_calibration(args.calibration) if args.calibration else None
-    return design, calibration
-
-
 def run_predict(args) -> int:
-    from vinedesign.model.inverse import inverse_design
-    from vinedesign.model.predict import predict_design
-
-    design, calibration = _load(args)
+    design = load_design_of(args)
+    calibration = turn_calibration(args)
     result = predict_design(design, calibration)
     if args.target_planar_turn_deg is not None:
-        result["inverse"] = inverse_design(design, args.target_planar_turn_deg, args.solve_for, calibration)
+        result["inverse"] = checked_inverse_design(design, args.target_planar_turn_deg, args.solve_for, calibration)
     if args.json:
-        print(json.dumps(result, indent=2, allow_nan=False))
+        print_json(result)
         return 0
     print(format_prediction(result, design))
     return 0
@@ -90,7 +83,8 @@ def format_prediction(r: dict, design) -> str:
         f"  turn model: nominal {tm['nominal_deg']:.2f} deg x factor {tm['factor']:.3f}, "
         f"minus {tm['streak_decrement_deg']:.2f} deg per previous same-side turn; "
         f"at most {tm['max_same_side_turns']} same-side turns in a row (paper)",
-        f"min wrinkle spacing    {r['min_wrinkle_spacing_mm']:8.1f} mm",
+        f"min wrinkle spacing    {r['min_wrinkle_spacing_mm']:8.1f} mm   = the cycle's advance after each "
+        f"wrinkle; a wrinkle lands {r['wrinkle_cycle']['fold_offset_mm']:.1f} mm ahead of the fed length",
         "checks:",
     ]
     for name, c in r["checks"].items():
@@ -99,23 +93,21 @@ def format_prediction(r: dict, design) -> str:
         inv = r["inverse"]
         lines.append(f"for a {inv['planar_turn_angle_deg']:g} deg turn: {inv['key']} = {inv['value']:.3f} "
                      f"(fold {inv['fold_length_mm']:.2f} mm; reach {inv['reach']['planar_turn_deg'][0]:.2f} to "
-                     f"{inv['reach']['planar_turn_deg'][1]:.2f} deg, limited by {inv['reach']['limit']})")
+                     f"{inv['reach']['planar_turn_deg'][1]:.2f} deg, limited by {inv['reach']['limit']}; "
+                     f"checked: {inv['checked']})")
     return "\n".join(lines)
 
 
 def run_calibrate(args) -> int:
-    from vinedesign.design import load_design
-    from vinedesign.model.calibration import calibrate, read_measurements, write_calibration
-
     measurements = read_measurements(args.measurements)
-    design = load_design(args.design, args.overrides)
-    calibration = calibrate(measurements, design)
+    design = load_design_of(args)
+    calibration = calibrate(measurements, design, derive(design).nominal_planar_turn_deg)
     out = Path(args.out) if args.out else Path(args.measurements).with_suffix(".calibration.json")
     if out.resolve() == Path(args.measurements).resolve():
         raise InputError(f"--out {out} would overwrite the measurement file; valid: another path")
     write_calibration(calibration, out)
     if args.json:
-        print(json.dumps(calibration.as_dict(), indent=2))
+        print_json(calibration.as_dict())
         return 0
     c = calibration
     dec = (f"{c.streak_decrement_deg:.3f} +/- {c.streak_decrement_std_deg:.3f} deg per previous same-side turn"

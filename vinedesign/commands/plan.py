@@ -1,8 +1,12 @@
-"""The ``vinedesign plan`` subcommand: a goal on a map -> the wrinkle/grow program.
+"""The ``vinedesign plan`` subcommand: a goal on a map -> the wrinkle/grow program for the board.
 
-Defaults: ``--alpha 21.44`` is the paper's planar turn angle, ``--spacing 150`` an assumed
-minimum growth between wrinkles, ``--body-width 66.8`` the inflated diameter of the paper's
-105 mm lay-flat tube (105 * 2 / pi).
+The design is given like every command's (``DESIGN``, ``--set``, ``--calibration``); the query's
+defaults come from its derived device: the turn model (calibrated when a calibration is given),
+the wrinkle cycle's spacing and its first/last growth (:mod:`vinedesign.model.cycle`), and the
+inflated body's width. The paper's constants stay as explicit options: ``--alpha 21.44`` (its
+planar turn angle), ``--spacing``, ``--body-width``. The JSON plan carries the design hash, the
+turn model (with its id) and the wrinkle cycle it was made for, and its ``steps`` are the board
+program: grow lengths net of each wrinkle's advance, so the board feeds exactly ``length_mm``.
 """
 
 from __future__ import annotations
@@ -10,17 +14,18 @@ from __future__ import annotations
 import argparse
 import json
 import math
-import sys
 
-from vinedesign.errors import InputError, VineDesignError
-from vinedesign.plan.geometry import (
-    DEFAULT_BODY_WIDTH_MM,
-    DEFAULT_SPACING_MM,
-    PAPER_PLANAR_ANGLE_DEG,
-    Pose,
-    TurnModel,
-)
+from vinedesign.commands.common import add_design_arguments, load_device, turn_calibration
+from vinedesign.device import Device
+from vinedesign.errors import InputError
+from vinedesign.plan.geometry import PAPER_PLANAR_ANGLE_DEG, Pose, TurnModel
+from vinedesign.plan.maps import load_map
+from vinedesign.plan.planner import plan
+from vinedesign.plan.plot import plot_result
 from vinedesign.plan.problem import PlanProblem
+
+PLAN_FORMAT = "vinedesign-plan"
+PLAN_VERSION = 2
 
 _NAMES_START = ("x_mm", "y_mm", "heading_deg")
 
@@ -50,23 +55,21 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
         "plan", help="plan a fixed-angle growth path to a goal",
         description="Plan the wrinkle/grow program that takes the tip from START to GOAL around the map's "
                     "obstacles. Headings in degrees counter-clockwise from +x; lengths in mm.")
+    add_design_arguments(p)
     p.add_argument("--start", required=True, metavar="X,Y,H", help="start pose: x mm, y mm, heading deg")
     p.add_argument("--goal", required=True, metavar="X,Y[,H]", help="goal position (mm) and optional heading (deg)")
     p.add_argument("--map", metavar="MAP.geojson", help="GeoJSON FeatureCollection of obstacles (and bounds), in mm")
-    p.add_argument("--design", metavar="D", help="design file: take the turn angle from the prediction module")
-    p.add_argument("--calibration", metavar="F", help="calibration file for --design")
     p.add_argument("--planner", default="optimal", help="optimal (default) or paper (the paper's baseline)")
     p.add_argument("--alpha", type=str, default=None, metavar="DEG",
-                   help=f"planar turn angle per wrinkle (default {PAPER_PLANAR_ANGLE_DEG}, the paper's)")
+                   help=f"planar turn angle per wrinkle, instead of the design's (the paper's is {PAPER_PLANAR_ANGLE_DEG})")
     p.add_argument("--angles", type=str, default=None, metavar="DEG[,DEG...]",
                    help="extra available turn angles, for designs that vary their fold")
-    p.add_argument("--streak-decrement", type=str, default="0", metavar="DEG",
-                   help="decrease of the angle per preceding same-side wrinkle (calibrated bias)")
+    p.add_argument("--streak-decrement", type=str, default=None, metavar="DEG",
+                   help="with --alpha: decrease of the angle per preceding same-side wrinkle")
     p.add_argument("--spacing", type=str, default=None, metavar="MM",
-                   help=f"minimum growth between wrinkles (default {DEFAULT_SPACING_MM:g}, assumed; "
-                        f"with --design the predicted minimum spacing)")
+                   help="minimum growth between wrinkles (default: the design's wrinkle-cycle advance)")
     p.add_argument("--body-width", type=str, default=None, metavar="MM",
-                   help="inflated tube diameter (default 66.8 = 105 * 2 / pi; with --design from the tube width)")
+                   help="inflated tube diameter (default: the design's, 2 x flat width / pi)")
     p.add_argument("--max-turns", type=str, default=None, metavar="N", help="limit on the number of wrinkles")
     p.add_argument("--goal-tolerance", type=str, default="1.0", metavar="MM", help="position tolerance (default 1 mm)")
     p.add_argument("--heading-tolerance", type=str, default=None, metavar="DEG",
@@ -92,51 +95,30 @@ def _number(option: str, text, *, positive: bool = False, minimum: float | None 
     return v
 
 
-def _design_prediction(args) -> dict:
-    """Prediction of the design (and calibration) from the prediction module, as a dict with
-    ``turn_model`` (``nominal_deg``, ``factor``, ``streak_decrement_deg``, ``spread_deg``) and
-    ``min_wrinkle_spacing_mm``."""
-    try:
-        from vinedesign.model import load_calibration, predict_design  # noqa: PLC0415 - optional module
-        from vinedesign.design.load import load_design  # noqa: PLC0415
-    except ImportError:
-        raise InputError(f"--design = {args.design!r}: design-based planning needs the prediction module "
-                         f"(vinedesign.model.predict_design), which is not available; valid: give --alpha DEG "
-                         f"(and --streak-decrement DEG) directly") from None
-    design = load_design(args.design)
-    calibration = load_calibration(args.calibration) if args.calibration else None
-    pred = predict_design(design, calibration=calibration)
-    tm = pred.get("turn_model") if isinstance(pred, dict) else None
-    if not isinstance(tm, dict) or "nominal_deg" not in tm:
-        raise InputError(f"--design = {args.design!r}: the prediction module returned no turn model; "
-                         f"valid: give --alpha DEG directly")
-    return {"turn_model": TurnModel(abs(float(tm["nominal_deg"])), float(tm.get("factor", 1.0)),
-                                    float(tm.get("streak_decrement_deg", 0.0)), float(tm.get("spread_deg", 0.0))),
-            "min_wrinkle_spacing_mm": pred.get("min_wrinkle_spacing_mm"),
-            "flat_width_mm": design.value("tube.flat_width_mm") if hasattr(design, "value") else None}
+def turn_model_of(args, device: Device) -> TurnModel:
+    """The design's turn model (calibrated with ``--calibration``), or the explicit ``--alpha`` one."""
+    calibration = turn_calibration(args)
+    if args.alpha is None:
+        if args.streak_decrement is not None:
+            raise InputError(f"--streak-decrement = {args.streak_decrement!r}: only with --alpha (the design's turn "
+                             "model takes it from --calibration); valid: add --alpha DEG, or drop it")
+        return device.turn_model(calibration)
+    if calibration is not None:
+        raise InputError(f"--alpha = {args.alpha!r}: conflicts with --calibration, which sets the turn model; "
+                         "valid: one of them")
+    alpha = _number("--alpha", args.alpha, positive=True, valid=f"0 < alpha < 90 deg (paper: {PAPER_PLANAR_ANGLE_DEG})")
+    decrement = _number("--streak-decrement", args.streak_decrement or "0", minimum=0.0, valid=">= 0 deg")
+    return TurnModel(alpha, streak_decrement_deg=decrement, design_hash=None)
 
 
-def build_problem(args) -> PlanProblem:
+def build_problem(args, device: Device | None = None) -> PlanProblem:
     """Turn parsed arguments into a validated :class:`PlanProblem` (InputError on bad input)."""
     sx, sy, sh = _numbers("--start", args.start, _NAMES_START, (3,), "0,0,90")
     goal = _numbers("--goal", args.goal, _NAMES_START, (2, 3), "1500,800 or 1500,800,45")
-    if args.calibration and not args.design:
-        raise InputError(f"--calibration = {args.calibration!r}: needs --design; valid: --design D --calibration F")
-    decrement = _number("--streak-decrement", args.streak_decrement, minimum=0.0, valid=">= 0 deg")
-    spacing_default, width_default = DEFAULT_SPACING_MM, DEFAULT_BODY_WIDTH_MM
-    if args.design:
-        if args.alpha is not None:
-            raise InputError(f"--alpha = {args.alpha!r}: conflicts with --design, which sets the angle; valid: one of them")
-        pred = _design_prediction(args)
-        model = pred["turn_model"]
-        if pred["min_wrinkle_spacing_mm"]:
-            spacing_default = float(pred["min_wrinkle_spacing_mm"])
-        if pred["flat_width_mm"]:
-            width_default = 2.0 * float(pred["flat_width_mm"]) / math.pi
-    else:
-        alpha = _number("--alpha", args.alpha if args.alpha is not None else PAPER_PLANAR_ANGLE_DEG, positive=True,
-                        valid="0 < alpha < 90 deg (paper: 21.44)")
-        model = TurnModel(alpha, streak_decrement_deg=decrement)
+    device = device or load_device(args)
+    model = turn_model_of(args, device)
+    cycle = device.cycle
+    spacing_default, width_default = cycle.min_spacing_mm, device.body_width_mm
     options: tuple[float, ...] = ()
     if args.angles:
         options = tuple(_number("--angles", a.strip(), positive=True, valid="comma-separated angles in (0, 90) deg")
@@ -161,6 +143,8 @@ def build_problem(args) -> PlanProblem:
         body_width_mm=_number("--body-width", width_default if args.body_width is None else args.body_width,
                               positive=True, valid="> 0 mm"),
         max_turns=max_turns,
+        first_mm=cycle.first_mm,
+        last_mm=cycle.last_mm,
         margin_mm=_number("--margin", args.margin, minimum=0.0, valid=">= 0 mm"),
         turn_weight_mm=_number("--turn-weight", args.turn_weight, minimum=0.0, valid=">= 0 mm"),
         streak_weight_mm=_number("--streak-weight", args.streak_weight, minimum=0.0, valid=">= 0 mm"),
@@ -168,53 +152,66 @@ def build_problem(args) -> PlanProblem:
     return problem.validate()
 
 
-def format_text(result) -> str:
+def plan_document(result, device: Device) -> dict:
+    """The plan as the JSON object ``plan --json`` prints and ``config --plan`` reads.
+
+    ``steps`` is the board program of :meth:`vinedesign.model.cycle.WrinkleCycle.program_steps`
+    (it feeds exactly ``length_mm``); ``segments_mm`` are the body's straight segments between bends.
+    """
+    doc = result.to_json()
+    path = result.path
+    spacing = result.problem.spacing_mm
+    cycle = device.cycle
+    if spacing + 1e-9 < cycle.min_spacing_mm:
+        raise InputError(f"--spacing = {spacing:g}: shorter than the design's wrinkle-cycle advance "
+                         f"({cycle.min_spacing_mm:.3f} mm), which the board feeds after every wrinkle; "
+                         f"valid: --spacing >= {cycle.min_spacing_mm:.3f}")
+    try:
+        steps = cycle.program_steps(path.lengths_mm, path.sides)
+    except ValueError as exc:
+        raise InputError(f"the planned body cannot be grown with this design's wrinkle cycle: {exc}") from None
+    doc.update({
+        "format": PLAN_FORMAT,
+        "version": PLAN_VERSION,
+        "design_hash": device.hash,
+        "turn_model": result.problem.turn_model.as_dict(),
+        "wrinkle_cycle": cycle.as_dict(),
+        "steps": steps,
+        "segments_mm": [round(float(v), 6) for v in path.lengths_mm],
+    })
+    return doc
+
+
+def format_text(doc: dict) -> str:
     """Human-readable program and figures."""
-    lines = [f"planner: {result.path.planner}"]
-    for k, step in enumerate(result.path.steps(), 1):
+    lines = [f"planner: {doc['planner']}; design {doc['design_hash']}, turn model {doc['turn_model']['id']} "
+             f"({doc['turn_model']['nominal_deg'] * doc['turn_model']['factor']:.2f} deg per wrinkle)"]
+    for k, step in enumerate(doc["steps"], 1):
         if step["op"] == "grow":
             lines.append(f"{k:3d}. grow {step['length_mm']:.1f} mm")
         else:
-            lines.append(f"{k:3d}. wrinkle {step['side']}")
-    tip = result.path.tip()
-    clear = "inf (no map)" if not math.isfinite(result.min_clearance_mm) else f"{result.min_clearance_mm:.1f} mm"
-    lines += [f"length: {result.path.length_mm:.1f} mm", f"turns: {result.path.turns}",
-              f"tip: ({tip.x_mm:.1f}, {tip.y_mm:.1f}) heading {tip.heading_deg:.2f} deg",
+            lines.append(f"{k:3d}. wrinkle {step['side']} (then the cycle advances "
+                         f"{doc['wrinkle_cycle']['advance_mm']:.1f} mm)")
+    tip = doc["tip"]
+    clear = "inf (no map)" if doc["min_clearance_mm"] is None else f"{doc['min_clearance_mm']:.1f} mm"
+    lines += [f"length: {doc['length_mm']:.1f} mm (the tube the board feeds)", f"turns: {doc['turns']}",
+              f"tip: ({tip['x_mm']:.1f}, {tip['y_mm']:.1f}) heading {tip['heading_deg']:.2f} deg",
               f"min clearance: {clear}",
-              "centreline: " + " ".join(f"({x:.1f},{y:.1f})" for x, y in result.path.points())]
+              "centreline: " + " ".join(f"({x:.1f},{y:.1f})" for x, y in doc["centreline"])]
     return "\n".join(lines)
 
 
 def run(args) -> int:
     """Execute ``vinedesign plan``; returns the exit code (0 ok, 1 infeasible goal, 2 bad input)."""
-    from vinedesign.plan.maps import load_map  # noqa: PLC0415 - keep CLI start-up light
-    from vinedesign.plan.planner import plan  # noqa: PLC0415
-
-    try:
-        problem = build_problem(args)
-        wmap = load_map(args.map) if args.map else None
-        result = plan(problem, wmap, planner=args.planner)
-        if args.json:
-            print(json.dumps(result.to_json()))
-        else:
-            print(format_text(result))
-        if args.plot:
-            from vinedesign.plan.plot import plot_result  # noqa: PLC0415
-            plot_result(result, args.plot)
-    except VineDesignError as exc:
-        print(f"vinedesign plan: {exc}", file=sys.stderr)
-        return exc.exit_code
+    device = load_device(args)
+    problem = build_problem(args, device)
+    wmap = load_map(args.map) if args.map else None
+    result = plan(problem, wmap, planner=args.planner)
+    doc = plan_document(result, device)
+    if args.json:
+        print(json.dumps(doc))
+    else:
+        print(format_text(doc))
+    if args.plot:
+        plot_result(result, args.plot)
     return 0
-
-
-def main(argv: list[str] | None = None) -> int:
-    """Stand-alone entry (``python -m vinedesign.plan.command``) with the same arguments."""
-    parser = argparse.ArgumentParser(prog="vinedesign")
-    sub = parser.add_subparsers(dest="command")
-    add_parser(sub)
-    args = parser.parse_args(["plan", *(sys.argv[1:] if argv is None else argv)])
-    return run(args)
-
-
-if __name__ == "__main__":
-    sys.exit(main())

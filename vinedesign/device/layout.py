@@ -1,4 +1,4 @@
-"""Where everything sits: the end-device layout, derived from the design (pure math, no meshes).
+"""Where everything sits: the end-device layout, one step of the derived device (pure math, no meshes).
 
 World frame (docs/design-file.md): the flat tube lies in the nip plane z = 0 and travels along +y
 through the nip line (the x axis); the roller axes run along x at y = 0, z = +/- C / 2 (driven
@@ -24,7 +24,8 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from vinedesign.design import Design
-from vinedesign.model import fold, linkage
+from vinedesign.model import linkage
+from vinedesign.parts.roller import RollerDims
 
 
 def rot_x(deg: float) -> np.ndarray:
@@ -164,13 +165,18 @@ class Layout:
         return move(self.roller_x0_mm, 0.0, axis_z) @ AXIS_Z_TO_X
 
     # -- poses -------------------------------------------------------------------------------
+    def support_rotation_deg(self, stroke: float) -> float:
+        """Rotation of the support-arm shaft from standby (deg, counter-clockwise seen from +x):
+        ``stroke x wrinkle_inducer.rotation_deg``. The one place the inducer stroke becomes an angle."""
+        return stroke * self.design.wrinkle_inducer.rotation_deg
+
     def support_arm_angle_deg(self, stroke: float) -> float:
-        wi = self.design.wrinkle_inducer
-        return wi.rest_angle_deg + stroke * wi.rotation_deg
+        """Angle of the support arms to the nip plane: ``rest_angle_deg`` plus the shaft's rotation."""
+        return self.design.wrinkle_inducer.rest_angle_deg + self.support_rotation_deg(stroke)
 
     def bonding_rotation_deg(self, stroke: float) -> float:
         """Clockwise rotation of the bonding shaft from standby, through the linkage."""
-        delta = stroke * self.design.wrinkle_inducer.rotation_deg
+        delta = self.support_rotation_deg(stroke)
         return linkage.bonding_rotation_deg(delta, self.support_pivot, self.bonding_pivot,
                                             self.support_crank_mm, self.bonding_crank_mm)
 
@@ -213,13 +219,13 @@ def _servo_mount(design: Design, side: str, pivot: tuple[float, float]) -> dict:
             "body_y_mm": (pivot[0] - s.shaft_offset_mm, pivot[0] - s.shaft_offset_mm + s.body_length_mm)}
 
 
-def layout(design: Design) -> Layout:
-    """Compute the layout of a validated design."""
-    from vinedesign.parts.roller import roller_dims
+def layout(design: Design, d: RollerDims, tape_x_mm: float, bonding_pressed_psi_deg: float) -> Layout:
+    """The layout of a validated design (called once per design by :func:`vinedesign.device.derive`).
 
+    It reads the rollers' derived sizes, the tapes' distance from the centre line and the pressed
+    bonding arm's angle from the model (:mod:`vinedesign.device.predict`)."""
     r, fit, fr, wi, ba, ca = (design.rollers, design.print_fit, design.frame, design.wrinkle_inducer,
                               design.bonding_arm, design.compensation_arm)
-    d = roller_dims(design)
     motor_gap = design.roller_motor.shaft_length_mm - r.motor_coupling_depth_mm
     end_gap = max(1.0, 2.0 * fit.clearance_mm)
     x0 = -d.body_length_mm / 2.0
@@ -232,10 +238,9 @@ def layout(design: Design) -> Layout:
     support_pivot = (wi.pivot_y_mm, wi.pivot_z_mm)
     bonding_pivot = (ba.pivot_y_mm, ba.pivot_z_mm)
     comp_pivot = (ca.pivot_y_mm, ca.pivot_z_mm)
-    # the loader's rules (bonding_arm_reaches_the_nip_plane, linkage_turns_the_bonding_arm) guarantee these
-    psi_pressed = math.degrees(math.asin(-ba.pivot_z_mm / ba.length_mm))
+    psi_pressed = float(bonding_pressed_psi_deg)
     c_b = ba.bonding_crank_mm
-    tape_x = float(fold.support_arm_x_mm(design.tube.flat_width_mm, design.tape.angle_deg))
+    tape_x = float(tape_x_mm)
     half_tube = design.tube.flat_width_mm / 2.0
     link_t = max(2.0 * fit.min_wall_mm, 3.0)
     # cranks and coupler between the tube's edge and the right cheek

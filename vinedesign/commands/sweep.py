@@ -8,14 +8,13 @@ evaluates every combination of the varied values and writes ``DIR/results.csv``,
 
 from __future__ import annotations
 
-import sys
-
+from vinedesign.commands.common import add_design_arguments, add_json_argument, load_design_of, print_json, turn_calibration
 from vinedesign.errors import InputError
+from vinedesign.sweep.grid import make_grid
+from vinedesign.sweep.run import run_sweep
 
 
 def add_parser(subparsers) -> None:
-    from vinedesign.cli import add_design_arguments
-
     p = subparsers.add_parser(
         "sweep", help="evaluate every combination of varied design values (predictions, checks, optional geometry)",
         description="Evaluate every combination of the --vary values around a design: predictions and checks "
@@ -32,36 +31,30 @@ def add_parser(subparsers) -> None:
                    help="worker processes for --geometry (default: one per core)")
     p.add_argument("--scheduler", default=None, metavar="tcp://HOST:PORT",
                    help="run the --geometry builds on this Dask scheduler (needs the 'sweep' extra)")
-    p.add_argument("--calibration", default=None, metavar="FILE",
-                   help="calibration file from 'vinedesign calibrate' for the planar turn angle")
     p.add_argument("--reasons", choices=("full", "rules"), default="full",
                    help="invalid rows get the broken rules' messages (full, default) or only their names (rules, "
                    "faster for grids that are mostly invalid)")
     p.add_argument("--no-plots", action="store_true", help="write no plots")
     p.add_argument("--no-progress", action="store_true", help="show no progress bar")
+    add_json_argument(p)
     p.set_defaults(func=run)
 
 
 def run(args) -> int:
-    from vinedesign.design import load_design
-    from vinedesign.sweep.grid import make_grid
-    from vinedesign.sweep.run import run_sweep
-
     if args.workers is not None and args.workers < 1:
         raise InputError(f"--workers {args.workers}: must be at least 1; valid: a whole number >= 1")
     if args.scheduler and not args.geometry:
         raise InputError(f"--scheduler {args.scheduler}: only the --geometry builds run on a cluster (the analytic "
                          "sweep is vectorised and runs here); valid: add --geometry, or drop --scheduler")
     grid = make_grid(args.vary, args.overrides)
-    design = load_design(args.design, args.overrides)
-    calibration = None
-    if args.calibration:
-        from vinedesign.model.calibration import load_calibration
-
-        calibration = load_calibration(args.calibration)
+    design = load_design_of(args)
+    calibration = turn_calibration(args)
     result = run_sweep(design, grid, args.out, geometry=args.geometry, workers=args.workers,
                        scheduler=args.scheduler, calibration=calibration, progress=not args.no_progress,
                        plots=not args.no_plots, reasons=args.reasons)
+    if args.json:
+        print_json(result.record)
+        return 0
     s = result.seconds
     shape = " x ".join(str(len(a)) for a in grid.axes)
     lines = [f"{result.n_designs:,} designs ({shape}): {result.n_valid:,} valid, {result.n_feasible:,} feasible"
@@ -73,5 +66,5 @@ def run(args) -> int:
                                             if result.plots else "")]
     if len(grid.axes) > 2 and not args.no_plots:
         lines.append("no plots: they are drawn for one or two varied keys")
-    print("\n".join(lines), file=sys.stdout)
+    print("\n".join(lines))
     return 0

@@ -1,0 +1,46 @@
+"""``vinedesign build``: every end-device part as a printable STL, the assembly and a manifest."""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+
+from vinedesign.build import ASSEMBLY_3MF, PREVIEW_PNG, BuiltPart, assembly_files, build_parts, write_build
+from vinedesign.commands.common import add_design_arguments, add_json_argument, load_design_of, print_json
+from vinedesign.device import derive
+from vinedesign.parts import PARTS
+
+
+def run(args) -> int:
+    design = load_design_of(args)
+    device = derive(design)
+    out_dir = Path(args.out)
+    say = (lambda *a, **k: None) if args.json else print
+    say(f"building {len(PARTS)} parts of {design.source} (design {design.hash}, "
+        f"chord error {device.chord_error_mm:g} mm)")
+
+    def show(b: BuiltPart) -> None:
+        say(f"  {b.name:<20} {b.mesh.volume:>12.1f} mm^3 {len(b.mesh.faces):>7d} triangles "
+            f"{b.seconds * 1000:>7.1f} ms", flush=True)
+
+    t0 = time.perf_counter()
+    built = build_parts(device, progress=show)
+    extra = assembly_files(device, built)
+    path = write_build(design, built, out_dir, extra)
+    seconds = time.perf_counter() - t0
+    if args.json:
+        print_json({"design_hash": design.hash, "out": str(out_dir), "manifest": str(path),
+                    "files": [b.filename for b in built] + sorted(extra), "seconds": round(seconds, 3)})
+    else:
+        print(f"wrote {len(built)} STL files, {ASSEMBLY_3MF}, {PREVIEW_PNG} and {path} in {seconds:.2f} s")
+    return 0
+
+
+def add_parser(sub) -> None:
+    p = sub.add_parser("build", help="build every end-device part as STL, with a manifest",
+                       description="Build every end-device part of DESIGN as a binary STL (mm) and write "
+                                   "DIR/manifest.json. Nothing is written unless every part is a valid solid.")
+    add_design_arguments(p, calibration=False)
+    p.add_argument("--out", default="out", metavar="DIR", help="output folder (default: out)")
+    add_json_argument(p)
+    p.set_defaults(func=run)

@@ -1,0 +1,102 @@
+"""What every command shares: the design arguments, ``--json``, number parsing and exit codes.
+
+Every command that reads a design takes it the same way: a positional ``DESIGN`` (default the
+reference design ``parts/two-tape-prototype.toml``), ``--set section.key=value`` overrides
+validated like the file, and ``--calibration FILE`` (a file written by ``vinedesign
+calibrate``, optionally with the controller's ``servo_trim_us``/``mm_per_count`` keys).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+from typing import Any
+
+from vinedesign.design import Design, load_design
+from vinedesign.device import Device, derive
+from vinedesign.errors import InputError
+from vinedesign.model.calibration import Calibration, load_calibration
+
+#: Exit codes of every command (the README's table is made from this).
+EXIT_CODES = {
+    0: "success",
+    1: "the answer is no: a collision in `check`, no plan to the goal, a board state that differs from DIR in `status`",
+    2: "bad input: a design, option or file that breaks a rule (the message names the key, the value, the rule and what is valid)",
+    3: "a part's geometry failed in the mesh kernel (the message names the part and the step)",
+    4: "the link to the board failed (no port, no reply, a broken frame)",
+    5: "the board refused a command (a numbered device error)",
+    6: "the simulated board could not start",
+    130: "interrupted (Ctrl-C)",
+}
+
+
+def add_design_arguments(parser: argparse.ArgumentParser, calibration: bool = True) -> None:
+    """The design file, ``--set`` overrides and (usually) ``--calibration``, shared by every command that reads a design."""
+    parser.add_argument("design", nargs="?", default=None, metavar="DESIGN",
+                        help="design TOML file (default: parts/two-tape-prototype.toml)")
+    parser.add_argument("--set", dest="overrides", action="append", default=[], metavar="SECTION.KEY=VALUE",
+                        help="override one design value (repeatable), validated like the file")
+    if calibration:
+        parser.add_argument("--calibration", metavar="FILE", default=None,
+                            help="calibration file written by 'vinedesign calibrate' (default: uncalibrated)")
+
+
+def add_json_argument(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--json", action="store_true", help="print one JSON object instead of text")
+
+
+def load_device(args) -> Device:
+    """The derived device of the command's design (``DESIGN`` and ``--set``)."""
+    return derive(load_design(args.design, args.overrides))
+
+
+def load_design_of(args) -> Design:
+    return load_design(args.design, args.overrides)
+
+
+def turn_calibration(args) -> Calibration | None:
+    """The turn calibration given with ``--calibration`` (None without one)."""
+    path = getattr(args, "calibration", None)
+    return load_calibration(path) if path else None
+
+
+def print_json(obj: Any) -> None:
+    print(json.dumps(obj, indent=2, allow_nan=False))
+
+
+def number(option: str, text, *, positive: bool = False, minimum: float | None = None, valid: str = "") -> float:
+    """A finite number from an option's text, or an InputError naming the option, the value and the rule."""
+    try:
+        v = float(text)
+    except (TypeError, ValueError):
+        raise InputError(f"{option} = {text!r}: is not a number; valid: {valid or 'a number'}") from None
+    if not math.isfinite(v) or (positive and v <= 0) or (minimum is not None and v < minimum):
+        rule = "must be positive" if positive else f"must be at least {minimum:g}" if minimum is not None else "must be finite"
+        raise InputError(f"{option} = {text!r}: {rule}; valid: {valid or 'a finite number'}")
+    return v
+
+
+#: Options whose value may start with a minus sign (negative coordinates): ``--start -100,0,90``.
+SIGNED_OPTIONS = ("--start", "--goal")
+
+
+def join_signed_values(argv: list[str]) -> list[str]:
+    """``--start -100,0,90`` -> ``--start=-100,0,90``, so argparse does not take the value for an option."""
+    out: list[str] = []
+    i = 0
+    while i < len(argv):
+        a = argv[i]
+        nxt = argv[i + 1] if i + 1 < len(argv) else None
+        if a in SIGNED_OPTIONS and nxt is not None and len(nxt) > 1 and nxt[0] == "-" and (nxt[1].isdigit() or nxt[1] == "."):
+            out.append(f"{a}={nxt}")
+            i += 2
+            continue
+        out.append(a)
+        i += 1
+    return out
+
+
+def warn(message: str) -> None:
+    print(f"vinedesign: WARNING: {message}", file=sys.stderr)

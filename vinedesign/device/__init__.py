@@ -1,0 +1,40 @@
+"""The derived device: everything that follows from a design, derived once.
+
+:func:`derive` turns a validated :class:`~vinedesign.design.Design` into a :class:`Device`, a
+frozen tree of every part's derived sizes, the layout and its named frames, the servo angles, the
+fold and turn prediction, the turn model and the wrinkle cycle. Every other part of the tool
+reads the device instead of recomputing a quantity from the design values: the parts build
+from it, the assembly places parts from its layout, the prediction, the planner, ``config`` and
+the sweep read its numbers. Devices are cached by design hash, so a command derives once.
+
+The flow of the package: design -> device (model math, part sizes, layout) -> parts / assembly
+-> plan -> controller -> commands.
+"""
+
+from vinedesign.device.derive import (
+    DERIVATIONS,
+    Device,
+    RollerDrive,
+    ServoAngles,
+    clear_cache,
+    derive,
+)
+from vinedesign.device.layout import STATES, Layout, State, state
+from vinedesign.device.predict import PREDICTION_KEYS, predict_arrays
+from vinedesign.device.report import predict_design
+
+__all__ = [
+    "DERIVATIONS",
+    "PREDICTION_KEYS",
+    "STATES",
+    "Device",
+    "Layout",
+    "RollerDrive",
+    "ServoAngles",
+    "State",
+    "clear_cache",
+    "derive",
+    "predict_arrays",
+    "predict_design",
+    "state",
+]

@@ -1,0 +1,203 @@
+"""The one wrinkle cycle: what each step feeds, and where along the body each wrinkle lands.
+
+The planner plans with it, ``config`` writes it into controller.json, the firmware runs it and
+:func:`replay` turns a board's log back into the body it grew. Pure math, lengths in mm.
+
+The cycle (paper, section III-B; one wrinkle):
+
+1. ``compensate``: the compensation arm on the side opposite the wrinkle presses its tape;
+2. ``induce``: the support arms lift the fold (and, through the linkage, the bonding arm rises);
+3. ``bond``: the arms hold while the bonding arm tapes the fold's foot;
+4. ``retract``: every arm back to standby;
+5. ``advance``: the rollers feed ``advance_mm`` of tube.
+
+The rollers stand still in steps 1-4, so a wrinkle is made at one fed length ``F`` (the tube fed
+through the nip since the start). vinedesign's model of where it lands and how far to advance
+(the paper gives neither number):
+
+* **Where the wrinkle lands.** The bonding arm tapes the fold's foot where its pad meets the nip
+  plane, ``fold_offset_mm`` upstream of the nip (the pressed bonding arm's tip:
+  ``-(bonding pivot y - bonding length x cos(psi_pressed))``). That material reaches the nip, and
+  the bend appears in the inflated body, after ``fold_offset_mm`` more feed: a wrinkle made at
+  fed length ``F`` bends the body at arc length ``s = F + fold_offset_mm`` from the start.
+* **The advance.** Before the next wrinkle can be made on flat material, the whole lifted span
+  (from the support-arm pivot, ``-pivot_y`` upstream, to the nip) and the bonded fold (which,
+  flattened, reaches up to its length D beyond its foot) must have passed the nip. The advance
+  feeds exactly that, ``advance_mm = max(-pivot_y, fold_offset_mm) + D``, so the minimum growth
+  between two wrinkles *is* the advance: ``min_spacing_mm = advance_mm``, and a completed cycle
+  always leaves the tube ready for the next one.
+
+A plan is a body of straight segments ``L_0, ..., L_n`` between ``n`` bends. To make bend ``k``
+land at ``s_k = L_0 + ... + L_{k-1}``, wrinkle ``k`` is made at ``F_k = s_k - fold_offset_mm``;
+the program (:func:`program_steps`) is therefore
+
+    grow L_0 - offset, wrinkle, grow L_1 - advance, wrinkle, ..., grow L_n + offset - advance
+
+and feeds exactly ``L_0 + ... + L_n``, the plan's length: the segments need ``L_0 >= offset``
+(:attr:`WrinkleCycle.first_mm`), ``L_k >= advance`` between bends (:attr:`min_spacing_mm`) and
+``L_n >= advance - offset`` after the last (:attr:`last_mm`). A body with no wrinkle is one grow.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass
+from typing import Iterable, Sequence
+
+import numpy as np
+
+from vinedesign.model.turns import SIDE_SIGN, TurnModel, parse_side
+
+#: The cycle's steps, in the order of the paper; the last one feeds tube.
+CYCLE_STATES = ("compensate", "induce", "bond", "retract", "advance")
+#: Steps shorter than this are not written into a program (a grow of zero after rounding).
+MIN_GROW_MM = 1e-6
+
+
+def advance_mm(support_pivot_y_mm, fold_offset_mm_, fold_length_mm_):
+    """Feed of the cycle's advance step (mm): ``max(-pivot_y, fold_offset) + D``. Broadcasts."""
+    return np.maximum(-np.asarray(support_pivot_y_mm, float), np.asarray(fold_offset_mm_, float)) + \
+        np.asarray(fold_length_mm_, float)
+
+
+def fold_offset_mm(bonding_pivot_y_mm, bonding_length_mm, bonding_pressed_psi_deg):
+    """How far upstream of the nip the fold is bonded (mm): minus the pressed bonding tip's y. Broadcasts."""
+    return -(np.asarray(bonding_pivot_y_mm, float)
+             - np.asarray(bonding_length_mm, float) * np.cos(np.radians(bonding_pressed_psi_deg)))
+
+
+@dataclass(frozen=True)
+class WrinkleCycle:
+    """The wrinkle cycle of one design (mm, ms)."""
+
+    advance_mm: float
+    fold_offset_mm: float
+    durations_ms: tuple[float, float, float, float]  # compensate, induce, bond, retract
+
+    @property
+    def min_spacing_mm(self) -> float:
+        """Least straight growth between two bends (mm): the advance itself."""
+        return self.advance_mm
+
+    @property
+    def first_mm(self) -> float:
+        """Least growth before the first bend (mm): the fold lands ``fold_offset_mm`` ahead of the feed."""
+        return self.fold_offset_mm
+
+    @property
+    def last_mm(self) -> float:
+        """Least growth after the last bend (mm): the advance must not feed past the plan's end."""
+        return max(0.0, self.advance_mm - self.fold_offset_mm)
+
+    @property
+    def stopped_ms(self) -> float:
+        """Time the rollers stand still during one cycle (ms)."""
+        return float(sum(self.durations_ms))
+
+    def as_dict(self) -> dict:
+        out = asdict(self)
+        out["durations_ms"] = dict(zip(CYCLE_STATES[:4], self.durations_ms))
+        out.update(min_spacing_mm=self.min_spacing_mm, first_mm=self.first_mm, last_mm=self.last_mm)
+        return out
+
+    # -- plans to programs ---------------------------------------------------------------------
+    def check_segments(self, lengths_mm: Sequence[float], tol_mm: float = 1e-6) -> list[str]:
+        """What stops a body of these segments from being grown with this cycle (empty when nothing)."""
+        L = [float(x) for x in lengths_mm]
+        n = len(L) - 1
+        if n == 0:
+            return []
+        out = []
+        if L[0] < self.first_mm - tol_mm:
+            out.append(f"segment 0 is {L[0]:.3f} mm; the first wrinkle lands {self.first_mm:.3f} mm "
+                       "(the fold offset) ahead of the feed, so it needs at least that")
+        for k in range(1, n):
+            if L[k] < self.min_spacing_mm - tol_mm:
+                out.append(f"segment {k} is {L[k]:.3f} mm; wrinkles need {self.min_spacing_mm:.3f} mm between them")
+        if L[n] < self.last_mm - tol_mm:
+            out.append(f"the last segment is {L[n]:.3f} mm; the advance after the last wrinkle feeds "
+                       f"{self.last_mm:.3f} mm past it")
+        return out
+
+    def program_steps(self, lengths_mm: Sequence[float], sides: Sequence[str]) -> list[dict]:
+        """The board program that grows this body: grow and wrinkle steps (see the module docstring).
+
+        ``lengths_mm`` has one more entry than ``sides``. Raises ValueError if a segment is too
+        short for the cycle (:meth:`check_segments`).
+        """
+        if len(lengths_mm) != len(sides) + 1:
+            raise ValueError("a body of n wrinkles has n + 1 segments")
+        problems = self.check_segments(lengths_mm)
+        if problems:
+            raise ValueError("; ".join(problems))
+        L = [float(x) for x in lengths_mm]
+        n = len(sides)
+        if n == 0:
+            return [{"op": "grow", "length_mm": L[0]}] if L[0] > MIN_GROW_MM else []
+        grows = [L[0] - self.fold_offset_mm] + [L[k] - self.advance_mm for k in range(1, n)] + \
+            [L[n] + self.fold_offset_mm - self.advance_mm]
+        steps: list[dict] = []
+        for k in range(n + 1):
+            g = max(0.0, grows[k])
+            if g > MIN_GROW_MM:
+                steps.append({"op": "grow", "length_mm": round(g, 6)})
+            if k < n:
+                steps.append({"op": "wrinkle", "side": parse_side(sides[k])})
+        return steps
+
+    def fed_mm(self, steps: Iterable[dict]) -> float:
+        """Tube a program feeds in total (mm): its grows plus one advance per wrinkle."""
+        total = 0.0
+        for st in steps:
+            total += st["length_mm"] if st["op"] == "grow" else self.advance_mm
+        return total
+
+
+@dataclass(frozen=True)
+class Replay:
+    """The body a board grew, from its log (mm, deg counter-clockwise from +x)."""
+
+    bends_mm: tuple[float, ...]  # arc length of each bend from the start
+    sides: tuple[str, ...]
+    angles_deg: tuple[float, ...]  # unsigned angle of each bend
+    fed_mm: float
+    centreline: np.ndarray  # (n + 2, 2): start, each bend, tip
+
+    @property
+    def tip_xy(self) -> np.ndarray:
+        return self.centreline[-1]
+
+    @property
+    def tip_heading_deg(self) -> float:
+        return self.start_heading_deg + float(sum(SIDE_SIGN[s] * a for s, a in zip(self.sides, self.angles_deg)))
+
+    start_heading_deg: float = 0.0
+
+
+def replay(wrinkles_at_fed_mm: Sequence[float], sides: Sequence[str], fed_mm: float, cycle: WrinkleCycle,
+           turn_model: TurnModel, start_xy=(0.0, 0.0), start_heading_deg: float = 0.0,
+           initial_streak: tuple[str | None, int] = (None, 0)) -> Replay:
+    """Rebuild the body from what a board did: the fed length at each wrinkle, and the total fed.
+
+    Each bend lands at ``F_k + fold_offset_mm`` (the module docstring) with the turn model's mean
+    angle; bends the feed has not yet carried past the nip (``F_k + offset > fed``) are not in
+    the body yet and are left out.
+    """
+    bends, used_sides = [], []
+    for F, side in zip(wrinkles_at_fed_mm, sides):
+        s = float(F) + cycle.fold_offset_mm
+        if s <= fed_mm + 1e-9:
+            bends.append(s)
+            used_sides.append(parse_side(side))
+    angles = turn_model.angles_deg(used_sides, initial_streak) if used_sides else np.zeros(0)
+    heading = start_heading_deg
+    pts = [np.asarray(start_xy, float)]
+    last = 0.0
+    for s, side, a in list(zip(bends, used_sides, angles)) + [(fed_mm, None, 0.0)]:
+        h = math.radians(heading)
+        pts.append(pts[-1] + (s - last) * np.array([math.cos(h), math.sin(h)]))
+        last = s
+        if side is not None:
+            heading += SIDE_SIGN[side] * float(a)
+    return Replay(tuple(bends), tuple(used_sides), tuple(float(a) for a in angles), float(fed_mm), np.vstack(pts),
+                  float(start_heading_deg))
