@@ -234,7 +234,8 @@ def check_program(doc, applied):
             side = st.get("side")
             if side not in SIDES:
                 _bad(f + ".side", side, "unknown side", "'left' or 'right'")
-            if since is not None and since < spacing - 1e-3:
+            # within one encoder count, as the robot checks it: the advance is a whole number of counts
+            if since is not None and since < spacing - applied["mm_per_count"]:
                 _bad(f, "%g mm since the previous wrinkle" % since, "closer than turn.min_wrinkle_spacing_mm = %g" % spacing,
                      "grow steps (plus the %g mm advance) adding up to at least %g mm between wrinkles" % (adv, spacing))
             since = adv

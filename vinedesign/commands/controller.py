@@ -163,8 +163,13 @@ def cmd_run(args) -> int:
         if crc is None:
             raise DeviceError(22, info.get("program_problem") or "the device has no program")
         r = lk.request("run", {"crc": crc})
-        print(f"running program {crc:08x} ({r['steps']} steps)")
-        end = _follow(lk, events, args.max_seconds)
+        if not args.json:
+            print(f"running program {crc:08x} ({r['steps']} steps)")
+        end = _follow(lk, events, args.max_seconds, out=(lambda *a, **k: None) if args.json else print)
+    if args.json:
+        # the board's own log: every event it sent (steps with the feed when each began, progress, done)
+        print_json({"program_crc": crc, "done": end, "events": events})
+        return 0
     print(f"done: grown {end['grown_mm']:.1f} mm, {end['wrinkles']} wrinkles")
     return 0
 
@@ -305,6 +310,7 @@ def add_parser(sub) -> None:
     _port_args(p)
     p.add_argument("--dir", metavar="DIR", default=None, help="refuse unless the device's program is DIR/program.json")
     p.add_argument("--max-seconds", type=float, default=3600.0, help="stop the robot after this long (default 3600)")
+    p.add_argument("--json", action="store_true", help="print the board's log (every event) and the end as one JSON object")
     p.set_defaults(func=cmd_run)
 
     p = sub.add_parser("drive", help="steer live: keys for left, right, grow and stop", description=DRIVE_HELP)

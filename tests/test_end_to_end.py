@@ -1,0 +1,95 @@
+"""The whole chain, as a user runs it: design -> plan on a shipped map -> config -> the simulated
+board runs the program -> the board's own log is replayed through the one turn model.
+
+For the reference design and two others, the tip the board's feed and wrinkles produce must land
+within the plan's goal tolerance, the body must keep the plan's clearance from every obstacle
+(shapely, on the map's own polygons), and the tube fed must equal the plan's ``length_mm`` within
+one encoder count per step. The board runs the firmware under the MicroPython unix port
+(``vinedesign.controller.sim.SimBoard``) in real time, so the designs run fast: 150 mm/s growth and
+50 ms cycle steps (``--set``), which change no geometry.
+"""
+
+from __future__ import annotations
+
+import io
+import json
+import math
+from contextlib import redirect_stdout
+from pathlib import Path
+
+import numpy as np
+import pytest
+import shapely.geometry as sg
+
+from vinedesign.cli import main
+from vinedesign.controller.sim import SimBoard
+from vinedesign.design import load_design
+from vinedesign.device import derive
+from vinedesign.model.cycle import replay
+from vinedesign.model.turns import TurnModel
+from vinedesign.plan.maps import load_map
+
+MAP = Path("vinedesign/plan/maps/clutter5.json")
+FAST = ["operation.growth_speed_mm_per_s=150", "operation.compensate_ms=50", "operation.induce_ms=50",
+        "operation.bond_ms=50", "operation.retract_ms=50"]
+DESIGNS = {
+    "reference": [],
+    "shallow turn": ["wrinkle_inducer.rotation_deg=11"],
+    "long arms, pivots further upstream": ["wrinkle_inducer.support_arm_length_mm=80",
+                                          "wrinkle_inducer.pivot_y_mm=-115"],
+}
+START, GOAL = "700,250,0", "1900,850"
+
+
+def cli_json(args: list[str]) -> dict:
+    buf = io.StringIO()
+    with redirect_stdout(buf):
+        code = main(args)
+    assert code == 0, f"vinedesign {' '.join(args)} exited {code}"
+    return json.loads(buf.getvalue())
+
+
+def sets(items: list[str]) -> list[str]:
+    return [a for item in items for a in ("--set", item)]
+
+
+@pytest.mark.parametrize("name", list(DESIGNS))
+def test_a_plan_run_on_the_board_lands_on_its_goal(tmp_path, name):
+    over = sets(DESIGNS[name] + FAST)
+    design = load_design(None, DESIGNS[name] + FAST)
+    device = derive(design)
+    plan = cli_json(["plan", *over, "--map", str(MAP), "--start", START, "--goal", GOAL, "--json"])
+    assert plan["design_hash"] == design.hash and plan["turns"] >= 1
+    (tmp_path / "plan.json").write_text(json.dumps(plan))
+    cfg = cli_json(["config", *over, "--plan", str(tmp_path / "plan.json"), "--out", str(tmp_path / "ctl"), "--json"])
+    assert cfg["design_hash"] == design.hash
+    with SimBoard(counts_per_s=14000) as board:
+        port = board.start()
+        assert main(["push", str(tmp_path / "ctl"), "--port", port]) == 0
+        log = cli_json(["run", "--port", port, "--json", "--max-seconds", "120"])
+    events = log["events"]
+    mpc = device.drive.mm_per_count
+    program = json.loads((tmp_path / "ctl" / "program.json").read_text())
+    n_steps = len(program["steps"])
+    # the tube fed is the plan's length, within one encoder count per step
+    fed = log["done"]["grown_mm"]
+    assert abs(fed - plan["length_mm"]) <= n_steps * mpc + 1e-9, (fed, plan["length_mm"])
+    # the board's log: the feed at the start of each wrinkle step, then the total
+    wrinkles = [(e["grown_mm"], e["arg"]) for e in events if e["ev"] == "step" and e["op"] == "wrinkle"]
+    assert [s for _, s in wrinkles] == [st["side"] for st in plan["steps"] if st["op"] == "wrinkle"]
+    model = TurnModel.from_dict(plan["turn_model"])
+    body = replay([f for f, _ in wrinkles], [s for _, s in wrinkles], fed, device.cycle, model,
+                  start_xy=(700.0, 250.0), start_heading_deg=0.0)
+    assert len(body.bends_mm) == plan["turns"]
+    # where each wrinkle landed along the body: at the plan's bend, within the counts fed per step
+    planned_bends = np.cumsum(plan["segments_mm"])[:-1]
+    assert np.allclose(body.bends_mm, planned_bends, atol=n_steps * mpc)
+    # the tip lands within the plan's goal tolerance (1 mm)
+    gx, gy = (float(v) for v in GOAL.split(","))
+    assert math.dist(body.tip_xy, (gx, gy)) <= 1.0
+    # the body keeps the plan's clearance from every obstacle, measured on the map's polygons
+    wmap = load_map(MAP)
+    line = sg.LineString(body.centreline)
+    clearance = min(line.distance(o) for o in wmap.obstacles) - device.body_width_mm / 2
+    assert clearance >= plan["min_clearance_mm"] - 0.05
+    assert clearance >= 0.0
