@@ -26,8 +26,11 @@ from typing import Any, Iterable, Mapping
 from vinedesign.errors import DesignError, Problem
 from vinedesign.design.schema import SECTIONS, Field
 
-#: The reference design shipped with the project, relative to the repository root.
+#: The reference design, as a user's checkout has it (relative to the current folder).
 REFERENCE_DESIGN = Path("parts") / "two-tape-prototype.toml"
+#: The same file as package data, so an installed vinedesign works from any folder
+#: (parts/two-tape-prototype.toml in the repository is a link to it).
+PACKAGED_REFERENCE_DESIGN = Path(__file__).resolve().parent.parent / "designs" / "two-tape-prototype.toml"
 
 
 class Section:
@@ -107,16 +110,12 @@ def design_hash(values: Mapping[str, Mapping[str, Any]]) -> str:
 def load_design(path: str | Path | None = None, overrides: Iterable[str] | Mapping[str, Any] | None = None) -> Design:
     """Read, override and validate a design file.
 
-    ``path`` defaults to the reference design (``parts/two-tape-prototype.toml`` in the current
-    folder). ``overrides`` are ``"section.key=value"`` strings (as given to ``--set``) or a
+    ``path`` defaults to the reference design: ``parts/two-tape-prototype.toml`` in the current
+    folder if there is one, else the copy shipped in the package. ``overrides`` are ``"section.key=value"`` strings (as given to ``--set``) or a
     ``{"section.key": value}`` mapping.
     """
     if path is None:
-        path = REFERENCE_DESIGN
-        if not path.exists():
-            raise DesignError([Problem("DESIGN", str(path), "no design file was given and the reference "
-                                       "design is not in the current folder",
-                                       "pass the path of a design TOML file")])
+        path = REFERENCE_DESIGN if REFERENCE_DESIGN.exists() else PACKAGED_REFERENCE_DESIGN
     path = Path(path)
     source = str(path)
     try:
