@@ -14,7 +14,8 @@ import math
 import sys
 from typing import Any
 
-from vinedesign.design import Design, load_design
+from vinedesign.design import Design
+from vinedesign.device import load_design
 from vinedesign.device import Device, derive
 from vinedesign.errors import InputError
 from vinedesign.model.calibration import Calibration, load_calibration

@@ -1,11 +1,16 @@
-"""Loading a design: TOML in, a validated :class:`Design` out, or every problem at once.
+"""Reading a design: TOML in, a :class:`Design` out, or every problem at once.
 
 Validation runs in three passes, and a later pass only runs when the earlier ones passed, so
 that a cross-field rule never sees a value of the wrong type:
 
 1. structure: unknown sections and keys (with a "did you mean" suggestion), missing keys;
 2. each value: its type and its range (:mod:`vinedesign.design.schema`);
-3. cross-field rules (:mod:`vinedesign.design.rules`).
+3. cross-field rules, which read the derived device: the ``check`` these functions take.
+
+The design layer knows nothing of the device, so :func:`read_design` and :func:`parse_design`
+run the third pass only through that ``check``; the loader every command uses,
+:func:`vinedesign.device.load_design` (and :func:`vinedesign.device.design_from_dict`), passes
+the device's rules (:mod:`vinedesign.device.rules`).
 
 ``--set section.key=value`` overrides are applied to the raw document before validation, so
 they get exactly the same checks as the file.
@@ -21,10 +26,13 @@ import math
 import tomllib
 from pathlib import Path
 from types import MappingProxyType
-from typing import Any, Iterable, Mapping
+from typing import Any, Callable, Iterable, Mapping
 
 from vinedesign.errors import DesignError, Problem
 from vinedesign.design.schema import SECTIONS, Field
+
+#: The cross-field pass: a function of a type- and range-checked design returning its problems.
+Check = Callable[["Design"], "list[Problem]"]
 
 #: The reference design, as a user's checkout has it (relative to the current folder).
 REFERENCE_DESIGN = Path("parts") / "two-tape-prototype.toml"
@@ -61,9 +69,10 @@ class Design:
     Build one with :func:`load_design` (from a file) or :func:`design_from_dict`.
     """
 
-    def __init__(self, values: dict[str, dict[str, Any]], source: str | None = None):
+    def __init__(self, values: dict[str, dict[str, Any]], source: str | None = None, check: Check | None = None):
         self._values = {s: dict(v) for s, v in values.items()}
         self.source = source
+        self._check = check
         self._sections = {s: Section(s, v) for s, v in self._values.items()}
         self.hash = design_hash(self._values)
 
@@ -91,7 +100,7 @@ class Design:
         raw = self.as_dict()
         problems: list[Problem] = []
         apply_overrides(raw, overrides, problems)
-        return _validate_with(raw, self.source, problems)
+        return _validate_with(raw, self.source, problems, self._check)
 
     def __repr__(self) -> str:
         return f"Design(source={self.source!r}, hash={self.hash})"
@@ -107,8 +116,9 @@ def design_hash(values: Mapping[str, Mapping[str, Any]]) -> str:
     return hashlib.sha256(canonical.encode("utf-8")).hexdigest()[:16]
 
 
-def load_design(path: str | Path | None = None, overrides: Iterable[str] | Mapping[str, Any] | None = None) -> Design:
-    """Read, override and validate a design file.
+def read_design(path: str | Path | None = None, overrides: Iterable[str] | Mapping[str, Any] | None = None,
+                check: Check | None = None) -> Design:
+    """Read, override and validate a design file (the cross-field rules through ``check``).
 
     ``path`` defaults to the reference design: ``parts/two-tape-prototype.toml`` in the current
     folder if there is one, else the copy shipped in the package. ``overrides`` are ``"section.key=value"`` strings (as given to ``--set``) or a
@@ -135,13 +145,13 @@ def load_design(path: str | Path | None = None, overrides: Iterable[str] | Mappi
     if overrides:
         mapping = parse_overrides(overrides, problems) if not isinstance(overrides, Mapping) else overrides
         apply_overrides(raw, mapping, problems)
-    return _validate_with(raw, source, problems)
+    return _validate_with(raw, source, problems, check)
 
 
-def _validate_with(raw: dict, source: str | None, problems: list[Problem]) -> Design:
+def _validate_with(raw: dict, source: str | None, problems: list[Problem], check: Check | None) -> Design:
     """Validate ``raw``; report earlier (override) problems together with the design's own."""
     try:
-        design = design_from_dict(raw, source)
+        design = parse_design(raw, source, check)
     except DesignError as exc:
         raise DesignError(problems + exc.problems, source) from None
     if problems:
@@ -184,10 +194,11 @@ def apply_overrides(raw: dict, overrides: Mapping[str, Any], problems: list[Prob
         table[key] = value
 
 
-def design_from_dict(raw: Mapping[str, Any], source: str | None = None) -> Design:
-    """Validate a TOML-shaped dict and return the :class:`Design`, or raise :class:`DesignError`."""
-    from vinedesign.design.rules import check_rules
+def parse_design(raw: Mapping[str, Any], source: str | None = None, check: Check | None = None) -> Design:
+    """Validate a TOML-shaped dict and return the :class:`Design`, or raise :class:`DesignError`.
 
+    ``check(design) -> problems`` is the cross-field pass, run on a design whose every value has
+    the right type and range."""
     problems: list[Problem] = []
     values: dict[str, dict[str, Any]] = {}
     for section, content in raw.items():
@@ -222,10 +233,11 @@ def design_from_dict(raw: Mapping[str, Any], source: str | None = None) -> Desig
         values[section] = out
     if problems:
         raise DesignError(problems, source)
-    problems = check_rules(values)
+    design = Design(values, source, check)
+    problems = check(design) if check is not None else []
     if problems:
         raise DesignError(problems, source)
-    return Design(values, source)
+    return design
 
 
 def _check_value(f: Field, value: Any) -> tuple[bool, Any, str]:

@@ -18,10 +18,13 @@ from vinedesign.device.derive import (
     ServoAngles,
     clear_cache,
     derive,
+    derive_arrays,
+    forget,
 )
 from vinedesign.device.layout import STATES, Layout, State, state
 from vinedesign.device.predict import PREDICTION_KEYS, predict_arrays
 from vinedesign.device.report import predict_design
+from vinedesign.device.validate import check_design, design_from_dict, load_design
 
 __all__ = [
     "DERIVATIONS",
@@ -32,8 +35,13 @@ __all__ = [
     "RollerDrive",
     "ServoAngles",
     "State",
+    "check_design",
     "clear_cache",
     "derive",
+    "derive_arrays",
+    "design_from_dict",
+    "forget",
+    "load_design",
     "predict_arrays",
     "predict_design",
     "state",

@@ -24,6 +24,8 @@ from collections import OrderedDict
 from dataclasses import dataclass
 from typing import Any
 
+import numpy as np
+
 from vinedesign.design import Design
 from vinedesign.device.layout import Layout, layout
 from vinedesign.device.predict import PREDICTION_KEYS, model_arrays
@@ -158,25 +160,55 @@ class Device:
                          spread_std_deg=calibration.spread_std_deg)
 
 
+class _ArraySection:
+    __slots__ = ("_name", "_view")
+
+    def __init__(self, name: str, view: "ArrayDesign"):
+        self._name, self._view = name, view
+
+    def __getattr__(self, key: str):
+        return self._view.value(f"{self._name}.{key}")
+
+
+class ArrayDesign:
+    """A design whose values may be arrays (a sweep's grid): ``d.rollers.core_diameter_mm``
+    gives the array of that key, or the base design's value where the key is not varied.
+    Not validated: it is what the rules evaluate to say which rows are valid."""
+
+    def __init__(self, arrays: dict, base: Design):
+        self._arrays, self._base = dict(arrays), base
+        self.source, self.hash = base.source, None
+
+    def value(self, dotted: str):
+        if dotted in self._arrays:
+            return self._arrays[dotted]
+        return self._base.value(dotted)
+
+    def __getattr__(self, section: str):
+        if section.startswith("_"):
+            raise AttributeError(section)
+        return _ArraySection(section, self)
+
+
 def _plain(x):
     if isinstance(x, dict):
         return {k: _plain(v) for k, v in x.items()}
     return bool(x) if getattr(x, "dtype", None) == bool else float(x)
 
 
-def _derive(design: Design) -> Device:
-    DERIVATIONS["count"] += 1
+def _derive(design: Design | ArrayDesign, arrays: bool = False) -> Device:
     fit = design.print_fit
-    eye_wall = max(fit.min_wall_mm, EYE_WALL_FLOOR_MM)
-    pred = _plain(model_arrays({k: design.value(k) for k in PREDICTION_KEYS}))
+    eye_wall = np.maximum(fit.min_wall_mm, EYE_WALL_FLOOR_MM)
+    pred = model_arrays({k: design.value(k) for k in PREDICTION_KEYS})
+    if not arrays:
+        pred = _plain(pred)
     roller = roller_dims(design)
     sleeve = sleeve_dims(design)
     lay = layout(design, roller, pred["support_arm_x_mm"], pred["bonding_pressed_psi_deg"])
     wi, op, servo, motor = design.wrinkle_inducer, design.operation, design.servo, design.roller_motor
     servos = ServoAngles(servo.travel_deg / 2.0, wi.rest_angle_deg, wi.rest_angle_deg + wi.rotation_deg,
                          design.compensation_arm.rotation_deg)
-    drive = RollerDrive(float(checks.rolling_radius_mm(design.rollers.centre_distance_mm,
-                                                       design.tube.wall_thickness_mm)),
+    drive = RollerDrive(checks.rolling_radius_mm(design.rollers.centre_distance_mm, design.tube.wall_thickness_mm),
                         motor.encoder_counts_per_motor_rev * motor.gear_ratio, motor.no_load_speed_rpm)
     cycle = WrinkleCycle(pred["advance_mm"], pred["fold_offset_mm"],
                          (op.compensate_ms, op.induce_ms, op.bond_ms, op.retract_ms))
@@ -197,6 +229,7 @@ def derive(design: Design | Device) -> Device:
         return design
     dev = _CACHE.get(design.hash)
     if dev is None:
+        DERIVATIONS["count"] += 1
         dev = _derive(design)
         _CACHE[design.hash] = dev
         while len(_CACHE) > CACHE_SIZE:
@@ -204,6 +237,19 @@ def derive(design: Design | Device) -> Device:
     else:
         _CACHE.move_to_end(design.hash)
     return dev
+
+
+def derive_arrays(arrays: dict, base: Design) -> Device:
+    """The device of many designs at once: ``arrays`` maps ``"section.key"`` to arrays (broadcast
+    together), every other value comes from ``base``. Every field is an array (or a number where it
+    does not vary); the same derivation as :func:`derive`, not cached, not validated."""
+    with np.errstate(all="ignore"):
+        return _derive(ArrayDesign(arrays, base), arrays=True)
+
+
+def forget(design_hash: str) -> None:
+    """Drop one design's device from the cache (the loader does, for a design that breaks a rule)."""
+    _CACHE.pop(design_hash, None)
 
 
 def clear_cache() -> None:

@@ -227,28 +227,28 @@ def layout(design: Design, d: RollerDims, tape_x_mm: float, bonding_pressed_psi_
     r, fit, fr, wi, ba, ca = (design.rollers, design.print_fit, design.frame, design.wrinkle_inducer,
                               design.bonding_arm, design.compensation_arm)
     motor_gap = design.roller_motor.shaft_length_mm - r.motor_coupling_depth_mm
-    end_gap = max(1.0, 2.0 * fit.clearance_mm)
+    end_gap = np.maximum(1.0, 2.0 * fit.clearance_mm)
     x0 = -d.body_length_mm / 2.0
-    cheek_t = max(fr.wall_mm, design.frame.bearing_width_mm + fit.min_wall_mm,
-                  design.servo.body_height_mm - design.servo.tab_height_mm - design.servo.tab_thickness_mm
-                  + design.servo.spline_length_mm + fit.min_wall_mm)
+    cheek_t = np.maximum(np.maximum(fr.wall_mm, design.frame.bearing_width_mm + fit.min_wall_mm),
+                         design.servo.body_height_mm - design.servo.tab_height_mm - design.servo.tab_thickness_mm
+                         + design.servo.spline_length_mm + fit.min_wall_mm)
     left_in = x0 - motor_gap
     right_in = x0 + d.total_length_mm + end_gap
     rubber_r = d.rubber_outer_diameter_mm / 2.0
     support_pivot = (wi.pivot_y_mm, wi.pivot_z_mm)
     bonding_pivot = (ba.pivot_y_mm, ba.pivot_z_mm)
     comp_pivot = (ca.pivot_y_mm, ca.pivot_z_mm)
-    psi_pressed = float(bonding_pressed_psi_deg)
+    psi_pressed = bonding_pressed_psi_deg
     c_b = ba.bonding_crank_mm
-    tape_x = float(tape_x_mm)
+    tape_x = tape_x_mm
     half_tube = design.tube.flat_width_mm / 2.0
-    link_t = max(2.0 * fit.min_wall_mm, 3.0)
+    link_t = np.maximum(2.0 * fit.min_wall_mm, 3.0)
     # cranks and coupler between the tube's edge and the right cheek
     linkage_x = half_tube + (right_in - half_tube) / 2.0 - link_t
     servo_h = design.servo.tab_span_mm / 2.0
-    y_min = min(ca.pivot_y_mm - design.servo.shaft_offset_mm - servo_h, wi.pivot_y_mm - servo_h) - 30.0
+    y_min = np.minimum(ca.pivot_y_mm - design.servo.shaft_offset_mm - servo_h, wi.pivot_y_mm - servo_h) - 30.0
     y_max = rubber_r + fr.wall_mm
-    z_top = max(d.centre_distance_mm / 2 + rubber_r, ca.pivot_z_mm + design.servo.body_width_mm / 2) + fr.wall_mm
+    z_top = np.maximum(d.centre_distance_mm / 2 + rubber_r, ca.pivot_z_mm + design.servo.body_width_mm / 2) + fr.wall_mm
     z_bottom = -d.centre_distance_mm / 2 - rubber_r - 2.0 - fr.wall_mm
     tape_level = wi.pivot_z_mm - wi.support_arm_thickness_mm - fit.clearance_mm
     servos = {

@@ -35,21 +35,53 @@ import numpy as np
 from scipy.optimize import brentq
 
 
-def _u(deg: float) -> np.ndarray:
-    r = math.radians(deg)
-    return np.array([math.cos(r), math.sin(r)])
+def _u(deg):
+    r = np.radians(deg)
+    return np.cos(r), np.sin(r)
 
 
-def crank_tips(support_pivot, bonding_pivot, c_s: float, c_b: float, delta_deg: float, eps_deg: float):
-    """Tips (A, B) of the support and bonding cranks for the given shaft rotations."""
-    a = np.asarray(support_pivot, float) + c_s * _u(-90.0 + delta_deg)
-    b = np.asarray(bonding_pivot, float) + c_b * _u(90.0 - eps_deg)
+def crank_tips(support_pivot, bonding_pivot, c_s, c_b, delta_deg, eps_deg):
+    """Tips (A, B) of the support and bonding cranks for the given shaft rotations.
+
+    Pivots are (y, z) pairs; every argument may be a number or an array (broadcast together);
+    A and B are returned as arrays whose first axis is (y, z)."""
+    uy, uz = _u(-90.0 + np.asarray(delta_deg, float))
+    vy, vz = _u(90.0 - np.asarray(eps_deg, float))
+    a = np.array(np.broadcast_arrays(support_pivot[0] + c_s * uy, support_pivot[1] + c_s * uz))
+    b = np.array(np.broadcast_arrays(bonding_pivot[0] + c_b * vy, bonding_pivot[1] + c_b * vz))
     return a, b
 
 
-def coupler_length_mm(support_pivot, bonding_pivot, c_s: float, c_b: float) -> float:
+def coupler_length_mm(support_pivot, bonding_pivot, c_s, c_b):
+    """Length of the coupler link (mm): the distance between the crank tips in standby. Broadcasts."""
     a, b = crank_tips(support_pivot, bonding_pivot, c_s, c_b, 0.0, 0.0)
-    return float(np.linalg.norm(b - a))
+    return np.hypot(b[0] - a[0], b[1] - a[1])
+
+
+def bonding_rotation_deg_arrays(delta_deg, support_pivot, bonding_pivot, c_s, c_b):
+    """:func:`bonding_rotation_deg` on arrays: NaN where the coupler cannot reach (the linkage locks)."""
+    pby, pbz = (np.asarray(x, float) for x in bonding_pivot)
+    ell = coupler_length_mm(support_pivot, bonding_pivot, c_s, c_b)
+    a, _ = crank_tips(support_pivot, bonding_pivot, c_s, c_b, delta_deg, 0.0)
+    dy, dz = a[0] - pby, a[1] - pbz
+    d = np.hypot(dy, dz)
+    c_b = np.asarray(c_b, float)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        ok = (d <= c_b + ell) & (d >= np.abs(c_b - ell)) & (d > 0.0)
+        # circle-circle intersection: circle (pb, c_b) and circle (a, ell)
+        along = (c_b**2 - ell**2 + d**2) / (2 * d)
+        h = np.sqrt(np.maximum(c_b**2 - along**2, 0.0))
+        ey, ez = dy / d, dz / d
+        my, mz = pby + along * ey, pbz + along * ez
+        guess = np.asarray(delta_deg, float) * np.asarray(c_s, float) / c_b
+        best = None
+        for sgn in (1.0, -1.0):
+            cy, cz = my - sgn * h * ez, mz + sgn * h * ey
+            theta = np.degrees(np.arctan2(cz - pbz, cy - pby))
+            eps = (90.0 - theta + 180.0) % 360.0 - 180.0
+            # the standby branch: the crank stays on the upper side, nearest its small-angle guess
+            best = eps if best is None else np.where(np.abs(eps - guess) < np.abs(best - guess), eps, best)
+    return np.where(ok, best, np.nan)
 
 
 def bonding_rotation_deg(delta_deg: float, support_pivot, bonding_pivot, c_s: float, c_b: float) -> float:
@@ -57,27 +89,10 @@ def bonding_rotation_deg(delta_deg: float, support_pivot, bonding_pivot, c_s: fl
 
     Raises ValueError when the coupler cannot reach (the linkage locks).
     """
-    pb = np.asarray(bonding_pivot, float)
-    ell = coupler_length_mm(support_pivot, bonding_pivot, c_s, c_b)
-    a, _ = crank_tips(support_pivot, bonding_pivot, c_s, c_b, delta_deg, 0.0)
-    d = float(np.linalg.norm(a - pb))
-    if d > c_b + ell or d < abs(c_b - ell) or d == 0.0:
+    eps = float(bonding_rotation_deg_arrays(delta_deg, support_pivot, bonding_pivot, c_s, c_b))
+    if not math.isfinite(eps):
         raise ValueError("the coupler link cannot reach: the linkage locks")
-    # circle-circle intersection: circle (pb, c_b) and circle (a, ell)
-    along = (c_b**2 - ell**2 + d**2) / (2 * d)
-    h = math.sqrt(max(c_b**2 - along**2, 0.0))
-    e = (a - pb) / d
-    mid = pb + along * e
-    perp = np.array([-e[1], e[0]])
-    best = None
-    for cand in (mid + h * perp, mid - h * perp):
-        theta = math.degrees(math.atan2(cand[1] - pb[1], cand[0] - pb[0]))
-        eps = 90.0 - theta
-        eps = (eps + 180.0) % 360.0 - 180.0
-        # the standby branch: the crank stays on the upper side, nearest its standby angle
-        if best is None or abs(eps - delta_deg * c_s / c_b) < abs(best - delta_deg * c_s / c_b):
-            best = eps
-    return float(best)
+    return eps
 
 
 def solve_bonding_crank_mm(support_pivot, bonding_pivot, c_s: float, support_rotation_deg: float,

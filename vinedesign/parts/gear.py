@@ -64,7 +64,7 @@ class GearDims:
 
     @property
     def base_radius_mm(self) -> float:
-        return self.pitch_radius_mm * math.cos(self.pressure_angle_rad)
+        return self.pitch_radius_mm * np.cos(self.pressure_angle_rad)
 
     @property
     def tip_radius_mm(self) -> float:
@@ -88,7 +88,8 @@ class GearDims:
 
     @property
     def tip_half_angle(self) -> float:
-        return float(self.half_thickness_angle(self.tip_radius_mm))
+        """Half the angle a tooth subtends at the tip circle (rad); not positive: the teeth come to a point."""
+        return self.half_thickness_angle(self.tip_radius_mm)
 
 
 def gear_dims(design: Design) -> GearDims:
@@ -96,7 +97,7 @@ def gear_dims(design: Design) -> GearDims:
     return GearDims(
         module_mm=r.gear_module_mm,
         teeth=r.gear_teeth,
-        pressure_angle_rad=math.radians(r.gear_pressure_angle_deg),
+        pressure_angle_rad=np.radians(r.gear_pressure_angle_deg),
         backlash_mm=design.print_fit.clearance_mm,
         face_width_mm=r.gear_face_width_mm,
         bore_hex_across_flats_mm=r.hub_hex_across_flats_mm + 2.0 * design.print_fit.clearance_mm,

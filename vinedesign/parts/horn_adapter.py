@@ -11,6 +11,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
+import numpy as np
+
 from vinedesign.design import Design
 from vinedesign.kernel import Kernel, Solid
 
@@ -43,7 +45,7 @@ def horn_adapter_dims(design: Design, lay: "Layout", eye_wall_mm: float) -> Horn
     length = inside + PIN_ENGAGEMENT_MM
     spline_depth = s.spline_length_mm
     pin_depth = length - spline_depth - fit.min_wall_mm
-    return HornAdapterDims(max(spline_r, pin_r) + wall, length, spline_r, spline_depth, pin_r, pin_depth)
+    return HornAdapterDims(np.maximum(spline_r, pin_r) + wall, length, spline_r, spline_depth, pin_r, pin_depth)
 
 
 def build(device: "Device") -> Solid:

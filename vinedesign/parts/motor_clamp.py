@@ -15,6 +15,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
+import numpy as np
+
 from vinedesign.design import Design
 from vinedesign.kernel import Kernel, Solid
 
@@ -39,7 +41,7 @@ class MotorClampDims:
 def motor_clamp_dims(design: Design, lay: "Layout") -> MotorClampDims:
     m, fit, fr = design.roller_motor, design.print_fit, design.frame
     c = fit.clearance_mm
-    wall = max(fr.wall_mm, 2 * fit.min_wall_mm)
+    wall = np.maximum(fr.wall_mm, 2 * fit.min_wall_mm)
     protrude = m.body_length_mm + m.encoder_length_mm - lay.cheek_thickness_mm
     hole_r = fr.fastener_diameter_mm / 2 + c
     offset = m.body_width_mm / 2 + c + wall + fr.fastener_head_diameter_mm / 2 + c

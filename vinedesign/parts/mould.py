@@ -17,6 +17,8 @@ from typing import TYPE_CHECKING
 import math
 from dataclasses import dataclass
 
+import numpy as np
+
 from vinedesign.design import Design
 from vinedesign.kernel import Kernel, Solid
 from vinedesign.parts.sleeve import SleeveDims
@@ -68,7 +70,7 @@ class MouldDims:
 
 def mould_dims(design: Design, s: SleeveDims) -> MouldDims:
     return MouldDims(s.inner_diameter_mm / 2.0, s.outer_diameter_mm / 2.0, s.length_mm,
-                     max(design.frame.wall_mm, 2.0 * design.print_fit.min_wall_mm), design.print_fit.clearance_mm)
+                     np.maximum(design.frame.wall_mm, 2.0 * design.print_fit.min_wall_mm), design.print_fit.clearance_mm)
 
 
 def build_cup(device: "Device") -> Solid:

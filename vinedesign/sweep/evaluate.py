@@ -7,7 +7,6 @@ reasons. The columns (:func:`columns`) are what ``results.csv`` holds, in order.
 
 from __future__ import annotations
 
-from typing import Mapping
 
 import numpy as np
 
@@ -62,16 +61,7 @@ def columns(grid: Grid, base, geometry: bool) -> list[str]:
     return cols
 
 
-def _value_getter(arrays: Mapping[str, np.ndarray], base):
-    def g(key):
-        if key in arrays:
-            return arrays[key]
-        return np.asarray(base.value(key))
-    return g
-
-
-def evaluate_chunk(grid: Grid, base, masks: RuleMasks, start: int, stop: int, calibration=None,
-                   rng: np.random.Generator | None = None) -> dict[str, np.ndarray]:
+def evaluate_chunk(grid: Grid, base, masks: RuleMasks, start: int, stop: int, calibration=None) -> dict[str, np.ndarray]:
     """Evaluate rows ``[start, stop)`` of the grid; returns ``{column: array}`` (no geometry columns).
 
     Statuses are words (``pass``/``warn``/``fail``); ``reason`` is empty for feasible rows, the
@@ -81,16 +71,11 @@ def evaluate_chunk(grid: Grid, base, masks: RuleMasks, start: int, stop: int, ca
     n = stop - start
     idx = grid.indices(start, stop)
     arrays = {a.key: a.values[i] for a, i in zip(grid.axes, idx)}
-    g = _value_getter(arrays, base)
     with np.errstate(all="ignore"):
         pred = predict_arrays({k: v for k, v in arrays.items() if k in PREDICTION_KEYS}, base=base,
                               calibration=calibration)
-    in_range, rule_ok = masks.masks(idx, g, n)
-    valid = in_range.copy()
-    for ok in rule_ok.values():
-        valid &= ok
-    if rng is not None:
-        masks.sample_check(idx, rule_ok, valid, rng)
+    validity = masks.evaluate(idx, n)
+    valid = validity.valid
 
     out: dict[str, np.ndarray] = {"index": np.arange(start, stop, dtype=np.int64)}
     out.update(arrays)
@@ -109,7 +94,7 @@ def evaluate_chunk(grid: Grid, base, masks: RuleMasks, start: int, stop: int, ca
     reason = np.empty(n, dtype=object)
     reason[:] = ""
     invalid_rows = np.flatnonzero(~valid)
-    reason[invalid_rows] = masks.reasons(idx, in_range, rule_ok, invalid_rows)
+    reason[invalid_rows] = masks.reasons(idx, validity, invalid_rows)
     check_failed = valid & (failed_checks != 0)
     if check_failed.any():
         codes = failed_checks[check_failed]

@@ -22,7 +22,11 @@ import time
 from contextlib import contextmanager
 from typing import Callable, Iterator, Mapping, Sequence
 
-from vinedesign.errors import InputError
+from vinedesign.assembly import check_assembly
+from vinedesign.build import build_parts
+from vinedesign.design import design_hash
+from vinedesign.device import design_from_dict
+from vinedesign.errors import InputError, VineDesignError
 
 #: Seconds to wait for a Dask scheduler before giving up (--scheduler).
 CONNECT_TIMEOUT_S = 10.0
@@ -31,21 +35,11 @@ _BASE_CACHE: dict[str, object] = {}
 
 
 def _base_design(base_values: Mapping, source: str | None):
-    from vinedesign.design import design_from_dict, design_hash
-
     h = design_hash(base_values)
     if h not in _BASE_CACHE:
         _BASE_CACHE.clear()
         _BASE_CACHE[h] = design_from_dict(base_values, source)
     return _BASE_CACHE[h]
-
-
-def _assembly_checker():
-    try:
-        from vinedesign.assembly import check_assembly
-    except ImportError:
-        return None
-    return check_assembly
 
 
 def collision_text(collisions) -> str:
@@ -71,9 +65,6 @@ def build_one(design, model_tip_lift_mm: float | None = None) -> dict:
     Returns the geometry columns of :data:`vinedesign.sweep.evaluate.GEOMETRY_COLUMNS` (times in
     s, gaps and lifts in mm; ``assembly.*`` empty when :mod:`vinedesign.assembly` is missing).
     """
-    from vinedesign.build import build_parts
-    from vinedesign.errors import VineDesignError
-
     row = {"geometry.ok": False, "geometry.parts": 0, "geometry.build_s": math.nan, "assembly.ok": None,
            "assembly.collisions": "", "assembly.min_gap_mm": math.nan, "assembly.tip_lift_mm": math.nan,
            "assembly.tip_lift_error_mm": math.nan, "geometry.reason": ""}
@@ -87,7 +78,7 @@ def build_one(design, model_tip_lift_mm: float | None = None) -> dict:
         row["geometry.reason"] = f"build raised {type(exc).__name__}: {exc}"
         return row
     row["geometry.parts"] = len(built)
-    check = _assembly_checker()
+    check = check_assembly
     if check is None:
         row["geometry.ok"] = True
         row["geometry.reason"] = ""
@@ -119,8 +110,6 @@ def build_one(design, model_tip_lift_mm: float | None = None) -> dict:
 
 def build_batch(base_values: Mapping, source: str | None, batch: Sequence[tuple[int, dict, float]]) -> list[tuple[int, dict]]:
     """Worker entry point: ``[(row, overrides, model tip lift mm)]`` -> ``[(row, geometry columns)]``."""
-    from vinedesign.errors import VineDesignError
-
     base = _base_design(base_values, source)
     out = []
     for row, overrides, tip_lift in batch:

@@ -103,14 +103,13 @@ def _progress_bar(total: int, desc: str, enabled: bool):
 
 def run_sweep(base, grid: Grid, out_dir: str | Path, *, geometry: bool = False, workers: int | None = None,
               scheduler: str | None = None, calibration=None, chunk_rows: int = DEFAULT_CHUNK_ROWS,
-              progress: bool = True, plots: bool = True, reasons: str = "full", check_sample: bool = True) -> SweepResult:
+              progress: bool = True, plots: bool = True, reasons: str = "full") -> SweepResult:
     """Evaluate every design of ``grid`` around the validated ``base`` design; write results into ``out_dir``.
 
     ``geometry``: also build each valid design's parts and check its assembly, in ``workers``
     local processes (default one per core) or on the Dask scheduler at ``scheduler``.
     ``reasons``: ``"full"`` (the broken rules' messages) or ``"rules"`` (their names only; see
-    :data:`vinedesign.sweep.validity.REASON_MODES`). ``check_sample``: check a sample of each
-    chunk against ``check_rules`` (a guard that costs about 3 ms a chunk).
+    :data:`vinedesign.sweep.validity.REASON_MODES`).
     """
     t_start = time.perf_counter()
     out_dir = Path(out_dir)
@@ -120,11 +119,9 @@ def run_sweep(base, grid: Grid, out_dir: str | Path, *, geometry: bool = False, 
     keep_bytes = _ALL_COLUMNS_BYTES_PER_ROW if geometry else (8 * (len(plot_cols) + 2) if do_plots else 0)
     _check_fits(grid, out_dir, keep_bytes)
 
-    base_values = base.as_dict()
     t0 = time.perf_counter()
-    masks = RuleMasks(grid, base_values, reasons=reasons)
+    masks = RuleMasks(grid, base, reasons=reasons)
     cols = columns(grid, base, geometry)
-    rng = np.random.default_rng(0) if check_sample else None
     csv_path = out_dir / RESULTS_CSV
     kept: dict[str, list[np.ndarray]] = {}
     chunks: list[dict[str, np.ndarray]] = []
@@ -135,7 +132,7 @@ def run_sweep(base, grid: Grid, out_dir: str | Path, *, geometry: bool = False, 
         for start in range(0, grid.size, chunk_rows):
             t0 = time.perf_counter()
             stop = min(grid.size, start + chunk_rows)
-            chunk = evaluate_chunk(grid, base, masks, start, stop, calibration, rng)
+            chunk = evaluate_chunk(grid, base, masks, start, stop, calibration)
             n_valid += int(chunk["valid"].sum())
             t_eval += time.perf_counter() - t0
             if geometry:
@@ -180,8 +177,7 @@ def run_sweep(base, grid: Grid, out_dir: str | Path, *, geometry: bool = False, 
         "reasons": reasons, "columns": cols, "seconds": seconds,
         "designs_per_s": {"evaluate": grid.size / t_eval if t_eval > 0 else math.inf,
                           "total": grid.size / total if total > 0 else math.inf},
-        "rule_dependencies": {k: list(v) for k, v in masks.deps.items() if v},
-        "scalar_rule_evaluations": masks.scalar_evaluations,
+        "rules": masks.rules,
         "plots": [str(p.relative_to(out_dir)) for p in written],
         "versions": _versions(),
     }

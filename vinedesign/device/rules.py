@@ -1,0 +1,389 @@
+"""Cross-field rules of a design, each written once against the derived device.
+
+A rule is a function of a device (:func:`vinedesign.device.derive` for one design, or
+:func:`vinedesign.device.derive_arrays` for a whole sweep grid) that returns its
+:class:`Failure` s: which design key to change, a mask of where the rule breaks, the key's value,
+and the rule and what would be valid as format strings of named numbers. The same code therefore
+gives the loader its messages (:func:`check_rules`, scalars) and the sweep its masks and per-row
+reasons (:func:`rule_failures`, arrays): there is no second, vectorised copy of a rule to drift.
+
+Rules read the device's derived sizes (the gear's root radius, the bores with their clearance,
+the pin eyes' wall, the fold model, the linkage) rather than recomputing them from the values.
+They are grouped by what they constrain; every rule a docstring or the docs promise is here and is
+tested with a design that breaks it (tests/test_design_errors.py).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Callable
+
+import numpy as np
+
+from vinedesign.errors import Problem
+from vinedesign.model import linkage
+from vinedesign.model.fold import max_fold_length_mm
+
+#: Fractions of the inducer stroke at which the linkage is solved to check it never locks.
+LINKAGE_STEPS = 8
+
+
+def _fmt(x) -> str:
+    if isinstance(x, str):
+        return x
+    return f"{float(x):.6g}"
+
+
+@dataclass
+class Failure:
+    """Where one rule breaks (``bad``: a bool or a bool array) and what to say there."""
+
+    key: str
+    bad: object
+    value: object
+    rule: str
+    valid: str
+    args: dict = field(default_factory=dict)
+
+    def problem(self, index=None) -> Problem:
+        """The :class:`~vinedesign.errors.Problem` of this failure (of row ``index`` for arrays)."""
+        def pick(x):
+            a = np.asarray(x)
+            return a.reshape(-1)[0] if index is None or a.ndim == 0 else a.reshape(-1)[index] if a.size > 1 else a.reshape(-1)[0]
+        values = {k: _fmt(pick(v)) for k, v in self.args.items()}
+        value = pick(self.value)
+        value = value.item() if hasattr(value, "item") else value
+        return Problem(self.key, value, self.rule.format(**values), self.valid.format(**values))
+
+
+Rule = Callable[[object], list[Failure]]
+RULES: list[Rule] = []
+
+
+def rule(fn: Rule) -> Rule:
+    RULES.append(fn)
+    return fn
+
+
+def _a(x):
+    return np.asarray(x, dtype=float)
+
+
+def rule_failures(dev) -> list[tuple[str, Failure]]:
+    """Every rule's failures on a device (scalar or arrays): ``[(rule name, failure), ...]``."""
+    out = []
+    with np.errstate(all="ignore"):
+        for r in RULES:
+            out.extend((r.__name__, f) for f in r(dev))
+    return out
+
+
+def check_rules(dev) -> list[Problem]:
+    """The problems of one design's device (empty when every rule passes)."""
+    return [f.problem() for _, f in rule_failures(dev) if bool(np.asarray(f.bad))]
+
+
+# -- the rollers and their side gears ---------------------------------------------------------
+
+
+@rule
+def rollers_span_tube(dev) -> list[Failure]:
+    L, length = dev.design.tube.flat_width_mm, dev.design.rollers.length_mm
+    return [Failure("rollers.length_mm", _a(length) <= L, length,
+                    "the rollers must be longer than the flat tube is wide (tube.flat_width_mm = {L})",
+                    "rollers.length_mm > {L}", {"L": L})]
+
+
+@rule
+def side_gears_mesh(dev) -> list[Failure]:
+    r, g = dev.design.rollers, dev.gear
+    C, m, z = _a(r.centre_distance_mm), _a(g.module_mm), _a(g.teeth)
+    pitch = 2.0 * g.pitch_radius_mm
+    return [Failure("rollers.gear_teeth", np.abs(pitch - C) > 1e-6 * np.maximum(1.0, C), r.gear_teeth,
+                    "the side gears mesh only if their pitch diameter gear_module_mm x gear_teeth "
+                    "({m} x {z} = {pitch} mm) equals rollers.centre_distance_mm ({C} mm)",
+                    "gear_teeth = {z_fit} (= centre distance / module) if that is whole, "
+                    "or gear_module_mm = {m_fit} for {z} teeth, "
+                    "or centre_distance_mm = {pitch} (nearest whole tooth count: {near})",
+                    {"m": m, "z": z, "pitch": pitch, "C": C, "z_fit": C / m, "m_fit": C / z,
+                     "near": np.maximum(1, np.round(C / m))})]
+
+
+def undercut_min_teeth(pressure_angle_deg):
+    """Fewest teeth of a standard (unshifted) involute gear without undercut: floor(2 / sin^2 a)."""
+    return np.floor(2.0 / np.sin(np.radians(pressure_angle_deg)) ** 2)
+
+
+@rule
+def side_gears_not_undercut(dev) -> list[Failure]:
+    r = dev.design.rollers
+    zmin = undercut_min_teeth(r.gear_pressure_angle_deg)
+    return [Failure("rollers.gear_teeth", _a(r.gear_teeth) < zmin, r.gear_teeth,
+                    "an unshifted involute gear with a {a} deg pressure angle needs at least {zmin} teeth to avoid undercut",
+                    "gear_teeth >= {zmin} (with a matching module and centre distance)",
+                    {"a": r.gear_pressure_angle_deg, "zmin": zmin})]
+
+
+@rule
+def gear_ring_around_hub(dev) -> list[Failure]:
+    fit = dev.design.print_fit
+    root_r = dev.gear.root_radius_mm
+    # the bore hexagon's corner radius: the hub's corner radius plus the clearance
+    hex_circ_r = _a(dev.design.rollers.hub_hex_across_flats_mm) / math.sqrt(3.0) + fit.clearance_mm
+    return [Failure("rollers.hub_hex_across_flats_mm", root_r < hex_circ_r + fit.min_wall_mm,
+                    dev.design.rollers.hub_hex_across_flats_mm,
+                    "the gear's root circle (radius {root} mm) must leave print_fit.min_wall_mm around the hexagon "
+                    "hub (corner radius {corner} mm with clearance)",
+                    "hub_hex_across_flats_mm <= {most}",
+                    {"root": root_r, "corner": hex_circ_r,
+                     "most": (root_r - fit.min_wall_mm - fit.clearance_mm) * math.sqrt(3)})]
+
+
+@rule
+def hub_wall_around_shaft(dev) -> list[Failure]:
+    r, fit = dev.design.rollers, dev.design.print_fit
+    bore = dev.roller.shaft_bore_diameter_mm
+    need = bore + 2.0 * fit.min_wall_mm
+    return [Failure("rollers.hub_hex_across_flats_mm", _a(r.hub_hex_across_flats_mm) < need, r.hub_hex_across_flats_mm,
+                    "the hexagon hub must leave print_fit.min_wall_mm around the shaft bore ({bore} mm with clearance)",
+                    "hub_hex_across_flats_mm >= {need}", {"bore": bore, "need": need})]
+
+
+@rule
+def core_holds_its_bores(dev) -> list[Failure]:
+    r, fit, d = dev.design.rollers, dev.design.print_fit, dev.roller
+    hub_circ = _a(r.hub_hex_across_flats_mm) / math.sqrt(3.0) * 2.0
+    need = hub_circ + 2.0 * fit.min_wall_mm
+    need_d = d.motor_bore_diameter_mm + 2.0 * fit.min_wall_mm
+    deepest = d.body_length_mm / 2.0 - fit.min_wall_mm
+    shaft = dev.design.roller_motor.shaft_length_mm
+    return [
+        Failure("rollers.core_diameter_mm", _a(r.core_diameter_mm) < need, r.core_diameter_mm,
+                "the core must be at least the hexagon hub's corner diameter ({hub} mm) plus print_fit.min_wall_mm "
+                "on each side", "core_diameter_mm >= {need}", {"hub": hub_circ, "need": need}),
+        Failure("rollers.core_diameter_mm", _a(r.core_diameter_mm) < need_d, r.core_diameter_mm,
+                "the core must hold the motor D-bore with print_fit.min_wall_mm around it",
+                "core_diameter_mm >= {need}", {"need": need_d}),
+        Failure("rollers.motor_coupling_depth_mm", _a(r.motor_coupling_depth_mm) > deepest, r.motor_coupling_depth_mm,
+                "the motor D-bore and the shaft bore are blind bores from opposite ends of the driven roller and "
+                "must stay print_fit.min_wall_mm apart", "motor_coupling_depth_mm <= {deepest}", {"deepest": deepest}),
+        Failure("rollers.motor_coupling_depth_mm", _a(r.motor_coupling_depth_mm) > shaft, r.motor_coupling_depth_mm,
+                "the D-bore must not be deeper than the motor shaft is long (roller_motor.shaft_length_mm = {shaft})",
+                "motor_coupling_depth_mm <= {shaft}", {"shaft": shaft}),
+    ]
+
+
+@rule
+def shoulders_clear_each_other(dev) -> list[Failure]:
+    r = dev.design.rollers
+    shoulder_d = dev.roller.shoulder_diameter_mm
+    return [Failure("rollers.rubber_thickness_mm", _a(shoulder_d) >= r.centre_distance_mm, r.rubber_thickness_mm,
+                    "the shoulders that hold the sleeves (diameter core + rubber thickness = {d} mm) face each other "
+                    "across the nip and must be smaller than rollers.centre_distance_mm ({C} mm)",
+                    "core_diameter_mm + rubber_thickness_mm < {C}", {"d": shoulder_d, "C": r.centre_distance_mm})]
+
+
+@rule
+def nip_seals_flat_tube(dev) -> list[Failure]:
+    r, seal = dev.design.rollers, dev.prediction["checks"]["seal"]
+    c = _a(seal["flat_compression_mm"])
+    need = _a(r.core_diameter_mm) + 2 * _a(r.rubber_thickness_mm) + seal["flat_stack_mm"]
+    return [Failure("rollers.centre_distance_mm", c <= 0.0, r.centre_distance_mm,
+                    "the rubber must be compressed on flat tube or air leaks through the nip: core + 2 x rubber + "
+                    "2 walls = {need} mm, so the compression is {c} mm", "centre_distance_mm < {need}",
+                    {"need": need, "c": c})]
+
+
+@rule
+def rubber_absorbs_taped_wrinkle(dev) -> list[Failure]:
+    r, seal = dev.design.rollers, dev.prediction["checks"]["seal"]
+    pct = _a(seal["wrinkle_compression_pct"])
+    return [Failure("rollers.rubber_thickness_mm", pct > r.rubber_allowed_compression_pct, r.rubber_thickness_mm,
+                    "a taped wrinkle ({s} mm thick: 6 walls + 3 tapes) compresses each sleeve by {pct} %, more than "
+                    "rollers.rubber_allowed_compression_pct ({allowed} %)",
+                    "a thicker rubber layer, a larger centre distance (with matching gears) or a larger allowed compression",
+                    {"s": seal["wrinkle_stack_mm"], "pct": pct, "allowed": r.rubber_allowed_compression_pct})]
+
+
+# -- the tapes, the servos, the motor, the frame and the printer's fit ------------------------
+
+
+@rule
+def tapes_fit_on_their_half(dev) -> list[Failure]:
+    L, w = dev.design.tube.flat_width_mm, dev.design.tape.width_mm
+    return [Failure("tape.width_mm", _a(w) >= _a(L) / 2.0, w,
+                    "each tape sits centred on its quarter point of the flat tube, so it must be narrower than half "
+                    "the flat width ({half} mm)", "tape.width_mm < {half}", {"half": _a(L) / 2})]
+
+
+@rule
+def servo_is_consistent(dev) -> list[Failure]:
+    s = dev.design.servo
+    return [
+        Failure("servo.pulse_max_us", _a(s.pulse_min_us) >= s.pulse_max_us, s.pulse_max_us,
+                "must be greater than servo.pulse_min_us ({lo} us)", "pulse_max_us > {lo}", {"lo": s.pulse_min_us}),
+        Failure("servo.tab_span_mm", _a(s.tab_span_mm) <= s.body_length_mm, s.tab_span_mm,
+                "the tabs must stick out past the body", "tab_span_mm > body_length_mm ({b})", {"b": s.body_length_mm}),
+        Failure("servo.mount_hole_spacing_mm",
+                ~((_a(s.body_length_mm) < s.mount_hole_spacing_mm) & (_a(s.mount_hole_spacing_mm) < s.tab_span_mm)),
+                s.mount_hole_spacing_mm, "the mounting holes must lie on the tabs, between the body and the tab ends",
+                "{b} < mount_hole_spacing_mm < {t}", {"b": s.body_length_mm, "t": s.tab_span_mm}),
+        Failure("servo.tab_height_mm", _a(s.tab_height_mm) + s.tab_thickness_mm > s.body_height_mm, s.tab_height_mm,
+                "the tabs must lie within the body's height", "tab_height_mm <= {most}",
+                {"most": _a(s.body_height_mm) - s.tab_thickness_mm}),
+        Failure("servo.shaft_offset_mm", _a(s.shaft_offset_mm) > _a(s.body_length_mm) / 2.0, s.shaft_offset_mm,
+                "is measured from the nearer body end, so it is at most half the body length",
+                "shaft_offset_mm <= {half}", {"half": _a(s.body_length_mm) / 2}),
+    ]
+
+
+@rule
+def arms_within_servo_travel(dev) -> list[Failure]:
+    """Each servo's middle of travel is its arm's standby (:class:`vinedesign.device.ServoAngles`),
+    so an arm can turn half the travel from there. The bonding arm has no servo of its own."""
+    sv, wi = dev.servos, dev.design.wrinkle_inducer
+    half = sv.half_travel_deg
+    return [
+        Failure("wrinkle_inducer.rotation_deg", np.abs(sv.inducer_induced_deg) > half, wi.rotation_deg,
+                "the inducer servo turns {half} deg each way from its middle (half of servo.travel_deg = {travel} deg), "
+                "which is the support arms' rest angle ({rest} deg)", "rest_angle_deg + rotation_deg <= {half}",
+                {"half": half, "travel": 2 * _a(half), "rest": wi.rest_angle_deg}),
+        Failure("compensation_arm.rotation_deg", _a(sv.compensation_pressed_deg) > half,
+                dev.design.compensation_arm.rotation_deg,
+                "each compensation servo turns {half} deg each way from its middle (half of servo.travel_deg = "
+                "{travel} deg)", "rotation_deg <= {half}", {"half": half, "travel": 2 * _a(half)}),
+    ]
+
+
+@rule
+def motor_shaft_is_a_d_shaft(dev) -> list[Failure]:
+    m = dev.design.roller_motor
+    return [Failure("roller_motor.shaft_flat_mm",
+                    ~((_a(m.shaft_diameter_mm) / 2.0 < m.shaft_flat_mm) & (_a(m.shaft_flat_mm) < m.shaft_diameter_mm)),
+                    m.shaft_flat_mm, "a D-shaft's flat leaves more than half and less than the whole diameter",
+                    "{half} < shaft_flat_mm < {d}", {"half": _a(m.shaft_diameter_mm) / 2, "d": m.shaft_diameter_mm})]
+
+
+@rule
+def frame_parts_are_consistent(dev) -> list[Failure]:
+    f, r, fit = dev.design.frame, dev.design.rollers, dev.design.print_fit
+    need = _a(r.shaft_diameter_mm) + 2.0 * fit.min_wall_mm
+    return [
+        Failure("frame.bearing_outer_diameter_mm", _a(f.bearing_outer_diameter_mm) < need, f.bearing_outer_diameter_mm,
+                "the bearing's ring around the roller shaft must be at least print_fit.min_wall_mm thick",
+                "bearing_outer_diameter_mm >= {need}", {"need": need}),
+        Failure("frame.fastener_head_diameter_mm", _a(f.fastener_head_diameter_mm) <= f.fastener_diameter_mm,
+                f.fastener_head_diameter_mm, "a fastener head is wider than its shank",
+                "fastener_head_diameter_mm > {d}", {"d": f.fastener_diameter_mm}),
+    ]
+
+
+@rule
+def fit_is_printable(dev) -> list[Failure]:
+    fit, motor = dev.design.print_fit, dev.design.roller_motor
+    smallest_r = _a(motor.shaft_diameter_mm) / 2.0
+    return [
+        Failure("print_fit.clearance_mm", _a(fit.clearance_mm) >= fit.min_wall_mm, fit.clearance_mm,
+                "a fit clearance as large as the thinnest wall leaves nothing to fit",
+                "clearance_mm < min_wall_mm ({w})", {"w": fit.min_wall_mm}),
+        Failure("print_fit.chord_error_mm", _a(fit.chord_error_mm) > smallest_r / 4.0, fit.chord_error_mm,
+                "the smallest circle (the motor shaft, radius {r} mm) needs facets finer than a quarter of its radius",
+                "chord_error_mm <= {most}", {"r": smallest_r, "most": smallest_r / 4}),
+    ]
+
+
+# -- the fold model (vinedesign.model.fold, docs/model.md): a fold the model describes ------------
+
+
+def _tip_up_ok(dev):
+    total = dev.servos.inducer_induced_deg
+    return (_a(total) > 0.0) & (_a(total) <= 90.0)
+
+
+@rule
+def support_arms_tip_up_below_vertical(dev) -> list[Failure]:
+    wi = dev.design.wrinkle_inducer
+    return [Failure("wrinkle_inducer.rotation_deg", ~_tip_up_ok(dev), wi.rotation_deg,
+                    "induced, the support arms stand at rest_angle_deg + rotation_deg = {total} deg; they lift a fold "
+                    "only tipped up, and past 90 deg they tip back over the pivot and lift less",
+                    "{lo} < rotation_deg <= {hi} (with rest_angle_deg = {rest})",
+                    {"total": dev.servos.inducer_induced_deg, "lo": np.maximum(-_a(wi.rest_angle_deg), 0.0),
+                     "hi": 90.0 - _a(wi.rest_angle_deg), "rest": wi.rest_angle_deg})]
+
+
+@rule
+def fold_fits_the_tube(dev) -> list[Failure]:
+    wi, tube = dev.design.wrinkle_inducer, dev.design.tube
+    D = _a(dev.prediction["fold_length_mm"])
+    D_max = max_fold_length_mm(tube.flat_width_mm)
+    s = np.sin(np.radians(dev.servos.inducer_induced_deg))
+    up = _tip_up_ok(dev)
+    return [
+        Failure("wrinkle_inducer.pivot_z_mm", up & (D <= 0.0), wi.pivot_z_mm,
+                "the support-arm tip ends {below} mm below the tape (fold length D = pivot_z + support_arm_length x "
+                "sin(rest + rotation) + wall thickness), so it lifts no fold", "pivot_z_mm > {least}",
+                {"below": -D, "least": -_a(tube.wall_thickness_mm) - _a(wi.support_arm_length_mm) * s}),
+        Failure("wrinkle_inducer.support_arm_length_mm", up & (D >= D_max), wi.support_arm_length_mm,
+                "a fold the tube cannot take: D = {D} mm, but a fold of half the flat width (tube.flat_width_mm / 2 = "
+                "{Dmax} mm) already bends the tube by 90 deg",
+                "support_arm_length_mm < {most} at this rotation, or a smaller rotation_deg",
+                {"D": D, "Dmax": D_max, "most": (D_max - _a(tube.wall_thickness_mm) - wi.pivot_z_mm) / s}),
+    ]
+
+
+@rule
+def support_arm_tip_stays_upstream(dev) -> list[Failure]:
+    wi = dev.design.wrinkle_inducer
+    tip_y = _a(dev.prediction["checks"]["spacing"]["max_tip_y_mm"])
+    rest = _a(wi.rest_angle_deg)
+    reach = _a(wi.support_arm_length_mm) * np.cos(np.radians(np.minimum(np.maximum(0.0, rest),
+                                                                        rest + wi.rotation_deg)))
+    return [Failure("wrinkle_inducer.pivot_y_mm", tip_y >= 0.0, wi.pivot_y_mm,
+                    "the support-arm tip reaches y = {tip} mm during its stroke, at or past the nip line; it must stay "
+                    "on the uninflated side (y < 0)", "pivot_y_mm < {most}", {"tip": tip_y, "most": -reach})]
+
+
+# -- the wrinkle-inducer linkage (vinedesign.model.linkage): one servo, two arms -----------------
+
+
+@rule
+def bonding_arm_reaches_the_nip_plane(dev) -> list[Failure]:
+    b = dev.design.bonding_arm
+    return [Failure("bonding_arm.pivot_z_mm", np.abs(_a(b.pivot_z_mm)) >= b.length_mm, b.pivot_z_mm,
+                    "the bonding arm presses its pad up to the nip plane, so its pivot must lie closer to that plane "
+                    "than the arm is long", "|pivot_z_mm| < bonding_arm.length_mm ({L})", {"L": b.length_mm})]
+
+
+@rule
+def linkage_turns_the_bonding_arm(dev) -> list[Failure]:
+    """The coupler must reach over the whole stroke, and each crank must be long enough for the
+    coupler's eye (pin + clearance + eye wall) to pass beside the other pin."""
+    lay, link, b = dev.layout, dev.link, dev.design.bonding_arm
+    sp, bp = lay.support_pivot, lay.bonding_pivot
+    apart = np.hypot(_a(sp[0]) - bp[0], _a(sp[1]) - bp[1])
+    reach = apart <= _a(link.support_crank_mm) + link.bonding_crank_mm
+    eye = link.hub_radius_mm
+    shortest = _a(eye) + link.pin_bore_radius_mm
+    out = [Failure("bonding_arm.bonding_crank_mm", reach, b.bonding_crank_mm,
+                   "the cranks on the support-arm and bonding-arm pins ({apart} mm apart) would reach each other",
+                   "support_crank_mm + bonding_crank_mm < {apart}", {"apart": apart})]
+    short = np.zeros(np.shape(reach), dtype=bool)
+    for key, c in (("support_crank_mm", link.support_crank_mm), ("bonding_crank_mm", link.bonding_crank_mm)):
+        bad = ~reach & (_a(c) < shortest)
+        short = short | bad
+        out.append(Failure(f"bonding_arm.{key}", bad, c, "the coupler's eye ({eye} mm radius) would rub the pin of "
+                           "this crank", f"{key} >= {{shortest}}", {"eye": eye, "shortest": shortest}))
+    rotation = dev.design.wrinkle_inducer.rotation_deg
+    locks = np.zeros(np.shape(reach), dtype=bool)
+    for k in range(1, LINKAGE_STEPS + 1):
+        eps = linkage.bonding_rotation_deg_arrays(_a(rotation) * k / LINKAGE_STEPS, sp, bp, link.support_crank_mm,
+                                                  link.bonding_crank_mm)
+        locks = locks | ~np.isfinite(eps)
+    out.append(Failure("bonding_arm.bonding_crank_mm", ~reach & ~short & locks, b.bonding_crank_mm,
+                       "the coupler link locks before the support arms have turned {rot} deg",
+                       "cranks closer in length, or a smaller wrinkle_inducer.rotation_deg", {"rot": rotation}))
+    return out
+
+
+__all__ = ["Failure", "RULES", "check_rules", "rule_failures", "undercut_min_teeth"]
