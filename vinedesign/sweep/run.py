@@ -21,6 +21,7 @@ from pathlib import Path
 import numpy as np
 
 from vinedesign.errors import InputError
+from vinedesign.sweep import geometry as geo
 from vinedesign.sweep.evaluate import GEOMETRY_COLUMNS, columns, evaluate_chunk
 from vinedesign.sweep.grid import Grid
 from vinedesign.sweep.output import CsvWriter, write_json
@@ -188,8 +189,6 @@ def run_sweep(base, grid: Grid, out_dir: str | Path, *, geometry: bool = False, 
 
 def _add_geometry(grid: Grid, base, data: dict[str, np.ndarray], workers, scheduler, progress) -> int:
     """Build the valid rows' designs and fill the geometry columns of ``data``; returns how many were built."""
-    from vinedesign.sweep import geometry as geo
-
     n = len(data["index"])
     rows = np.flatnonzero(data["valid"])
     items = []

@@ -1,0 +1,137 @@
+"""The shape of the package: one derivation per design, and imports that follow the flow.
+
+* One ``build`` derives the device once: the device, the rollers' sizes and the layout are each
+  computed one time (counted through the derivation's own functions).
+* No module imports another module of the package inside a function (that hides a loop between
+  layers), except to defer a heavy optional dependency (:data:`DEFERRED`).
+* Imports run down the flow only: design -> model -> parts -> device -> assembly/build ->
+  sweep/plan -> controller -> commands (:data:`LAYERS`); an import from a lower layer of a higher
+  one fails the test. Imports under ``if TYPE_CHECKING:`` (annotations only) are not imports.
+"""
+
+from __future__ import annotations
+
+import ast
+import importlib
+from pathlib import Path
+
+import pytest
+
+from vinedesign.cli import main
+from vinedesign.device import DERIVATIONS, clear_cache
+
+# the module, not the function of the same name that vinedesign.device exports
+derive_module = importlib.import_module("vinedesign.device.derive")
+PACKAGE = Path(__file__).resolve().parents[1] / "vinedesign"
+#: Layers, lowest first: a module may import its own layer and those before it.
+LAYERS = [
+    ("vinedesign", "vinedesign.errors", "vinedesign.kernel"),
+    ("vinedesign.design",),
+    ("vinedesign.model",),
+    ("vinedesign.parts",),
+    ("vinedesign.device",),
+    ("vinedesign.assembly", "vinedesign.build"),
+    ("vinedesign.sweep", "vinedesign.plan"),
+    ("vinedesign.controller",),
+    ("vinedesign.web", "vinedesign.kit"),
+    ("vinedesign.commands", "vinedesign.cli", "vinedesign.__main__"),
+]
+#: Package modules that may be imported inside a function because they pull in a heavy optional
+#: dependency (the web server's framework, the emulator's node harness).
+DEFERRED = {"vinedesign.web", "vinedesign.web.server", "vinedesign.web.app", "vinedesign.controller.pico"}
+
+
+def layer_of(module: str) -> int:
+    best, depth = None, -1
+    for i, names in enumerate(LAYERS):
+        for n in names:
+            if (module == n or module.startswith(n + ".")) and len(n) > depth:
+                best, depth = i, len(n)
+    assert best is not None, f"{module} is in no layer of tests/test_architecture.py: add it"
+    return best
+
+
+def module_name(path: Path) -> str:
+    rel = path.relative_to(PACKAGE.parent).with_suffix("")
+    parts = list(rel.parts)
+    if parts[-1] == "__init__":
+        parts.pop()
+    return ".".join(parts)
+
+
+def _imports(tree: ast.AST, module: str, package_of: str):
+    """(lineno, imported module, inside a function?) for every package import outside TYPE_CHECKING."""
+    out = []
+
+    def visit(node, in_function):
+        for child in ast.iter_child_nodes(node):
+            if isinstance(child, ast.If) and "TYPE_CHECKING" in ast.unparse(child.test):
+                continue
+            fn = in_function or isinstance(child, (ast.FunctionDef, ast.AsyncFunctionDef))
+            if isinstance(child, ast.ImportFrom):
+                if child.level:
+                    base = package_of.split(".")[: len(package_of.split(".")) - child.level + 1]
+                    name = ".".join(base + ([child.module] if child.module else []))
+                else:
+                    name = child.module or ""
+                if name.startswith("vinedesign"):
+                    out.append((child.lineno, name, fn))
+            elif isinstance(child, ast.Import):
+                out.extend((child.lineno, a.name, fn) for a in child.names if a.name.startswith("vinedesign"))
+            visit(child, fn)
+
+    visit(tree, False)
+    return out
+
+
+def _all_imports():
+    for path in sorted(PACKAGE.rglob("*.py")):
+        module = module_name(path)
+        package_of = module if path.name == "__init__.py" else module.rpartition(".")[0]
+        yield path, module, _imports(ast.parse(path.read_text(encoding="utf-8")), module, package_of)
+
+
+def test_no_package_import_inside_a_function():
+    hits = [f"{path.relative_to(PACKAGE.parent)}:{line} imports {name}"
+            for path, module, imports in _all_imports() for line, name, fn in imports if fn and name not in DEFERRED]
+    assert not hits, "imports of the package inside functions:\n" + "\n".join(hits)
+
+
+def test_imports_run_down_the_flow():
+    hits = []
+    for path, module, imports in _all_imports():
+        mine = layer_of(module)
+        for line, name, _ in imports:
+            if layer_of(name) > mine:
+                hits.append(f"{path.relative_to(PACKAGE.parent)}:{line}: {module} (layer {mine}) imports {name} "
+                            f"(layer {layer_of(name)})")
+    assert not hits, "imports from a lower layer up to a higher one:\n" + "\n".join(hits)
+
+
+def test_one_build_derives_the_device_once(tmp_path, monkeypatch):
+    calls = {"roller_dims": 0, "layout": 0}
+    for name in calls:
+        real = getattr(derive_module, name)
+
+        def counted(*a, _real=real, _name=name, **k):
+            calls[_name] += 1
+            return _real(*a, **k)
+
+        monkeypatch.setattr(derive_module, name, counted)
+    clear_cache()
+    before = DERIVATIONS["count"]
+    assert main(["build", "--out", str(tmp_path / "out")]) == 0
+    assert DERIVATIONS["count"] - before == 1
+    assert calls == {"roller_dims": 1, "layout": 1}
+    # and the check and the prediction of the same design reuse it
+    assert main(["predict", "--json"]) == 0
+    assert DERIVATIONS["count"] - before == 1
+
+
+@pytest.mark.parametrize("module", ["vinedesign.model", "vinedesign.model.fold", "vinedesign.device.predict"])
+def test_prediction_never_imports_the_mesh_kernel(module):
+    path = PACKAGE.parent / (module.replace(".", "/") + ".py")
+    if not path.exists():
+        path = PACKAGE.parent / module.replace(".", "/") / "__init__.py"
+    names = [name for _, name, _ in _imports(ast.parse(path.read_text()), module, module.rpartition(".")[0])]
+    assert not [n for n in names if n.startswith(("vinedesign.kernel", "vinedesign.parts"))]
