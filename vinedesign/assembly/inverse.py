@@ -22,7 +22,7 @@ from vinedesign.device import derive
 from vinedesign.errors import DesignError
 from vinedesign.model.inverse import OutOfReachError, inverse_design
 
-BISECTIONS = 12
+BISECTIONS = 8
 
 
 def _verdict(design: Design, key: str, value: float) -> tuple[Design | None, str | None]:
