@@ -96,11 +96,10 @@ def assemble(design: Design | Device, built: dict[str, Solid] | None = None) -> 
     seat_x = lay.roller_x0_mm + d.seat_z_mm[0]
     for name, z in (("rubber_sleeve_upper", zu), ("rubber_sleeve_lower", zl)):
         add(name, "rubber_sleeve", built["rubber_sleeve"], STATIC, move(seat_x, 0, z) @ AXIS_Z_TO_X)
-    pitch = 360.0 / dev.gear.teeth
-    # the upper gear's tooth 0 points down at the mesh; the lower gear turns a gap to face it
+    # the upper gear's tooth 0 points down at the mesh; the lower gear (and the idler's hub) turns a gap to face it
     add("side_gear_upper", "side_gear", built["side_gear"], STATIC, move(lay.gear_x_mm, 0, zu) @ AXIS_Z_TO_X)
     add("side_gear_lower", "side_gear", built["side_gear"], STATIC,
-        move(lay.gear_x_mm, 0, zl) @ AXIS_Z_TO_X @ rot_z((180.0 - pitch / 2) % pitch))
+        move(lay.gear_x_mm, 0, zl) @ AXIS_Z_TO_X @ rot_z(float(dev.gear.lower_mesh_phase_deg)))
     add("frame", "frame", built["frame"], STATIC, np.eye(4))
 
     # the wrinkle inducer: support arms, bonding arms, linkage

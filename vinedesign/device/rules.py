@@ -386,4 +386,177 @@ def linkage_turns_the_bonding_arm(dev) -> list[Failure]:
     return out
 
 
+# -- printable and clear: what the build and the assembly check would otherwise find ------------
+# Conservative analytic models of the parts that the mesh check referees (tests/test_acceptance.py).
+
+#: Design keys that set a printed wall or bar thickness, each checked against print_fit.min_wall_mm.
+PRINTED_THICKNESS_KEYS = (
+    "frame.wall_mm", "wrinkle_inducer.support_arm_thickness_mm", "wrinkle_inducer.support_arm_width_mm",
+    "bonding_arm.thickness_mm", "bonding_arm.width_mm", "compensation_arm.thickness_mm",
+    "compensation_arm.pad_width_mm", "rollers.shoulder_width_mm", "rollers.gear_face_width_mm",
+)
+
+
+@rule
+def printed_walls_are_thick_enough(dev) -> list[Failure]:
+    w = dev.design.print_fit.min_wall_mm
+    return [Failure(key, _a(dev.design.value(key)) < w, dev.design.value(key),
+                    "a printed wall or bar thinner than print_fit.min_wall_mm ({w} mm) does not print",
+                    f"{key.partition('.')[2]} >= {{w}} (or a smaller print_fit.min_wall_mm)", {"w": w})
+            for key in PRINTED_THICKNESS_KEYS]
+
+
+@rule
+def gear_teeth_keep_a_tip(dev) -> list[Failure]:
+    g = dev.gear
+    land = 2.0 * _a(g.tip_half_angle) * g.tip_radius_mm
+    return [Failure("rollers.gear_pressure_angle_deg", ~(land > 0.05), dev.design.rollers.gear_pressure_angle_deg,
+                    "the side gears' teeth come to a point below the tip circle (tip land {land} mm, thinned by the "
+                    "backlash print_fit.clearance_mm = {c} mm)",
+                    "a smaller pressure angle, more teeth with a smaller module, or a smaller clearance",
+                    {"land": land, "c": dev.design.print_fit.clearance_mm})]
+
+
+@rule
+def support_arm_tips_clear_the_rollers(dev) -> list[Failure]:
+    c = dev.prediction["checks"]["roller_clearance"]
+    gap = _a(c["min_gap_mm"])
+    return [Failure("wrinkle_inducer.pivot_y_mm", gap < 0.0, dev.design.wrinkle_inducer.pivot_y_mm,
+                    "the support-arm tip, with the tube on it, runs {depth} mm into a roller during its stroke "
+                    "(upper roller gap {up} mm, lower {lo} mm)",
+                    "a pivot further upstream (more negative pivot_y_mm), shorter arms or a smaller rotation",
+                    {"depth": -gap, "up": c["upper_roller_gap_mm"], "lo": c["lower_roller_gap_mm"]})]
+
+
+@rule
+def arm_pairs_fit_side_by_side(dev) -> list[Failure]:
+    """The left and right arms of each pair sit at x = +/- tape_x: they must not reach each other, and the
+    support and bonding arms (on the pins that carry the linkage) must stay inboard of the cranks,
+    the compensation arms inboard of the cheeks."""
+    lay, fit = dev.layout, dev.design.print_fit
+    x = _a(lay.tape_x_mm)
+    outer = np.minimum(_a(lay.right_cheek_inner_x_mm), -_a(lay.left_cheek_inner_x_mm))
+    out = []
+    for key, width, limit, what in (
+            ("wrinkle_inducer.support_arm_width_mm", dev.design.wrinkle_inducer.support_arm_width_mm,
+             lay.linkage_x_mm, "the cranks of the linkage"),
+            ("bonding_arm.width_mm", dev.design.bonding_arm.width_mm, lay.linkage_x_mm, "the cranks of the linkage"),
+            ("compensation_arm.pad_width_mm", dev.design.compensation_arm.pad_width_mm, outer, "the frame's cheeks")):
+        half = _a(width) / 2.0
+        most = np.minimum(2.0 * (x - fit.clearance_mm), 2.0 * (_a(limit) - x - fit.clearance_mm))
+        out.append(Failure(key, (half + fit.clearance_mm > x) | (x + half + fit.clearance_mm > limit), width,
+                           "the arms at the tapes' lines x = +/- {x} mm are {w} mm wide: the left and right arms "
+                           f"would reach each other or {what} (at x = {{limit}} mm)",
+                           f"{key} <= {{most}}, or the tapes further apart (a smaller tape.angle_deg)",
+                           {"x": x, "w": width, "limit": limit, "most": most}))
+    return out
+
+
+def _bar_corners(pivot, length, thickness, body_side, angle_deg):
+    """(y, z) of the four corners of a pivoted bar's side profile at ``angle_deg`` (face line through the pivot)."""
+    a = np.radians(angle_deg)
+    uy, uz = np.cos(a), np.sin(a)
+    ny, nz = -uz * body_side, uy * body_side  # towards the body
+    py, pz = pivot
+    return [(py + s * uy + t * ny, pz + s * uz + t * nz) for s in (0.0, length) for t in (0.0, thickness)]
+
+
+@rule
+def arms_stay_inside_the_frame(dev) -> list[Failure]:
+    """Every pivoted arm's profile, at both ends of its stroke (a bar's extreme points over a turn of
+    less than 90 deg are at the ends), and its hub stay inside the frame's y range and above its base plate."""
+    lay, d, fit = dev.layout, dev.design, dev.design.print_fit
+    y0, y1 = lay.frame_y_mm
+    floor = _a(lay.plate_top_z_mm) + fit.clearance_mm
+    out = []
+    arms = (
+        ("wrinkle_inducer.support_arm_length_mm", d.wrinkle_inducer.support_arm_length_mm, lay.support_pivot,
+         dev.support_arm, -1, (lay.support_arm_angle_deg(0.0), lay.support_arm_angle_deg(1.0))),
+        ("bonding_arm.length_mm", d.bonding_arm.length_mm, lay.bonding_pivot, dev.bonding_arm, +1,
+         (lay.bonding_arm_angle_deg(0.0), lay.bonding_arm_angle_deg(1.0))),
+        ("compensation_arm.length_mm", d.compensation_arm.length_mm, lay.compensation_pivot, dev.compensation_arm, +1,
+         (lay.compensation_angle_deg(False), lay.compensation_angle_deg(True))),
+    )
+    for key, length, pivot, bar, side, angles in arms:
+        lo_z = _a(pivot[1]) - bar.hub_radius_mm
+        lo_y, hi_y = _a(pivot[0]) - bar.hub_radius_mm, _a(pivot[0]) + bar.hub_radius_mm
+        for ang in angles:
+            for cy, cz in _bar_corners(pivot, length, bar.thickness_mm, side, ang):
+                lo_z, lo_y, hi_y = np.minimum(lo_z, cz), np.minimum(lo_y, cy), np.maximum(hi_y, cy)
+        bad = (lo_z < floor) | (lo_y < _a(y0) + d.frame.wall_mm) | (hi_y > y1)
+        out.append(Failure(key, bad, length,
+                           "over its stroke the arm reaches y = {lo_y} .. {hi_y} mm and down to z = {lo_z} mm, "
+                           "outside the frame (y {y0} .. {y1} mm, base plate top z = {floor} mm with clearance)",
+                           "a shorter arm, or its pivot further from the frame's walls and plate",
+                           {"lo_y": lo_y, "hi_y": hi_y, "lo_z": lo_z, "y0": _a(y0) + d.frame.wall_mm, "y1": y1,
+                            "floor": floor}))
+    return out
+
+
+@rule
+def compensation_arms_clear_the_support_arms(dev) -> list[Failure]:
+    """The compensation arms (above the tube, pointing downstream) and the support arms (under it)
+    share the tapes' lines; the compensation arm's reach must end upstream of the support arms' hubs."""
+    lay, d, fit = dev.layout, dev.design, dev.design.print_fit
+    reach = _a(lay.compensation_pivot[0]) + d.compensation_arm.length_mm + dev.compensation_arm.hub_radius_mm
+    limit = _a(lay.support_pivot[0]) - dev.support_arm.hub_radius_mm - fit.clearance_mm
+    return [Failure("compensation_arm.pivot_y_mm", reach > limit, d.compensation_arm.pivot_y_mm,
+                    "the compensation arm reaches y = {reach} mm, past the support arms' hubs (which start at y = "
+                    "{limit} mm with clearance)", "pivot_y_mm <= {most}",
+                    {"reach": reach, "limit": limit, "most": _a(d.compensation_arm.pivot_y_mm) - (reach - limit)})]
+
+
+def _roller_gap(dev, y, z, radius, roller_radius):
+    """Smallest gap (mm) from a circle (y, z, radius) to the two rollers' circles of ``roller_radius``."""
+    half_c = _a(dev.design.rollers.centre_distance_mm) / 2.0
+    up = np.hypot(_a(y), _a(z) - half_c) - roller_radius - radius
+    lo = np.hypot(_a(y), _a(z) + half_c) - roller_radius - radius
+    return np.minimum(up, lo)
+
+
+@rule
+def linkage_and_arms_clear_the_rollers(dev) -> list[Failure]:
+    """The bonding and support arms' hubs and profiles at both ends of their stroke, their pins
+    (which run the whole width, past the side gears) and the crank tips stay clear of the rollers:
+    the rubber's outer circle, and for the pins the gears' tip circle."""
+    lay, d, fit, link = dev.layout, dev.design, dev.design.print_fit, dev.link
+    rubber = _a(dev.roller.rubber_outer_diameter_mm) / 2.0
+    tip = np.maximum(rubber, dev.gear.tip_radius_mm)
+    c = fit.clearance_mm
+    out = []
+    for key, pivot, bar, length, side, angles, crank, crank_angles in (
+            ("bonding_arm.pivot_y_mm", lay.bonding_pivot, dev.bonding_arm, d.bonding_arm.length_mm, +1,
+             (lay.bonding_arm_angle_deg(0.0), lay.bonding_arm_angle_deg(1.0)), link.bonding_crank_mm,
+             (90.0 - lay.bonding_rotation_deg(0.0), 90.0 - lay.bonding_rotation_deg(1.0))),
+            ("wrinkle_inducer.pivot_y_mm", lay.support_pivot, dev.support_arm, d.wrinkle_inducer.support_arm_length_mm,
+             -1, (lay.support_arm_angle_deg(0.0), lay.support_arm_angle_deg(1.0)), link.support_crank_mm,
+             (-90.0 + lay.support_rotation_deg(0.0), -90.0 + lay.support_rotation_deg(1.0)))):
+        gap = np.minimum(_roller_gap(dev, pivot[0], pivot[1], bar.hub_radius_mm, rubber),
+                         _roller_gap(dev, pivot[0], pivot[1], link.pin_radius_mm, tip))
+        for ang in angles:
+            for cy, cz in _bar_corners(pivot, length, bar.thickness_mm, side, ang)[2:]:  # the tip end
+                gap = np.minimum(gap, _roller_gap(dev, cy, cz, 0.0, rubber))
+        for ang in crank_angles:
+            ty = _a(pivot[0]) + _a(crank) * np.cos(np.radians(ang))
+            tz = _a(pivot[1]) + _a(crank) * np.sin(np.radians(ang))
+            gap = np.minimum(gap, _roller_gap(dev, ty, tz, link.hub_radius_mm, rubber))
+        out.append(Failure(key, gap < c, _a(pivot[0]),
+                           "the arm's hub, pin, tip or crank comes {gap} mm from a roller (the rubber, radius "
+                           "{rubber} mm; the gears' tip circle, {tip} mm, for the pin) at some point of its stroke; "
+                           "it needs print_fit.clearance_mm = {c} mm",
+                           f"{key} further upstream (more negative), or a pivot further from the nip plane",
+                           {"gap": gap, "rubber": rubber, "tip": tip, "c": c}))
+    return out
+
+
+@rule
+def tape_guide_eye_above_its_foot(dev) -> list[Failure]:
+    g, fr = dev.tape_guide, dev.design.frame
+    bottom = _a(g.slot_centre_z_mm) - g.slot_height_mm / 2.0
+    return [Failure("frame.wall_mm", bottom < _a(g.foot_thickness_mm) + dev.eye_wall_mm, fr.wall_mm,
+                    "the tape guide's eye (bottom {bottom} mm above the base plate, at the tape's level) would cut "
+                    "through its foot, which is frame.wall_mm thick",
+                    "frame.wall_mm <= {most}", {"bottom": bottom, "most": bottom - dev.eye_wall_mm})]
+
+
 __all__ = ["Failure", "RULES", "check_rules", "rule_failures", "undercut_min_teeth"]

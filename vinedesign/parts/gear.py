@@ -87,6 +87,17 @@ class GearDims:
         return psi_p + involute(self.pressure_angle_rad) - involute(a_rho)
 
     @property
+    def lower_mesh_phase_deg(self):
+        """Turn of the lower gear about its axis (deg) so that a tooth gap faces the upper gear's tooth.
+
+        The upper gear's tooth 0 points down at the mesh (180 deg in its frame); the lower gear turns
+        ``(180 - pitch / 2) mod pitch``, ``pitch = 360 / teeth``. The idler roller's hexagon hub is
+        turned by the same angle, so the one gear part fits both hubs (docs/end-device.md).
+        """
+        pitch = 360.0 / np.asarray(self.teeth, dtype=float)
+        return (180.0 - pitch / 2.0) % pitch
+
+    @property
     def tip_half_angle(self) -> float:
         """Half the angle a tooth subtends at the tip circle (rad); not positive: the teeth come to a point."""
         return self.half_thickness_angle(self.tip_radius_mm)

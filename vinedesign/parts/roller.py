@@ -12,6 +12,10 @@ Each roller, in its own frame (axis along +z, printed standing on its motor end 
 * a hexagon hub of length ``gear_face_width_mm`` beyond the far shoulder, on which the side gear
   slides.
 
+The *idler*'s hub is turned about the axis by the lower gear's mesh phase
+(:attr:`~vinedesign.parts.gear.GearDims.lower_mesh_phase_deg`), so the one side-gear part sits on
+both hubs with its teeth in mesh.
+
 The *driven* roller (upper, on the motor) has a D-bore of depth ``motor_coupling_depth_mm`` at
 z = 0 for the motor's D-shaft and a blind shaft bore from the hub end down to the roller's
 middle (genus 0). The *idler* roller has a shaft bore right through (genus 1). Every bore gets
@@ -104,16 +108,18 @@ def roller_dims(design: Design) -> RollerDims:
     )
 
 
-def _body(d: RollerDims, k: Kernel) -> Solid:
-    """Shoulders, seat and hexagon hub as one solid (revolved profile plus extruded hub)."""
+def _body(d: RollerDims, k: Kernel, hub_phase_deg: float = 0.0) -> Solid:
+    """Shoulders, seat and hexagon hub as one solid (revolved profile plus extruded hub).
+
+    The hub is turned ``hub_phase_deg`` about the axis (the idler's, to match its gear's mesh phase)."""
     rs, rc = d.shoulder_diameter_mm / 2.0, d.core_diameter_mm / 2.0
     z0, z1 = d.seat_z_mm
     zb = d.body_length_mm
     profile = np.array([[0.0, 0.0], [rs, 0.0], [rs, z0], [rc, z0], [rc, z1], [rs, z1], [rs, zb], [0.0, zb]])
     body = k.revolve(profile, step="revolve core and shoulders", radius_for_segments=rs)
     # the hub overlaps the body by 0.1 mm so the union is one solid, never two touching faces
-    hub = k.extrude([hexagon(d.hub_across_flats_mm)], d.hub_length_mm + 0.1, step="hexagon hub").translate(
-        (0, 0, zb - 0.1))
+    hub = k.extrude([hexagon(d.hub_across_flats_mm)], d.hub_length_mm + 0.1, step="hexagon hub").rotate(
+        (0, 0, float(hub_phase_deg))).translate((0, 0, zb - 0.1))
     return body.union(hub, step="join hub to core")
 
 
@@ -143,6 +149,6 @@ def build_idler(device: "Device") -> Solid:
     """The idler roller: a shaft bore right through."""
     d = device.roller
     k = Kernel(IDLER, device.chord_error_mm)
-    body = _body(d, k)
+    body = _body(d, k, device.gear.lower_mesh_phase_deg)
     shaft = k.hole(d.shaft_bore_diameter_mm / 2.0, d.total_length_mm + 2.0, step="shaft bore").translate((0, 0, -1.0))
     return body.difference(shaft, step="cut shaft bore")
