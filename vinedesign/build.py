@@ -22,8 +22,8 @@ from vinedesign.assembly.export import assembly_3mf, preview_png
 from vinedesign.design import Design
 from vinedesign.device import Device, derive
 from vinedesign.errors import GeometryError, InputError
-from vinedesign.kernel import Solid, to_trimesh
-from vinedesign.parts import PARTS, PartSpec
+from vinedesign.kernel import Solid, check_printable, to_trimesh
+from vinedesign.parts import PART_KEYS, PARTS, PartSpec
 
 MANIFEST = "manifest.json"
 
@@ -44,27 +44,15 @@ class BuiltPart:
         return f"{self.spec.name}.stl"
 
 
-def check_printable(name: str, mesh) -> None:
-    """Refuse a mesh that is not a closed, consistently oriented, single-body, positive volume."""
-    if len(mesh.faces) == 0:
-        raise GeometryError(name, "export check", "the mesh has no triangles")
-    if not mesh.is_watertight:
-        raise GeometryError(name, "export check", "the mesh is not closed (some edges have no partner face)")
-    if not mesh.is_winding_consistent:
-        raise GeometryError(name, "export check", "the triangles are not consistently oriented")
-    bodies = int(mesh.body_count)
-    if bodies != 1:
-        raise GeometryError(name, "export check", f"the mesh has {bodies} separate bodies, a part must be one")
-    if not mesh.volume > 0:
-        raise GeometryError(name, "export check", f"the mesh encloses volume {mesh.volume:.3g} mm^3 "
-                            "(inside out or flat)")
-
-
 def build_part(spec: PartSpec, design: Design | Device) -> BuiltPart:
     t0 = time.perf_counter()
-    solid = spec.build(derive(design))
-    mesh = to_trimesh(solid)
-    check_printable(spec.name, mesh)
+    dev = derive(design)
+    try:
+        solid = spec.build(dev)
+        mesh = to_trimesh(solid)
+        check_printable(spec.name, mesh)
+    except GeometryError as exc:
+        raise exc.with_keys(PART_KEYS.get(spec.name, ())) from None
     return BuiltPart(spec, solid, mesh, time.perf_counter() - t0)
 
 

@@ -45,12 +45,18 @@ class GeometryError(VineDesignError):
 
     exit_code = 3
 
-    def __init__(self, part: str, step: str, reason: str, hint: str | None = None):
-        self.part, self.step, self.reason, self.hint = part, step, reason, hint
+    def __init__(self, part: str, step: str, reason: str, hint: str | None = None, keys: tuple[str, ...] = ()):
+        self.part, self.step, self.reason, self.hint, self.keys = part, step, reason, hint, tuple(keys)
         msg = f"geometry of part '{part}' failed at step '{step}': {reason}"
         if hint:
             msg += f" ({hint})"
+        if keys:
+            msg += "; the design keys that size this part: " + ", ".join(keys)
         super().__init__(msg)
+
+    def with_keys(self, keys) -> "GeometryError":
+        """The same error, naming the design keys that size the part."""
+        return GeometryError(self.part, self.step, self.reason, self.hint, tuple(keys) or self.keys)
 
 
 class InputError(VineDesignError):

@@ -246,3 +246,19 @@ def kernel_version() -> str:
     from importlib.metadata import version
 
     return version("manifold3d")
+
+
+def check_printable(name: str, mesh) -> None:
+    """Refuse a mesh that is not a closed, consistently oriented, single-body, positive volume."""
+    if len(mesh.faces) == 0:
+        raise GeometryError(name, "export check", "the mesh has no triangles")
+    if not mesh.is_watertight:
+        raise GeometryError(name, "export check", "the mesh is not closed (some edges have no partner face)")
+    if not mesh.is_winding_consistent:
+        raise GeometryError(name, "export check", "the triangles are not consistently oriented")
+    bodies = int(mesh.body_count)
+    if bodies != 1:
+        raise GeometryError(name, "export check", f"the mesh has {bodies} separate bodies, a part must be one")
+    if not mesh.volume > 0:
+        raise GeometryError(name, "export check", f"the mesh encloses volume {mesh.volume:.3g} mm^3 "
+                            "(inside out or flat)")

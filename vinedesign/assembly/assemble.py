@@ -16,9 +16,10 @@ import numpy as np
 from vinedesign.design import Design
 from vinedesign.device import Device, derive
 from vinedesign.device.layout import AXIS_Z_TO_MINUS_X, AXIS_Z_TO_X, Layout, State, move, rot_x, rot_z
-from vinedesign.kernel import Solid
+from vinedesign.errors import GeometryError
+from vinedesign.kernel import Solid, check_printable, to_trimesh
 from vinedesign.model import linkage
-from vinedesign.parts import PARTS, vitamins
+from vinedesign.parts import PART_KEYS, PARTS, vitamins
 from vinedesign.parts.vitamins import frame_from_columns
 
 STATIC = "static"
@@ -76,12 +77,30 @@ def _fixed(m: np.ndarray) -> Callable[[State], np.ndarray]:
     return lambda state: m
 
 
+def _checked(spec, dev: Device) -> Solid:
+    """A part built as ``build`` builds it: refused unless it is one closed, printable body."""
+    try:
+        solid = spec.build(dev)
+        check_printable(spec.name, to_trimesh(solid))
+    except GeometryError as exc:
+        raise exc.with_keys(PART_KEYS.get(spec.name, ())) from None
+    return solid
+
+
+def instance_keys(name: str) -> tuple[str, ...]:
+    """The design keys that size or move a placed instance (``support_arm_left`` -> the support arm's)."""
+    for part in sorted(PART_KEYS, key=len, reverse=True):
+        if name.startswith(part) or (part in ("pin", "shaft") and part in name):
+            return PART_KEYS[part]
+    return ()
+
+
 def assemble(design: Design | Device, built: dict[str, Solid] | None = None) -> Assembly:
     """Place every part. ``built`` maps part names to solids already built (else they are built)."""
     dev = derive(design)
     design, lay = dev.design, dev.layout
     if built is None:
-        built = {p.name: p.build(dev) for p in PARTS}
+        built = {p.name: _checked(p, dev) for p in PARTS}
     s, fit = design.servo, design.print_fit
     d = dev.roller
     inst: list[Instance] = []

@@ -23,7 +23,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from vinedesign.assembly.assemble import CONTACTS, STATIC, Assembly, assemble
+from vinedesign.assembly.assemble import CONTACTS, STATIC, Assembly, assemble, instance_keys
 from vinedesign.device.layout import STATES, State
 from vinedesign.design import Design
 from vinedesign.device import Device, derive
@@ -92,7 +92,9 @@ class AssemblyReport:
                 "state": s.state.name,
                 "description": s.state.description,
                 "support_arm_tip_lift_mm": s.tip_lift_mm,
-                "collisions": [{"a": c.a, "b": c.b, "volume_mm3": c.volume_mm3} for c in s.collisions],
+                "collisions": [{"a": c.a, "b": c.b, "volume_mm3": c.volume_mm3,
+                                "keys": sorted(set(instance_keys(c.a)) | set(instance_keys(c.b)))}
+                               for c in s.collisions],
                 "contacts": [{"a": c.a, "b": c.b, "volume_mm3": c.volume_mm3,
                               "reason": CONTACTS[frozenset({c.a, c.b})]} for c in s.contacts],
                 "smallest_gaps": [{"a": g.a, "b": g.b, "gap_mm": g.gap_mm} for g in s.gaps],
@@ -160,7 +162,9 @@ def format_report(report: AssemblyReport, predicted_lift_mm: float | None = None
         lines.append(f"{s.state.name:<20} {status:<16} tip lift {s.tip_lift_mm:7.3f} mm"
                      f"   ({s.state.description})")
         for c in s.collisions:
-            lines.append(f"    collision  {c.a} x {c.b}: overlap {c.volume_mm3:.3f} mm^3")
+            keys = sorted(set(instance_keys(c.a)) | set(instance_keys(c.b)))
+            lines.append(f"    collision  {c.a} x {c.b}: overlap {c.volume_mm3:.3f} mm^3 (keys that size or move them: "
+                         f"{', '.join(keys)})")
         for c in s.contacts:
             lines.append(f"    contact    {c.a} x {c.b}: {c.volume_mm3:.3f} mm^3 ({CONTACTS[frozenset({c.a, c.b})]})")
         for g in s.gaps:

@@ -402,7 +402,7 @@ def printed_walls_are_thick_enough(dev) -> list[Failure]:
     w = dev.design.print_fit.min_wall_mm
     return [Failure(key, _a(dev.design.value(key)) < w, dev.design.value(key),
                     "a printed wall or bar thinner than print_fit.min_wall_mm ({w} mm) does not print",
-                    f"{key.partition('.')[2]} >= {{w}} (or a smaller print_fit.min_wall_mm)", {"w": w})
+                    f"{key} >= {{w}} (or a smaller print_fit.min_wall_mm)", {"w": w})
             for key in PRINTED_THICKNESS_KEYS]
 
 

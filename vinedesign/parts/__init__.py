@@ -42,6 +42,31 @@ class PartSpec:
     description: str
 
 
+#: The design sections and keys that size (or, for the arms, move) each part and bought part,
+#: named in a geometry failure or a collision so the user knows what to change.
+PART_KEYS: dict[str, tuple[str, ...]] = {
+    "roller_driven": ("rollers.*", "roller_motor.shaft_*", "print_fit.clearance_mm"),
+    "roller_idler": ("rollers.*", "print_fit.clearance_mm"),
+    "side_gear": ("rollers.gear_*", "rollers.hub_hex_across_flats_mm", "print_fit.clearance_mm"),
+    "rubber_sleeve": ("rollers.core_diameter_mm", "rollers.rubber_thickness_mm", "rollers.length_mm"),
+    "sleeve_mould_cup": ("rollers.core_diameter_mm", "rollers.rubber_thickness_mm", "frame.wall_mm"),
+    "sleeve_mould_lid": ("rollers.core_diameter_mm", "rollers.rubber_thickness_mm", "frame.wall_mm"),
+    "support_arm": ("wrinkle_inducer.*", "frame.fastener_diameter_mm"),
+    "bonding_arm": ("bonding_arm.*", "frame.fastener_diameter_mm"),
+    "support_crank": ("bonding_arm.support_crank_mm", "wrinkle_inducer.pivot_*", "print_fit.min_wall_mm"),
+    "bonding_crank": ("bonding_arm.bonding_crank_mm", "bonding_arm.pivot_*", "print_fit.min_wall_mm"),
+    "coupler_link": ("bonding_arm.*_crank_mm", "bonding_arm.pivot_*", "wrinkle_inducer.pivot_*"),
+    "compensation_arm": ("compensation_arm.*", "frame.fastener_diameter_mm"),
+    "servo_horn_adapter": ("servo.spline_*", "servo.body_height_mm", "servo.tab_*", "frame.wall_mm"),
+    "tape_guide": ("tape.*", "frame.wall_mm", "wrinkle_inducer.pivot_z_mm", "wrinkle_inducer.support_arm_thickness_mm"),
+    "motor_clamp": ("roller_motor.body_*", "roller_motor.encoder_length_mm", "frame.*"),
+    "frame": ("frame.*", "servo.*", "roller_motor.*", "rollers.centre_distance_mm", "*.pivot_*"),
+    "servo": ("servo.*",),
+    "roller_motor": ("roller_motor.*",),
+    "pin": ("frame.fastener_diameter_mm", "*.pivot_*"),
+    "shaft": ("rollers.shaft_diameter_mm",),
+}
+
 PARTS: list[PartSpec] = [
     PartSpec(roller.DRIVEN, roller.build_driven, 1, "rollers", "upper roller on the motor's D-shaft"),
     PartSpec(roller.IDLER, roller.build_idler, 1, "rollers", "lower roller on a through shaft"),
