@@ -549,6 +549,65 @@ def linkage_and_arms_clear_the_rollers(dev) -> list[Failure]:
     return out
 
 
+def _face_z(p0, p1, y):
+    """z of the segment p0-p1 at y (it is not vertical: arms tip at most 90 deg)."""
+    (y0, z0), (y1, z1) = p0, p1
+    with np.errstate(divide="ignore", invalid="ignore"):
+        t = (y - y0) / (y1 - y0)
+    return z0 + t * (z1 - z0)
+
+
+@rule
+def support_arms_clear_the_bonding_arms(dev) -> list[Failure]:
+    """The support arms' bodies (under their top faces) stay above the bonding arms' pad faces
+    wherever both are, at both ends of the stroke (two straight edges: their vertical gap over the
+    y range they share is smallest at an end of it)."""
+    lay, d, fit = dev.layout, dev.design, dev.design.print_fit
+    gap = None
+    for stroke in (0.0, 1.0):
+        s = _bar_corners(lay.support_pivot, d.wrinkle_inducer.support_arm_length_mm, dev.support_arm.thickness_mm,
+                         -1, lay.support_arm_angle_deg(stroke))
+        b = _bar_corners(lay.bonding_pivot, d.bonding_arm.length_mm, dev.bonding_arm.thickness_mm, +1,
+                         lay.bonding_arm_angle_deg(stroke))
+        s_bottom, b_face = (s[1], s[3]), (b[0], b[2])
+        lo = np.maximum(np.minimum(s_bottom[0][0], s_bottom[1][0]), np.minimum(b_face[0][0], b_face[1][0]))
+        hi = np.minimum(np.maximum(s_bottom[0][0], s_bottom[1][0]), np.maximum(b_face[0][0], b_face[1][0]))
+        for y in (lo, hi):
+            g = np.where(hi >= lo, _face_z(*s_bottom, y) - _face_z(*b_face, y), np.inf)
+            gap = g if gap is None else np.minimum(gap, g)
+    return [Failure("wrinkle_inducer.support_arm_thickness_mm", gap < fit.clearance_mm,
+                    d.wrinkle_inducer.support_arm_thickness_mm,
+                    "the support arms' undersides come {gap} mm from the bonding arms' pads (they share the tapes' "
+                    "lines) at an end of the stroke", "thinner support arms, or the bonding arm lower or further "
+                    "downstream", {"gap": gap})]
+
+
+@rule
+def servo_outputs_sit_inside_their_pockets(dev) -> list[Failure]:
+    """A servo's output (its spline, and the horn adapter on it) turns inside the body's outline,
+    which is the pocket in the cheek."""
+    s, r = dev.design.servo, dev.horn_adapter.radius_mm
+    room = np.minimum(np.minimum(_a(s.shaft_offset_mm), _a(s.body_length_mm) - s.shaft_offset_mm),
+                      _a(s.body_width_mm) / 2.0)
+    return [Failure("servo.shaft_offset_mm", room < r, s.shaft_offset_mm,
+                    "the horn adapter ({r} mm radius) on the servo's output must turn inside the body's outline (the "
+                    "pocket in the cheek), but the output is only {room} mm from the body's edge",
+                    "{r} <= shaft_offset_mm <= body_length_mm - {r} (and body_width_mm >= {d})",
+                    {"r": r, "room": room, "d": 2 * _a(r)})]
+
+
+@rule
+def motor_sticks_out_for_its_clamp(dev) -> list[Failure]:
+    m, fit = dev.design.roller_motor, dev.design.print_fit
+    cheek = dev.layout.cheek_thickness_mm
+    out = _a(m.body_length_mm) + m.encoder_length_mm - cheek
+    return [Failure("roller_motor.body_length_mm", out < fit.min_wall_mm, m.body_length_mm,
+                    "the motor (body + encoder) sticks out of the {cheek} mm cheek (set by frame.wall_mm, "
+                    "frame.bearing_width_mm and the servo's height) by only {out} mm, too little for the clamp to hold",
+                    "a thinner cheek, or body_length_mm + encoder_length_mm >= {need}",
+                    {"cheek": cheek, "out": out, "need": _a(cheek) + fit.min_wall_mm})]
+
+
 @rule
 def tape_guide_eye_above_its_foot(dev) -> list[Failure]:
     g, fr = dev.tape_guide, dev.design.frame
