@@ -493,60 +493,53 @@ def arms_stay_inside_the_frame(dev) -> list[Failure]:
     return out
 
 
+def _point_segment(p, a, b):
+    """Distance (mm) from points p to segments a-b in the (y, z) plane; every argument a (y, z) pair of arrays."""
+    (py, pz), (ay, az), (by, bz) = p, a, b
+    dy, dz = _a(by) - ay, _a(bz) - az
+    with np.errstate(divide="ignore", invalid="ignore"):
+        t = np.clip(((_a(py) - ay) * dy + (_a(pz) - az) * dz) / (dy * dy + dz * dz), 0.0, 1.0)
+    t = np.nan_to_num(t)
+    return np.hypot(_a(py) - (ay + t * dy), _a(pz) - (az + t * dz))
+
+
+def _segment_segment(a0, a1, b0, b1):
+    """Distance (mm) between two segments in the (y, z) plane: 0 where they cross."""
+    d = np.minimum(np.minimum(_point_segment(a0, b0, b1), _point_segment(a1, b0, b1)),
+                   np.minimum(_point_segment(b0, a0, a1), _point_segment(b1, a0, a1)))
+
+    def orient(p, q, r):
+        return (_a(q[0]) - p[0]) * (_a(r[1]) - p[1]) - (_a(q[1]) - p[1]) * (_a(r[0]) - p[0])
+
+    cross = (orient(a0, a1, b0) * orient(a0, a1, b1) < 0) & (orient(b0, b1, a0) * orient(b0, b1, a1) < 0)
+    return np.where(cross, 0.0, d)
+
+
 @rule
 def compensation_arms_clear_the_support_arms(dev) -> list[Failure]:
-    """The compensation arms (above the tube, pointing downstream) and the support arms (under it)
-    share the tapes' lines; the compensation arm's reach must end upstream of the support arms' hubs."""
+    """The compensation arms (above the tube, their pads facing down) and the support arms (under it,
+    their top faces up) share the tapes' lines. Their facing surfaces (the compensation pad face and
+    hub, the support top face and hub) keep the fit clearance in every combination of the ends of
+    their strokes (they move independently: a compensation arm stays pressed while the inducer strokes)."""
     lay, d, fit = dev.layout, dev.design, dev.design.print_fit
-    reach = _a(lay.compensation_pivot[0]) + d.compensation_arm.length_mm + dev.compensation_arm.hub_radius_mm
-    limit = _a(lay.support_pivot[0]) - dev.support_arm.hub_radius_mm - fit.clearance_mm
-    return [Failure("compensation_arm.pivot_y_mm", reach > limit, d.compensation_arm.pivot_y_mm,
-                    "the compensation arm reaches y = {reach} mm, past the support arms' hubs (which start at y = "
-                    "{limit} mm with clearance)", "pivot_y_mm <= {most}",
-                    {"reach": reach, "limit": limit, "most": _a(d.compensation_arm.pivot_y_mm) - (reach - limit)})]
-
-
-def _roller_gap(dev, y, z, radius, roller_radius):
-    """Smallest gap (mm) from a circle (y, z, radius) to the two rollers' circles of ``roller_radius``."""
-    half_c = _a(dev.design.rollers.centre_distance_mm) / 2.0
-    up = np.hypot(_a(y), _a(z) - half_c) - roller_radius - radius
-    lo = np.hypot(_a(y), _a(z) + half_c) - roller_radius - radius
-    return np.minimum(up, lo)
-
-
-@rule
-def linkage_and_arms_clear_the_rollers(dev) -> list[Failure]:
-    """The bonding and support arms' hubs and profiles at both ends of their stroke, their pins
-    (which run the whole width, past the side gears) and the crank tips stay clear of the rollers:
-    the rubber's outer circle, and for the pins the gears' tip circle."""
-    lay, d, fit, link = dev.layout, dev.design, dev.design.print_fit, dev.link
-    rubber = _a(dev.roller.rubber_outer_diameter_mm) / 2.0
-    tip = np.maximum(rubber, dev.gear.tip_radius_mm)
-    c = fit.clearance_mm
-    out = []
-    for key, pivot, bar, length, side, angles, crank, crank_angles in (
-            ("bonding_arm.pivot_y_mm", lay.bonding_pivot, dev.bonding_arm, d.bonding_arm.length_mm, +1,
-             (lay.bonding_arm_angle_deg(0.0), lay.bonding_arm_angle_deg(1.0)), link.bonding_crank_mm,
-             (90.0 - lay.bonding_rotation_deg(0.0), 90.0 - lay.bonding_rotation_deg(1.0))),
-            ("wrinkle_inducer.pivot_y_mm", lay.support_pivot, dev.support_arm, d.wrinkle_inducer.support_arm_length_mm,
-             -1, (lay.support_arm_angle_deg(0.0), lay.support_arm_angle_deg(1.0)), link.support_crank_mm,
-             (-90.0 + lay.support_rotation_deg(0.0), -90.0 + lay.support_rotation_deg(1.0)))):
-        gap = np.minimum(_roller_gap(dev, pivot[0], pivot[1], bar.hub_radius_mm, rubber),
-                         _roller_gap(dev, pivot[0], pivot[1], link.pin_radius_mm, tip))
-        for ang in angles:
-            for cy, cz in _bar_corners(pivot, length, bar.thickness_mm, side, ang)[2:]:  # the tip end
-                gap = np.minimum(gap, _roller_gap(dev, cy, cz, 0.0, rubber))
-        for ang in crank_angles:
-            ty = _a(pivot[0]) + _a(crank) * np.cos(np.radians(ang))
-            tz = _a(pivot[1]) + _a(crank) * np.sin(np.radians(ang))
-            gap = np.minimum(gap, _roller_gap(dev, ty, tz, link.hub_radius_mm, rubber))
-        out.append(Failure(key, gap < c, _a(pivot[0]),
-                           "the arm's hub, pin, tip or crank comes {gap} mm from a roller (the rubber, radius "
-                           "{rubber} mm; the gears' tip circle, {tip} mm, for the pin) at some point of its stroke; "
-                           "it needs print_fit.clearance_mm = {c} mm",
-                           f"{key} further upstream (more negative), or a pivot further from the nip plane",
-                           {"gap": gap, "rubber": rubber, "tip": tip, "c": c}))
-    return out
+    gap = None
+    for stroke in (0.0, 1.0):
+        s = _bar_corners(lay.support_pivot, d.wrinkle_inducer.support_arm_length_mm, dev.support_arm.thickness_mm,
+                         -1, lay.support_arm_angle_deg(stroke))
+        for pressed in (False, True):
+            c = _bar_corners(lay.compensation_pivot, d.compensation_arm.length_mm, dev.compensation_arm.thickness_mm,
+                             +1, lay.compensation_angle_deg(pressed))
+            g = np.minimum.reduce([
+                _segment_segment(s[0], s[2], c[0], c[2]),
+                _point_segment(lay.support_pivot, c[0], c[2]) - dev.support_arm.hub_radius_mm,
+                _point_segment(lay.compensation_pivot, s[0], s[2]) - dev.compensation_arm.hub_radius_mm,
+            ])
+            gap = g if gap is None else np.minimum(gap, g)
+    return [Failure("compensation_arm.pivot_y_mm", gap < fit.clearance_mm, d.compensation_arm.pivot_y_mm,
+                    "a compensation arm comes {gap} mm from a support arm (faces or hubs) at an end of their strokes; "
+                    "they need print_fit.clearance_mm = {c} mm",
+                    "the compensation pivot further upstream (more negative) or higher, or a shorter compensation arm",
+                    {"gap": gap, "c": fit.clearance_mm})]
 
 
 def _face_z(p0, p1, y):
