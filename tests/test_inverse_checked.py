@@ -26,7 +26,9 @@ def test_a_turn_the_mechanism_collides_for_names_the_collision_and_the_furthest_
     with pytest.raises(OutOfReachError) as exc:
         checked_inverse_design(base, 60.0)
     msg = str(exc.value)
-    assert "collision of" in msg and "side_gear_lower x coupler_link" in msg
+    # the binding limit is the coupler passing the lower side gear: the loader's conservative rule
+    # (coupler_clears_the_side_gears) or, beyond what it models, the mesh check's collision
+    assert ("side gear" in msg and "coupler" in msg) or "side_gear_lower x coupler_link" in msg
     best = float(re.search(r"the furthest value towards it that passes is wrinkle_inducer.rotation_deg = ([0-9.]+)",
                            msg).group(1))
     # the value it offers does pass, and is past the reference's 15 deg

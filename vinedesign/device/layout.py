@@ -175,10 +175,12 @@ class Layout:
         return self.design.wrinkle_inducer.rest_angle_deg + self.support_rotation_deg(stroke)
 
     def bonding_rotation_deg(self, stroke: float) -> float:
-        """Clockwise rotation of the bonding shaft from standby, through the linkage."""
+        """Clockwise rotation of the bonding shaft from standby, through the linkage (deg; NaN where
+        the linkage locks, which the loader's rules refuse). Arrays of designs give arrays."""
         delta = self.support_rotation_deg(stroke)
-        return linkage.bonding_rotation_deg(delta, self.support_pivot, self.bonding_pivot,
-                                            self.support_crank_mm, self.bonding_crank_mm)
+        eps = linkage.bonding_rotation_deg_arrays(delta, self.support_pivot, self.bonding_pivot,
+                                                  self.support_crank_mm, self.bonding_crank_mm)
+        return float(eps) if np.ndim(eps) == 0 else eps
 
     @property
     def bonding_stroke_deg(self) -> float:

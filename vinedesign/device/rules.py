@@ -529,11 +529,10 @@ def compensation_arms_clear_the_support_arms(dev) -> list[Failure]:
         for pressed in (False, True):
             c = _bar_corners(lay.compensation_pivot, d.compensation_arm.length_mm, dev.compensation_arm.thickness_mm,
                              +1, lay.compensation_angle_deg(pressed))
-            g = np.minimum.reduce([
+            g = np.minimum(np.minimum(
                 _segment_segment(s[0], s[2], c[0], c[2]),
-                _point_segment(lay.support_pivot, c[0], c[2]) - dev.support_arm.hub_radius_mm,
-                _point_segment(lay.compensation_pivot, s[0], s[2]) - dev.compensation_arm.hub_radius_mm,
-            ])
+                _point_segment(lay.support_pivot, c[0], c[2]) - dev.support_arm.hub_radius_mm),
+                _point_segment(lay.compensation_pivot, s[0], s[2]) - dev.compensation_arm.hub_radius_mm)
             gap = g if gap is None else np.minimum(gap, g)
     return [Failure("compensation_arm.pivot_y_mm", gap < fit.clearance_mm, d.compensation_arm.pivot_y_mm,
                     "a compensation arm comes {gap} mm from a support arm (faces or hubs) at an end of their strokes; "
@@ -599,6 +598,29 @@ def motor_sticks_out_for_its_clamp(dev) -> list[Failure]:
                     "frame.bearing_width_mm and the servo's height) by only {out} mm, too little for the clamp to hold",
                     "a thinner cheek, or body_length_mm + encoder_length_mm >= {need}",
                     {"cheek": cheek, "out": out, "need": _a(cheek) + fit.min_wall_mm})]
+
+
+@rule
+def coupler_clears_the_side_gears(dev) -> list[Failure]:
+    """The coupler link runs beside the roller ends, where the side gears are: its plate (the eye
+    radius wide about the line between the crank pins) stays outside both gears' tip circles over the
+    stroke (checked at its ends and its middle)."""
+    lay, link, fit = dev.layout, dev.link, dev.design.print_fit
+    half_c = _a(dev.design.rollers.centre_distance_mm) / 2.0
+    gap = None
+    for stroke in (0.0, 0.5, 1.0):
+        a, b = linkage.crank_tips(lay.support_pivot, lay.bonding_pivot, link.support_crank_mm, link.bonding_crank_mm,
+                                  lay.support_rotation_deg(stroke), lay.bonding_rotation_deg(stroke))
+        for axis_z in (half_c, -half_c):
+            g = _point_segment((0.0 * half_c, axis_z), (a[0], a[1]), (b[0], b[1])) - dev.gear.tip_radius_mm \
+                - link.hub_radius_mm
+            gap = g if gap is None else np.minimum(gap, g)
+    return [Failure("bonding_arm.bonding_crank_mm", gap < fit.clearance_mm, dev.design.bonding_arm.bonding_crank_mm,
+                    "the coupler link passes {gap} mm from a side gear's tip circle (radius {tip} mm) during the "
+                    "stroke; it needs print_fit.clearance_mm = {c} mm",
+                    "cranks that keep the coupler further from the rollers (the bonding pivot further upstream, "
+                    "longer cranks), or a smaller wrinkle_inducer.rotation_deg",
+                    {"gap": gap, "tip": dev.gear.tip_radius_mm, "c": fit.clearance_mm})]
 
 
 @rule
