@@ -26,7 +26,7 @@ sys.path.insert(0, str(ROOT))
 from vinedesign.assembly import assemble, check_assembly  # noqa: E402
 from vinedesign.assembly.export import assembly_3mf, preview_png  # noqa: E402
 from vinedesign.build import build_parts  # noqa: E402
-from vinedesign.design import load_design  # noqa: E402
+from vinedesign.device import derive, load_design  # noqa: E402
 from vinedesign.parts import PARTS  # noqa: E402
 
 
@@ -47,9 +47,10 @@ def main() -> None:
         wall.append(time.perf_counter() - t0)
         for b in built:
             per_part[b.name].append(b.seconds)
+        device = derive(design)  # cached: the parts build from the derived device
         for p in PARTS:
             t = time.perf_counter()
-            p.build(design)
+            p.build(device)
             solid_only[p.name].append(time.perf_counter() - t)
     stl = []
     for _ in range(args.repeat):

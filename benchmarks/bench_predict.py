@@ -21,8 +21,8 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from vinedesign.design import load_design  # noqa: E402
-from vinedesign.model import predict_arrays  # noqa: E402
+from vinedesign.device import load_design  # noqa: E402
+from vinedesign.device import predict_arrays  # noqa: E402
 
 
 def random_designs(n: int, seed: int = 0) -> dict[str, np.ndarray]:

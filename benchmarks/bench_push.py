@@ -22,7 +22,7 @@ from vinedesign.controller import config as C  # noqa: E402
 from vinedesign.controller import push as P  # noqa: E402
 from vinedesign.controller.link import Link  # noqa: E402
 from vinedesign.controller.sim import SimBoard  # noqa: E402
-from vinedesign.design import load_design  # noqa: E402
+from vinedesign.device import load_design  # noqa: E402
 
 
 def main() -> None:

@@ -7,8 +7,8 @@ Not a test (timings flake on shared machines): it prints figures. Run:
 Analytic: a rotation x arm-length x tube-width grid around the reference design (mostly valid),
 and the same grid widened so that most of it is invalid (each invalid row gets its reason).
 It reports the evaluation alone (predictions, checks, validity masks, reasons: the part the
-issue's aim of 1,000,000 designs/s is about), split into the vectorised chunks and the
-once-per-sweep set-up of the rules without a vectorised twin, and the whole sweep with
+issue's aim of 1,000,000 designs/s is about: each chunk is derived on arrays and every rule
+evaluates on it once), and the whole sweep with
 results.csv written (the CSV's text formatting dominates). Geometry: designs/s of --geometry with 1, 2, ... local worker
 processes (coarse facets, print_fit.chord_error_mm = 0.35) and the ratio to one worker.
 """
@@ -26,7 +26,7 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from vinedesign.design import load_design  # noqa: E402
+from vinedesign.device import load_design  # noqa: E402
 from vinedesign.sweep import make_grid, run_sweep  # noqa: E402
 from vinedesign.sweep.evaluate import evaluate_chunk  # noqa: E402
 from vinedesign.sweep.run import DEFAULT_CHUNK_ROWS  # noqa: E402
@@ -44,22 +44,21 @@ def analytic_grid(n: int, widen: bool):
                       "tube.flat_width_mm=100,105,110"])
 
 
-def evaluate_only(design, grid, reasons: str) -> tuple[float, float, float, int]:
-    """(set-up s, chunk evaluation s, valid fraction, scalar rule calls), writing nothing.
+def evaluate_only(design, grid, reasons: str) -> tuple[float, float, float]:
+    """(set-up s, chunk evaluation s, valid fraction), writing nothing.
 
-    Set-up is the once-per-sweep part: tracing the rules and evaluating the rules without a
-    vectorised twin on their dependency axes (one scalar call per distinct value combination).
+    Set-up is the once-per-sweep part (the rule masks' object); every rule evaluates on each
+    chunk's array-derived device (vinedesign.device.derive_arrays), so there are no scalar rule calls.
     """
     t0 = time.perf_counter()
-    masks = RuleMasks(grid, design.as_dict(), reasons=reasons)
+    masks = RuleMasks(grid, design, reasons=reasons)
     setup = time.perf_counter() - t0
-    calls = masks.scalar_evaluations
     t0 = time.perf_counter()
     valid = 0
     for start in range(0, grid.size, DEFAULT_CHUNK_ROWS):
         out = evaluate_chunk(grid, design, masks, start, min(grid.size, start + DEFAULT_CHUNK_ROWS))
         valid += int(out["valid"].sum())
-    return setup, time.perf_counter() - t0, valid / grid.size, calls
+    return setup, time.perf_counter() - t0, valid / grid.size
 
 
 def main() -> None:
@@ -74,10 +73,10 @@ def main() -> None:
     for widen, label in ((False, "mostly valid"), (True, "mostly invalid")):
         grid = analytic_grid(args.analytic_designs, widen)
         for reasons in (("full", "rules") if widen else ("full",)):
-            setup, seconds, frac, calls = evaluate_only(design, grid, reasons)
+            setup, seconds, frac = evaluate_only(design, grid, reasons)
             print(f"analytic, evaluate only, {label} ({frac:.0%} valid), reasons={reasons}: {grid.size:,} designs "
                   f"({' x '.join(map(str, grid.shape))}); chunks {seconds:.2f} s = {grid.size / seconds:,.0f} designs/s; "
-                  f"with the once-per-sweep rule set-up ({setup:.2f} s, {calls} scalar rule calls) "
+                  f"with the once-per-sweep set-up ({setup:.2f} s) "
                   f"{grid.size / (setup + seconds):,.0f} designs/s")
     grid = analytic_grid(args.csv_designs, False)
     with tempfile.TemporaryDirectory() as tmp:

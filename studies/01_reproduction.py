@@ -30,8 +30,8 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from vinedesign.design import load_design  # noqa: E402
-from vinedesign.model import bend_angle_deg, planar_turn_angle_deg, predict_design  # noqa: E402
+from vinedesign.device import derive, load_design, predict_design  # noqa: E402
+from vinedesign.model import bend_angle_deg, planar_turn_angle_deg  # noqa: E402
 from vinedesign.model.calibration import calibrate, read_measurements  # noqa: E402
 from vinedesign.model.turn import fold_for_bend_mm  # noqa: E402
 
@@ -147,7 +147,7 @@ def main(argv=None) -> int:
     args = ap.parse_args(argv)
     args.out.mkdir(parents=True, exist_ok=True)
     design = load_design(ROOT / "parts" / "two-tape-prototype.toml")
-    calibration = calibrate(read_measurements(SYNTHETIC), design)
+    calibration = calibrate(read_measurements(SYNTHETIC), design, derive(design).nominal_planar_turn_deg)
     rows = rows_of_the_study(design, calibration)
     with open(args.out / "reproduction.csv", "w", newline="", encoding="utf-8") as f:
         w = csv.DictWriter(f, fieldnames=["quantity", "paper_printed", "paper_recomputed", "model", "note"])

@@ -29,8 +29,8 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from vinedesign.design import load_design  # noqa: E402
-from vinedesign.model import OutOfReachError, inverse_design, predict_arrays  # noqa: E402
+from vinedesign.device import load_design, predict_arrays  # noqa: E402
+from vinedesign.model import OutOfReachError, inverse_design  # noqa: E402
 from vinedesign.model.checks import STATUS_NAMES  # noqa: E402
 from vinedesign.sweep import make_grid, run_sweep  # noqa: E402
 

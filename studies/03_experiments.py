@@ -2,7 +2,7 @@
 
 What it shows (``experiments.csv``, ``experiments_summary.csv``, ``experiments.png``):
 
-The turn model of :mod:`vinedesign.model.variability` (angle of turn k = nominal x factor -
+The turn model of :mod:`vinedesign.model.turns` (angle of turn k = nominal x factor -
 streak decrement x same-side streak + normal spread), calibrated on
 ``studies/data/synthetic-turns.csv`` (SYNTHETIC turns drawn from the paper's statistics; not
 measurements), is run many times over the paper's three groups:
@@ -30,15 +30,15 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from vinedesign.design import load_design  # noqa: E402
-from vinedesign.model import predict_design, sequence_turn_angles_deg  # noqa: E402
+from vinedesign.device import derive, load_design, predict_design  # noqa: E402
+from vinedesign.model.turns import sequence_turn_angles_deg  # noqa: E402
 from vinedesign.model.calibration import calibrate, read_measurements  # noqa: E402
 
 SYNTHETIC = ROOT / "studies" / "data" / "synthetic-turns.csv"
 GROUPS = {
-    "single": ["R"],
-    "same_side": ["R"] * 10,
-    "alternating": ["R", "L"] * 5,
+    "single": ["right"],
+    "same_side": ["right"] * 10,
+    "alternating": ["right", "left"] * 5,
 }
 #: What the paper reports per group (deg): mean and +/- (read as 1 sd); for the same-side group
 #: only its first turns, "20 to 23 deg", written as 21.5 +/- 1.5.
@@ -79,7 +79,7 @@ def main(argv=None) -> int:
     args.out.mkdir(parents=True, exist_ok=True)
     design = load_design(ROOT / "parts" / "two-tape-prototype.toml")
     measurements = read_measurements(SYNTHETIC)
-    calibration = calibrate(measurements, design)
+    calibration = calibrate(measurements, design, derive(design).nominal_planar_turn_deg)
     turn_model = predict_design(design, calibration)["turn_model"]
     sims = simulate(turn_model, runs, args.seed)
     measured = measured_groups(measurements)

@@ -14,8 +14,9 @@ What it shows (all under ``--out``):
   (``--small``: only there) and on the empty and clutter5 maps.
 
 The turn model is the reference design's, calibrated on the SYNTHETIC turns of
-``studies/data/synthetic-turns.csv``; the wrinkle spacing is the design's minimum spacing and the
-body width the inflated tube's diameter 2 L / pi. Run:
+``studies/data/synthetic-turns.csv``; the wrinkle spacing and the growth before the first and
+after the last wrinkle are the design's wrinkle cycle's, and the body width the inflated tube's
+diameter 2 L / pi. Run:
 ``python studies/04_planning.py --out out/04 [--small]``.
 """
 
@@ -23,7 +24,6 @@ from __future__ import annotations
 
 import argparse
 import csv
-import math
 import sys
 from pathlib import Path
 
@@ -32,11 +32,10 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from vinedesign.design import load_design  # noqa: E402
+from vinedesign.device import derive, load_design  # noqa: E402
 from vinedesign.errors import VineDesignError  # noqa: E402
-from vinedesign.model import predict_design  # noqa: E402
 from vinedesign.model.calibration import calibrate, read_measurements  # noqa: E402
-from vinedesign.plan import PlanProblem, Pose, TurnModel, load_map, plan  # noqa: E402
+from vinedesign.plan import PlanProblem, Pose, load_map, plan  # noqa: E402
 from vinedesign.plan.maps import shipped_maps  # noqa: E402
 from vinedesign.plan.simulate import closed_loop, monte_carlo  # noqa: E402
 
@@ -47,12 +46,18 @@ PLANNERS = ("paper", "optimal")
 
 
 def design_models(design, calibration):
-    """(deterministic turn model for planning, the same with its spread for execution, spacing mm, body width mm)."""
-    pred = predict_design(design, calibration)
-    tm = pred["turn_model"]
-    planning = TurnModel(abs(tm["nominal_deg"]), tm["factor"], tm["streak_decrement_deg"], 0.0)
-    robot = TurnModel(abs(tm["nominal_deg"]), tm["factor"], tm["streak_decrement_deg"], tm["spread_deg"])
-    return planning, robot, float(pred["min_wrinkle_spacing_mm"]), 2.0 * design.value("tube.flat_width_mm") / math.pi
+    """(deterministic turn model for planning, the same with its spread for execution, the query's
+    wrinkle-cycle and body values: spacing, first and last growth, body width, as PlanProblem keywords).
+
+    Everything comes from the design's device, as ``vinedesign plan`` takes it: the calibrated turn
+    model, the wrinkle cycle's advance as the spacing (:mod:`vinedesign.model.cycle`) and the
+    inflated diameter ``2 L / pi`` as the body width."""
+    dev = derive(design)
+    robot = dev.turn_model(calibration)
+    planning = robot.with_spread(0.0)
+    query = {"spacing_mm": dev.cycle.min_spacing_mm, "first_mm": dev.cycle.first_mm, "last_mm": dev.cycle.last_mm,
+             "body_width_mm": dev.body_width_mm}
+    return planning, robot, query
 
 
 def growth_time_s(design, length_mm: float, wrinkles: int) -> float:
@@ -101,8 +106,8 @@ def main(argv=None) -> int:
     args.out.mkdir(parents=True, exist_ok=True)
     runs = args.runs or (4 if args.small else 200)
     design = load_design(ROOT / "parts" / "two-tape-prototype.toml")
-    calibration = calibrate(read_measurements(SYNTHETIC), design)
-    planning, robot, spacing, width = design_models(design, calibration)
+    calibration = calibrate(read_measurements(SYNTHETIC), design, derive(design).nominal_planar_turn_deg)
+    planning, robot, query = design_models(design, calibration)
     maps = shipped_maps()
     names = ["empty", "clutter5"] if args.small else list(maps)
     goals = GOALS[1:3] if args.small else GOALS
@@ -112,7 +117,7 @@ def main(argv=None) -> int:
         wmap = load_map(maps[name])
         results = {}
         for goal in goals:
-            problem = PlanProblem(start=START, goal_xy=goal, turn_model=planning, spacing_mm=spacing, body_width_mm=width)
+            problem = PlanProblem(start=START, goal_xy=goal, turn_model=planning, **query)
             for planner in PLANNERS:
                 row = {"map": name, "goal_x_mm": goal[0], "goal_y_mm": goal[1], "planner": planner}
                 try:
@@ -139,7 +144,7 @@ def main(argv=None) -> int:
     for name in (["free space"] if args.small else ["free space", "empty", "clutter5"]):
         wmap = None if name == "free space" else load_map(maps[name])
         goal = GOALS[2]
-        problem = PlanProblem(start=START, goal_xy=goal, turn_model=planning, spacing_mm=spacing, body_width_mm=width)
+        problem = PlanProblem(start=START, goal_xy=goal, turn_model=planning, **query)
         path = plan(problem, wmap).path
         open_loop = monte_carlo(path, robot, goal, runs=runs, seed=1).errors_mm
         closed = np.array([closed_loop(problem, robot, seed=1 + k, wmap=wmap)[1] for k in range(runs)])

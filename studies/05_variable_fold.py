@@ -22,7 +22,6 @@ from __future__ import annotations
 
 import argparse
 import csv
-import math
 import sys
 from pathlib import Path
 
@@ -31,11 +30,11 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from vinedesign.design import load_design  # noqa: E402
+from vinedesign.device import derive, load_design  # noqa: E402
 from vinedesign.errors import VineDesignError  # noqa: E402
-from vinedesign.model import OutOfReachError, inverse_design, predict_design  # noqa: E402
+from vinedesign.model import OutOfReachError, inverse_design  # noqa: E402
 from vinedesign.model.calibration import calibrate, read_measurements  # noqa: E402
-from vinedesign.plan import PlanProblem, Pose, TurnModel, load_map, plan  # noqa: E402
+from vinedesign.plan import PlanProblem, Pose, load_map, plan  # noqa: E402
 from vinedesign.plan.maps import shipped_maps  # noqa: E402
 from vinedesign.plan.geometry import SIDE_SIGN  # noqa: E402
 
@@ -60,13 +59,12 @@ def main(argv=None) -> int:
     args.out.mkdir(parents=True, exist_ok=True)
     runs = args.runs or (100 if args.small else 2000)
     design = load_design(ROOT / "parts" / "two-tape-prototype.toml")
-    calibration = calibrate(read_measurements(SYNTHETIC), design)
-    pred = predict_design(design, calibration)
-    tm = pred["turn_model"]
-    planning = TurnModel(abs(tm["nominal_deg"]), tm["factor"], tm["streak_decrement_deg"], 0.0)
-    robot = TurnModel(abs(tm["nominal_deg"]), tm["factor"], tm["streak_decrement_deg"], tm["spread_deg"])
-    spacing = float(pred["min_wrinkle_spacing_mm"])
-    width = 2.0 * design.value("tube.flat_width_mm") / math.pi
+    calibration = calibrate(read_measurements(SYNTHETIC), design, derive(design).nominal_planar_turn_deg)
+    dev = derive(design)
+    robot = dev.turn_model(calibration)  # with its spread, for execution
+    planning = robot.with_spread(0.0)
+    # the wrinkle cycle's advance is the spacing; the body is the inflated diameter 2 L / pi
+    cycle, width = dev.cycle, dev.body_width_mm
     sets = dict(list(ANGLE_SETS.items())[:3]) if args.small else ANGLE_SETS
     op = design.section("operation")
     cycle_s = (op["compensate_ms"] + op["induce_ms"] + op["bond_ms"] + op["retract_ms"]) / 1000.0
@@ -93,7 +91,8 @@ def main(argv=None) -> int:
         for goal in goals:
             for name, extra in sets.items():
                 problem = PlanProblem(start=START, goal_xy=goal, turn_model=planning, angle_options_deg=extra,
-                                      spacing_mm=spacing, body_width_mm=width)
+                                      spacing_mm=cycle.min_spacing_mm, first_mm=cycle.first_mm,
+                                      last_mm=cycle.last_mm, body_width_mm=width)
                 row = {"set": name, "angles_deg": " ".join(f"{a:g}" for a in problem.nominal_angles_deg),
                        "place": place, "goal_x_mm": goal[0], "goal_y_mm": goal[1]}
                 try:

@@ -46,10 +46,32 @@ def fast(design_args):
                           "--set", "operation.induce_ms=30", "--set", "operation.bond_ms=30", "--set", "operation.retract_ms=30"]
 
 
+def device_of(design_args):
+    """The derived device of ``[DESIGN, --set k=v, ...]`` as the commands load it."""
+    from vinedesign.device import derive, load_design
+
+    path, rest = design_args[0], design_args[1:]
+    return derive(load_design(path, [rest[i + 1] for i in range(0, len(rest), 2) if rest[i] == "--set"]))
+
+
+def plan_doc(device, segments_mm, sides):
+    """A plan bound to the device's design and turn model, as `vinedesign plan --json` writes it:
+    its steps are the board program of the segments and feed exactly its length."""
+    return {"steps": device.cycle.program_steps(segments_mm, sides), "length_mm": float(sum(segments_mm)),
+            "turns": len(sides), "segments_mm": list(segments_mm), "design_hash": device.hash,
+            "turn_model": device.turn_model().as_dict(), "wrinkle_cycle": device.cycle.as_dict()}
+
+
 def test_config_push_status_run(tmp_path, board):
     plan = tmp_path / "plan.json"
-    plan.write_text(json.dumps({"steps": [{"op": "grow", "length_mm": 20.0}, {"op": "wrinkle", "side": "left"},
-                                          {"op": "grow", "length_mm": 20.0}], "length_mm": 40.0, "turns": 1}))
+    design_args = fast(["parts/two-tape-prototype.toml"])
+    dev = device_of(design_args)
+    # one left wrinkle, 20 mm of growth before it is made and 20 mm after its advance
+    segments = [dev.cycle.first_mm + 20.0, dev.cycle.last_mm + 20.0]
+    doc = plan_doc(dev, segments, ["left"])
+    assert doc["steps"] == [{"op": "grow", "length_mm": 20.0}, {"op": "wrinkle", "side": "left"},
+                            {"op": "grow", "length_mm": 20.0}]
+    plan.write_text(json.dumps(doc))
     out = tmp_path / "ctl"
     code, text = cli(["config"] + fast(["parts/two-tape-prototype.toml"]) + ["--plan", str(plan), "--out", str(out)])
     assert code == 0 and "controller.json" in text and "program.json" in text
@@ -64,9 +86,44 @@ def test_config_push_status_run(tmp_path, board):
     assert "wrinkle left" in text and "done: grown" in text and "1 wrinkles" in text
 
 
+def test_config_refuses_a_plan_for_another_design_unless_allowed(tmp_path, capsys):
+    from vinedesign.cli import main
+
+    design_args = fast(["parts/two-tape-prototype.toml"])
+    dev = device_of(design_args)
+    unbound = {"steps": [{"op": "grow", "length_mm": 20.0}, {"op": "wrinkle", "side": "left"},
+                         {"op": "grow", "length_mm": 20.0}], "length_mm": 40.0, "turns": 1}
+    other = plan_doc(device_of(design_args + ["--set", "wrinkle_inducer.rotation_deg=14"]), [100.0, 100.0], ["left"])
+    for name, doc in (("unbound", unbound), ("other", other)):
+        path = tmp_path / f"{name}.json"
+        path.write_text(json.dumps(doc))
+        out = tmp_path / f"ctl-{name}"
+        assert main(["config"] + design_args + ["--plan", str(path), "--out", str(out)]) == 2
+        err = capsys.readouterr().err
+        assert "made for another design or turn model" in err and "--allow-mismatch" in err, err
+        assert "Traceback" not in err and not out.exists()
+    # the plan made for this design passes; an unbound one only with --allow-mismatch, loudly
+    good = tmp_path / "good.json"
+    good.write_text(json.dumps(plan_doc(dev, [100.0, 100.0], ["left"])))
+    assert main(["config"] + design_args + ["--plan", str(good), "--out", str(tmp_path / "ctl-good")]) == 0
+    capsys.readouterr()
+    out = tmp_path / "ctl-allowed"
+    assert main(["config"] + design_args + ["--plan", str(tmp_path / "unbound.json"), "--out", str(out),
+                 "--allow-mismatch"]) == 0
+    assert "WARNING (--allow-mismatch)" in capsys.readouterr().err and (out / "program.json").exists()
+
+
 def test_drive_with_scripted_keys(tmp_path, board):
     out = tmp_path / "ctl"
     assert cli(["config"] + fast(["parts/two-tape-prototype.toml"]) + ["--out", str(out)])[0] == 0
+    # vinedesign's spacing is the cycle's advance, so a completed wrinkle never leaves the next one too
+    # soon; ask the board for 50 mm more than the advance so that the live spacing rule binds
+    from vinedesign.controller import config as C
+
+    cfg = json.loads((out / "controller.json").read_text())
+    assert cfg["turn"]["min_wrinkle_spacing_mm"] == pytest.approx(cfg["wrinkle_cycle"][4]["advance_mm"], abs=1e-6)
+    cfg["turn"]["min_wrinkle_spacing_mm"] = cfg["wrinkle_cycle"][4]["advance_mm"] + 50.0
+    (out / "controller.json").write_bytes(C.dump(cfg))
     assert cli(["push", str(out), "--port", board.address])[0] == 0
     keys = io.StringIO("g 100\nw 20\nr\nw 20\nl\ns\nq\n")
     code, text = cli(["drive", "--port", board.address], stdin=keys)

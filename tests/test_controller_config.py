@@ -11,7 +11,8 @@ import jsonschema
 import pytest
 
 from vinedesign.controller import config as C
-from vinedesign.design import load_design
+from vinedesign.device import load_design
+from vinedesign.device import derive, predict_design
 
 SCHEMAS = Path(__file__).resolve().parents[1] / "controller"
 
@@ -26,9 +27,28 @@ def cfg(design):
     return C.build_config(design)
 
 
+def plan_for(design, segments_mm, sides):
+    """A plan as `vinedesign plan --json` writes it for this design: bound to its hash and turn model,
+    its steps the board program of the body's segments (they feed exactly its length)."""
+    dev = derive(design)
+    return {"steps": dev.cycle.program_steps(segments_mm, sides), "length_mm": float(sum(segments_mm)),
+            "turns": len(sides), "segments_mm": list(segments_mm), "design_hash": dev.hash,
+            "turn_model": dev.turn_model().as_dict(), "wrinkle_cycle": dev.cycle.as_dict()}
+
+
+def spaced(cfg, extra_mm):
+    """The configuration with a minimum wrinkle spacing ``extra_mm`` longer than the cycle's advance.
+
+    The configurations vinedesign writes have spacing = advance (vinedesign.model.cycle: a completed
+    cycle leaves the tube ready for the next wrinkle), so the board's spacing rule can only bind on a
+    configuration that asks for more straight growth than the advance; this is one."""
+    c = copy.deepcopy(cfg)
+    c["turn"]["min_wrinkle_spacing_mm"] = c["wrinkle_cycle"][4]["advance_mm"] + extra_mm
+    return c
+
+
 def test_exported_documents_follow_the_json_schemas(tmp_path, design):
-    plan = {"steps": [{"op": "grow", "length_mm": 150.0}, {"op": "wrinkle", "side": "left"},
-                      {"op": "grow", "length_mm": 30.0}, {"op": "wrinkle", "side": "right"}], "length_mm": 180.0, "turns": 2}
+    plan = plan_for(design, [150.0, 150.0, 100.0], ["left", "right"])
     paths = C.export(tmp_path, design, plan, "plan.json")
     config = json.loads(paths["config"].read_text())
     program = json.loads(paths["program"].read_text())
@@ -64,9 +84,20 @@ def test_roller_feed_per_count_and_cycle(design, cfg):
     assert [s["state"] for s in cfg["wrinkle_cycle"]] == list(C.CYCLE_STATES)
     assert [s.get("duration_ms") for s in cfg["wrinkle_cycle"][:4]] == [op["compensate_ms"], op["induce_ms"],
                                                                         op["bond_ms"], op["retract_ms"]]
-    assert cfg["wrinkle_cycle"][4]["advance_mm"] == -design.value("wrinkle_inducer.pivot_y_mm")
+    # the advance is the wrinkle cycle's: max(-support pivot_y, fold_offset) + D, fold_offset =
+    # -(bonding pivot_y - bonding length cos(psi_pressed)), psi_pressed = asin(-bonding pivot_z / length)
+    # (118.217 mm for the reference; it was -pivot_y = 100 mm before the wrinkle cycle)
+    v = design.value
+    D = v("wrinkle_inducer.support_arm_length_mm") * math.sin(math.radians(v("wrinkle_inducer.rotation_deg"))) \
+        + v("tube.wall_thickness_mm")
+    psi = math.asin(-v("bonding_arm.pivot_z_mm") / v("bonding_arm.length_mm"))
+    offset = -(v("bonding_arm.pivot_y_mm") - v("bonding_arm.length_mm") * math.cos(psi))
+    advance = max(-v("wrinkle_inducer.pivot_y_mm"), offset) + D
+    assert cfg["wrinkle_cycle"][4]["advance_mm"] == pytest.approx(advance, abs=1e-6)
+    assert cfg["wrinkle_cycle"][4]["fold_offset_mm"] == pytest.approx(offset, abs=1e-6)
+    assert advance == pytest.approx(118.217, abs=1e-3)
     assert cfg["motion"]["growth_speed_mm_per_s"] == op["growth_speed_mm_per_s"]
-    pred = C.prediction(design)
+    pred = predict_design(design)
     assert cfg["turn"]["planar_turn_angle_deg"] == pred["planar_turn_angle_deg"]
     assert cfg["turn"]["min_wrinkle_spacing_mm"] == pred["min_wrinkle_spacing_mm"]
     assert 15.0 < pred["planar_turn_angle_deg"] < 30.0  # the paper's ~21 deg turns
@@ -75,10 +106,10 @@ def test_roller_feed_per_count_and_cycle(design, cfg):
 def test_config_takes_the_calibration_file_of_vinedesign_calibrate(tmp_path, design):
     """The file `vinedesign calibrate` writes sets the calibrated turn angle in controller.json."""
     from vinedesign.cli import main
-    from vinedesign.model import load_calibration, predict_design
+    from vinedesign.model import load_calibration
 
     cal_path = tmp_path / "cal.json"
-    assert main(["calibrate", "studies/data/synthetic-turns.csv", "--out", str(cal_path)]) == 0
+    assert main(["calibrate", "--measurements", "studies/data/synthetic-turns.csv", "--out", str(cal_path)]) == 0
     out = tmp_path / "cfg"
     assert main(["config", "parts/two-tape-prototype.toml", "--calibration", str(cal_path), "--out", str(out)]) == 0
     cfg = json.loads((out / "controller.json").read_text())
@@ -140,16 +171,24 @@ def test_what_would_break_on_the_board_is_refused(tmp_path, overrides, pins, wor
 
 
 def test_program_steps_shorter_than_the_spacing_are_refused(tmp_path, design, cfg):
-    spacing = cfg["turn"]["min_wrinkle_spacing_mm"]
-    advance = cfg["wrinkle_cycle"][4]["advance_mm"]
+    # spacing = advance in what vinedesign writes: two wrinkles back to back are a valid program
+    assert cfg["turn"]["min_wrinkle_spacing_mm"] == pytest.approx(cfg["wrinkle_cycle"][4]["advance_mm"], abs=1e-6)
+    back_to_back = {"steps": [{"op": "wrinkle", "side": "left"}, {"op": "wrinkle", "side": "left"}]}
+    C.validate(cfg, C.build_program(back_to_back, cfg))
+    # a configuration that asks for more spacing than the advance: the board's rule refuses the short grow
+    wide = spaced(cfg, 30.0)
+    spacing = wide["turn"]["min_wrinkle_spacing_mm"]
+    advance = wide["wrinkle_cycle"][4]["advance_mm"]
     short = spacing - advance - 1.0
     plan = {"steps": [{"op": "wrinkle", "side": "left"}, {"op": "grow", "length_mm": short},
                       {"op": "wrinkle", "side": "left"}]}
     with pytest.raises(C.ConfigError) as e:
-        C.export(tmp_path, design, plan)
+        C.validate(wide, C.build_program(plan, wide))
     assert "steps[2]" in str(e.value) and "min_wrinkle_spacing_mm" in str(e.value)
     plan["steps"][1]["length_mm"] = spacing - advance + 0.01
-    C.export(tmp_path, design, plan)
+    C.validate(wide, C.build_program(plan, wide))
+    # export writes a plan made for the design
+    C.export(tmp_path, design, plan_for(design, [100.0, 150.0, 60.0], ["left", "left"]))
     for bad, words in [({"steps": [{"op": "jump"}]}, "plan.steps[0].op"),
                        ({"steps": [{"op": "grow", "length_mm": -3}]}, "plan.steps[0].length_mm"),
                        ({"steps": [{"op": "wrinkle", "side": "up"}]}, "plan.steps[0].side"),

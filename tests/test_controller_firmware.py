@@ -18,7 +18,7 @@ from vinedesign.controller import config as C
 from vinedesign.controller import push as P
 from vinedesign.controller.link import ERRORS, DeviceError, Link, crc32, encode_frame
 from vinedesign.controller.sim import SimBoard, firmware_dir, micropython_command
-from vinedesign.design import load_design
+from vinedesign.device import load_design
 
 NO_LOAD_COUNTS_PER_S = 13906  # reference motor: 100 rpm x 28 counts x 298:1 / 60
 
@@ -44,6 +44,17 @@ def base_config(design):
     cfg["motion"]["feedforward_duty_pct"] = 80.0 / 97.6 * 100
     cfg["limits"]["link_timeout_ms"] = 600
     return cfg
+
+
+def spaced(cfg, extra_mm=25.0):
+    """The configuration with a minimum wrinkle spacing ``extra_mm`` longer than the cycle's advance.
+
+    vinedesign writes spacing = advance (vinedesign.model.cycle: a completed cycle leaves the tube
+    ready for the next wrinkle), so the board's spacing rule only binds on a configuration that asks
+    for more straight growth between wrinkles than the advance, like this one."""
+    c = copy.deepcopy(cfg)
+    c["turn"]["min_wrinkle_spacing_mm"] = c["wrinkle_cycle"][-1]["advance_mm"] + extra_mm
+    return c
 
 
 def other_config(cfg):
@@ -283,12 +294,18 @@ def test_invalid_values_are_refused_by_the_device(board, base_config):
             with pytest.raises(DeviceError) as e:
                 P.stage(lk, "config", C.dump(bad))
             assert e.value.code == 18 and words in e.value.msg, e.value.msg
-        short = program(base_config, [{"op": "wrinkle", "side": "left"}, {"op": "grow", "length_mm": 5.0},
-                                      {"op": "wrinkle", "side": "right"}])
+        assert lk.hello()["config_crc"] == crc32(C.dump(base_config))
+        # a program whose grow between two wrinkles is shorter than the spacing less the advance
+        wide = spaced(base_config)
+        P.push(lk, {"config": C.dump(wide)})
+        short = program(wide, [{"op": "wrinkle", "side": "left"}, {"op": "grow", "length_mm": 5.0},
+                               {"op": "wrinkle", "side": "right"}])
         lk.hello()
         with pytest.raises(DeviceError) as e:
             P.push(lk, {"program": C.dump(short)})
         assert e.value.code == 18 and "steps[2]" in e.value.msg and "min_wrinkle_spacing_mm" in e.value.msg
+        assert lk.hello()["config_crc"] == crc32(C.dump(wide))
+        P.push(lk, {"config": C.dump(base_config)})
         assert lk.hello()["config_crc"] == crc32(C.dump(base_config))
 
 
@@ -410,7 +427,14 @@ def live(lk: Link, cmd: str, args: dict, limit_s: float = 10.0) -> dict:
 def test_live_commands_follow_the_program_rules(board, base_config):
     with link(board) as lk:
         P.push(lk, {"config": C.dump(base_config)})
-        spacing = base_config["turn"]["min_wrinkle_spacing_mm"]
+        # vinedesign's spacing is the cycle's advance: a wrinkle right after a completed one is allowed
+        assert base_config["turn"]["min_wrinkle_spacing_mm"] == pytest.approx(
+            base_config["wrinkle_cycle"][-1]["advance_mm"], abs=1e-6)
+        assert live(lk, "wrinkle", {"side": "right"})["ev"] == "done"
+        assert live(lk, "wrinkle", {"side": "left"})["ev"] == "done"
+        wide = spaced(base_config, 25.0)
+        P.push(lk, {"config": C.dump(wide)})
+        spacing = wide["turn"]["min_wrinkle_spacing_mm"]
         assert live(lk, "grow", {"mm": spacing})["ev"] == "done"
         end = live(lk, "wrinkle", {"side": "right"})
         assert end["ev"] == "done" and end["wrinkles"] == 1
@@ -427,6 +451,7 @@ def test_live_commands_follow_the_program_rules(board, base_config):
         grown = live(lk, "grow", {"mm": 25.0})
         assert grown["ev"] == "done" and grown["grown_mm"] == pytest.approx(25.0, abs=0.3)
         assert live(lk, "wrinkle", {"side": "left"})["ev"] == "done"
+        P.push(lk, {"config": C.dump(base_config)})
 
 
 def test_stall_is_detected_when_the_motor_is_not_wired(tmp_path, base_config):

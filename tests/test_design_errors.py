@@ -3,7 +3,7 @@
 import pytest
 
 from vinedesign.cli import main
-from vinedesign.design import design_from_dict, load_design
+from vinedesign.device import design_from_dict, load_design
 from vinedesign.errors import DesignError
 
 

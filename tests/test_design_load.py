@@ -4,7 +4,8 @@ import tomllib
 
 import pytest
 
-from vinedesign.design import SECTIONS, all_keys, design_from_dict, load_design, parse_overrides
+from vinedesign.design import SECTIONS, all_keys, parse_overrides
+from vinedesign.device import design_from_dict, load_design
 from vinedesign.errors import DesignError
 
 

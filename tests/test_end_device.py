@@ -7,14 +7,14 @@ import math
 import numpy as np
 import pytest
 
-from vinedesign.assembly import STATES, assemble, check_assembly, layout, state
+from vinedesign.assembly import STATES, assemble, check_assembly, state
 from vinedesign.assembly.check import measure_tip_lift_mm
 from vinedesign.build import assembly_files, build_parts, write_build
 from vinedesign.cli import main
+from vinedesign.device import derive
 from vinedesign.kernel import signed_area
 from vinedesign.model.fold import support_arm_tip_lift_mm
 from vinedesign.parts.frame import servo_pocket_bounds
-from vinedesign.parts.support_arm import support_arm_dims
 
 
 @pytest.fixture(scope="module")
@@ -68,7 +68,7 @@ def test_the_expected_contacts_and_nothing_else(report):
 
 
 def test_servo_bodies_fit_their_pockets_with_the_clearance(reference, asm, report):
-    lay = layout(reference)
+    lay = derive(reference).layout
     frame = asm.instance("frame").posed(state("standby"))
     c = reference.print_fit.clearance_mm
     s = reference.servo
@@ -89,7 +89,7 @@ def test_servo_bodies_fit_their_pockets_with_the_clearance(reference, asm, repor
 
 
 def test_bearing_seats_lie_on_the_roller_axes(reference, asm):
-    lay = layout(reference)
+    lay = derive(reference).layout
     frame = asm.instance("frame").posed(state("standby"))
     c = reference.print_fit.clearance_mm
     seat_x = lay.right_cheek_inner_x_mm + reference.frame.bearing_width_mm / 2
@@ -110,7 +110,7 @@ def test_bearing_seats_lie_on_the_roller_axes(reference, asm):
 
 
 def test_arm_pivots_are_coaxial_with_their_frame_bores(reference, asm):
-    lay = layout(reference)
+    lay = derive(reference).layout
     frame = asm.instance("frame").posed(state("standby"))
     left_x = lay.left_cheek_inner_x_mm - lay.cheek_thickness_mm / 2
     right_x = lay.right_cheek_inner_x_mm + lay.cheek_thickness_mm / 2
@@ -125,7 +125,7 @@ def test_arm_pivots_are_coaxial_with_their_frame_bores(reference, asm):
 
 
 def test_support_and_bonding_arms_turn_opposite_ways_and_both_press(reference, asm):
-    lay = layout(reference)
+    lay = derive(reference).layout
     strokes = np.linspace(0, 1, 11)
     support = np.array([lay.support_arm_angle_deg(s) for s in strokes])
     bonding = np.array([lay.bonding_arm_angle_deg(s) for s in strokes])
@@ -136,10 +136,8 @@ def test_support_and_bonding_arms_turn_opposite_ways_and_both_press(reference, a
     # equal cranks: the bonding arm turns about as far as the support arms (exactly so for small angles)
     assert lay.bonding_stroke_deg == pytest.approx(reference.wrinkle_inducer.rotation_deg, rel=0.05)
     # measured on the posed meshes: the support tips rise and the bonding pad rises to the nip plane
-    from vinedesign.parts.bonding_arm import bonding_arm_dims
-
     arm = asm.instance("bonding_arm_left")
-    hub = bonding_arm_dims(reference).hub_radius_mm
+    hub = derive(reference).bonding_arm.hub_radius_mm
     pad_top = []
     for s in strokes:
         st = type(STATES[0])("probe", float(s), False, False, "")
@@ -157,9 +155,9 @@ def test_tip_lift_on_the_mesh_matches_the_model(reference):
                                    "wrinkle_inducer.pivot_z_mm": pz, "wrinkle_inducer.rest_angle_deg": rest,
                                    "wrinkle_inducer.pivot_y_mm": -length - 35})
         asm = assemble(d)
-        lay = layout(d)
+        lay = derive(d).layout
         arm = asm.instance("support_arm_right").posed(state("induced_right"))
-        measured = measure_tip_lift_mm(arm, lay.support_pivot, support_arm_dims(d).hub_radius_mm)
+        measured = measure_tip_lift_mm(arm, lay.support_pivot, derive(d).support_arm.hub_radius_mm)
         model = float(support_arm_tip_lift_mm(length, pz, rest, rot))
         assert abs(measured - model) < 0.1, (length, rot, pz, rest, measured, model)
 
@@ -207,7 +205,7 @@ def test_build_writes_the_assembly_and_its_picture(reference, tmp_path):
     # the placed frame in the 3MF sits where the layout says
     frame_geom = scene.geometry[scene.graph["frame"][1]]
     lo, hi = frame_geom.bounds
-    lay = layout(reference)
+    lay = derive(reference).layout
     assert lo[0] == pytest.approx(lay.left_cheek_outer_x_mm, abs=1e-3)
     assert hi[0] == pytest.approx(lay.right_cheek_outer_x_mm, abs=1e-3)
     assert math.isfinite(lay.bonding_crank_mm)

@@ -7,7 +7,9 @@ import pytest
 
 from vinedesign.errors import InputError
 from vinedesign.model import calibration as cal
-from vinedesign.model import predict_design, same_side_streaks, sequence_turn_angles_deg
+from vinedesign.device import derive, predict_design
+from vinedesign.model import same_side_streaks
+from vinedesign.model.turns import sequence_turn_angles_deg
 from vinedesign.model.calibration import MeasurementError, parse_measurements
 
 TRUE = {"factor": 0.96, "streak_decrement_deg": 0.35, "spread_deg": 1.4}
@@ -90,7 +92,7 @@ def test_too_few_turns():
 def test_shipped_synthetic_file_calibrates_the_reference(reference, reference_path):
     m = cal.read_measurements(reference_path.parents[1] / "studies" / "data" / "synthetic-turns.csv")
     assert len(m) == 100 and m.n_sequences == 28
-    c = cal.calibrate(m, reference)
+    c = cal.calibrate(m, reference, derive(reference).nominal_planar_turn_deg)
     # drawn around 21.5 deg from a nominal of 22.08 deg, losing 0.3 deg per same-side turn
     assert c.factor == pytest.approx(21.5 / 22.08, abs=3 * c.factor_std)
     assert c.streak_decrement_deg == pytest.approx(0.3, abs=3 * c.streak_decrement_std_deg)
@@ -103,7 +105,7 @@ def test_measured_fold_sets_that_turns_nominal(reference):
     text = "sequence_id,turn_index,side,planar_angle_deg,fold_length_mm\n" + "".join(
         f"s{i},1,R,{20.0 + 0.1 * i},{17.0 + 0.1 * i}\n" for i in range(5))
     m = parse_measurements(text)
-    c = cal.calibrate(m, reference)
+    c = cal.calibrate(m, reference, derive(reference).nominal_planar_turn_deg)
     nominal = np.degrees((17.0 + 0.1 * np.arange(5)) * np.pi / 105.0) * np.cos(np.pi / 4)
     y = 20.0 + 0.1 * np.arange(5)
     assert c.factor == pytest.approx(float(nominal @ y / (nominal @ nominal)))
@@ -163,7 +165,7 @@ def test_bad_measurement_files_name_the_row_and_column(text, problems):
 def test_measurements_parse_comments_sides_and_order():
     m = parse_measurements("# SYNTHETIC\n" + HEADER + "b,2,left,19\nb,1,L,20\n\na,0,right,21\na,1,r,22\n")
     assert m.sequence_id == ("b", "b", "a", "a")
-    assert m.side == ("L", "L", "R", "R")
+    assert m.side == ("left", "left", "right", "right")  # parse_side spells sides "left"/"right" inside the tool
     assert m.streak.tolist() == [0, 1, 0, 1]
     assert m.planar_angle_deg.tolist() == [20, 19, 21, 22]
     assert m.line.tolist() == [4, 3, 6, 7]

@@ -8,7 +8,10 @@ import pytest
 
 from vinedesign.cli import main
 from vinedesign.errors import DesignError, InputError
-from vinedesign.model import PREDICTION_KEYS, checks, predict_arrays, predict_design
+from vinedesign.device import PREDICTION_KEYS, predict_arrays, predict_design
+from vinedesign.model import checks
+from vinedesign.model.cycle import advance_mm
+from vinedesign.model.fold import support_arm_max_tip_y_mm
 
 
 def test_seal_check_exact_numbers_and_grades():
@@ -43,14 +46,25 @@ def test_torque_check_exact_numbers_and_grades():
     assert checks.status_name(too_fast["status"]) == "fail"
 
 
+def spacing(pivot_y, arm, rest, rot, fold, flat_width, fold_offset=0.0):
+    """The spacing check as the device computes it: the min spacing is the wrinkle cycle's
+    advance max(-pivot_y, fold_offset) + D, the tip's highest y from the arm's stroke."""
+    return checks.spacing_check(advance_mm(pivot_y, fold_offset, fold), -pivot_y,
+                                support_arm_max_tip_y_mm(arm, pivot_y, rest, rot), flat_width)
+
+
 def test_spacing_check():
-    c = checks.spacing_check(-80.0, 70.0, 0.0, 15.0, 18.2, 105.0)
-    assert c["min_wrinkle_spacing_mm"] == pytest.approx(98.2)
+    c = spacing(-80.0, 70.0, 0.0, 15.0, 18.2, 105.0)
+    assert c["min_wrinkle_spacing_mm"] == pytest.approx(98.2)   # -pivot_y + D
+    assert c["lifted_span_mm"] == pytest.approx(80.0)
     assert c["tube_diameter_mm"] == pytest.approx(210.0 / math.pi)
     assert checks.status_name(c["status"]) == "pass"
-    short = checks.spacing_check(-40.0, 30.0, 0.0, 30.0, 15.1, 105.0)   # 55.1 mm < 66.8 mm
+    # a fold bonded further upstream than the pivot: the advance is fold_offset + D
+    assert spacing(-80.0, 70.0, 0.0, 15.0, 18.2, 105.0, fold_offset=100.0)["min_wrinkle_spacing_mm"] == \
+        pytest.approx(118.2)
+    short = spacing(-40.0, 30.0, 0.0, 30.0, 15.1, 105.0)   # 55.1 mm < 66.8 mm
     assert checks.status_name(short["status"]) == "warn"
-    into_nip = checks.spacing_check(-60.0, 70.0, 0.0, 15.0, 18.2, 105.0)
+    into_nip = spacing(-60.0, 70.0, 0.0, 15.0, 18.2, 105.0)
     assert checks.status_name(into_nip["status"]) == "fail"
 
 
@@ -158,7 +172,8 @@ def test_predict_text_with_set_and_target(capsys, reference_path):
 def test_calibrate_then_predict(capsys, tmp_path, reference_path):
     csv_path = reference_path.parents[1] / "studies" / "data" / "synthetic-turns.csv"
     out_path = tmp_path / "cal.json"
-    code, out, err = run(capsys, "calibrate", str(csv_path), "--design", str(reference_path), "--out", str(out_path))
+    code, out, err = run(capsys, "calibrate", str(reference_path), "--measurements", str(csv_path),
+                           "--out", str(out_path))
     assert code == 0, err
     assert "factor" in out and out_path.exists()
     code, out, _ = run(capsys, "predict", str(reference_path), "--calibration", str(out_path), "--json")
@@ -172,7 +187,7 @@ def test_calibrate_then_predict(capsys, tmp_path, reference_path):
     (["predict", "--target-planar-turn-deg", "75"], "out of reach"),
     (["predict", "--calibration", "nowhere.json"], "does not exist"),
     (["predict", "--set", "wrinkle_inducer.rotation_deg=120"], "wrinkle_inducer.rotation_deg"),
-    (["calibrate", "nowhere.csv"], "does not exist"),
+    (["calibrate", "--measurements", "nowhere.csv"], "does not exist"),
 ])
 def test_command_errors_exit_2_without_traceback(capsys, monkeypatch, reference_path, argv, words):
     monkeypatch.chdir(reference_path.parents[1])
@@ -183,6 +198,6 @@ def test_command_errors_exit_2_without_traceback(capsys, monkeypatch, reference_
 def test_calibrate_bad_file_names_line_and_column(capsys, tmp_path):
     bad = tmp_path / "m.csv"
     bad.write_text("sequence_id,turn_index,side,planar_angle_deg\na,1,R,20\na,2,Q,x\n")
-    code, _, err = run(capsys, "calibrate", str(bad))
+    code, _, err = run(capsys, "calibrate", "--measurements", str(bad))
     assert code == 2
     assert "line 3, column side = 'Q'" in err and "line 3, column planar_angle_deg = 'x'" in err

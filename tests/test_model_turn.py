@@ -7,7 +7,8 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from vinedesign.model import inverse, predict_design, turn
+from vinedesign.device import predict_design
+from vinedesign.model import inverse, turn
 from vinedesign.model.inverse import OutOfReachError, inverse_design
 
 

@@ -1,19 +1,14 @@
 """`vinedesign plan`: program output, JSON keys, plot, and a table of bad inputs with their messages."""
 
-import argparse
 import json
 
 import pytest
 
-from vinedesign.commands import plan as command
+from vinedesign.cli import main
 
 
 def run_plan(argv, capsys):
-    parser = argparse.ArgumentParser(prog="vinedesign")
-    sub = parser.add_subparsers(dest="command")
-    command.add_parser(sub)
-    args = parser.parse_args(["plan", *argv])
-    code = args.func(args)
+    code = main(["plan", *argv])
     out = capsys.readouterr()
     return code, out.out, out.err
 
@@ -23,8 +18,12 @@ def test_json_program(capsys):
     assert code == 0, err
     data = json.loads(out)
     assert {"steps", "length_mm", "turns", "centreline", "min_clearance_mm"} <= set(data)
+    # the steps are the board program: grows net of each wrinkle's advance, so the grows plus one
+    # advance per wrinkle feed exactly the plan's length
     grown = sum(s["length_mm"] for s in data["steps"] if s["op"] == "grow")
-    assert grown == pytest.approx(data["length_mm"], abs=0.01)
+    advance = data["wrinkle_cycle"]["advance_mm"]
+    assert grown + data["turns"] * advance == pytest.approx(data["length_mm"], abs=0.01)
+    assert sum(data["segments_mm"]) == pytest.approx(data["length_mm"], abs=0.01)
     assert sum(s["op"] == "wrinkle" for s in data["steps"]) == data["turns"]
     assert all(s["side"] in ("left", "right") for s in data["steps"] if s["op"] == "wrinkle")
     assert data["centreline"][-1] == pytest.approx([1500.0, 800.0], abs=1e-3)
@@ -52,7 +51,9 @@ def test_text_and_plot_with_map(tmp_path, capsys):
     (["--start", "0,0,0", "--goal", "1000,0", "--map", "/nonexistent.geojson"], 2, ["--map", "cannot read"]),
     (["--start", "0,0,0", "--goal", "1500,800,10", "--heading-tolerance", "0.5"], 1, ["heading_unreachable", "nearest reachable"]),
     (["--start", "0,0,0", "--goal", "100,800", "--max-turns", "2"], 1, ["turn_limit", "limit is 2"]),
-    (["--start", "0,0,0", "--goal", "1000,0", "--calibration", "c.json"], 2, ["--calibration", "needs --design"]),
+    # the design is given like every command's, so --calibration no longer needs --design; a missing file is named
+    (["--start", "0,0,0", "--goal", "1000,0", "--calibration", "c.json"], 2, ["c.json", "does not exist"]),
+    (["--start", "0,0,0", "--goal", "1000,0", "--streak-decrement", "0.3"], 2, ["--streak-decrement", "only with --alpha"]),
 ])
 def test_bad_inputs(argv, code, words, capsys):
     got, out, err = run_plan(argv, capsys)
@@ -75,3 +76,21 @@ def test_goal_inside_obstacle_and_malformed_map(tmp_path, capsys):
          "geometry": {"type": "Polygon", "coordinates": [[[900, -100], [1100, -100], [1100, 100], [900, 100], [900, -100]]]}}]}))
     code, _, err = run_plan(["--start", "0,0,0", "--goal", "1000,0", "--map", str(good)], capsys)
     assert code == 2 and "goal" in err and "inside obstacle 0" in err
+
+
+def test_alpha_conflicts_with_a_calibration(tmp_path, capsys, reference_path):
+    cal = tmp_path / "cal.json"
+    csv_path = reference_path.parents[1] / "studies" / "data" / "synthetic-turns.csv"
+    assert main(["calibrate", str(reference_path), "--measurements", str(csv_path), "--out", str(cal)]) == 0
+    capsys.readouterr()
+    code, _, err = run_plan([str(reference_path), "--start", "0,0,0", "--goal", "1000,0", "--alpha", "21.44",
+                             "--calibration", str(cal)], capsys)
+    assert code == 2 and "--alpha" in err and "conflicts with --calibration" in err and "Traceback" not in err
+
+
+def test_negative_coordinates(capsys):
+    code, out, err = run_plan(["--start", "-100,0,90", "--goal", "-100,1200", "--json"], capsys)
+    assert code == 0, err
+    data = json.loads(out)
+    assert data["centreline"][0] == pytest.approx([-100.0, 0.0], abs=1e-6)
+    assert data["centreline"][-1] == pytest.approx([-100.0, 1200.0], abs=1e-3)

@@ -10,7 +10,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from vinedesign.build import build_parts
-from vinedesign.design import design_from_dict
+from vinedesign.device import design_from_dict
 from vinedesign.errors import DesignError
 
 from conftest import REFERENCE

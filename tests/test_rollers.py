@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 
 from vinedesign.build import build_parts, check_printable, manifest, write_build
+from vinedesign.device import derive
 from vinedesign.errors import GeometryError
 from vinedesign.kernel import Kernel, circumscribed_radius, segments_for, signed_area, to_trimesh
 from vinedesign.parts import PARTS, PartSpec, gear, mould, roller, sleeve
@@ -50,7 +51,7 @@ def _bore_area(diameter: float, e: float) -> float:
 
 
 def test_idler_volume_genus_and_bounds(reference, built):
-    d, e = roller.roller_dims(reference), reference.print_fit.chord_error_mm
+    d, e = derive(reference).roller, reference.print_fit.chord_error_mm
     solid = built[roller.IDLER].solid
     expected = _body_volume(d, e) - _bore_area(d.shaft_bore_diameter_mm, e) * d.total_length_mm
     assert solid.volume == pytest.approx(expected, rel=1e-6)
@@ -61,7 +62,7 @@ def test_idler_volume_genus_and_bounds(reference, built):
 
 
 def test_driven_roller_has_two_blind_bores(reference, built):
-    d, e = roller.roller_dims(reference), reference.print_fit.chord_error_mm
+    d, e = derive(reference).roller, reference.print_fit.chord_error_mm
     solid = built[roller.DRIVEN].solid
     assert solid.genus == 0
     # the D-bore, measured on a cross-section inside it
@@ -86,7 +87,7 @@ def test_driven_roller_has_two_blind_bores(reference, built):
 
 
 def test_roller_frames_follow_the_dims(reference):
-    d = roller.roller_dims(reference)
+    d = derive(reference).roller
     f = d.frames()
     assert f["gear_seat"][2, 3] == pytest.approx(d.body_length_mm)
     assert np.allclose(f["shaft_axis"], np.eye(4))
@@ -94,7 +95,7 @@ def test_roller_frames_follow_the_dims(reference):
 
 # -- side gears -----------------------------------------------------------------------------
 def test_gear_sizes(reference):
-    g = gear.gear_dims(reference)
+    g = derive(reference).gear
     assert g.pitch_radius_mm == pytest.approx(37.5 / 2)
     assert 2 * g.pitch_radius_mm == pytest.approx(reference.rollers.centre_distance_mm)
     assert g.base_radius_mm == pytest.approx(18.75 * math.cos(math.radians(20)))
@@ -103,7 +104,7 @@ def test_gear_sizes(reference):
 
 
 def test_gear_outline_has_the_teeth_and_radii(reference):
-    g = gear.gear_dims(reference)
+    g = derive(reference).gear
     pts = gear.gear_outline(g, 0.05)
     rho = np.hypot(pts[:, 0], pts[:, 1])
     assert rho.max() == pytest.approx(g.tip_radius_mm, abs=1e-9)
@@ -117,7 +118,7 @@ def test_gear_outline_has_the_teeth_and_radii(reference):
 
 def test_gear_flanks_lie_on_the_base_circle_involute(reference):
     """Every flank vertex above the base circle equals the involute built from its parametric form."""
-    g = gear.gear_dims(reference)
+    g = derive(reference).gear
     pts = gear.gear_outline(g, 0.05)
     rb = g.base_radius_mm
     rho = np.hypot(pts[:, 0], pts[:, 1])
@@ -142,14 +143,14 @@ def test_gear_flanks_lie_on_the_base_circle_involute(reference):
 
 
 def test_tooth_thickness_at_pitch_circle_includes_backlash(reference):
-    g = gear.gear_dims(reference)
+    g = derive(reference).gear
     psi = float(g.half_thickness_angle(g.pitch_radius_mm))
     thickness = 2 * psi * g.pitch_radius_mm
     assert thickness == pytest.approx(math.pi * 1.5 / 2 - reference.print_fit.clearance_mm / 2)
 
 
 def test_gear_pair_meshes_at_the_centre_distance_with_backlash(reference, built):
-    g = gear.gear_dims(reference)
+    g = derive(reference).gear
     a = built[gear.PART].solid
     z = g.teeth
     pitch = 360.0 / z
@@ -175,7 +176,7 @@ def test_gear_bore_fits_the_hub_with_clearance(reference, built):
 
 # -- sleeve and mould -----------------------------------------------------------------------
 def test_sleeve_volume_closed_form(reference, built):
-    s, e = sleeve.sleeve_dims(reference), reference.print_fit.chord_error_mm
+    s, e = derive(reference).sleeve, reference.print_fit.chord_error_mm
     ro, ri = s.outer_diameter_mm / 2, s.inner_diameter_mm / 2
     expected = (ngon_area(ro, segments_for(ro, e)) - ngon_area(ri, segments_for(ri, e))) * s.length_mm
     solid = built[sleeve.PART].solid
@@ -187,7 +188,7 @@ def test_sleeve_volume_closed_form(reference, built):
 
 
 def test_mould_cavity_is_the_sleeve(reference, built):
-    d = mould.mould_dims(reference)
+    d = derive(reference).mould
     e = reference.print_fit.chord_error_mm
     cup = built[mould.CUP].solid
     envelope = ngon_area(d.cup_radius_mm, segments_for(d.cup_radius_mm, e)) * d.cup_height_mm
@@ -197,7 +198,7 @@ def test_mould_cavity_is_the_sleeve(reference, built):
 
 
 def test_mould_lid_fits_over_the_cup(reference, built):
-    d = mould.mould_dims(reference)
+    d = derive(reference).mould
     lid = built[mould.LID].solid
     assert lid.genus == 2  # pour and vent holes
     skirt_hole = [p for p in lid.slice_z(d.wall_mm + 1.0) if signed_area(p) < 0][0]

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 from conftest import ROOT
 
-from vinedesign.model import predict_arrays, predict_design
+from vinedesign.device import derive, predict_arrays, predict_design
 from vinedesign.model.calibration import calibrate, read_measurements
 from vinedesign.model.checks import STATUS_NAMES
 
@@ -44,7 +44,7 @@ def assert_png(path):
 
 @pytest.fixture(scope="module")
 def calibration(reference):
-    return calibrate(read_measurements(SYNTHETIC), reference)
+    return calibrate(read_measurements(SYNTHETIC), reference, derive(reference).nominal_planar_turn_deg)
 
 
 def test_01_reproduction(tmp_path, reference, calibration):

@@ -10,15 +10,14 @@ import pytest
 from conftest import REFERENCE
 
 from vinedesign.cli import main
-from vinedesign.design import load_design
-from vinedesign.design.rules import check_rules
+from vinedesign.device import load_design
 from vinedesign.errors import DesignError, InputError
-from vinedesign.model import predict_design
+from vinedesign.device import predict_design
 from vinedesign.model.calibration import fit_turn_model
 from vinedesign.sweep import make_grid, parse_vary, run_sweep
 from vinedesign.sweep.evaluate import PREDICTION_COLUMNS, check_columns
 from vinedesign.sweep.grid import MAX_DESIGNS
-from vinedesign.sweep.validity import REASON_SEPARATOR, with_row
+from vinedesign.sweep.validity import REASON_SEPARATOR
 
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
 
@@ -141,15 +140,15 @@ def test_invalid_rows_are_recorded_with_the_loaders_reasons(two_key_sweep):
     assert len(invalid) >= 10  # rotation 0 and 95 (range) and the long arms (fold rules)
     for i, row in invalid:
         values = grid.row_values(i)
-        with pytest.raises(DesignError):
+        with pytest.raises(DesignError) as loader:
             base.with_values(values)
         assert row["feasible"] == "false" and row["reason"]
         if values["wrinkle_inducer.rotation_deg"] in (0.0, 95.0):
             assert row["reason"].startswith("wrinkle_inducer.rotation_deg = ")
             assert "out of range" in row["reason"]
         else:
-            problems = check_rules(with_row(base.as_dict(), values))
-            assert row["reason"] == REASON_SEPARATOR.join(str(p) for p in problems)
+            # the loader's cross-field problems, word for word (the rules run on the derived device)
+            assert row["reason"] == REASON_SEPARATOR.join(str(p) for p in loader.value.problems)
         # the numbers are still the model's (computed for every row)
         assert row["fold_length_mm"] != ""
 

@@ -10,7 +10,7 @@ import pytest
 from conftest import REFERENCE
 
 from vinedesign.cli import main
-from vinedesign.design import load_design
+from vinedesign.device import load_design
 from vinedesign.sweep import make_grid, run_sweep
 
 #: Coarse facets (the rules allow up to a quarter of the motor shaft radius): a build in about 0.5 s.
