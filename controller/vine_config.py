@@ -203,7 +203,9 @@ def check_program(doc, applied):
 
     Returns the steps as ``[("grow", counts) | ("wrinkle", "left"|"right"), ...]``. The feed
     between two wrinkles (the first one's advance plus the grow steps between them) must be
-    at least the configuration's minimum wrinkle spacing.
+    at least the configuration's minimum wrinkle spacing. The feed before the program's first
+    wrinkle depends on the tube as the program finds it: ``spacing_shortfall`` checks it when
+    the program is run.
     """
     _schema(doc, PROGRAM_SCHEMA, PROGRAM_SCHEMA_VERSION, "program")
     if applied is None:
@@ -246,3 +248,54 @@ def check_program(doc, applied):
         _bad("steps", "%g mm in total" % total, "longer than limits.max_program_length_mm",
              "<= %g mm" % applied["max_program_length_mm"])
     return out
+
+
+def spacing_shortfall(steps, since_mm, applied):
+    """Whether a program started now keeps the wrinkle spacing at its first wrinkle.
+
+    ``since_mm`` is the tube fed since the last wrinkle, whatever fed it (live grow, a program,
+    a cycle's advance), or None when no wrinkle was made since boot. Returns None when the
+    first wrinkle is far enough (or there is none, or ``since_mm`` is None), else
+    ``(step_index, fed_mm, short_mm)``: the feed that will precede it and how much is missing.
+    """
+    if since_mm is None:
+        return None
+    mpc = applied["mm_per_count"]
+    spacing = applied["min_wrinkle_spacing_mm"]
+    fed = since_mm
+    for i, st in enumerate(steps):
+        if st[0] == "grow":
+            fed += st[1] * mpc
+        elif fed < spacing - mpc:  # within one count, as the runtime check
+            return i, fed, spacing - fed
+        else:
+            return None
+    return None
+
+
+def _text(v):
+    return v[:80] if isinstance(v, str) else None
+
+
+def _number(v):
+    return v if not isinstance(v, bool) and isinstance(v, (int, float)) else None
+
+
+def program_info(doc, steps, applied):
+    """What the board tells about a program: its provenance (design hash, plan hash and file,
+    the plan's length and turns, as written by ``vinedesign config``) and what it will feed by
+    the board's own count (grow steps plus one advance per wrinkle, mm)."""
+    prov = doc.get("provenance") if isinstance(doc, dict) else None
+    prov = prov if isinstance(prov, dict) else {}
+    wrinkles = 0
+    counts = 0
+    for op, arg in steps:
+        if op == "grow":
+            counts += arg
+        else:
+            wrinkles += 1
+    counts += wrinkles * applied["cycle"][-1][2]
+    return {"design_hash": _text(prov.get("design_hash")), "plan_hash": _text(prov.get("plan_hash")),
+            "plan_source": _text(prov.get("plan_source")), "length_mm": _number(doc.get("length_mm")),
+            "turns": _number(doc.get("turns")), "steps": len(steps), "wrinkles": wrinkles,
+            "feed_mm": counts * applied["mm_per_count"]}

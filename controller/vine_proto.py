@@ -14,7 +14,7 @@ Printable ASCII keeps 0x03 (Ctrl-C) off the USB serial, so mpremote can still br
 import binascii
 import json
 
-PROTOCOL_VERSION = 1
+PROTOCOL_VERSION = 2  # 2: per-client sessions (``c``), the writer's lock, one commit of the pair
 MAX_LINE = 1024  # bytes per frame, newline excluded
 
 # Numbered errors: code -> (name, meaning). The host ships the same table with advice.
@@ -49,6 +49,7 @@ ERRORS = {
     28: ("E_INTERNAL", "internal firmware error"),
     29: ("E_SPACING", "wrinkle closer to the previous one than the minimum spacing"),
     30: ("E_RANGE", "live command outside the configured limits"),
+    31: ("E_LOCKED", "another client holds the board"),
 }
 
 

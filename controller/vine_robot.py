@@ -33,7 +33,9 @@ class Robot:
         self.count = 0  # encoder counts since boot
         self._ab = 0
         self.job = None
-        self.since_wrinkle_mm = None  # feed since the last wrinkle; None = unknown (boot)
+        # Encoder count at the last wrinkle (when its bond ended and its advance began); None
+        # until the first wrinkle after boot. Feed since then is counted, whatever made it.
+        self.wrinkle_count = None
         self.last_fault = None
         self.duty_pct = 0.0
 
@@ -95,6 +97,12 @@ class Robot:
         if self.cfg is not None:
             for name, pwm in self.servos.items():
                 pwm.duty_ns(self.cfg["servo_duty_ns"][name]["safe"])
+
+    def since_wrinkle_mm(self):
+        """Tube fed since the last wrinkle (mm, from the encoder), or None before the first one."""
+        if self.wrinkle_count is None or self.cfg is None:
+            return None
+        return (self.count - self.wrinkle_count) * self.cfg["mm_per_count"]
 
     # -- jobs --------------------------------------------------------------------------
     def busy(self):
@@ -166,10 +174,11 @@ class Robot:
             self._move(now, arg)
         else:
             spacing = self.cfg["min_wrinkle_spacing_mm"]
+            since = self.since_wrinkle_mm()
             # Within one encoder count: a grow of exactly the spacing may round half a count down.
-            if self.since_wrinkle_mm is not None and self.since_wrinkle_mm < spacing - self.cfg["mm_per_count"]:
-                self.fault(29, "%.1f mm fed since the last wrinkle, turn.min_wrinkle_spacing_mm = %g"
-                           % (self.since_wrinkle_mm, spacing))
+            if since is not None and since < spacing - self.cfg["mm_per_count"]:
+                self.fault(29, "%.1f mm fed since the last wrinkle, turn.min_wrinkle_spacing_mm = %g; grow at least %.1f mm more"
+                           % (since, spacing, spacing - since))
                 return
             j["phase"] = -1
             self._phase(now)
@@ -179,12 +188,12 @@ class Robot:
         j["phase"] += 1
         if j["phase"] >= len(self.cfg["cycle"]):
             j["wrinkles"] += 1
-            self.since_wrinkle_mm = (self.count - j["move_from"]) * self.cfg["mm_per_count"]
             self._next(now)
             return
         state, ms, counts = self.cfg["cycle"][j["phase"]]
         self.set_servos(j["steps"][j["i"]][1], state)
         if state == "advance":
+            self.wrinkle_count = self.count  # the fold is bonded: the wrinkle is made here
             self._move(now, counts)
         else:
             j["moving"] = False
@@ -196,9 +205,6 @@ class Robot:
         c = self.cfg
         if self.count >= j["target"]:
             self.set_motor(0.0)
-            fed = (self.count - j["move_from"]) * c["mm_per_count"]
-            if self.since_wrinkle_mm is not None:
-                self.since_wrinkle_mm += fed
             if j["phase"] is None:
                 self._next(now)
             else:

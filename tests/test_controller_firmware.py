@@ -71,6 +71,20 @@ def link(board, **kw):
     return Link(board.address, timeout_s=kw.pop("timeout_s", 2.0), **kw)
 
 
+@pytest.fixture(autouse=True)
+def board_released(request):
+    """Every test leaves the module's board to the next one (a test that holds it on purpose
+    waits out the lease)."""
+    yield
+    if "board" in request.fixturenames:
+        b = request.getfixturevalue("board")
+        with link(b) as lk:
+            st = lk.hello()
+            if st["writer"] is not None:
+                time.sleep(st["lease_ms"] / 1000 + 0.05)
+            lk.request("stop")
+
+
 def raw_exchange(lk: Link, frames: list[bytes], n_replies: int, wait_s: float = 2.0) -> list[tuple]:
     """Send frames as they are and collect ``n_replies`` decoded reply frames."""
     from vinedesign.controller.link import decode_frame
@@ -153,38 +167,57 @@ class CutLink(Link):
         self.sent = getattr(self, "sent", 0) + 1
         if self.sent == self.cut_after:
             self.seq += 1
-            self.send_raw(encode_frame(self.seq, kind, args or {}))
+            self.send_raw(encode_frame(self.seq, kind, dict(args or {}, c=self.client)))
             self.close()
             raise ConnectionAbortedError(kind)
         return super().request(kind, args, timeout_s)
 
 
-def test_connection_cut_after_each_frame_keeps_a_whole_config(board, base_config):
-    old, new = C.dump(base_config), C.dump(other_config(base_config))
+def pair_docs(cfg, steps):
+    return {"config": C.dump(cfg), "program": C.dump(program(cfg, steps))}
+
+
+def test_connection_cut_after_each_frame_leaves_the_old_pair_or_the_new_pair(board, base_config):
+    # A configuration and its program pushed together; the new pair differs in both documents.
+    old = pair_docs(base_config, [{"op": "grow", "length_mm": 10.0}])
+    new = pair_docs(other_config(base_config), [{"op": "grow", "length_mm": 20.0}, {"op": "wrinkle", "side": "left"}])
+    pair = lambda docs: (crc32(docs["config"]), crc32(docs["program"]))  # noqa: E731
     with link(board) as lk:
-        P.push(lk, {"config": old})
-        frames = P.push(lk, {"config": new}).frames
-        P.push(lk, {"config": old})
-    kinds = []
+        P.push(lk, old)
+        frames = P.push(lk, new).frames
+        P.push(lk, old)
+    kinds, seen = [], set()
     for k in range(1, frames + 1):
-        lk = CutLink(board.address, timeout_s=2.0)
+        # The same host reconnects after each cut (one client id), so it need not wait out the
+        # lease the cut-off session holds; the lease is tested on its own below.
+        lk = CutLink(board.address, timeout_s=2.0, client="cutter")
         lk.cut_after = k
         with pytest.raises(ConnectionAbortedError) as cut:
-            P.push(lk, {"config": new})
+            P.push(lk, new)
         kinds.append(cut.value.args[0])
         time.sleep(0.02)
-        with link(board) as lk2:
+        with link(board, client="cutter") as lk2:
             st = lk2.hello()
-            active = P.readback(lk2, "config")
-            assert st["config_crc"] == crc32(active)
-            assert st["config_source"] == "active"
+            got = {"config": P.readback(lk2, "config"), "program": P.readback(lk2, "program")}
+            assert (st["config_crc"], st["program_crc"]) == pair(got)
+            assert st["config_source"] == "active" and st["program_problem"] is None
             committed = "commit" in kinds
-            assert active == (new if committed else old), (k, kinds[-1])
-            # What the device applies is the whole of one document, never a mixture.
-            assert P.same_value(json.loads(active), lk2.request("values", {"doc": "config"})["values"]) is None
+            assert got == (new if committed else old), (k, kinds[-1])
+            seen.add(pair(got))
+            # What the device applies is the whole of one pair, never a mixture.
+            assert P.same_value(json.loads(got["config"]), lk2.request("values", {"doc": "config"})["values"]) is None
+            steps = lk2.request("values", {"doc": "program"})["apply"]["steps"]
+            assert len(steps) == len(json.loads(got["program"])["steps"])
             if committed:
-                P.push(lk2, {"config": old})
-    assert kinds[0] == "hello" and "data" in kinds and kinds.count("commit") == 1 and kinds[-1] == "read"
+                P.push(lk2, old)
+    assert seen == {pair(old), pair(new)}
+    assert kinds[0] == "hello" and "data" in kinds and kinds.count("commit") == 1 and kinds[-1] == "release"
+    assert kinds.index("commit") > max(i for i, kd in enumerate(kinds) if kd == "verify")  # one commit, after both
+
+
+def frame(lk, seq, kind, args):
+    """A frame of ``lk``'s client, built by hand."""
+    return encode_frame(seq, kind, dict(args, c=lk.client))
 
 
 def test_corrupted_duplicated_and_out_of_order_frames(board, base_config):
@@ -193,8 +226,8 @@ def test_corrupted_duplicated_and_out_of_order_frames(board, base_config):
         lk.hello()
         s = lk.seq
         chunk = base64.b64encode(data[:100]).decode()
-        begin = encode_frame(s + 1, "begin", {"doc": "config", "size": len(data), "crc": crc32(data)})
-        d0 = encode_frame(s + 2, "data", {"off": 0, "b64": chunk})
+        begin = frame(lk, s + 1, "begin", {"doc": "config", "size": len(data), "crc": crc32(data)})
+        d0 = frame(lk, s + 2, "data", {"off": 0, "b64": chunk})
         bad = bytearray(d0)
         bad[8] = ord("X") if bad[8] != ord("X") else ord("Y")
         replies = raw_exchange(lk, [begin, bytes(bad), d0, d0], 4)
@@ -203,10 +236,10 @@ def test_corrupted_duplicated_and_out_of_order_frames(board, base_config):
         assert replies[2][:2] == (s + 2, "ok") and replies[2][2]["off"] == 100
         assert replies[3] == replies[2]  # duplicate: the cached reply, not appended twice
         # A different frame reusing a sequence number, a gap and an old number are refused.
-        reuse = encode_frame(s + 2, "data", {"off": 100, "b64": chunk})
-        gap = encode_frame(s + 4, "data", {"off": 100, "b64": chunk})
-        old = encode_frame(s + 1, "ping", {})
-        wrong_off = encode_frame(s + 3, "data", {"off": 50, "b64": chunk})
+        reuse = frame(lk, s + 2, "data", {"off": 100, "b64": chunk})
+        gap = frame(lk, s + 4, "data", {"off": 100, "b64": chunk})
+        old = frame(lk, s + 1, "ping", {})
+        wrong_off = frame(lk, s + 3, "data", {"off": 50, "b64": chunk})
         replies = raw_exchange(lk, [reuse, gap, old, wrong_off], 4)
         assert [r[2]["code"] for r in replies] == [5, 5, 5, 12]
         assert "expected 100" in replies[3][2]["msg"]
@@ -221,9 +254,9 @@ def test_retry_after_lost_reply_is_not_executed_twice(board, base_config):
         lk.hello()
         lk.request("begin", {"doc": "config", "size": len(data), "crc": crc32(data)})
         s = lk.seq + 1
-        frame = encode_frame(s, "data", {"off": 0, "b64": base64.b64encode(data[:200]).decode()})
-        first = raw_exchange(lk, [frame], 1)[0]
-        again = raw_exchange(lk, [frame], 1)[0]  # the host never saw the reply and retries
+        retried = frame(lk, s, "data", {"off": 0, "b64": base64.b64encode(data[:200]).decode()})
+        first = raw_exchange(lk, [retried], 1)[0]
+        again = raw_exchange(lk, [retried], 1)[0]  # the host never saw the reply and retries
         assert first == again and first[2]["off"] == 200
         lk.seq = s
         assert lk.request("data", {"off": 200, "b64": base64.b64encode(data[200:400]).decode()})["off"] == 400
@@ -242,9 +275,9 @@ def test_wrong_schema_and_protocol_versions_are_refused_naming_both(board, base_
             P.stage(lk, "config", C.dump(bad))
         assert e.value.code == 17 and "2" in e.value.msg and "supports 1" in e.value.msg
         s = lk.seq + 1
-        r = raw_exchange(lk, [encode_frame(s, "hello", {"proto": 2})], 1)[0]
+        r = raw_exchange(lk, [frame(lk, s, "hello", {"proto": 1})], 1)[0]
         assert r[1] == "err" and r[2]["code"] == 8
-        assert "host protocol 2" in r[2]["msg"] and "device protocol 1" in r[2]["msg"]
+        assert "host protocol 1" in r[2]["msg"] and "device protocol 2" in r[2]["msg"]
         lk.seq = s
         assert lk.hello()["config_crc"] == crc32(C.dump(base_config))
 

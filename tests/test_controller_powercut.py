@@ -1,9 +1,12 @@
-"""Power cut at every filesystem write point of a commit (MicroPython unix port, littlefs).
+"""A kill at every flash write of a push of a configuration and its program together.
 
-The firmware's own Store (controller/vine_store.py) pushes a new configuration over an old one
-on a littlefs image in a RAM block device that fails after N writes (tearing the failing write
-in half). After each cut the image is mounted afresh, as at the next boot: the active
-configuration must be exactly the old one or the new one, and pass the firmware's checks.
+The firmware's own Device (controller/main.py, with vine_store's pair on littlefs) serves a
+whole push, frame by frame as the host sends it, on a littlefs image in a RAM block device
+that fails after N writes (tearing the failing write in half, every later write failing too).
+For every N, two things are checked: what the device reports right after the failed push,
+without a reboot (a refused push: the board must be exactly as it was), and what it loads from
+the image at the next boot (a power cut). Both must be the old pair or the new pair, whole,
+never the new configuration with the old program or the other way round.
 """
 
 from __future__ import annotations
@@ -18,84 +21,130 @@ from vinedesign.controller.sim import firmware_dir, micropython_command
 from vinedesign.design import load_design
 
 SCRIPT = r"""
-import sys, json, vfs
+import sys, json, vfs, binascii, os
 FW = sys.argv[1]
 sys.path[:0] = [FW, FW + "/sim"]
-import blockdev, vine_store, vine_config
-from vine_proto import crc32
-OLD = open(sys.argv[2], "rb").read()
-NEW = open(sys.argv[3], "rb").read()
+import blockdev, main
+import vine_proto as P
+DOCS = [open(a, "rb").read() for a in sys.argv[2:7]]
+OLDER = [("config", DOCS[0]), ("program", DOCS[4])]  # becomes the last known good pair
+OLD = [("config", DOCS[0]), ("program", DOCS[1])]
+NEW = [("config", DOCS[2]), ("program", DOCS[3])]
 
-def push(st, data):
-    st.begin("config", len(data), crc32(data))
-    for off in range(0, len(data), 256):
-        st.data(off, data[off:off + 256])
-    st.end()
-    st.commit("config")
 
-bd = blockdev.RAMBlockDev(512, 128)
+class Out:
+    def write(self, b):
+        pass
+
+
+def lines(docs, first):
+    # The host's frames of a push: hello, begin/data/end/verify for each document, one commit.
+    seq = [first]
+
+    def f(kind, args):
+        seq[0] += 1
+        args["c"] = "host"
+        return P.encode(seq[0], kind, args)[:-1]
+    out = [f("hello", {"proto": P.PROTOCOL_VERSION})]
+    for doc, data in docs:
+        out.append(f("begin", {"doc": doc, "size": len(data), "crc": P.crc32(data)}))
+        for off in range(0, len(data), 288):
+            out.append(f("data", {"off": off, "b64": binascii.b2a_base64(data[off:off + 288]).decode().strip()}))
+        out.append(f("end", {}))
+        out.append(f("verify", {"doc": doc}))
+    out.append(f("commit", {"docs": dict((d, P.crc32(data)) for d, data in docs)}))
+    return out
+
+
+def push(dev, frames):
+    for ln in frames:
+        r = dev.handle_line(ln)
+        if r.split(b" ", 2)[1] != b"ok":
+            return r.decode()[:200]
+    return None
+
+
+def state(dev):
+    return [dev.config[0] if dev.config else None, dev.program[0] if dev.program else None,
+            dev.config[3] if dev.config else None]
+
+
+BLOCKS = 256
+bd = blockdev.RAMBlockDev(512, BLOCKS)
 vfs.VfsLfs2.mkfs(bd)
 vfs.mount(vfs.VfsLfs2(bd), "/f")
-push(vine_store.Store("/f"), OLD)
+assert push(main.Device("/f", Out()), lines(OLDER, 10)) is None
+assert push(main.Device("/f", Out()), lines(OLD, 100)) is None
 vfs.umount("/f")
 base = bytes(bd.data)
+new_lines = lines(NEW, 1000)
 results = []
-for n in range(5000):
-    bd = blockdev.RAMBlockDev(512, 128, base)
+for n in range(100000):
+    bd = blockdev.RAMBlockDev(512, BLOCKS, base)
     vfs.mount(vfs.VfsLfs2(bd), "/f")
-    bd.fail_after = n
-    st = vine_store.Store("/f")
-    try:
-        push(st, NEW)
-        finished = True
-    except Exception:
-        finished = False
-        try:
-            st.abort()  # close the staged file now rather than in a garbage-collector finaliser
-        except Exception:
-            pass
+    dev = main.Device("/f", Out())
+    bd.fail_after = bd.writes + n
+    start = bd.writes
+    err = push(dev, new_lines)
+    ram = state(dev)
     try:
         vfs.umount("/f")
     except Exception:
         pass
-    # Power back on: mount the image as the cut left it; the Store recovers at boot.
-    bd2 = blockdev.RAMBlockDev(512, 128, bd.data)
+    # Power back on: mount the image as the cut left it; the device boots from it.
+    bd2 = blockdev.RAMBlockDev(512, BLOCKS, bd.data)
     vfs.mount(vfs.VfsLfs2(bd2), "/f")
-    got = vine_store.Store("/f").load("config", vine_config.check_config)
-    results.append([n, finished, bd.writes, got[0] if got else None, got[3] if got else None])
+    boot = state(main.Device("/f", Out()))
+    left = sorted(e[0] for e in os.ilistdir("/f"))
+    results.append([n, err is None, bd.writes - start, ram, boot, err, left])
     vfs.umount("/f")
-    if finished:
-        break
+    if bd.writes - start <= n:
+        break  # no write failed: the push ran whole
 print("RESULTS " + json.dumps(results))
 """
 
 
-def test_power_cut_at_every_write_point_leaves_old_or_new_config(tmp_path):
+def test_kill_at_every_flash_write_of_a_pair_push_leaves_the_old_or_the_new_pair(tmp_path):
     design = load_design("parts/two-tape-prototype.toml")
     old_cfg = C.build_config(design)
     new_cfg = copy.deepcopy(old_cfg)
     new_cfg["motion"]["growth_speed_mm_per_s"] = 12.5
     new_cfg["provenance"]["note"] = "n" * 1500  # a larger file: more blocks, more write points
-    old, new = C.dump(old_cfg), C.dump(new_cfg)
-    (tmp_path / "old.json").write_bytes(old)
-    (tmp_path / "new.json").write_bytes(new)
+    old_prog = C.build_program({"steps": [{"op": "grow", "length_mm": 30.0}]}, old_cfg)
+    new_prog = C.build_program({"steps": [{"op": "grow", "length_mm": 150.0}, {"op": "wrinkle", "side": "left"},
+                                          {"op": "grow", "length_mm": 150.0}]}, new_cfg)
+    older_prog = C.build_program({"steps": [{"op": "grow", "length_mm": 5.0}]}, old_cfg)
+    docs = [C.dump(old_cfg), C.dump(old_prog), C.dump(new_cfg), C.dump(new_prog), C.dump(older_prog)]
+    args = []
+    for i, d in enumerate(docs):
+        (tmp_path / f"d{i}.json").write_bytes(d)
+        args.append(str(tmp_path / f"d{i}.json"))
     (tmp_path / "cut.py").write_text(SCRIPT)
-    r = subprocess.run(micropython_command() + [str(tmp_path / "cut.py"), str(firmware_dir()),
-                                                str(tmp_path / "old.json"), str(tmp_path / "new.json")],
-                       capture_output=True, text=True, timeout=120)
-    assert r.returncode == 0 and r.stdout.strip(), (r.returncode, r.stdout[-500:], r.stderr[-2000:])
-    assert "Traceback" not in r.stdout, r.stdout[:1500]
+    r = subprocess.run(micropython_command() + [str(tmp_path / "cut.py"), str(firmware_dir())] + args,
+                       capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0 and "RESULTS " in r.stdout, (r.returncode, r.stdout[-500:], r.stderr[-2000:])
     results = json.loads(r.stdout.split("RESULTS ", 1)[1])
-    crc_old, crc_new = zlib.crc32(old), zlib.crc32(new)
-    assert results[-1][1] is True, "the commit never completed"
+    old = [zlib.crc32(docs[0]), zlib.crc32(docs[1]), "active"]
+    new = [zlib.crc32(docs[2]), zlib.crc32(docs[3]), "active"]
+    assert results[-1][1] is True and results[-1][4] == new, "the push never completed"
     cuts = results[:-1]
-    assert len(cuts) >= 10  # a commit writes the staged file, the last-known-good copy and renames
-    for n, finished, writes, crc, source in results:
-        assert crc in (crc_old, crc_new), (n, crc)
-        assert source == "active", (n, source)  # the active file itself is always whole
-    outcomes = [crc for _, _, _, crc, _ in cuts]
-    assert outcomes[0] == crc_old and results[-1][3] == crc_new
-    # Once the new configuration is active, no later cut brings the old one back.
-    first_new = outcomes.index(crc_new) if crc_new in outcomes else len(outcomes)
-    assert all(c == crc_new for c in outcomes[first_new:])
-
+    # A cut after the pointer's rename (while old files are removed) is a push that succeeded.
+    assert all(finished == (boot == new) for _, finished, _, _, boot, _, _ in results)
+    # A push writes both staged documents and the pointer: dozens of write points.
+    assert len(cuts) >= 20, len(cuts)
+    for n, finished, writes, ram, boot, err, left in results:
+        assert boot in (old, new), (n, boot, err)
+        # Refused by the failed write, the device reports what it holds: the same pair.
+        assert ram == boot, (n, ram, boot, err)
+        if not finished:
+            assert "E_FS" in err or "err" in err, (n, err)
+    outcomes = [boot for _, _, _, _, boot, _, _ in cuts]
+    assert outcomes[0] == old
+    # The old pair up to one write (the pointer's rename), the new pair from it on; after the
+    # rename the files of the pair before the last known good are removed (more write points).
+    first_new = outcomes.index(new) if new in outcomes else len(outcomes)
+    assert all(o == old for o in outcomes[:first_new]) and all(o == new for o in outcomes[first_new:])
+    assert 0 < first_new < len(outcomes), first_new
+    # At the next boot nothing is left of a cut-short staging: only the named pair files.
+    for n, finished, writes, ram, boot, err, left in results:
+        assert "pair.tmp" not in left and len([f for f in left if f.startswith("controller.")]) <= 2, (n, left)

@@ -8,6 +8,7 @@ traceback): 2 bad input, 4 link failure, 5 refused by the device (numbered error
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import sys
 import time
@@ -40,6 +41,22 @@ def _link(args, **kw):
     from vinedesign.controller.link import Link
 
     return Link(args.port, baudrate=args.baud, timeout_s=args.timeout, **kw)
+
+
+@contextlib.contextmanager
+def _holding(lk):
+    """Release the board when the command ends, unless the link itself failed (then the
+    device frees it after its lease)."""
+    from vinedesign.controller.link import LinkError
+
+    try:
+        yield
+    except LinkError:
+        raise
+    except BaseException:
+        lk.release()
+        raise
+    lk.release()
 
 
 def _pins(items: list[str]) -> dict[str, int]:
@@ -169,9 +186,10 @@ def cmd_run(args) -> int:
                                       f"{'none' if crc is None else format(crc, '08x')}; push it first")
         if crc is None:
             raise DeviceError(22, info.get("program_problem") or "the device has no program")
-        r = lk.request("run", {"crc": crc})
-        print(f"running program {crc:08x} ({r['steps']} steps)")
-        end = _follow(lk, events, args.max_seconds)
+        with _holding(lk):
+            r = lk.request("run", {"crc": crc})
+            print(f"running program {crc:08x} ({r['steps']} steps)")
+            end = _follow(lk, events, args.max_seconds)
     print(f"done: grown {end['grown_mm']:.1f} mm, {end['wrinkles']} wrinkles")
     return 0
 
@@ -255,7 +273,8 @@ def cmd_drive(args, stream=None) -> int:
                 except ValueError:
                     print(f"not a length in mm: {arg!r}")
         finally:
-            lk.request("stop")
+            with _holding(lk):
+                lk.request("stop")
     return 0
 
 

@@ -19,7 +19,7 @@ from typing import Any, Callable
 
 from vinedesign.errors import VineDesignError
 
-PROTOCOL_VERSION = 1
+PROTOCOL_VERSION = 2
 MAX_REPLY_BYTES = 1 << 20
 
 # code -> (name, what it means and what to do). Same codes and names as the firmware's table.
@@ -54,6 +54,7 @@ ERRORS: dict[int, tuple[str, str]] = {
     28: ("E_INTERNAL", "a firmware bug; the robot was put in the safe state; please report it"),
     29: ("E_SPACING", "a wrinkle would be closer to the previous one than the minimum spacing; grow first"),
     30: ("E_RANGE", "the live command is outside the configured limits"),
+    31: ("E_LOCKED", "another vinedesign is pushing to or driving this board; wait until it is done and try again"),
 }
 
 
@@ -129,7 +130,8 @@ class Link:
     """
 
     def __init__(self, port: str, baudrate: int = 115200, timeout_s: float = 2.0, retries: int = 3,
-                 on_event: Callable[[dict[str, Any]], None] | None = None, serial_obj: Any = None):
+                 on_event: Callable[[dict[str, Any]], None] | None = None, serial_obj: Any = None,
+                 client: str | None = None):
         import serial  # pyserial; imported here so the rest of the package loads without it
 
         self.port = port
@@ -145,6 +147,9 @@ class Link:
             raise LinkError(f"cannot open port {port!r}: {e}; give a device path (e.g. /dev/ttyACM0) "
                             f"or a URL such as socket://127.0.0.1:PORT") from None
         self.seq = random.randint(1, 1 << 20)
+        #: This host's client id, sent in every frame (``c``): the device keeps one session per
+        #: client, so several hosts can talk to one board without disturbing each other.
+        self.client = client if client is not None else f"{random.getrandbits(32):08x}"
         self._write(b"\n")  # ends any partial line a previous, interrupted session left
 
     def close(self) -> None:
@@ -235,7 +240,7 @@ class Link:
         """
         self.seq = self.seq + 1 if self.seq < (1 << 31) - 1 else 1
         seq = self.seq
-        frame = encode_frame(seq, kind, args or {})
+        frame = encode_frame(seq, kind, dict(args or {}, c=self.client))
         self.stats.frames += 1
         self.stats.kinds[kind] = self.stats.kinds.get(kind, 0) + 1
         wait = timeout_s or self.timeout_s
@@ -258,13 +263,21 @@ class Link:
                     continue
                 if rseq == 0 and rkind == "err" and rargs.get("code") in (1, 2, 3, 4):
                     break  # the device could not read our frame: send it again
-                if rseq != seq:
-                    continue  # a stale reply from before
+                if rseq != seq or rargs.pop("c", None) != self.client:
+                    continue  # a stale reply from before, or a reply to another client
                 if rkind == "ok":
                     return rargs
                 raise DeviceError(int(rargs.get("code", 0)), str(rargs.get("msg", "")), rargs.get("name"))
         raise LinkError(f"no valid reply from {self.port} to '{kind}' after {self.retries + 1} attempts "
                         f"of {wait:g} s; is the firmware running and the port right?")
+
+    def release(self) -> None:
+        """Give the board up for other clients (best effort: the device also frees it after
+        ``lease_ms`` of silence)."""
+        try:
+            self.request("release", timeout_s=min(self.timeout_s, 1.0))
+        except (DeviceError, LinkError):
+            pass
 
     def hello(self) -> dict[str, Any]:
         """Open a session; returns the device's greeting (versions, CRCs, state)."""

@@ -6,7 +6,8 @@ transfer (``begin`` / ``data`` with offsets / ``end``, after which the device ha
 size, the CRC-32 and every rule); a ``verify`` in which the device reports the values it will
 apply, compared here against what was sent (floats within single precision, nanosecond
 pulse widths exactly); an atomic ``commit`` on the device; a final readback of the stored
-bytes. Nothing on the device changes before a commit, and a commit is one rename.
+bytes. Both documents are committed together: nothing on the device changes before the
+commit, and the commit is one rename of the board's pair pointer (controller/vine_store.py).
 """
 
 from __future__ import annotations
@@ -169,12 +170,23 @@ def readback(link: Link, doc_name: str, chunk: int = 384) -> bytes:
 
 def push(link: Link, docs: dict[str, bytes], chunk: int = CHUNK,
          progress: Callable[[str], None] | None = None) -> PushResult:
-    """Push documents (``{"config": bytes, "program": bytes}``, either may be missing).
+    """Push documents (``{"config": bytes, "program": bytes}``, either may be missing) as one
+    transaction.
 
-    Both are staged and verified before either is committed; the configuration is committed
-    first, since the device checks a program against it.
+    Each is staged and verified (the device checks a program against the configuration staged
+    with it, or its active one), then one ``commit`` makes them the board's pair in a single
+    atomic step and both are read back. A refusal or a cut anywhere before the commit leaves
+    the board's pair, and its CRCs, as they were. The board is held for this client from the
+    first ``begin`` until the push releases it; another client's push is refused meanwhile.
     """
-    say = progress or (lambda s: None)
+    try:
+        return _push(link, docs, chunk, progress or (lambda s: None))
+    except DeviceError:
+        link.release()  # refused: nothing was committed; let other clients have the board now
+        raise
+
+
+def _push(link: Link, docs: dict[str, bytes], chunk: int, say: Callable[[str], None]) -> PushResult:
     t0 = time.perf_counter()
     frames0, bytes0 = link.stats.frames, link.stats.bytes_sent + link.stats.bytes_received
     hello = link.hello()
@@ -182,8 +194,6 @@ def push(link: Link, docs: dict[str, bytes], chunk: int = CHUNK,
         raise DeviceError(10, f"the robot is {hello['state']}; push refused until it is idle")
     parsed = {name: check_local(name, data, hello) for name, data in docs.items()}
     config_doc = parsed.get("config")
-    if config_doc is None and "program" in parsed:
-        config_doc = None  # checked on the device against its active configuration
     res = PushResult()
     order = [d for d in ("config", "program") if d in docs]
     for name in order:
@@ -195,28 +205,22 @@ def push(link: Link, docs: dict[str, bytes], chunk: int = CHUNK,
         else:
             check_applied(name, parsed[name], report, config_doc)
         say(f"verified {DOC_FILES[name]}: the device applies the values sent")
-        if name == "config":
-            # Commit the configuration before staging the program: the device checks a program
-            # against its active configuration.
-            _commit(link, name, docs[name], res, say)
-    if "program" in docs:
-        _commit(link, "program", docs["program"], res, say)
+    crcs = {name: crc32(docs[name]) for name in order}
+    link.request("commit", {"docs": crcs}, timeout_s=max(link.timeout_s, 5.0))
+    for name in order:
+        back = readback(link, name)
+        if back != docs[name]:
+            raise DeviceError(15, f"readback of {DOC_FILES[name]} differs from the file sent "
+                                  f"(device {crc32(back):08x}, local {crcs[name]:08x})")
+        res.crcs[name] = crcs[name]
+    say("committed " + " and ".join(f"{DOC_FILES[n]} crc {crcs[n]:08x}" for n in order)
+        + " in one step, read back identical")
+    link.release()
     res.payload_bytes = sum(len(b) for b in docs.values())
     res.seconds = time.perf_counter() - t0
     res.frames = link.stats.frames - frames0
     res.link_bytes = link.stats.bytes_sent + link.stats.bytes_received - bytes0
     return res
-
-
-def _commit(link: Link, name: str, data: bytes, res: PushResult, say: Callable[[str], None]) -> None:
-    crc = crc32(data)
-    link.request("commit", {"doc": name, "crc": crc}, timeout_s=max(link.timeout_s, 5.0))
-    back = readback(link, name)
-    if back != data:
-        raise DeviceError(15, f"readback of {DOC_FILES[name]} differs from the file sent "
-                              f"(device {crc32(back):08x}, local {crc:08x})")
-    res.crcs[name] = crc
-    say(f"committed {DOC_FILES[name]} crc {crc:08x}, read back identical")
 
 
 def status(link: Link, directory: str | Path | None = None) -> dict[str, Any]:
