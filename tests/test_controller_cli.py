@@ -7,6 +7,7 @@ import io
 import json
 import subprocess
 import sys
+import time
 
 import pytest
 
@@ -99,3 +100,68 @@ def test_controller_sim_prints_an_address_and_serves_it():
     finally:
         p.terminate()
         p.wait(timeout=10)
+
+
+def test_an_unchanged_design_and_plan_export_byte_identical_files(tmp_path):
+    plan = tmp_path / "plan.json"
+    plan.write_text(json.dumps({"steps": [{"op": "grow", "length_mm": 150.0}, {"op": "wrinkle", "side": "left"},
+                                          {"op": "grow", "length_mm": 20.0}], "length_mm": 170.0, "turns": 1}))
+    first, second = tmp_path / "a", tmp_path / "b"
+    assert cli(["config", "parts/two-tape-prototype.toml", "--plan", str(plan), "--out", str(first)])[0] == 0
+    time.sleep(1.1)  # a timestamp with one-second resolution would now differ
+    assert cli(["config", "parts/two-tape-prototype.toml", "--plan", str(plan), "--out", str(second)])[0] == 0
+    for name in ("controller.json", "program.json"):
+        assert (first / name).read_bytes() == (second / name).read_bytes(), name
+    # The CRC covers content: a changed design or plan changes it.
+    plan.write_text(json.dumps({"steps": [{"op": "grow", "length_mm": 151.0}], "length_mm": 151.0, "turns": 0}))
+    third = tmp_path / "c"
+    assert cli(["config", "parts/two-tape-prototype.toml", "--set", "operation.growth_speed_mm_per_s=12",
+                "--plan", str(plan), "--out", str(third)])[0] == 0
+    for name in ("controller.json", "program.json"):
+        assert (first / name).read_bytes() != (third / name).read_bytes(), name
+
+
+def test_status_prints_the_design_and_plan_the_board_holds(tmp_path, board):
+    steps = [{"op": "grow", "length_mm": 150.0}, {"op": "wrinkle", "side": "left"}, {"op": "grow", "length_mm": 20.0}]
+    plan_doc = {"steps": steps, "length_mm": 170.0, "turns": 1}
+    plan = tmp_path / "plan.json"
+    plan.write_text(json.dumps(plan_doc))
+    out = tmp_path / "ctl"
+    code, text = cli(["config"] + fast(["parts/two-tape-prototype.toml"]) + ["--plan", str(plan), "--out", str(out)])
+    assert code == 0, text
+    design_hash = text.split("design hash ")[1].split()[0]
+    assert cli(["push", str(out), "--port", board.address])[0] == 0
+    code, text = cli(["status", "--port", board.address, "--dir", str(out)])
+    assert code == 0 and f"design {design_hash}" in text
+    from vinedesign.controller.config import plan_hash
+
+    assert f"program plan {plan_hash(plan_doc)} ({plan})" in text
+    assert "3 steps, 1 wrinkles" in text and "the plan says 170.0 mm, 1 turns" in text
+    code, text = cli(["status", "--port", board.address, "--dir", str(out), "--json"])
+    info = json.loads(text)
+    assert code == 0 and info["design_hash"] == design_hash and info["program"]["plan_hash"] == plan_hash(plan_doc)
+    assert info["match"] == {"config": True, "program": True}
+
+
+@pytest.mark.parametrize("argv", [
+    ["status", "--timeout", "nan"], ["status", "--timeout", "inf"], ["status", "--timeout", "-1"],
+    ["status", "--baud", "1e400"], ["push", "DIR", "--timeout", "nan"], ["run", "--max-seconds", "nan"],
+    ["run", "--max-seconds", "0"], ["drive", "--step", "-5"], ["drive", "--step", "inf"],
+    ["controller-sim", "--listen", "70000"], ["controller-sim", "--seconds", "nan"],
+])
+def test_bad_numeric_options_exit_2_with_a_message(argv, capsys):
+    from vinedesign.cli import main
+
+    port = [] if argv[0] == "controller-sim" else ["--port", "socket://127.0.0.1:1"]
+    with pytest.raises(SystemExit) as e:
+        main(argv + port)
+    err = capsys.readouterr().err
+    option = next(a for a in argv if a.startswith("--"))
+    assert e.value.code == 2 and f"argument {option}: {argv[argv.index(option) + 1]!r} is " in err and "valid:" in err, err
+
+
+def test_status_timeout_nan_exits_2_without_a_traceback():
+    r = subprocess.run([sys.executable, "-m", "vinedesign", "status", "--port", "socket://127.0.0.1:1", "--timeout", "nan"],
+                       capture_output=True, text=True, timeout=60)
+    assert r.returncode == 2 and "Traceback" not in r.stderr
+    assert "argument --timeout: 'nan' is not a finite number; valid: seconds in (0, 600]" in r.stderr

@@ -10,6 +10,7 @@ from __future__ import annotations
 import argparse
 import contextlib
 import json
+import math
 import sys
 import time
 from pathlib import Path
@@ -30,11 +31,34 @@ def _design_args(p: argparse.ArgumentParser) -> None:
         p.add_argument("--set", dest="overrides", action="append", default=[], metavar="SECTION.KEY=VALUE")
 
 
+def _number(kind: type, lo: float, hi: float, what: str, lo_open: bool = False):
+    """An argparse type: a finite number in [lo, hi] (or (lo, hi]); anything else is a usage
+    error (exit 2) naming the value, the rule and the valid range."""
+
+    valid = f"valid: {what} in {'(' if lo_open else '['}{lo}, {hi}]"
+
+    def parse(text: str):
+        try:
+            v = kind(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{text!r} is not {'an integer' if kind is int else 'a number'}; {valid}") from None
+        if not math.isfinite(v):
+            raise argparse.ArgumentTypeError(f"{text!r} is not a finite number; {valid}")
+        if v < lo or v > hi or (lo_open and v == lo):
+            raise argparse.ArgumentTypeError(f"{text!r} is out of range; {valid}")
+        return v
+
+    parse.__name__ = what  # argparse names the type in its messages
+    return parse
+
+
 def _port_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--port", required=True, metavar="PORT",
                    help="serial device (/dev/ttyACM0) or pyserial URL (socket://127.0.0.1:PORT)")
-    p.add_argument("--baud", type=int, default=115200, help="baud rate (default 115200; USB CDC ignores it)")
-    p.add_argument("--timeout", type=float, default=2.0, metavar="S", help="seconds to wait for each reply (default 2)")
+    p.add_argument("--baud", type=_number(int, 50, 12_000_000, "a baud rate"), default=115200,
+                   help="baud rate (default 115200; USB CDC ignores it)")
+    p.add_argument("--timeout", type=_number(float, 0, 600, "seconds", lo_open=True), default=2.0, metavar="S",
+                   help="seconds to wait for each reply (default 2)")
 
 
 def _link(args, **kw):
@@ -108,26 +132,56 @@ def cmd_push(args) -> int:
     return 0
 
 
+def status_lines(info: dict[str, Any]) -> list[str]:
+    """The device's status as text: versions, state, the pair it holds (design, plan, CRCs)."""
+    crc = lambda v: "none" if v is None else f"{v:08x}"  # noqa: E731
+    lines = [f"firmware {info['fw']}, protocol {info['proto']}, schemas config {info['schema']['config']} "
+             f"program {info['schema']['program']}, board {info['board']}",
+             f"state {info['state']}; design {info.get('design_hash') or 'none'}",
+             f"config  crc {crc(info['config_crc'])} ({info.get('config_source') or 'none'})"]
+    line = f"program crc {crc(info['program_crc'])}"
+    if info.get("program_problem"):
+        line += f" (not usable: {info['program_problem']})"
+    lines.append(line)
+    prog = info.get("program")
+    if prog:
+        made = f"plan {prog.get('plan_hash') or 'unknown'}"
+        if prog.get("plan_source"):
+            made += f" ({prog['plan_source']})"
+        if prog.get("design_hash") and prog["design_hash"] != info.get("design_hash"):
+            made += f", made for design {prog['design_hash']}"
+        plan_len = prog.get("length_mm")
+        lines.append(f"program {made}: {prog['steps']} steps, {prog['wrinkles']} wrinkles, "
+                     f"feeds {prog['feed_mm']:.1f} mm"
+                     + (f"; the plan says {plan_len:.1f} mm" if isinstance(plan_len, (int, float)) else "")
+                     + (f", {prog['turns']} turns" if prog.get("turns") is not None else ""))
+    since = info.get("since_wrinkle_mm")
+    lines.append("tube fed since the last wrinkle: " + ("none since boot" if since is None else f"{since:.1f} mm"))
+    if info.get("writer") and not info["writer"].get("you"):
+        lines.append(f"held by another client (heard {info['writer']['quiet_ms']} ms ago)")
+    if info.get("last_fault"):
+        lines.append(f"last fault: error {info['last_fault']['code']}: {info['last_fault']['msg']}")
+    if info.get("note"):
+        lines.append(f"note: {info['note']}")
+    for name, same in (info.get("match") or {}).items():
+        if same is None:
+            continue
+        local = info["local_crc"][name]
+        lines.append(f"local {name}: crc {local:08x} " + ("matches the device" if same else "DIFFERS from the device"))
+    return lines
+
+
 def cmd_status(args) -> int:
     from vinedesign.controller import push as P
 
     with _link(args) as lk:
         info = P.status(lk, args.dir)
-    crc = lambda v: "none" if v is None else f"{v:08x}"  # noqa: E731
-    print(f"firmware {info['fw']}, protocol {info['proto']}, schemas config {info['schema']['config']} "
-          f"program {info['schema']['program']}, board {info['board']}")
-    print(f"state {info['state']}; design {info.get('design_hash') or 'none'}")
-    print(f"config  crc {crc(info['config_crc'])} ({info.get('config_source') or 'none'})")
-    print(f"program crc {crc(info['program_crc'])}" + (f" (not usable: {info['program_problem']})" if info.get("program_problem") else ""))
-    if info.get("last_fault"):
-        print(f"last fault: error {info['last_fault']['code']}: {info['last_fault']['msg']}")
-    mismatch = False
-    for name, same in (info.get("match") or {}).items():
-        if same is None:
-            continue
-        local = info["local_crc"][name]
-        print(f"local {name}: crc {local:08x} " + ("matches the device" if same else "DIFFERS from the device"))
-        mismatch |= not same
+    if getattr(args, "json", False):
+        print(json.dumps(info, sort_keys=True))
+    else:
+        for line in status_lines(info):
+            print(line)
+    mismatch = any(same is False for same in (info.get("match") or {}).values())
     return 1 if mismatch else 0
 
 
@@ -263,6 +317,8 @@ def cmd_drive(args, stream=None) -> int:
                         print(f"wrinkle {arg}")
                     elif cmd == "grow":
                         mm = float(arg) if arg else args.step
+                        if not math.isfinite(mm):
+                            raise ValueError(arg)
                         lk.request("grow", {"mm": mm})
                         print(f"grow {mm:g} mm")
                     elif cmd == "wait":  # scripted input: follow the running command to its end
@@ -317,27 +373,33 @@ def add_parser(sub) -> None:
     _port_args(p)
     p.set_defaults(func=cmd_push)
 
-    p = sub.add_parser("status", help="what the device runs, and whether it matches local files")
+    p = sub.add_parser("status", help="what the device runs (design, plan, CRCs), and whether it matches local files")
     _port_args(p)
+    p.add_argument("--json", action="store_true", help="print the device's status as one JSON object")
     p.add_argument("--dir", metavar="DIR", default=None, help="compare with DIR's documents (exit 1 if they differ)")
     p.set_defaults(func=cmd_status)
 
     p = sub.add_parser("run", help="run the pushed program and stream its progress")
     _port_args(p)
     p.add_argument("--dir", metavar="DIR", default=None, help="refuse unless the device's program is DIR/program.json")
-    p.add_argument("--max-seconds", type=float, default=3600.0, help="stop the robot after this long (default 3600)")
+    p.add_argument("--max-seconds", type=_number(float, 0, 1_000_000, "seconds", lo_open=True), default=3600.0,
+                   help="stop the robot after this long (default 3600)")
     p.set_defaults(func=cmd_run)
 
     p = sub.add_parser("drive", help="steer live: keys for left, right, grow and stop", description=DRIVE_HELP)
     _port_args(p)
-    p.add_argument("--step", type=float, default=20.0, metavar="MM", help="length of one grow key press (default 20)")
+    p.add_argument("--step", type=_number(float, 0, 100_000, "a length in mm", lo_open=True), default=20.0, metavar="MM",
+                   help="length of one grow key press (default 20)")
     p.set_defaults(func=cmd_drive)
 
     p = sub.add_parser("controller-sim", help="run the firmware on a simulated board and print its serial address")
     p.add_argument("--pty", action="store_true", help="serve on a pseudo-terminal instead of a 127.0.0.1 socket")
-    p.add_argument("--listen", type=int, default=0, metavar="PORT", help="TCP port on 127.0.0.1 (default: any free)")
+    p.add_argument("--listen", type=_number(int, 0, 65535, "a TCP port"), default=0, metavar="PORT",
+                   help="TCP port on 127.0.0.1 (default: any free)")
     p.add_argument("--flash", metavar="FILE", help="littlefs image file, kept between runs (default: temporary)")
     p.add_argument("--trace", metavar="FILE", help="record every output change as JSON lines")
-    p.add_argument("--counts-per-s", type=int, default=13906, help="simulated encoder counts per second at full duty")
-    p.add_argument("--seconds", type=float, default=3600.0, help="stop by itself after this long (default 3600)")
+    p.add_argument("--counts-per-s", type=_number(int, 1, 10_000_000, "counts per second"), default=13906,
+                   help="simulated encoder counts per second at full duty")
+    p.add_argument("--seconds", type=_number(float, 0, 10_000_000, "seconds", lo_open=True), default=3600.0,
+                   help="stop by itself after this long (default 3600)")
     p.set_defaults(func=cmd_sim)

@@ -28,13 +28,13 @@ nanosecond duty is exactly ``round(pulse_us * 1000)`` in single precision too.
 
 from __future__ import annotations
 
+import hashlib
 import importlib.util
 import json
 import math
 import os
 import tempfile
 import zlib
-from datetime import datetime, timezone
 from pathlib import Path
 from typing import Any
 
@@ -245,7 +245,6 @@ def build_config(design: Any, calibration: dict[str, Any] | None = None,
             "design_hash": design.hash,
             "design_source": getattr(design, "source", None),
             "vinedesign_version": __version__,
-            "created_utc": datetime.now(timezone.utc).strftime("%Y-%m-%dT%H:%M:%SZ"),
             "calibration": cal_prov,
             "servo_model": v("servo.model"),
             "roller_motor_model": v("roller_motor.model"),
@@ -275,6 +274,18 @@ def build_config(design: Any, calibration: dict[str, Any] | None = None,
                  "fold_length_mm": fold if math.isfinite(fold) else None},
         "limits": dict(DEFAULT_LIMITS),
     }
+
+
+def plan_hash(plan: dict[str, Any]) -> str:
+    """The plan's own ``plan_hash`` if it has one, else the first 16 hex digits of the SHA-256 of
+    its canonical JSON (sorted keys, no spaces): the same plan gives the same hash, so the board
+    can tell which plan it holds. Documents carry no timestamp, so an unchanged design and plan
+    export byte-identical files with the same CRC."""
+    own = plan.get("plan_hash") if isinstance(plan, dict) else None
+    if isinstance(own, str):
+        return own
+    text = json.dumps(plan, sort_keys=True, separators=(",", ":"), ensure_ascii=True)
+    return hashlib.sha256(text.encode("ascii")).hexdigest()[:16]
 
 
 def build_program(plan: dict[str, Any], config: dict[str, Any], source: str | None = None) -> dict[str, Any]:
@@ -308,8 +319,7 @@ def build_program(plan: dict[str, Any], config: dict[str, Any], source: str | No
         "schema": PROGRAM_SCHEMA,
         "schema_version": PROGRAM_SCHEMA_VERSION,
         "provenance": {"design_hash": config["provenance"]["design_hash"], "plan_source": source,
-                       "vinedesign_version": __version__,
-                       "created_utc": datetime.now(timezone.utc).strftime("%Y-%m-%dT%H:%M:%SZ")},
+                       "plan_hash": plan_hash(plan), "vinedesign_version": __version__},
         "length_mm": plan.get("length_mm"),
         "turns": plan.get("turns"),
         "steps": out,
