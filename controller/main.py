@@ -142,7 +142,7 @@ class Device:
                 raise P.ProtoError(6, "%r; valid: %s" % (kind, ", ".join(COMMANDS)))
             if kind in WRITE:
                 self._claim(c)
-            out = fn(args, c) if kind in WRITE or kind == "hello" else fn(args)
+            out = fn(args, c) if kind in WRITE or kind in ("hello", "status") else fn(args)
             out["c"] = c
             reply = P.encode(seq, "ok", out)
         except P.ProtoError as e:

@@ -148,3 +148,69 @@ def test_kill_at_every_flash_write_of_a_pair_push_leaves_the_old_or_the_new_pair
     # At the next boot nothing is left of a cut-short staging: only the named pair files.
     for n, finished, writes, ram, boot, err, left in results:
         assert "pair.tmp" not in left and len([f for f in left if f.startswith("controller.")]) <= 2, (n, left)
+
+
+def _run(tmp_path, body, docs):
+    args = []
+    for i, d in enumerate(docs):
+        (tmp_path / f"f{i}.json").write_bytes(d)
+        args.append(str(tmp_path / f"f{i}.json"))
+    # The kill script's helpers (frames of a push, state of a device), then the case's body.
+    helpers = SCRIPT.split("BLOCKS = 256")[0]
+    (tmp_path / "case.py").write_text(helpers + body)
+    r = subprocess.run(micropython_command() + [str(tmp_path / "case.py"), str(firmware_dir())] + args,
+                       capture_output=True, text=True, timeout=120)
+    assert r.returncode == 0 and "OUT " in r.stdout, (r.stdout[-500:], r.stderr[-2000:])
+    return json.loads(r.stdout.split("OUT ", 1)[1])
+
+
+def test_a_damaged_pair_falls_back_to_the_last_known_good_pair_whole(tmp_path):
+    design = load_design("parts/two-tape-prototype.toml")
+    cfg_a = C.build_config(design)
+    cfg_b = copy.deepcopy(cfg_a)
+    cfg_b["motion"]["growth_speed_mm_per_s"] = 12.5
+    prog_a = C.build_program({"steps": [{"op": "grow", "length_mm": 30.0}]}, cfg_a)
+    prog_b = C.build_program({"steps": [{"op": "grow", "length_mm": 60.0}]}, cfg_b)
+    docs = [C.dump(cfg_a), C.dump(prog_a), C.dump(cfg_b), C.dump(prog_b), C.dump(prog_a)]
+    body = r"""
+out = {}
+for damaged in ("program", "config"):
+    bd = blockdev.RAMBlockDev(512, 256)
+    vfs.VfsLfs2.mkfs(bd)
+    vfs.mount(vfs.VfsLfs2(bd), "/f")
+    dev = main.Device("/f", Out())
+    assert push(dev, lines(OLD, 10)) is None
+    assert push(dev, lines(NEW, 100)) is None
+    name = dev.store.entry(damaged)[0]
+    data = bytearray(open("/f/" + name, "rb").read())
+    data[40] ^= 1  # one flipped bit in the new pair's document
+    with open("/f/" + name, "wb") as f:
+        f.write(data)
+    boot = main.Device("/f", Out())
+    out[damaged] = state(boot) + [boot.boot_note]
+    vfs.umount("/f")
+# A board that firmware 0.1 left: controller.json and program.json, no pointer.
+bd = blockdev.RAMBlockDev(512, 256)
+vfs.VfsLfs2.mkfs(bd)
+vfs.mount(vfs.VfsLfs2(bd), "/f")
+for name, data in (("controller.json", OLD[0][1]), ("program.json", OLD[1][1])):
+    with open("/f/" + name, "wb") as f:
+        f.write(data)
+out["legacy"] = state(main.Device("/f", Out()))
+dev = main.Device("/f", Out())
+assert push(dev, lines(NEW, 10)) is None
+out["legacy_then_push"] = state(main.Device("/f", Out())) + [sorted(e[0] for e in os.ilistdir("/f"))]
+print("OUT " + json.dumps(out))
+"""
+    out = _run(tmp_path, body, docs)
+    a = [zlib.crc32(docs[0]), zlib.crc32(docs[1])]
+    b = [zlib.crc32(docs[2]), zlib.crc32(docs[3])]
+    for damaged in ("program", "config"):
+        crc_c, crc_p, source, note = out[damaged]
+        # Never the new configuration with the old program: the old pair, both documents.
+        assert [crc_c, crc_p] == a and source == "lkg", (damaged, out[damaged])
+        assert note.startswith("active pair not loaded") and "the pointer says" in note, note
+    assert out["legacy"] == a + ["active"]
+    crc_c, crc_p, source, files = out["legacy_then_push"]
+    assert [crc_c, crc_p] == b and source == "active"
+    assert {"controller.json", "program.json", "pair.json"} <= set(files) and "pair.tmp" not in files

@@ -200,6 +200,8 @@ def test_a_second_writer_is_refused_while_one_holds_the_board(board, base_config
     with link(board) as la, link(board) as lb:
         la.hello()
         la.request("begin", {"doc": "config", "size": len(a["config"]), "crc": crc32(a["config"])})
+        assert la.request("status")["writer"]["you"] is True
+        assert lb.hello()["writer"]["you"] is False
         with pytest.raises(DeviceError) as e:
             P.push(lb, b)
         assert e.value.code == 31 and "another client holds the board" in e.value.msg
