@@ -31,7 +31,6 @@ LEGACY = {"config": "controller.json", "program": "program.json"}
 MAX_BYTES = {"config": 16384, "program": 32768}
 POINTER = "pair.json"
 POINTER_TMP = "pair.tmp"
-CHUNK = 512
 
 
 def _remove(path):

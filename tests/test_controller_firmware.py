@@ -65,6 +65,7 @@ def board(tmp_path_factory):
     yield b
     b.stop()
     assert "Traceback" not in b.stderr_text()
+    assert b.restarts == 0, b.stderr_text()[-2000:]  # no watchdog reset
 
 
 def link(board, **kw):

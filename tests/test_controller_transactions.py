@@ -40,6 +40,7 @@ def board():
     yield b
     b.stop()
     assert "Traceback" not in b.stderr_text()
+    assert b.restarts == 0, b.stderr_text()[-2000:]  # no watchdog reset
 
 
 @pytest.fixture(autouse=True)
@@ -269,7 +270,6 @@ def test_two_concurrent_pushes_do_not_both_report_success(board, base_config):
 def test_a_program_starts_from_the_tube_as_it_is(board, base_config):
     spacing = base_config["turn"]["min_wrinkle_spacing_mm"]
     advance = base_config["wrinkle_cycle"][-1]["advance_mm"]
-    mpc = base_config["roller"]["mm_per_count"]
     steps = [{"op": "grow", "length_mm": 12.0}, {"op": "wrinkle", "side": "left"},
              {"op": "grow", "length_mm": spacing - advance + 1.0}, {"op": "wrinkle", "side": "right"},
              {"op": "grow", "length_mm": 10.0}]
@@ -283,7 +283,8 @@ def test_a_program_starts_from_the_tube_as_it_is(board, base_config):
         lk.request("wrinkle", {"side": "right"})
         assert follow(lk)[-1]["ev"] == "done"
         st = lk.request("status")
-        assert st["since_wrinkle_mm"] == pytest.approx(advance, abs=3 * mpc)  # the cycle's advance counts
+        # The cycle's advance counts (the real-time simulated roller may coast a few counts past).
+        assert st["since_wrinkle_mm"] == pytest.approx(advance, abs=0.5)
         fault_before = st["last_fault"]
         # The program's first wrinkle would come only advance + 12 mm after the live one: refused
         # at once, saying how much to grow, and nothing moves.
