@@ -195,6 +195,24 @@ def test_only_the_client_that_started_a_job_keeps_it_alive(board, base_config):
         assert watcher.request("status")["last_fault"]["code"] == 27
 
 
+def test_another_clients_queries_do_not_disturb_a_push_in_progress(board, base_config):
+    d = docs(other_config(base_config), [{"op": "grow", "length_mm": 66.0}])
+    with link(board) as pusher, link(board) as watcher:
+        P.push(pusher, docs(base_config, [{"op": "grow", "length_mm": 10.0}]))
+        before = watcher.hello()
+        pusher.hello()
+        P.stage(pusher, "config", d["config"])
+        P.stage(pusher, "program", d["program"])
+        # A new client's hello, status, values and readback while both documents are staged:
+        st = watcher.hello()
+        assert (st["config_crc"], st["program_crc"]) == (before["config_crc"], before["program_crc"])
+        watcher.request("values", {"doc": "program"})
+        P.readback(watcher, "config")
+        pusher.request("commit", {"docs": dict(zip(("config", "program"), crcs(d)))})
+        assert pair_of(watcher) == crcs(d)
+        pusher.release()
+
+
 def test_a_second_writer_is_refused_while_one_holds_the_board(board, base_config):
     a = docs(base_config, [{"op": "grow", "length_mm": 11.0}])
     b = docs(other_config(base_config), [{"op": "grow", "length_mm": 22.0}])
