@@ -194,7 +194,9 @@ class _Roller:
         if pwm is None or dt <= 0:
             return
         speed = pwm._u16 / 65535.0 * COUNTS_PER_S * (1 if (dirp is not None and dirp._v) else -1)
-        self.frac += speed * min(dt, 0.1)
+        # At most 20 ms of motion per loop: while a busy host machine does not schedule the
+        # firmware, the simulated roller waits too instead of running on past its target.
+        self.frac += speed * min(dt, 0.02)
         a = _pins.get(WIRING["encoder_a"])
         b = _pins.get(WIRING["encoder_b"])
         n = 0
