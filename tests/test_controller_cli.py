@@ -165,3 +165,29 @@ def test_status_timeout_nan_exits_2_without_a_traceback():
                        capture_output=True, text=True, timeout=60)
     assert r.returncode == 2 and "Traceback" not in r.stderr
     assert "argument --timeout: 'nan' is not a finite number; valid: seconds in (0, 600]" in r.stderr
+
+
+def test_run_after_a_drive_wrinkle(tmp_path, board):
+    """The board remembers the tube, not a stale fault: after a live wrinkle a program runs when
+    enough tube comes before its first wrinkle, and otherwise is refused saying how much to grow."""
+    def export(steps, name):
+        plan = tmp_path / f"{name}.json"
+        plan.write_text(json.dumps({"steps": steps, "length_mm": None, "turns": 1}))
+        out = tmp_path / name
+        code, text = cli(["config"] + fast(["parts/two-tape-prototype.toml"]) + ["--plan", str(plan), "--out", str(out)])
+        assert code == 0, text
+        return out
+
+    long_first = export([{"op": "grow", "length_mm": 130.0}, {"op": "wrinkle", "side": "left"}], "long")
+    short_first = export([{"op": "grow", "length_mm": 5.0}, {"op": "wrinkle", "side": "left"}], "short")
+    assert cli(["push", str(long_first), "--port", board.address])[0] == 0
+    code, text = cli(["drive", "--port", board.address], stdin=io.StringIO("g 130\nw 20\nr\nw 20\nq\n"))
+    assert code == 0 and "E_SPACING" not in text
+    code, text = cli(["run", "--port", board.address, "--dir", str(long_first), "--max-seconds", "30"])
+    assert code == 0 and "1 wrinkles" in text, text
+    # The long program ended on its wrinkle: only that wrinkle's advance has been fed since.
+    assert cli(["push", str(short_first), "--port", board.address])[0] == 0
+    code, text = cli(["run", "--port", board.address, "--dir", str(short_first), "--max-seconds", "30"])
+    assert code == 5 and "E_SPACING" in text and "steps[1]" in text and "grow at least" in text, text
+    code, text = cli(["status", "--port", board.address])
+    assert code == 0 and "state idle" in text and "tube fed since the last wrinkle" in text
