@@ -14,7 +14,7 @@ def reference_path() -> Path:
 
 @pytest.fixture(scope="session")
 def reference():
-    from vinedesign.design import load_design
+    from vinedesign.device import load_design
 
     return load_design(REFERENCE)
 

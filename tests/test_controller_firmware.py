@@ -18,7 +18,7 @@ from vinedesign.controller import config as C
 from vinedesign.controller import push as P
 from vinedesign.controller.link import ERRORS, DeviceError, Link, crc32, encode_frame
 from vinedesign.controller.sim import SimBoard, firmware_dir, micropython_command
-from vinedesign.design import load_design
+from vinedesign.device import load_design
 
 NO_LOAD_COUNTS_PER_S = 13906  # reference motor: 100 rpm x 28 counts x 298:1 / 60
 

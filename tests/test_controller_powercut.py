@@ -18,7 +18,7 @@ import zlib
 
 from vinedesign.controller import config as C
 from vinedesign.controller.sim import firmware_dir, micropython_command
-from vinedesign.design import load_design
+from vinedesign.device import load_design
 
 SCRIPT = r"""
 import sys, json, vfs, binascii, os

@@ -17,7 +17,7 @@ from vinedesign.controller import config as C
 from vinedesign.controller import push as P
 from vinedesign.controller.link import DeviceError, Link, crc32
 from vinedesign.controller.sim import SimBoard
-from vinedesign.design import load_design
+from vinedesign.device import load_design
 
 NO_LOAD_COUNTS_PER_S = 13906
 
@@ -98,12 +98,13 @@ def test_a_refused_program_leaves_the_old_pair(board, base_config):
     with link(board) as lk:
         P.push(lk, old)
         before = lk.hello()
-        # A valid new configuration with a program the board refuses (two wrinkles too close):
+        # A valid new configuration with a program the board refuses (a grow step beyond
+        # limits.max_grow_step_mm; two wrinkles in a row are fine: the cycle's advance is the spacing):
         bad = docs(other_config(base_config), [{"op": "grow", "length_mm": 130.0}, {"op": "wrinkle", "side": "left"},
-                                               {"op": "grow", "length_mm": 5.0}, {"op": "wrinkle", "side": "right"}])
+                                               {"op": "grow", "length_mm": 6000.0}, {"op": "wrinkle", "side": "right"}])
         with pytest.raises(DeviceError) as e:
             P.push(lk, bad)
-        assert e.value.code == 18 and "steps[3]" in e.value.msg
+        assert e.value.code == 18 and "steps[2]" in e.value.msg
         # ... and one made for another design.
         foreign = json.loads(old["program"])
         foreign["provenance"]["design_hash"] = "0123456789abcdef"
@@ -286,8 +287,11 @@ def test_two_concurrent_pushes_do_not_both_report_success(board, base_config):
 
 # -- the board's state between programs -------------------------------------------------
 def test_a_program_starts_from_the_tube_as_it_is(board, base_config):
-    spacing = base_config["turn"]["min_wrinkle_spacing_mm"]
+    # vinedesign's cycle advances exactly the minimum spacing, so a completed cycle always leaves
+    # the tube ready; the board's rule must hold for any configuration, so this one asks 40 mm more.
+    base_config = copy.deepcopy(base_config)
     advance = base_config["wrinkle_cycle"][-1]["advance_mm"]
+    base_config["turn"]["min_wrinkle_spacing_mm"] = spacing = advance + 40.0
     steps = [{"op": "grow", "length_mm": 12.0}, {"op": "wrinkle", "side": "left"},
              {"op": "grow", "length_mm": spacing - advance + 1.0}, {"op": "wrinkle", "side": "right"},
              {"op": "grow", "length_mm": 10.0}]

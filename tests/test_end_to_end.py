@@ -23,7 +23,7 @@ import shapely.geometry as sg
 
 from vinedesign.cli import main
 from vinedesign.controller.sim import SimBoard
-from vinedesign.design import load_design
+from vinedesign.device import load_design
 from vinedesign.device import derive
 from vinedesign.model.cycle import replay
 from vinedesign.model.turns import TurnModel
