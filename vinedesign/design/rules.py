@@ -389,3 +389,16 @@ def linkage_turns_the_bonding_arm(v: Values) -> list[Problem]:
                         f"the coupler link locks before the support arms have turned {_f(wi['rotation_deg'])} deg",
                         "cranks closer in length, or a smaller wrinkle_inducer.rotation_deg")]
     return []
+
+
+@rule
+def four_tapes_are_distinct(v: Values) -> list[Problem]:
+    """With tapes on both layers the four positions phi, 180 - phi, 180 + phi, 360 - phi round the
+    tube must differ: at phi = 0 each lower tape lies on a top one (the flat edges), at 90 deg the
+    two of each layer meet on the crest (docs/model.md, "Turns in 3D")."""
+    t = v["tape"]
+    if t["layers"] == "both" and not 0.0 < t["angle_deg"] < 90.0:
+        return [Problem("tape.angle_deg", t["angle_deg"],
+                        "with tape.layers = 'both' the four tapes would coincide in pairs",
+                        "0 < tape.angle_deg < 90 (the paper's 45), or tape.layers = 'top'")]
+    return []

@@ -7,6 +7,7 @@ Layers, each with its equations, assumptions and sources in its docstring and in
 
 * :mod:`~vinedesign.model.fold`: fold length D from the support arms' geometry;
 * :mod:`~vinedesign.model.turn`: bend angle ``theta = D pi / L`` and its turn on the table;
+* :mod:`~vinedesign.model.bend3d`: each wrinkle as a 3D rotation toward its tape, body frame without twist;
 * :mod:`~vinedesign.model.variability`: each turn of a left/right sequence (factor, same-side
   streak decrement, spread);
 * :mod:`~vinedesign.model.calibration`: measured turns in, fitted parameters with standard errors out;
