@@ -22,6 +22,7 @@ COMMAND_MODULES = [
     "vinedesign.model.command",
     "vinedesign.sweep.command",
     "vinedesign.plan.command",
+    "vinedesign.plan3d.command",
     "vinedesign.controller.command",
 ]
 

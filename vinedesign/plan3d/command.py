@@ -1,0 +1,173 @@
+"""The ``vinedesign plan3d`` subcommand: a 3D goal among 3D obstacles -> the tape/grow program.
+
+Defaults without ``--design``: the two top tapes at 45 deg (``--tapes top``), the bend
+21.44 / cos 45 = 30.32 deg (the paper's planar turn carried back to 3D), spacing 150 mm and
+body width 66.8 mm as ``vinedesign plan``. With ``--design`` the tapes come from
+``tape.layers`` (``--tapes`` overrides it), the bends per same-tape streak from the calibrated
+turn model, the spacing and width from the prediction (docs/planning3d.md).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+
+from vinedesign.errors import InputError, VineDesignError
+
+_POSE = ("x_mm", "y_mm", "z_mm", "yaw_deg", "pitch_deg", "roll_deg")
+
+
+def _numbers(option: str, text: str, names: tuple[str, ...], counts: tuple[int, ...], example: str) -> list[float]:
+    parts = [p.strip() for p in str(text).split(",")]
+    if len(parts) not in counts:
+        want = " or ".join(str(n) for n in counts)
+        raise InputError(f"{option} = {text!r}: needs {want} comma-separated numbers ({', '.join(names)}); "
+                         f"valid: e.g. {option}={example}")
+    out = []
+    for name, part in zip(names, parts):
+        try:
+            v = float(part)
+        except ValueError:
+            raise InputError(f"{option} {name} = {part!r}: is not a number; valid: e.g. {option}={example}") from None
+        if not math.isfinite(v):
+            raise InputError(f"{option} {name} = {part!r}: must be finite; valid: e.g. {option}={example}")
+        out.append(v)
+    return out
+
+
+def _number(option: str, text, *, positive=False, minimum=None, valid="a finite number") -> float:
+    try:
+        v = float(text)
+    except (TypeError, ValueError):
+        raise InputError(f"{option} = {text!r}: is not a number; valid: {valid}") from None
+    if not math.isfinite(v) or (positive and v <= 0) or (minimum is not None and v < minimum):
+        rule = "must be positive" if positive else f"must be at least {minimum:g}" if minimum is not None else "must be finite"
+        raise InputError(f"{option} = {text!r}: {rule}; valid: {valid}")
+    return v
+
+
+def _integer(option: str, text, valid: str) -> int:
+    try:
+        v = int(str(text))
+    except ValueError:
+        raise InputError(f"{option} = {text!r}: is not a whole number; valid: {valid}") from None
+    if v < 0:
+        raise InputError(f"{option} = {text!r}: must not be negative; valid: {valid}")
+    return v
+
+
+def add_parser(subparsers) -> argparse.ArgumentParser:
+    """Register ``plan3d`` and set ``func=run``."""
+    p = subparsers.add_parser(
+        "plan3d", help="plan a 3D growth path (tapes round the tube) to a goal among 3D obstacles",
+        description="Plan the tape/grow program that takes the tip from START to GOAL in 3D, exactly in free "
+                    "space, by search among obstacles. Yaw in degrees CCW from +x, pitch up positive; mm. "
+                    "Negative numbers need '=': --start=0,0,-50,0,0.")
+    p.add_argument("--start", required=True, metavar="X,Y,Z,YAW[,PITCH[,ROLL]]", help="start pose (mm, deg)")
+    p.add_argument("--goal", required=True, metavar="X,Y,Z[,YAW,PITCH]", help="goal position and optional heading")
+    p.add_argument("--scene", metavar="FILE", help="obstacles: a scene JSON (boxes, meshes) or one STL/OBJ/PLY mesh")
+    p.add_argument("--box", action="append", default=[], metavar="X0,Y0,Z0,X1,Y1,Z1",
+                   help="a box obstacle from its two corners (repeatable)")
+    p.add_argument("--mesh", action="append", default=[], metavar="FILE", help="a closed mesh obstacle (repeatable)")
+    p.add_argument("--design", metavar="D", help="design file: tapes, bends, spacing and width from the prediction")
+    p.add_argument("--calibration", metavar="F", help="calibration file for --design")
+    p.add_argument("--tapes", default=None, metavar="top|both", help="tape layers (default: the design's, or top)")
+    p.add_argument("--bend", default=None, metavar="DEG", help="bend per wrinkle without --design (default 30.32)")
+    p.add_argument("--tape-angle", default="45", metavar="DEG", help="tape angle from the horizontal (default 45)")
+    p.add_argument("--spacing", default=None, metavar="MM", help="minimum growth between wrinkles")
+    p.add_argument("--body-width", default=None, metavar="MM", help="inflated tube diameter")
+    p.add_argument("--max-turns", default=None, metavar="N", help="wrinkle limit (default 6)")
+    p.add_argument("--goal-tolerance", default="1.0", metavar="MM", help="position tolerance (default 1 mm)")
+    p.add_argument("--heading-tolerance", default=None, metavar="DEG", help="goal heading tolerance (default: the bend)")
+    p.add_argument("--margin", default="0", metavar="MM", help="extra clearance beyond the body radius")
+    p.add_argument("--turn-weight", default="0", metavar="MM", help="cost per wrinkle, in mm of growth")
+    p.add_argument("--max-expansions", default=None, metavar="N", help="search effort among obstacles (default 300)")
+    p.add_argument("--json", action="store_true", help="print the program as one JSON object")
+    p.add_argument("--plot", metavar="FILE.png", help="draw the body among the obstacles in 3D")
+    p.set_defaults(func=run)
+    return p
+
+
+def build(args):
+    """Parsed arguments -> (validated Problem3D, Scene or None)."""
+    from vinedesign.plan3d.device import PAPER_BEND_DEG, device_from_design, make_device
+    from vinedesign.plan3d.path import DEFAULT_MAX_TURNS_3D, Pose3D, Problem3D
+    from vinedesign.plan3d.scene import Scene, load_scene
+
+    start = _numbers("--start", args.start, _POSE, (4, 5, 6), "0,0,0,0,0")
+    goal = _numbers("--goal", args.goal, ("x_mm", "y_mm", "z_mm", "yaw_deg", "pitch_deg"), (3, 5), "2000,300,400")
+    if args.calibration and not args.design:
+        raise InputError(f"--calibration = {args.calibration!r}: needs --design; valid: --design D --calibration F")
+    if args.design:
+        if args.bend is not None:
+            raise InputError(f"--bend = {args.bend!r}: conflicts with --design, which sets the bend; valid: one of them")
+        device = device_from_design(args.design, args.calibration, layers=args.tapes)
+    else:
+        device = make_device(args.tapes or "top",
+                             _number("--tape-angle", args.tape_angle, minimum=0.0, valid="0..90 deg (paper: 45)"),
+                             _number("--bend", PAPER_BEND_DEG if args.bend is None else args.bend, positive=True,
+                                     valid="0 < bend < 90 deg"))
+    if args.spacing is not None or args.body_width is not None:
+        from dataclasses import replace
+        device = replace(device,
+                         spacing_mm=device.spacing_mm if args.spacing is None else
+                         _number("--spacing", args.spacing, positive=True, valid="> 0 mm"),
+                         body_width_mm=device.body_width_mm if args.body_width is None else
+                         _number("--body-width", args.body_width, positive=True, valid="> 0 mm"))
+    problem = Problem3D(
+        start=Pose3D(*start),
+        goal_xyz=tuple(goal[:3]),
+        device=device,
+        goal_heading=tuple(goal[3:]) if len(goal) == 5 else None,
+        heading_tolerance_deg=None if args.heading_tolerance is None else
+        _number("--heading-tolerance", args.heading_tolerance, minimum=0.0, valid="0..180 deg"),
+        goal_tolerance_mm=_number("--goal-tolerance", args.goal_tolerance, positive=True, valid="> 0 mm"),
+        max_turns=DEFAULT_MAX_TURNS_3D if args.max_turns is None else
+        _integer("--max-turns", args.max_turns, "an integer >= 0 (default 6)"),
+        margin_mm=_number("--margin", args.margin, minimum=0.0, valid=">= 0 mm"),
+        turn_weight_mm=_number("--turn-weight", args.turn_weight, minimum=0.0, valid=">= 0 mm"),
+    ).validate()
+    scene = load_scene(args.scene) if args.scene else Scene()
+    for k, text in enumerate(args.box):
+        c = _numbers("--box", text, ("x0_mm", "y0_mm", "z0_mm", "x1_mm", "y1_mm", "z1_mm"), (6,), "800,-200,-200,1000,200,200")
+        lo = [min(a, b) for a, b in zip(c[:3], c[3:])]
+        hi = [max(a, b) for a, b in zip(c[:3], c[3:])]
+        scene.add_box(lo, hi, f"--box {k + 1}")
+    for path in args.mesh:
+        scene.add_mesh_file(path)
+    return problem, (scene if scene.obstacles else None)
+
+
+def format_text(result) -> str:
+    lines = [f"planner: {result.path.planner}"]
+    for k, step in enumerate(result.path.steps(), 1):
+        lines.append(f"{k:3d}. grow {step['length_mm']:.1f} mm" if step["op"] == "grow" else
+                     f"{k:3d}. wrinkle {step['tape']}")
+    tip = result.path.points()[-1]
+    clear = "inf (no obstacles)" if not math.isfinite(result.min_clearance_mm) else f"{result.min_clearance_mm:.1f} mm"
+    lines += [f"length: {result.path.length_mm:.1f} mm", f"turns: {result.path.turns}",
+              f"tip: ({tip[0]:.1f}, {tip[1]:.1f}, {tip[2]:.1f})", f"min clearance: {clear}",
+              "centreline: " + " ".join(f"({x:.1f},{y:.1f},{z:.1f})" for x, y, z in result.path.points())]
+    return "\n".join(lines)
+
+
+def run(args) -> int:
+    """Execute ``vinedesign plan3d``: 0 planned, 1 infeasible goal, 2 bad input."""
+    from vinedesign.plan3d.planner import plan3d
+    from vinedesign.plan3d.search import DEFAULT_MAX_EXPANSIONS
+
+    try:
+        problem, scene = build(args)
+        expansions = (DEFAULT_MAX_EXPANSIONS if args.max_expansions is None else
+                      _integer("--max-expansions", args.max_expansions, "an integer >= 1 (default 300)"))
+        result = plan3d(problem, scene, max_expansions=max(1, expansions))
+        print(json.dumps(result.to_json()) if args.json else format_text(result))
+        if args.plot:
+            from vinedesign.plan3d.plot import plot_result3d
+            plot_result3d(result, args.plot)
+    except VineDesignError as exc:
+        print(f"vinedesign plan3d: {exc}", file=sys.stderr)
+        return exc.exit_code
+    return 0

@@ -1,0 +1,101 @@
+"""The device as the 3D planner sees it, and the one place it reads a design (the adapter).
+
+Everything the 3D planner takes from the rest of vinedesign goes through this module:
+:func:`vinedesign.design.load_design`, :func:`vinedesign.model.predict_design` and the planar
+:class:`vinedesign.plan.geometry.TurnModel` (the one turn model: its planar angle per streak is
+carried to a 3D bend by :func:`vinedesign.model.bend3d.calibrated_bend_deg`). When the design
+and turn models are unified, this is the file to re-point.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from vinedesign.errors import InputError
+from vinedesign.model import bend3d
+from vinedesign.plan.geometry import DEFAULT_BODY_WIDTH_MM, DEFAULT_SPACING_MM, TurnModel
+
+#: Streaks longer than this use the last entry of the bend table (the paper's failure limit is 10).
+MAX_STREAK = 16
+#: The paper's planar turn 21.44 deg carried to a bend with its projection (theta' / cos 45 deg).
+PAPER_BEND_DEG = 21.44 / math.cos(math.radians(45.0))
+
+
+@dataclass(frozen=True)
+class Device3D:
+    """Tapes and bends of a device: ``tapes`` are ``(name, psi_deg)`` round the tube (bend3d's
+    convention); ``bend_by_streak_deg[s]`` is the bend (deg) of a wrinkle preceded by ``s``
+    wrinkles on the same tape; ``spacing_mm`` the minimum growth between wrinkles; ``body_width_mm``
+    the inflated diameter."""
+
+    tapes: tuple[tuple[str, float], ...]
+    bend_by_streak_deg: tuple[float, ...]
+    spacing_mm: float = DEFAULT_SPACING_MM
+    body_width_mm: float = DEFAULT_BODY_WIDTH_MM
+
+    @property
+    def names(self) -> tuple[str, ...]:
+        return tuple(n for n, _ in self.tapes)
+
+    @property
+    def psi_deg(self) -> np.ndarray:
+        return np.array([p for _, p in self.tapes], dtype=float)
+
+    def psi_of(self, name: str) -> float:
+        return dict(self.tapes)[name]
+
+    def bend_deg(self, streak: int) -> float:
+        return self.bend_by_streak_deg[min(int(streak), len(self.bend_by_streak_deg) - 1)]
+
+    @property
+    def body_radius_mm(self) -> float:
+        return 0.5 * self.body_width_mm
+
+    def validate(self) -> "Device3D":
+        if not self.tapes:
+            raise InputError("tapes = (): a device needs at least one tape; valid: e.g. --tapes top or both")
+        if len(set(self.names)) != len(self.names):
+            raise InputError(f"tapes = {self.names}: tape names must differ; valid: distinct names")
+        b = self.bend_by_streak_deg[0]
+        if not (math.isfinite(b) and 0.0 < b < 90.0):
+            raise InputError(f"bend_deg = {b!r}: the bend of one wrinkle must be in (0, 90) deg; valid: e.g. 31.2")
+        for name, v in (("spacing_mm", self.spacing_mm), ("body_width_mm", self.body_width_mm)):
+            if not (math.isfinite(v) and v > 0):
+                raise InputError(f"{name} = {v!r}: must be positive; valid: > 0 mm")
+        return self
+
+
+def make_device(layers: str = "top", tape_angle_deg: float = 45.0, bend_deg: float = PAPER_BEND_DEG,
+                spacing_mm: float = DEFAULT_SPACING_MM, body_width_mm: float = DEFAULT_BODY_WIDTH_MM) -> Device3D:
+    """A device with the tapes of ``layers`` at ``tape_angle_deg`` and one fixed bend (no streak decrement)."""
+    if layers not in bend3d.TAPE_LAYERS:
+        raise InputError(f"--tapes = {layers!r}: unknown tape layers; valid: {', '.join(bend3d.TAPE_LAYERS)}")
+    tapes = tuple(bend3d.tape_positions_deg(tape_angle_deg, layers).items())
+    return Device3D(tapes, (float(bend_deg),), float(spacing_mm), float(body_width_mm)).validate()
+
+
+def device_from_design(design_path=None, calibration_path=None, overrides: dict | None = None,
+                       layers: str | None = None) -> Device3D:
+    """The device of a design file (and calibration): its tapes (``tape.layers``, or ``layers``),
+    its bend per same-tape streak from the calibrated planar turn model, its minimum wrinkle
+    spacing and its inflated diameter."""
+    from vinedesign.design import load_design
+    from vinedesign.model import load_calibration, predict_design
+
+    overrides = dict(overrides or {})
+    if layers:
+        overrides["tape.layers"] = layers   # through the loader, so its rules apply
+    design = load_design(design_path, overrides)
+    calibration = load_calibration(calibration_path) if calibration_path else None
+    pred = predict_design(design, calibration=calibration)
+    tm = pred["turn_model"]
+    model = TurnModel(abs(float(tm["nominal_deg"])), float(tm["factor"]), float(tm["streak_decrement_deg"]))
+    phi, projection = design.tape.angle_deg, design.model.planar_projection
+    planar = np.array([model.angle_deg(s) for s in range(MAX_STREAK + 1)])
+    bends = np.nan_to_num(bend3d.calibrated_bend_deg(planar, phi, projection), nan=0.0)
+    tapes = tuple(bend3d.tape_positions_deg(phi, design.tape.layers).items())
+    return Device3D(tapes, tuple(float(b) for b in bends), float(pred["min_wrinkle_spacing_mm"]),
+                    2.0 * design.tube.flat_width_mm / math.pi).validate()
