@@ -318,3 +318,25 @@ def plan_exhaustive(problem: Problem3D) -> tuple[float, Path3D | None]:
                 best_path = Path3D(problem.start, tuple(seq), tuple(bends), tuple(float(v) for v in res.x),
                                    tuple(dev.psi_of(t) for t in seq), "exhaustive")
     return best, best_path
+
+
+def sequence_costs(problem: Problem3D, max_cost_mm: float = math.inf, chunk: int = 2048) -> tuple[np.ndarray, np.ndarray]:
+    """Exact LP cost (mm, inf if unreachable) of every tape sequence of at most ``max_turns``
+    wrinkles, and its number of wrinkles: the whole free-space landscape of one query (no
+    self-contact rule, no goal heading). Sequences whose bound ``sum b + |r|`` exceeds
+    ``max_cost_mm`` are not solved (inf). For workspace studies."""
+    F0 = problem.start.frame()
+    d = np.asarray(problem.goal_xyz, float) - problem.start.xyz
+    costs, ns = [], []
+    for tab in sequence_tables(problem.device, problem.max_turns, problem.initial_streak, float(problem.first_mm),
+                               float(problem.last_mm)):
+        r = d - tab["fixed"] @ F0.T
+        out = np.full(len(r), np.inf)
+        todo = np.flatnonzero(tab["sum_lb"] + np.linalg.norm(r, axis=1) <= max_cost_mm + 1e-9)
+        for k in range(0, todo.size, chunk):
+            idx = todo[k:k + chunk]
+            c, _ = _solve_bases(tab["heads"][idx] @ F0.T, r[idx])
+            out[idx] = c + tab["sum_lb"]
+        costs.append(out)
+        ns.append(np.full(out.size, tab["n"]))
+    return np.concatenate(costs), np.concatenate(ns)
