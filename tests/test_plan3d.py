@@ -3,6 +3,7 @@ obstacle plans re-checked on the mesh by trimesh, the scene and CLI error messag
 
 import json
 import math
+from itertools import combinations
 
 import numpy as np
 import pytest
@@ -14,7 +15,7 @@ from vinedesign.model import bend3d
 from vinedesign.plan.geometry import PlanInfeasible
 from vinedesign.plan3d import Pose3D, Problem3D, Scene, device_from_design, load_scene, plan3d
 from vinedesign.plan3d.device import Device3D, make_device
-from vinedesign.plan3d.freespace import _solve_bases, basic_solutions, plan_exhaustive, plan_free_space3d
+from vinedesign.plan3d.freespace import _solve_bases, basis_table, plan_exhaustive, plan_free_space3d
 from vinedesign.plan3d.scene import self_clearance_mm
 
 
@@ -71,22 +72,40 @@ def test_streaks_are_planned_exactly():
             assert plan_free_space3d(problem, self_clear=False).stats["cost_mm"] == pytest.approx(best, abs=1e-6)
 
 
+def _corners_by_lstsq(u, r):
+    """Independent vertex enumeration: least squares on every subset of 1-3 headings, kept when
+    independent, exact and non-negative."""
+    out = []
+    for k in (1, 2, 3):
+        for cols in combinations(range(len(u)), k):
+            A = u[list(cols)].T
+            sol = np.linalg.lstsq(A, r, rcond=None)[0]
+            if np.linalg.matrix_rank(A, tol=1e-9) == k and np.linalg.norm(A @ sol - r) < 1e-7 and np.all(sol > -1e-9):
+                out.append(float(np.maximum(sol, 0).sum()))
+    return sorted(out)
+
+
 def test_basis_enumeration_is_the_lp_optimum_and_lists_every_corner():
     rng = np.random.default_rng(3)
-    for _ in range(40):
+    for _ in range(60):
         m = int(rng.integers(1, 6))
         u = rng.normal(size=(m, 3))
+        if m >= 3 and rng.random() < 0.3:
+            u[2] = u[0] + u[1]            # a coplanar triple (singular basis)
         u /= np.linalg.norm(u, axis=1, keepdims=True)
         r = u.T @ rng.uniform(0, 500, m) if rng.random() < 0.8 else rng.normal(size=3) * 300
         cost, t = _solve_bases(u[None], r[None])
-        corners = basic_solutions(u, r)
-        if math.isfinite(cost[0]):
-            assert corners[0][0] == pytest.approx(cost[0], abs=1e-6)
+        table, ts = basis_table(u[None], r[None])
+        corners = sorted(c for c in table[0] if np.isfinite(c))
+        assert corners == pytest.approx(_corners_by_lstsq(u, r), abs=1e-6)
+        if corners:
+            assert cost[0] == pytest.approx(corners[0], abs=1e-9)
             assert u.T @ t[0] == pytest.approx(r, abs=1e-6) and np.all(t[0] >= 0)
-            for c, tt in corners:
-                assert u.T @ tt == pytest.approx(r, abs=1e-6) and tt.sum() == pytest.approx(c)
+            for c, tt in zip(table[0], ts[0]):
+                if np.isfinite(c):
+                    assert u.T @ tt == pytest.approx(r, abs=1e-6) and tt.sum() == pytest.approx(c)
         else:
-            assert corners == []
+            assert cost[0] == math.inf
 
 
 def test_the_two_tape_device_cannot_bend_down_and_the_four_tape_device_can():

@@ -96,34 +96,29 @@ def _combos(m: int, k: int) -> np.ndarray:
     return np.array(list(combinations(range(m), k)), dtype=np.int64).reshape(-1, k)
 
 
-def _solve_bases(U: np.ndarray, r: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Exact ``min sum t`` s.t. ``sum_i t_i U[:, i] = r``, ``t >= 0`` for a batch: ``U`` is
-    ``(B, m, 3)`` (rows are the unit headings), ``r`` ``(B, 3)``. Returns the costs (inf where
-    infeasible) and the ``(B, m)`` optimal ``t``, by enumerating every basis of 1, 2 or 3
-    linearly independent headings (module docstring)."""
+def basis_table(U: np.ndarray, r: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Every basic solution of ``sum_i t_i U[:, i] = r``, ``t >= 0`` for a batch: ``U`` is
+    ``(B, m, 3)`` (rows are the unit headings), ``r`` ``(B, 3)``. Returns ``cost`` ``(B, K)`` (inf
+    where the basis is singular or infeasible) and ``t`` ``(B, K, m)`` over the ``K`` bases of one,
+    two or three headings (module docstring): each finite entry is a vertex of the sequence's
+    feasible lengths, the cheapest is the LP optimum."""
     Bn, m, _ = U.shape
     rn = np.linalg.norm(r, axis=1)
-    tol = 1e-9 * np.maximum(1.0, rn)
-    best = np.full(Bn, np.inf)
-    best_t = np.zeros((Bn, m))
-    rows = np.arange(Bn)
+    tol = (1e-9 * np.maximum(1.0, rn))[:, None]
+    costs, ts = [], []
 
-    def take(cost, cols, vals):
-        # cost (B, K); cols (K, k); vals (B, K, k)
-        k_best = np.argmin(cost, axis=1)
-        c = cost[rows, k_best]
-        better = c < best - 1e-12
-        if np.any(better):
-            best[better] = c[better]
-            best_t[better] = 0.0
-            for q in range(cols.shape[1]):
-                best_t[better, cols[k_best[better], q]] = vals[better, k_best[better], q]
+    def add(ok, cols, vals):
+        vals = np.maximum(vals, 0.0)
+        t = np.zeros(vals.shape[:2] + (m,))
+        for q in range(cols.shape[1]):
+            t[:, np.arange(cols.shape[0]), cols[:, q]] = vals[..., q]
+        costs.append(np.where(ok, vals.sum(-1), np.inf))
+        ts.append(t)
 
     # singles: r along one heading
     proj = np.einsum("bmk,bk->bm", U, r)
     res = np.linalg.norm(r[:, None, :] - proj[..., None] * U, axis=-1)
-    ok = (res <= tol[:, None]) & (proj >= -tol[:, None])
-    take(np.where(ok, np.maximum(proj, 0.0), np.inf), _combos(m, 1), np.maximum(proj, 0.0)[..., None])
+    add((res <= tol) & (proj >= -tol), _combos(m, 1), proj[..., None])
     if m >= 2:
         P = _combos(m, 2)
         ui, uj = U[:, P[:, 0]], U[:, P[:, 1]]
@@ -135,53 +130,29 @@ def _solve_bases(U: np.ndarray, r: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         dd = np.where(good, det, 1.0)
         ti, tj = (a - c * bb) / dd, (bb - c * a) / dd
         resid = np.linalg.norm(r[:, None, :] - ti[..., None] * ui - tj[..., None] * uj, axis=-1)
-        ok = good & (resid <= tol[:, None]) & (ti >= -tol[:, None]) & (tj >= -tol[:, None])
-        vals = np.maximum(np.stack([ti, tj], axis=-1), 0.0)
-        take(np.where(ok, vals.sum(-1), np.inf), P, vals)
+        add(good & (resid <= tol) & (ti >= -tol) & (tj >= -tol), P, np.stack([ti, tj], axis=-1))
     if m >= 3:
         C = _combos(m, 3)
         Mx = np.stack([U[:, C[:, 0]], U[:, C[:, 1]], U[:, C[:, 2]]], axis=-1)    # (B, K, 3, 3), columns
-        det = np.linalg.det(Mx)
-        good = np.abs(det) > 1e-9
+        good = np.abs(np.linalg.det(Mx)) > 1e-9
         Ms = np.where(good[..., None, None], Mx, np.eye(3))
         sol = np.linalg.solve(Ms, np.broadcast_to(r[:, None, :, None], Ms.shape[:-1] + (1,)))[..., 0]
-        ok = good & np.all(sol >= -tol[:, None, None], axis=-1)
-        vals = np.maximum(sol, 0.0)
-        take(np.where(ok, vals.sum(-1), np.inf), C, vals)
+        add(good & np.all(sol >= -tol[..., None], axis=-1), C, sol)
+    cost, t = np.concatenate(costs, axis=1), np.concatenate(ts, axis=1)
     zero = rn < 1e-12
-    best[zero] = 0.0
-    best_t[zero] = 0.0
-    return best, best_t
+    cost[zero] = np.inf
+    cost[zero, 0] = 0.0
+    t[zero] = 0.0
+    return cost, t
 
 
-def basic_solutions(u: np.ndarray, r: np.ndarray) -> list[tuple[float, np.ndarray]]:
-    """Every feasible basic solution (vertex) of ``sum_i t_i u_i = r``, ``t >= 0`` for one sequence
-    (``u``: ``(m, 3)`` headings): ``(sum t, t)`` sorted by cost, duplicates removed. The cheapest is
-    the LP optimum; the others are the other corners of the same body family (the search tries
-    them when the optimum is blocked)."""
-    m = u.shape[0]
-    rn = float(np.linalg.norm(r))
-    tol = 1e-9 * max(1.0, rn)
-    if rn < 1e-12:
-        return [(0.0, np.zeros(m))]
-    out = []
-    for k in (1, 2, 3):
-        if m < k:
-            break
-        for cols in _combos(m, k):
-            A = u[cols].T                                   # (3, k)
-            sol, *_ = np.linalg.lstsq(A, r, rcond=None)
-            if np.linalg.matrix_rank(A, tol=1e-9) < k or np.linalg.norm(A @ sol - r) > tol or np.any(sol < -tol):
-                continue
-            t = np.zeros(m)
-            t[cols] = np.maximum(sol, 0.0)
-            out.append((float(t.sum()), t))
-    out.sort(key=lambda c: c[0])
-    uniq: list[tuple[float, np.ndarray]] = []
-    for c, t in out:
-        if not any(np.allclose(t, t2, atol=1e-6) for _, t2 in uniq):
-            uniq.append((c, t))
-    return uniq
+def _solve_bases(U: np.ndarray, r: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Exact LP optimum for a batch (:func:`basis_table`'s cheapest vertex): costs (inf where
+    infeasible) ``(B,)`` and the optimal ``t`` ``(B, m)``."""
+    cost, t = basis_table(U, r)
+    k = np.argmin(cost, axis=1)
+    rows = np.arange(len(k))
+    return cost[rows, k], t[rows, k]
 
 
 def _angle_between_deg(a: np.ndarray, b: np.ndarray) -> np.ndarray:

@@ -42,7 +42,14 @@ class Obstacle:
     solid: bool            # fcl sees a solid (box): no inside test needed
 
     def contains(self, point) -> bool:
-        return (not self.solid) and bool(self.mesh.contains(np.asarray(point, float)[None])[0])
+        """Whether ``point`` is inside the closed mesh (trimesh's ray test; a box is a solid to fcl)."""
+        if self.solid:
+            return False
+        p = np.asarray(point, float)
+        lo, hi = self.mesh.bounds
+        if np.any(p < lo) or np.any(p > hi):
+            return False
+        return bool(self.mesh.contains(p[None])[0])
 
 
 @dataclass

@@ -3,19 +3,22 @@
 A node is the tip just after a wrinkle (or the start): position, body frame, tape streak, the
 body so far and its length g. Expanding a node
 
-1. tries **closures**: the exact free-space planner (:func:`~vinedesign.plan3d.freespace.closure_candidates`)
-   from the node with up to ``closure_turns`` more wrinkles, cheapest first; the first whose new
+1. tries **closures**: every tape sequence of up to ``closure_turns`` more wrinkles from the
+   node, with every corner (basic solution) of its free-space LP
+   (:func:`~vinedesign.plan3d.freespace.basis_table`), cheapest first; the first whose new
    segments are clear of every obstacle (python-fcl capsules, :mod:`~vinedesign.plan3d.scene`)
    and of the body is a complete plan, and the cheapest such plan so far is kept;
 2. adds **children**: a straight run of one of a few lengths (multiples of the spacing, up to the
    distance to the goal) checked clear, then a wrinkle on each tape.
 
-Nodes are expanded in order of ``g + |goal - tip|`` (a lower bound of any completion: the rest of
-the body is at least the straight distance). The search stops when that bound reaches the best
-plan's length (so the plan is the shortest over every body the expansion can make: runs from
-the discrete set, closures exact), or after ``max_expansions`` (then the best plan so far is
-returned, with the gap to the bound in its stats). It is not optimal over all continuous run
-lengths; the free-space optimum is reported beside it as a lower bound.
+``g + |goal - tip|`` is a lower bound of any completion (the rest of the body is at least the
+straight distance). Nodes are expanded in order of the weighted key ``g + (1 + w) |goal - tip|``
+(``w = order_weight``, default 0.05; ties: the longer body first), and the search stops when the
+smallest open key reaches the best plan's length: then every completion through an open node
+costs at least ``best / (1 + w)``, so the plan is within ``1 + w`` of the shortest over every body
+the expansion can make (runs from the discrete set, closures exact). After ``max_expansions`` the
+best plan so far is returned, with the smallest open bound in its stats. It is not optimal over
+all continuous run lengths.
 """
 
 from __future__ import annotations
@@ -30,15 +33,16 @@ import numpy as np
 
 from vinedesign.model import bend3d
 from vinedesign.plan.geometry import PlanInfeasible
-from vinedesign.plan3d.freespace import basic_solutions, closure_candidates, lower_bounds_mm, make_path
+from vinedesign.plan3d.freespace import basis_table, make_path, sequence_tables
 from vinedesign.plan3d.path import Path3D, Problem3D
 from vinedesign.plan3d.scene import Scene, self_clearance_mm
 
 #: Run lengths tried at each node, in units of the minimum spacing.
 RUN_FACTORS = (1.0, 2.0, 3.5, 6.0)
 DEFAULT_MAX_EXPANSIONS = 300
-#: Cheapest closing sequences taken per node, and closures (sequence corners) checked per node.
-CLOSURE_SEQUENCES = 8
+#: Weight w of the expansion order g + (1 + w) h: plans within 1 + w of the best the search can make.
+DEFAULT_ORDER_WEIGHT = 0.05
+#: Closures (sequence corners) checked per node, cheapest first.
 MAX_CLOSURES_PER_NODE = 16
 
 
@@ -71,7 +75,8 @@ def _wrinkle_table(device, n_streak: int) -> np.ndarray:
 
 
 def plan_search3d(problem: Problem3D, scene: Scene, *, max_expansions: int = DEFAULT_MAX_EXPANSIONS,
-                  closure_turns: int | None = None, run_factors=RUN_FACTORS) -> Path3D:
+                  closure_turns: int | None = None, run_factors=RUN_FACTORS,
+                  order_weight: float = DEFAULT_ORDER_WEIGHT) -> Path3D:
     """Shortest body found among the obstacles of ``scene`` (module docstring)."""
     dev = problem.device
     radius, width, margin = dev.body_radius_mm, dev.body_width_mm, problem.margin_mm
@@ -82,38 +87,33 @@ def plan_search3d(problem: Problem3D, scene: Scene, *, max_expansions: int = DEF
     tie = itertools.count()
     caps: dict = {}
     table = _wrinkle_table(dev, problem.max_turns + problem.initial_streak[1] + 1)
-    heap = [(float(np.linalg.norm(goal - root.xyz)), 0.0, next(tie), root)]
+    wk = 1.0 + float(order_weight)
+    heap = [(wk * float(np.linalg.norm(goal - root.xyz)), 0.0, next(tie), root, float(np.linalg.norm(goal - root.xyz)))]
     best: tuple[float, Path3D] | None = None
     expansions = closures_tried = 0
     while heap and expansions < max_expansions:
-        f, _, _, node = heapq.heappop(heap)
+        f, _, _, node, _ = heapq.heappop(heap)
         if best is not None and f >= best[0] - 1e-9:
             break
         expansions += 1
         left = problem.max_turns - len(node.tapes)
         first_lb = problem.first_mm if not node.tapes else dev.spacing_mm
-        # closures: the cheapest few sequences from here, each with every corner of its LP
+        # closures: every sequence of at most k_close more wrinkles, every corner of its LP, cheapest first
         corners = []
-        for cost, digits, lengths, bends in itertools.islice(closure_candidates(
-                problem, start_frame=node.frame, start_xyz=node.xyz, first_mm=first_lb, initial_streak=node.streak,
-                max_turns=min(k_close, left)), CLOSURE_SEQUENCES):
-            if best is not None and node.g + cost >= best[0] - 1e-9:
-                break
-            lb = lower_bounds_mm(len(digits), dev.spacing_mm, first_lb, problem.last_mm)
-            tail = make_path(problem, digits, lb, bends)
-            U = (node.frame @ bend3d.frames_along(np.eye(3), tail.psi_deg, tail.bends_deg)[:, :, 0].T).T
-            r = goal - node.xyz - lb @ U
-            for c, t in basic_solutions(U, r):
-                corners.append((node.g + float(lb.sum()) + problem.turn_weight_mm * len(digits) + c,
-                                len(corners), digits, lb + t, bends))
-        corners.sort(key=lambda c: (c[0], c[1]))
-        for total, _, digits, lengths, bends in corners[:MAX_CLOSURES_PER_NODE]:
+        for tab in sequence_tables(dev, min(k_close, left), node.streak, float(first_lb), float(problem.last_mm)):
+            r = goal - node.xyz - tab["fixed"] @ node.frame.T
+            cost, t = basis_table(tab["heads"] @ node.frame.T, r)
+            total = node.g + tab["sum_lb"] + problem.turn_weight_mm * tab["n"] + cost
+            i, k = np.nonzero(np.isfinite(total))
+            corners += [(float(total[a, b]), tab, int(a), t[a, b]) for a, b in zip(i, k)]
+        corners.sort(key=lambda c: c[0])
+        for total, tab, i, t in corners[:MAX_CLOSURES_PER_NODE]:
             if best is not None and total >= best[0] - 1e-9:
                 break
             closures_tried += 1
-            tail = make_path(problem, digits, lengths, bends)
+            tail = make_path(problem, tab["digits"][i], tab["lb"] + t, tab["bends"][i])
             path = Path3D(problem.start, node.tapes + tail.tapes, node.bends + tail.bends_deg,
-                          node.lengths + tail.lengths_mm, tuple(dev.psi_of(t) for t in node.tapes + tail.tapes),
+                          node.lengths + tail.lengths_mm, tuple(dev.psi_of(n) for n in node.tapes + tail.tapes),
                           "search3d")
             if _clear_new(scene, path.points(), len(node.tapes), radius, width, margin, caps):
                 best = (total, path)
@@ -139,13 +139,14 @@ def plan_search3d(problem: Problem3D, scene: Scene, *, max_expansions: int = DEF
                 frame = node.frame @ table[j, min(s, table.shape[1] - 1)]
                 child = _Node(end, frame, node.tapes + (name,), node.bends + (bend,), node.lengths + (run,), pts, g,
                               (name, s + 1))
-                heapq.heappush(heap, (g + h, -g, next(tie), child))
+                heapq.heappush(heap, (g + wk * h, -g, next(tie), child, g + h))
     if best is None:
         raise PlanInfeasible("blocked", f"no body of at most {problem.max_turns} wrinkles found clear of the "
                              f"obstacles within {expansions} expansions (raise --max-turns or --max-expansions, or "
                              f"move the goal)")
-    bound = heap[0][0] if heap else best[0]
+    bound = min([e[4] for e in heap] + [best[0]])
     path = best[1]
     path.stats.update({"expansions": expansions, "closures_tried": closures_tried, "cost_mm": best[0],
-                       "open_bound_mm": min(bound, best[0]), "complete": (not heap) or heap[0][0] >= best[0] - 1e-9})
+                       "open_bound_mm": bound, "order_weight": float(order_weight),
+                       "complete": (not heap) or heap[0][0] >= best[0] - 1e-9})
     return path
