@@ -18,7 +18,8 @@ vectorised pass and keeps the cheapest feasible one: the LP's exact optimum, wit
 solver. :func:`plan_exhaustive` solves the same LPs one by one with scipy's HiGHS
 (``linprog``), as the reference the tests compare with.
 
-Sequences are visited in order of the admissible bound ``sum b_i + |r|`` (``sum t_i >= |U t|``),
+Sequences are visited in order of the admissible bound ``sum b_i + |r| / max_i (r^ . u_i)``
+(:func:`gauge_bound_mm`),
 so only a few are solved exactly: the result is optimal over every sequence of at most
 ``max_turns`` wrinkles. A body that touches itself is refused and the next cheapest is taken.
 """
@@ -161,6 +162,18 @@ def _angle_between_deg(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return np.degrees(np.arctan2(cross, a @ b))
 
 
+def gauge_bound_mm(U: np.ndarray, r: np.ndarray) -> np.ndarray:
+    """Lower bound of ``min sum t`` s.t. ``U t = r``, ``t >= 0`` per sequence: ``|r| / max_i (r^ . u_i)``
+    (inf when no heading has a positive component along r), since
+    ``|r| = r^ . sum t_i u_i <= max_i (r^ . u_i) sum t_i``. At least ``|r|``: tighter than the plain
+    distance, so fewer sequences are solved exactly."""
+    rn = np.linalg.norm(r, axis=1)
+    rh = r / np.maximum(rn, 1e-300)[:, None]
+    best = np.einsum("bmk,bk->bm", U, rh).max(axis=1)
+    with np.errstate(divide="ignore"):
+        return np.where(rn < 1e-12, 0.0, np.where(best > 1e-12, rn / np.maximum(best, 1e-300), np.inf))
+
+
 def closure_candidates(problem: Problem3D, *, start_frame: np.ndarray | None = None, start_xyz=None,
                        first_mm: float | None = None, initial_streak=None, max_turns: int | None = None):
     """Bodies from the start to the goal in increasing exact cost (length + turn weight): a
@@ -177,7 +190,7 @@ def closure_candidates(problem: Problem3D, *, start_frame: np.ndarray | None = N
     groups = []
     for tab in tabs:
         r = d - tab["fixed"] @ F0.T
-        lb = tab["sum_lb"] + problem.turn_weight_mm * tab["n"] + np.linalg.norm(r, axis=1)
+        lb = tab["sum_lb"] + problem.turn_weight_mm * tab["n"] + gauge_bound_mm(tab["heads"] @ F0.T, r)
         if goal_h is not None:
             final = tab["heads"][:, -1] @ F0.T
             lb = np.where(_angle_between_deg(final, goal_h) <= problem.heading_tol_deg + 1e-9, lb, np.inf)
