@@ -233,3 +233,23 @@ def test_cli_bad_input_exits_2_with_a_message(argv, fragments, capsys):
 def test_cli_infeasible_goal_exits_1(capsys):
     assert main(["plan3d", "--start=0,0,0,0,0", "--goal=2000,0,-600", "--max-turns=3"]) == 1
     assert "turn_limit" in capsys.readouterr().err
+
+
+def test_a_two_tape_3d_program_configures_and_a_four_tape_one_is_refused(tmp_path, capsys, reference_path):
+    """The chain as far as it goes today: config reads the top tapes' ``side``; a bottom tape is
+    refused with a message naming the step (the controller for four tapes is left for later)."""
+    for layers, goal, want in (("top", "2000,0,-300", 0), ("both", "2000,0,-900", 2)):
+        assert main(["plan3d", "--start=0,0,0,0,-20", f"--goal={goal}", "--design", str(reference_path),
+                     "--tapes", layers, "--json"]) == 0
+        plan = json.loads(capsys.readouterr().out)
+        (tmp_path / f"{layers}.json").write_text(json.dumps(plan))
+        rc = main(["config", str(reference_path), "--plan", str(tmp_path / f"{layers}.json"),
+                   "--out", str(tmp_path / layers)])
+        err = capsys.readouterr().err
+        assert rc == want, err
+        if want == 0:
+            program = json.loads((tmp_path / layers / "program.json").read_text())
+            assert [s["side"] for s in program["steps"] if s["op"] == "wrinkle"] == plan["tapes"]
+        else:
+            assert any(t.startswith("lower_") for t in plan["tapes"])
+            assert "side" in err and "unknown side" in err
