@@ -253,3 +253,19 @@ def test_a_two_tape_3d_program_configures_and_a_four_tape_one_is_refused(tmp_pat
         else:
             assert any(t.startswith("lower_") for t in plan["tapes"])
             assert "side" in err and "unknown side" in err
+
+
+def test_the_quick_clear_test_agrees_with_the_clearance(tmp_path):
+    rng = np.random.default_rng(9)
+    rock = trimesh.creation.icosphere(subdivisions=2, radius=120.0)
+    rock.apply_translation([400.0, 0.0, 0.0])
+    rock.export(tmp_path / "rock.obj")
+    scene = load_scene(tmp_path / "rock.obj")            # a mesh file given as the scene (OBJ)
+    scene.add_box([-300, 200, -100], [-100, 400, 100])
+    assert [o.name for o in scene.obstacles][0] == "rock.obj"
+    for _ in range(300):
+        a, b = rng.uniform(-600, 800, 3), rng.uniform(-600, 800, 3)
+        margin = float(rng.choice([0.0, 20.0]))
+        gap = scene.segment_clearance_mm(a, b, 33.4)
+        if abs(gap - margin) > 1e-2:
+            assert scene.segment_clear(a, b, 33.4, margin) == (gap > margin)

@@ -109,6 +109,32 @@ class Scene:
             best = min(best, d)
         return best
 
+    def segment_clear(self, a, b, radius_mm: float, margin_mm: float = 0.0) -> bool:
+        """Whether the capsule about a-b keeps more than ``margin_mm`` from every obstacle. Obstacles
+        whose bounding box is farther than ``radius + margin`` from the segment's are skipped
+        (a box-to-box gap is a lower bound of the true gap); the rest go to fcl."""
+        if not self.obstacles:
+            return True
+        a, b = np.asarray(a, float), np.asarray(b, float)
+        lo, hi = np.minimum(a, b), np.maximum(a, b)
+        boxes = self._boxes()
+        gap = np.linalg.norm(np.maximum(0.0, np.maximum(boxes[:, 0] - hi, lo - boxes[:, 1])), axis=1)
+        near = np.flatnonzero(gap <= radius_mm + margin_mm)
+        if near.size == 0:
+            return True
+        cap = capsule(a, b, radius_mm)
+        for k in near:
+            ob = self.obstacles[k]
+            d = fcl.distance(cap, ob.body, _REQUEST, fcl.DistanceResult())
+            if d <= margin_mm or ob.contains(a):
+                return False
+        return True
+
+    def _boxes(self) -> np.ndarray:
+        if getattr(self, "_box_cache", None) is None or len(self._box_cache) != len(self.obstacles):
+            self._box_cache = np.array([ob.mesh.bounds for ob in self.obstacles])
+        return self._box_cache
+
     def body_clearance_mm(self, points: np.ndarray, radius_mm: float) -> float:
         """Smallest gap (mm) between the body (capsules along ``points``) and any obstacle."""
         pts = np.asarray(points, float)

@@ -62,7 +62,7 @@ def _clear_new(scene: Scene, points: np.ndarray, k_new: int, radius: float, widt
                caps: dict | None = None) -> bool:
     """Segments ``k_new ..`` of ``points`` clear of the obstacles (gap > margin) and of the body."""
     for i in range(k_new, len(points) - 1):
-        if scene.segment_clearance_mm(points[i], points[i + 1], radius) <= margin:
+        if not scene.segment_clear(points[i], points[i + 1], radius, margin):
             return False
     return self_clearance_mm(points, width, new_from=k_new, caps=caps) > 0.0
 
@@ -101,22 +101,24 @@ def plan_search3d(problem: Problem3D, scene: Scene, *, max_expansions: int = DEF
         # closures: every sequence of at most k_close more wrinkles, every corner of its LP, cheapest first
         corners = []
         for tab in sequence_tables(dev, min(k_close, left), node.streak, float(first_lb), float(problem.last_mm)):
+            U = tab["heads"] @ node.frame.T
             r = goal - node.xyz - tab["fixed"] @ node.frame.T
-            cost, t = basis_table(tab["heads"] @ node.frame.T, r)
+            cost, t = basis_table(U, r)
             total = node.g + tab["sum_lb"] + problem.turn_weight_mm * tab["n"] + cost
             i, k = np.nonzero(np.isfinite(total))
-            corners += [(float(total[a, b]), tab, int(a), t[a, b]) for a, b in zip(i, k)]
+            corners += [(float(total[a, b]), tab, int(a), t[a, b], U[a]) for a, b in zip(i, k)]
         corners.sort(key=lambda c: c[0])
-        for total, tab, i, t in corners[:MAX_CLOSURES_PER_NODE]:
+        for total, tab, i, t, U in corners[:MAX_CLOSURES_PER_NODE]:
             if best is not None and total >= best[0] - 1e-9:
                 break
             closures_tried += 1
-            tail = make_path(problem, tab["digits"][i], tab["lb"] + t, tab["bends"][i])
-            path = Path3D(problem.start, node.tapes + tail.tapes, node.bends + tail.bends_deg,
-                          node.lengths + tail.lengths_mm, tuple(dev.psi_of(n) for n in node.tapes + tail.tapes),
-                          "search3d")
-            if _clear_new(scene, path.points(), len(node.tapes), radius, width, margin, caps):
-                best = (total, path)
+            lengths = tab["lb"] + t
+            pts = np.vstack([node.points, node.xyz + np.cumsum(lengths[:, None] * U, axis=0)])
+            if _clear_new(scene, pts, len(node.tapes), radius, width, margin, caps):
+                tail = make_path(problem, tab["digits"][i], lengths, tab["bends"][i])
+                best = (total, Path3D(problem.start, node.tapes + tail.tapes, node.bends + tail.bends_deg,
+                                      node.lengths + tail.lengths_mm,
+                                      tuple(dev.psi_of(n) for n in node.tapes + tail.tapes), "search3d"))
                 break
         if left == 0:
             continue
