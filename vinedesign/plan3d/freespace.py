@@ -233,6 +233,7 @@ def closure_candidates(problem: Problem3D, *, start_frame: np.ndarray | None = N
 
 
 def make_path(problem: Problem3D, digits, lengths, bends, *, start=None, planner: str = "optimal3d") -> Path3D:
+    """The :class:`Path3D` of a tape sequence (``digits`` index ``problem.device.tapes``) from the start."""
     dev = problem.device
     names = [dev.names[j] for j in digits]
     return Path3D(problem.start if start is None else start, tuple(names), tuple(float(b) for b in bends),
