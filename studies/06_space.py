@@ -14,7 +14,9 @@ gravity, no twist (docs/model.md, section 8). What it shows (under ``--out``):
   the reached volume (m^3, grid cells);
 * ``wrinkles_needed.csv``: per goal, the fewest wrinkles and the shortest body of each device
   (empty when out of reach);
-* ``space_summary.csv``: over the goals both reach, the wrinkles and lengths each needs;
+* ``space_summary.csv``: over the goals both reach, the wrinkles and lengths each needs; and for
+  the goals only the four-tape device reaches, how many the two-tape one reaches with three more
+  wrinkles allowed, and with how many;
 * ``workspace.png``: the reached goals in the vertical (x-z) and horizontal (x-y) planes through
   the start, and the wrinkles each device needs for the same goals.
 
@@ -97,6 +99,10 @@ def main(argv=None) -> int:
             w.writerow(row)
     n2, n4 = results["two-tape"][1], results["four-tape"][1]
     both = (n2 >= 0) & (n4 >= 0)
+    # the goals only the four-tape device reaches: can the two-tape one, given more wrinkles?
+    only4 = np.flatnonzero((n4 >= 0) & (n2 < 0))
+    extra_limit = max_turns + 3
+    n2x, _ = reach(results["two-tape"][0], goals[only4], length, extra_limit)
     with open(out / "space_summary.csv", "w", newline="") as f:
         w = csv.writer(f)
         w.writerow(["quantity", "two-tape", "four-tape"])
@@ -107,6 +113,11 @@ def main(argv=None) -> int:
         l2, l4 = results["two-tape"][2], results["four-tape"][2]
         w.writerow(["mean length on shared goals [mm]"] +
                    ([round(float(l2[both].mean()), 3), round(float(l4[both].mean()), 3)] if both.any() else ["", ""]))
+        w.writerow([f"goals only four-tape reaches (<= {max_turns} wrinkles)", 0, int(only4.size)])
+        got = n2x >= 0
+        w.writerow([f"  of them two-tape reaches with <= {extra_limit} wrinkles", int(got.sum()), ""])
+        w.writerow(["  mean wrinkles there", round(float(n2x[got].mean()), 3) if got.any() else "",
+                    round(float(n4[only4][got].mean()), 3) if got.any() else ""])
         w.writerow(["lowest goal reached z [mm]", float(goals[n2 >= 0, 2].min()) if (n2 >= 0).any() else "",
                     float(goals[n4 >= 0, 2].min()) if (n4 >= 0).any() else ""])
     _plot(out / "workspace.png", goals, results, length, max_turns, both)
