@@ -269,3 +269,18 @@ def test_the_quick_clear_test_agrees_with_the_clearance(tmp_path):
         gap = scene.segment_clearance_mm(a, b, 33.4)
         if abs(gap - margin) > 1e-2:
             assert scene.segment_clear(a, b, 33.4, margin) == (gap > margin)
+
+
+def test_a_calibration_carries_over_to_the_3d_bends(tmp_path, reference, reference_path, capsys):
+    from vinedesign.model import load_calibration, predict_design
+
+    cal_path = tmp_path / "cal.json"
+    assert main(["calibrate", "studies/data/synthetic-turns.csv", "--out", str(cal_path)]) == 0
+    capsys.readouterr()
+    pred = predict_design(reference, calibration=load_calibration(cal_path))
+    tm = pred["turn_model"]
+    dev = device_from_design(reference_path, cal_path)
+    c = math.cos(math.radians(45.0))                       # the reference uses the paper's projection
+    assert dev.bend_deg(0) == pytest.approx(pred["planar_turn_angle_deg"] / c, abs=1e-9)
+    assert dev.bend_deg(0) - dev.bend_deg(3) == pytest.approx(3 * tm["streak_decrement_deg"] / c, abs=1e-9)
+    assert tm["streak_decrement_deg"] > 0

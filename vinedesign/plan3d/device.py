@@ -1,10 +1,11 @@
 """The device as the 3D planner sees it, and the one place it reads a design (the adapter).
 
 Everything the 3D planner takes from the rest of vinedesign goes through this module:
-:func:`vinedesign.design.load_design`, :func:`vinedesign.model.predict_design` and the planar
-:class:`vinedesign.plan.geometry.TurnModel` (the one turn model: its planar angle per streak is
-carried to a 3D bend by :func:`vinedesign.model.bend3d.calibrated_bend_deg`). When the design
-and turn models are unified, this is the file to re-point.
+:func:`vinedesign.design.load_design`, :func:`vinedesign.model.predict_design` and its
+``turn_model`` (the one turn model: its planar angle per same-tape streak,
+:func:`vinedesign.model.variability.expected_turn_angle_deg`, is carried to a 3D bend by
+:func:`vinedesign.model.bend3d.bend_by_streak_deg`). When the design and turn models are
+unified, this is the file to re-point.
 """
 
 from __future__ import annotations
@@ -16,7 +17,7 @@ import numpy as np
 
 from vinedesign.errors import InputError
 from vinedesign.model import bend3d
-from vinedesign.plan.geometry import DEFAULT_BODY_WIDTH_MM, DEFAULT_SPACING_MM, TurnModel
+from vinedesign.plan.geometry import DEFAULT_BODY_WIDTH_MM, DEFAULT_SPACING_MM
 
 #: Streaks longer than this use the last entry of the bend table (the paper's failure limit is 10).
 MAX_STREAK = 16
@@ -92,10 +93,9 @@ def device_from_design(design_path=None, calibration_path=None, overrides: dict 
     calibration = load_calibration(calibration_path) if calibration_path else None
     pred = predict_design(design, calibration=calibration)
     tm = pred["turn_model"]
-    model = TurnModel(abs(float(tm["nominal_deg"])), float(tm["factor"]), float(tm["streak_decrement_deg"]))
     phi, projection = design.tape.angle_deg, design.model.planar_projection
-    planar = np.array([model.angle_deg(s) for s in range(MAX_STREAK + 1)])
-    bends = np.nan_to_num(bend3d.calibrated_bend_deg(planar, phi, projection), nan=0.0)
+    bends = bend3d.bend_by_streak_deg(abs(float(tm["nominal_deg"])), float(tm["factor"]),
+                                      float(tm["streak_decrement_deg"]), phi, projection, MAX_STREAK)
     tapes = tuple(bend3d.tape_positions_deg(phi, design.tape.layers).items())
     return Device3D(tapes, tuple(float(b) for b in bends), float(pred["min_wrinkle_spacing_mm"]),
                     2.0 * design.tube.flat_width_mm / math.pi).validate()
