@@ -24,6 +24,7 @@ COMMAND_MODULES = [
     "vinedesign.commands.predict",
     "vinedesign.commands.sweep",
     "vinedesign.commands.plan",
+    "vinedesign.commands.plan3d",
     "vinedesign.commands.controller",
 ]
 

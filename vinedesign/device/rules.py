@@ -293,6 +293,19 @@ def fit_is_printable(dev) -> list[Failure]:
     ]
 
 
+@rule
+def four_tapes_are_distinct(dev) -> list[Failure]:
+    """With tapes on both layers the four positions phi, 180 - phi, 180 + phi, 360 - phi round the
+    tube must differ: at phi = 0 each lower tape lies on a top one (the flat edges), at 90 deg the
+    two of each layer meet on the crest (docs/model.md, "Turns in 3D")."""
+    t = dev.design.tape
+    both = np.asarray(t.layers) == "both"
+    phi = _a(t.angle_deg)
+    return [Failure("tape.angle_deg", both & ~((phi > 0.0) & (phi < 90.0)), t.angle_deg,
+                    "with tape.layers = 'both' the four tapes would coincide in pairs",
+                    "0 < tape.angle_deg < 90 (the paper's 45), or tape.layers = 'top'")]
+
+
 # -- the fold model (vinedesign.model.fold, docs/model.md): a fold the model describes ------------
 
 

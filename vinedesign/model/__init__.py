@@ -13,6 +13,7 @@ Layers, each with its equations, assumptions and sources in its docstring and in
   (factor, same-side streak decrement, spread), its sides and its id;
 * :mod:`~vinedesign.model.cycle`: the one wrinkle cycle: what each step feeds, where each
   wrinkle lands, plans to board programs and a board's log back to a body;
+* :mod:`~vinedesign.model.bend3d`: each wrinkle as a 3D rotation toward its tape, body frame without twist;
 * :mod:`~vinedesign.model.calibration`: measured turns in, fitted parameters with standard errors out;
 * :mod:`~vinedesign.model.inverse`: the rotation or arm length for a wanted turn, or the reach;
 * :mod:`~vinedesign.model.checks`: seal at the nip, roller motor torque, wrinkle spacing;
