@@ -1,8 +1,10 @@
 """``vinedesign build``: every end-device part as a printable STL, plus a manifest.
 
 The build is all-or-nothing: every part is built and checked in memory first; only when all of
-them are closed, consistently oriented, single-body volumes are files written, each to a
-temporary name and renamed into place, with ``manifest.json`` last. A failed build leaves the
+them are closed, consistently oriented, single-body volumes are files written, into a staging
+folder beside the output folder (:mod:`vinedesign.output`). Each STL is then read back from the
+written file and checked again (closed, consistently oriented, the volume of the solid it came
+from), and only then is the staging folder swapped in. A failed or killed build leaves the
 output folder as it was.
 """
 
@@ -10,7 +12,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
 import platform
 import time
 from dataclasses import dataclass
@@ -19,7 +20,7 @@ from pathlib import Path
 
 from vinedesign import __version__
 from vinedesign.design import Design, load_design
-from vinedesign.errors import GeometryError, InputError
+from vinedesign.errors import GeometryError
 from vinedesign.kernel import Solid, to_trimesh
 from vinedesign.parts import PARTS, PartSpec
 
@@ -114,12 +115,6 @@ def manifest(design: Design, built: list[BuiltPart]) -> dict:
     }
 
 
-def _write_atomic(path: Path, data: bytes) -> None:
-    tmp = path.with_name(path.name + ".tmp")
-    tmp.write_bytes(data)
-    os.replace(tmp, path)
-
-
 ASSEMBLY_3MF = "assembly.3mf"
 PREVIEW_PNG = "assembly.png"
 
@@ -133,24 +128,57 @@ def assembly_files(design: Design, built: list[BuiltPart]) -> dict[str, bytes]:
     return {ASSEMBLY_3MF: assembly_3mf(asm), PREVIEW_PNG: preview_png(asm)}
 
 
-def write_build(design: Design, built: list[BuiltPart], out_dir: Path, extra: dict[str, bytes] | None = None) -> Path:
-    """Write every STL (binary, mm), the ``extra`` files and the manifest; returns the manifest path."""
+def read_back_stl(path: Path, built: BuiltPart) -> None:
+    """Check an STL as written: read back, it must be closed, consistently oriented and enclose the solid's volume.
+
+    STL stores float32 corners, so the read-back volume may differ from the solid's by rounding
+    (relative 1e-4 allowed); a facet that rounding flattens or a seam it opens shows up here as
+    a mesh that is not closed.
+    """
+    import trimesh
+
+    mesh = trimesh.load(path, file_type="stl")
+    hint = "the written file differs from the solid (float32 rounding of a very thin feature?)"
+    if not mesh.is_watertight:
+        raise GeometryError(built.name, "read back", f"{path.name} as written is not closed "
+                            "(some edges have no partner face)", hint)
+    if not mesh.is_winding_consistent:
+        raise GeometryError(built.name, "read back", f"{path.name} as written is not consistently oriented", hint)
+    want = float(built.mesh.volume)
+    if not abs(float(mesh.volume) - want) <= 1e-4 * abs(want) + 1e-6:
+        raise GeometryError(built.name, "read back", f"{path.name} as written encloses {mesh.volume:.6g} mm^3, "
+                            f"the solid {want:.6g} mm^3", hint)
+
+
+def _old_build_files(out_dir: Path) -> list[str]:
+    """The files an earlier build wrote into ``out_dir`` (from its manifest), so a rebuild replaces them all."""
     try:
-        out_dir.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        raise InputError(f"--out {out_dir}: cannot create the output folder ({exc}); give a writable folder") from None
-    blobs = [(out_dir / b.filename, b.mesh.export(file_type="stl")) for b in built]
-    blobs += [(out_dir / name, data) for name, data in (extra or {}).items()]
+        record = json.loads((out_dir / MANIFEST).read_text(encoding="utf-8"))
+        names = [f["file"] for f in record["files"]] + list(record.get("assembly", []))
+    except (OSError, ValueError, KeyError, TypeError):
+        return []
+    return [n for n in names if isinstance(n, str)] + [MANIFEST]
+
+
+def write_build(design: Design, built: list[BuiltPart], out_dir: Path, extra: dict[str, bytes] | None = None) -> Path:
+    """Write every STL (binary, mm), the ``extra`` files and the manifest as one transaction; returns the manifest path.
+
+    Files not written by a build (a calibration kept in the folder, say) are kept.
+    """
+    from vinedesign.output import transaction
+
+    blobs = [(b.filename, b.mesh.export(file_type="stl")) for b in built]
+    blobs += list((extra or {}).items())
     record = manifest(design, built)
     record["assembly"] = sorted(extra or {})
     record = json.dumps(record, indent=2).encode("utf-8")
-    try:
-        for path, data in blobs:
-            _write_atomic(path, data)
-        _write_atomic(out_dir / MANIFEST, record)
-    except OSError as exc:
-        raise InputError(f"--out {out_dir}: cannot write the build ({exc}); give a writable folder") from None
-    return out_dir / MANIFEST
+    with transaction(out_dir, "--out", old_owned=_old_build_files) as stage:
+        for name, data in blobs:
+            (stage / name).write_bytes(data)
+        for b in built:
+            read_back_stl(stage / b.filename, b)
+        (stage / MANIFEST).write_bytes(record)
+    return Path(out_dir) / MANIFEST
 
 
 def run(args: argparse.Namespace) -> int:

@@ -69,9 +69,13 @@ def cmd_config(args) -> int:
             raise InputError(f"--plan {args.plan}: the file does not exist") from None
         except (OSError, UnicodeDecodeError, json.JSONDecodeError) as e:
             raise InputError(f"--plan {args.plan}: not a readable JSON plan ({e})") from None
-    paths = C.export(args.out, design, plan, args.plan, cal, _pins(args.pin))
-    for name, p in paths.items():
-        data = p.read_bytes()
+    from vinedesign.output import transaction
+
+    # controller.json and program.json are replaced together or not at all (vinedesign.output)
+    with transaction(args.out, "--out", old_owned=lambda _: ("controller.json", "program.json")) as stage:
+        staged = C.export(stage, design, plan, args.plan, cal, _pins(args.pin))
+        written = {name: (Path(args.out) / p.name, p.read_bytes()) for name, p in staged.items()}
+    for p, data in written.values():
         print(f"wrote {p} ({len(data)} bytes, crc32 {C.crc32(data):08x})")
     print(f"design hash {design.hash}")
     return 0

@@ -59,9 +59,16 @@ def run(args) -> int:
         from vinedesign.model.calibration import load_calibration
 
         calibration = load_calibration(args.calibration)
-    result = run_sweep(design, grid, args.out, geometry=args.geometry, workers=args.workers,
-                       scheduler=args.scheduler, calibration=calibration, progress=not args.no_progress,
-                       plots=not args.no_plots, reasons=args.reasons)
+    from pathlib import Path
+
+    from vinedesign.output import transaction
+
+    # the old results stay whole until the new ones are complete (vinedesign.output)
+    with transaction(args.out, "--out", old_owned=lambda _: ("results.csv", "sweep.json", "plots")) as stage:
+        result = run_sweep(design, grid, stage, geometry=args.geometry, workers=args.workers,
+                           scheduler=args.scheduler, calibration=calibration, progress=not args.no_progress,
+                           plots=not args.no_plots, reasons=args.reasons)
+    result.out_dir, result.csv_path = Path(args.out), Path(args.out) / result.csv_path.name
     s = result.seconds
     shape = " x ".join(str(len(a)) for a in grid.axes)
     lines = [f"{result.n_designs:,} designs ({shape}): {result.n_valid:,} valid, {result.n_feasible:,} feasible"
