@@ -49,7 +49,7 @@ def test_text_and_plot_with_map(tmp_path, capsys):
     (["--start", "0,0,0", "--goal", "1000,0", "--spacing", "0"], 2, ["--spacing", "positive"]),
     (["--start", "0,0,0", "--goal", "1000,0", "--max-turns", "two"], 2, ["--max-turns", "whole number"]),
     (["--start", "0,0,0", "--goal", "1000,0", "--planner", "astar"], 2, ["--planner", "optimal, paper"]),
-    (["--start", "0,0,0", "--goal", "1000,0", "--map", "/nonexistent.geojson"], 2, ["--map", "cannot read"]),
+    (["--start", "0,0,0", "--goal", "1000,0", "--map", "/nonexistent.geojson"], 2, ["--map", "does not exist"]),
     (["--start", "0,0,0", "--goal", "1500,800,10", "--heading-tolerance", "0.5"], 1, ["heading_unreachable", "nearest reachable"]),
     (["--start", "0,0,0", "--goal", "100,800", "--max-turns", "2"], 1, ["turn_limit", "limit is 2"]),
     (["--start", "0,0,0", "--goal", "1000,0", "--calibration", "c.json"], 2, ["--calibration", "needs --design"]),

@@ -107,7 +107,15 @@ def measure_tip_lift_mm(arm: Solid, pivot_yz: tuple[float, float], hub_radius: f
     """Highest z of the posed support arm's vertices farther from the pivot axis than its hub."""
     verts, _ = arm.arrays()
     r = np.hypot(verts[:, 1] - pivot_yz[0], verts[:, 2] - pivot_yz[1])
-    return float(verts[r > hub_radius + 1e-6, 2].max())
+    beyond = verts[r > hub_radius + 1e-6, 2]
+    if beyond.size == 0:
+        from vinedesign.errors import DesignError, Problem
+
+        raise DesignError([Problem("wrinkle_inducer.support_arm_length_mm", round(float(r.max()), 3),
+                                   f"the support arm ends inside its own pivot hub (radius {hub_radius:g} mm), "
+                                   "so it has no tip to lift the fold",
+                                   f"an arm longer than the hub radius {hub_radius:g} mm")])
+    return float(beyond.max())
 
 
 def check_assembly(design: Design, assembly: Assembly | None = None, keep_gaps: int = 5) -> AssemblyReport:

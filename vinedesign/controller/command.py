@@ -63,12 +63,9 @@ def cmd_config(args) -> int:
     cal = C.load_calibration(args.calibration)
     plan = None
     if args.plan:
-        try:
-            plan = json.loads(Path(args.plan).read_text(encoding="utf-8"))
-        except FileNotFoundError:
-            raise InputError(f"--plan {args.plan}: the file does not exist") from None
-        except (OSError, UnicodeDecodeError, json.JSONDecodeError) as e:
-            raise InputError(f"--plan {args.plan}: not a readable JSON plan ({e})") from None
+        from vinedesign.inputs import read_json
+
+        plan = read_json(args.plan, "--plan", "plan", "a JSON plan written by 'vinedesign plan --json'")
     from vinedesign.output import transaction
 
     # controller.json and program.json are replaced together or not at all (vinedesign.output)

@@ -131,12 +131,10 @@ def load_calibration(path: str | Path | None) -> dict[str, Any] | None:
     if path is None:
         return None
     p = Path(path)
-    try:
-        cal = json.loads(p.read_text(encoding="utf-8"))
-    except FileNotFoundError:
-        raise InputError(f"--calibration {p}: the file does not exist") from None
-    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as e:
-        raise InputError(f"--calibration {p}: not a readable JSON file ({e})") from None
+    from vinedesign.inputs import read_json
+
+    # bounded, regular, UTF-8, finite numbers, shallow nesting (vinedesign.inputs)
+    cal = read_json(p, "--calibration", "calibration", "a readable JSON calibration file")
     problems = []
     if not isinstance(cal, dict):
         raise InputError(f"--calibration {p}: must be a JSON object with 'servo_trim_us' and/or 'mm_per_count'")

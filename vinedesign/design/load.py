@@ -24,10 +24,16 @@ from types import MappingProxyType
 from typing import Any, Iterable, Mapping
 
 from vinedesign.errors import DesignError, Problem
+from vinedesign.inputs import FileReadError, check_toml_text, read_text
 from vinedesign.design.schema import SECTIONS, Field
 
 #: The reference design shipped with the project, relative to the repository root.
 REFERENCE_DESIGN = Path("parts") / "two-tape-prototype.toml"
+#: Longest ``--set`` value (characters): every schema value is a number or a short word.
+MAX_OVERRIDE_CHARS = 200
+#: Largest magnitude of a number in a design (any key's range is far inside it); beyond it a
+#: TOML integer would not even convert to a float.
+MAX_MAGNITUDE = 1e15
 
 
 class Section:
@@ -97,10 +103,13 @@ class Design:
 def design_hash(values: Mapping[str, Mapping[str, Any]]) -> str:
     """A stable 16-hex-digit hash of the validated parameter values.
 
-    Canonical JSON (sorted keys, floats written with ``repr``) hashed with SHA-256, so the same
-    values give the same hash whatever the file's key order, comments or formatting.
+    Canonical JSON (sorted keys, floats written with ``repr``, ``-0.0`` written as ``0.0``: the
+    same length or angle) hashed with SHA-256, so the same values give the same hash whatever the
+    file's key order, comments or formatting.
     """
-    canonical = json.dumps(values, sort_keys=True, separators=(",", ":"), allow_nan=False)
+    # x + 0.0 is 0.0 for x = -0.0 and x for every other float (IEEE 754 round-to-nearest)
+    plain = {s: {k: v + 0.0 if isinstance(v, float) else v for k, v in sec.items()} for s, sec in values.items()}
+    canonical = json.dumps(plain, sort_keys=True, separators=(",", ":"), allow_nan=False)
     return hashlib.sha256(canonical.encode("utf-8")).hexdigest()[:16]
 
 
@@ -120,17 +129,20 @@ def load_design(path: str | Path | None = None, overrides: Iterable[str] | Mappi
     path = Path(path)
     source = str(path)
     try:
-        text = path.read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise DesignError([Problem("DESIGN", source, "the design file does not exist",
-                                   "the path of an existing TOML file")]) from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise DesignError([Problem("DESIGN", source, f"the design file cannot be read ({exc})",
-                                   "a readable UTF-8 TOML file")]) from None
+        # bounded, regular, UTF-8 (a byte-order mark is dropped): vinedesign.inputs
+        text = read_text(path, "DESIGN", "design", "a readable UTF-8 TOML file")
+    except FileReadError as exc:
+        rule = "the design file does not exist" if exc.reason == "the file does not exist" else \
+            f"the design file {exc.reason}"
+        raise DesignError([Problem("DESIGN", source, rule, exc.valid)]) from None
+    too_costly = check_toml_text(text)
     try:
+        if too_costly:
+            raise tomllib.TOMLDecodeError(too_costly)
         raw = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise DesignError([Problem("DESIGN", source, f"not valid TOML: {exc}",
+    except (tomllib.TOMLDecodeError, RecursionError, ValueError) as exc:
+        # tomllib raises ValueError for an integer of more than 4300 digits, RecursionError for deep nesting
+        raise DesignError([Problem("DESIGN", source, f"not valid TOML: {exc or 'nested too deeply'}",
                                    "a TOML file with [section] tables of key = value lines")]) from None
     problems: list[Problem] = []
     if overrides:
@@ -160,9 +172,13 @@ def parse_overrides(items: Iterable[str], problems: list[Problem]) -> dict[str, 
             problems.append(Problem("--set", item, "an override must look like section.key=value",
                                     "e.g. --set rollers.core_diameter_mm=32"))
             continue
+        if len(text) > MAX_OVERRIDE_CHARS:
+            problems.append(Problem("--set", item[:60] + "...", f"the value is {len(text)} characters long",
+                                    f"a number or a short word (at most {MAX_OVERRIDE_CHARS} characters)"))
+            continue
         try:
             out[key] = tomllib.loads(f"v = {text}")["v"]
-        except tomllib.TOMLDecodeError:
+        except (tomllib.TOMLDecodeError, RecursionError):
             out[key] = text
     return out
 
@@ -219,7 +235,9 @@ def design_from_dict(raw: Mapping[str, Any], source: str | None = None) -> Desig
             if ok:
                 out[f.key] = value
             else:
-                problems.append(Problem(dotted, content[f.key], rule, f.range_text()))
+                raw_value = content[f.key]
+                shown = value if isinstance(raw_value, int) and isinstance(value, str) else raw_value
+                problems.append(Problem(dotted, shown, rule, f.range_text()))
         values[section] = out
     if problems:
         raise DesignError(problems, source)
@@ -241,6 +259,9 @@ def _check_value(f: Field, value: Any) -> tuple[bool, Any, str]:
         return True, value, ""
     if isinstance(value, bool) or not isinstance(value, (int, float)):
         return False, value, f"must be {'an integer' if f.kind == 'int' else 'a number'}, not {_type_name(value)}"
+    if isinstance(value, int) and abs(value) > MAX_MAGNITUDE:
+        digits = len(str(abs(value))) if abs(value) < 10**4000 else "thousands of"
+        return False, f"an integer of {digits} digits", "out of range"
     if f.kind == "int":
         if isinstance(value, float):
             if not (math.isfinite(value) and value.is_integer()):

@@ -64,7 +64,13 @@ def _fmt(x: float) -> str:
     return f"{x:g}"
 
 
-def _len(key: str, doc: str, lo: float = 0.0, hi: float = 1000.0, lo_open: bool = True) -> Field:
+#: Smallest length a design may give (mm): 10 um is below what a printer makes or a caliper
+#: measures, and above the float32 rounding of an STL corner (about 2 um at 20 mm), so a length
+#: this small cannot flatten a facet of a written part. (An open bound at 0 let 5e-324 through.)
+MIN_LENGTH_MM = 0.01
+
+
+def _len(key: str, doc: str, lo: float = MIN_LENGTH_MM, hi: float = 1000.0, lo_open: bool = False) -> Field:
     return Field(key, "float", doc, lo=lo, hi=hi, lo_open=lo_open)
 
 
@@ -105,7 +111,8 @@ SECTIONS: dict[str, tuple[Field, ...]] = {
         _num("rubber_allowed_compression_pct", "largest radial compression the rubber takes "
              "without losing its seal or set, as a percentage of its thickness", 0.0, 80.0),
         _len("centre_distance_mm", "distance between the two roller axes", hi=400.0),
-        _len("gear_module_mm", "module m of the side gears (pitch diameter = m x teeth)", hi=10.0),
+        _len("gear_module_mm", "module m of the side gears (pitch diameter = m x teeth); at least 0.2 mm, "
+             "the finest module printed gears are made with", lo=0.2, hi=10.0),
         _int("gear_teeth", "number of teeth z of each side gear", 6, 400),
         _ang("gear_pressure_angle_deg", "pressure angle of the involute teeth", 14.5, 30.0),
         _len("gear_face_width_mm", "axial face width of each side gear", hi=100.0),

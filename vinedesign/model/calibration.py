@@ -101,15 +101,13 @@ class Measurements:
 
 def read_measurements(path: str | Path) -> Measurements:
     """Read and check a measurement CSV; raise :class:`MeasurementError` naming every bad line and column."""
+    from vinedesign.inputs import FileReadError, read_text
+
     source = str(path)
     try:
-        text = Path(path).read_text(encoding="utf-8-sig")
-    except FileNotFoundError:
-        raise MeasurementError([Problem("MEASUREMENTS", source, "the file does not exist",
-                                        "the path of an existing CSV file")]) from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise MeasurementError([Problem("MEASUREMENTS", source, f"the file cannot be read ({exc})",
-                                        "a readable UTF-8 CSV file")]) from None
+        text = read_text(path, "MEASUREMENTS", "measurements", "a readable UTF-8 CSV file")
+    except FileReadError as exc:
+        raise MeasurementError([Problem("MEASUREMENTS", source, exc.reason, exc.valid)]) from None
     return parse_measurements(text, source)
 
 
@@ -117,10 +115,17 @@ def parse_measurements(text: str, source: str | None = None) -> Measurements:
     """Parse measurement CSV text (see the module docstring for the columns)."""
     problems: list[Problem] = []
     rows: list[tuple[int, list[str]]] = []
-    for lineno, cells in enumerate(csv.reader(io.StringIO(text)), start=1):
-        if not cells or all(not c.strip() for c in cells) or cells[0].lstrip().startswith("#"):
-            continue
-        rows.append((lineno, cells))
+    reader = csv.reader(io.StringIO(text))
+    try:
+        for cells in reader:
+            if not cells or all(not c.strip() for c in cells) or cells[0].lstrip().startswith("#"):
+                continue
+            rows.append((reader.line_num, cells))
+    except csv.Error as exc:
+        # e.g. a cell longer than csv.field_size_limit() (131072 characters), or a NUL byte
+        raise MeasurementError([Problem(f"line {reader.line_num}", "", f"not readable as CSV ({exc})",
+                                        "rows of comma-separated cells, each a short label or number")],
+                               source) from None
     if not rows:
         raise MeasurementError([Problem("header", "", "the file has no header row",
                                         "a header naming the columns " + ", ".join(REQUIRED_COLUMNS))], source)
@@ -327,25 +332,23 @@ def calibrate(measurements: Measurements, design) -> Calibration:
 
 def write_calibration(calibration: Calibration, path: str | Path) -> None:
     """Write a calibration as JSON (``format``, ``version`` and every :class:`Calibration` field)."""
-    try:
-        Path(path).write_text(json.dumps(calibration.as_dict(), indent=2) + "\n", encoding="utf-8")
-    except OSError as exc:
-        raise InputError(f"cannot write the calibration file {path}: {exc}") from None
+    from vinedesign.output import write_file_atomic
+
+    write_file_atomic(path, (json.dumps(calibration.as_dict(), indent=2) + "\n").encode("utf-8"), "--out")
 
 
 def load_calibration(path: str | Path) -> Calibration:
     """Read a calibration file written by ``vinedesign calibrate``; raise :class:`CalibrationFileError` if unusable."""
+    from vinedesign.inputs import FileReadError, read_json
+
     source = str(path)
     try:
-        raw = json.loads(Path(path).read_text(encoding="utf-8"))
-    except FileNotFoundError:
-        raise CalibrationFileError(f"calibration file {source} does not exist; "
-                                   "make one with 'vinedesign calibrate MEASUREMENTS.csv --out FILE'") from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise CalibrationFileError(f"calibration file {source} cannot be read: {exc}") from None
-    except json.JSONDecodeError as exc:
-        raise CalibrationFileError(f"calibration file {source} is not JSON ({exc}); "
-                                   "valid: a file written by 'vinedesign calibrate'") from None
+        raw = read_json(path, "calibration file", "calibration", "a file written by 'vinedesign calibrate'")
+    except FileReadError as exc:
+        if exc.reason == "the file does not exist":
+            raise CalibrationFileError(f"calibration file {source} does not exist; "
+                                       "make one with 'vinedesign calibrate MEASUREMENTS.csv --out FILE'") from None
+        raise CalibrationFileError(str(exc)) from None
     if not isinstance(raw, dict) or raw.get("format") != CALIBRATION_FORMAT:
         raise CalibrationFileError(f"calibration file {source}: 'format' must be {CALIBRATION_FORMAT!r}; "
                                    "valid: a file written by 'vinedesign calibrate'")

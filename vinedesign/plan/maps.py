@@ -149,16 +149,11 @@ def parse_map(data, source: str = "map") -> WorkspaceMap:
 
 def load_map(path: str | Path) -> WorkspaceMap:
     """Read and validate a GeoJSON map file (coordinates in mm)."""
+    from vinedesign.inputs import read_json
+
     p = Path(path)
-    try:
-        text = p.read_text()
-    except OSError as exc:
-        raise InputError(f"--map = {str(path)!r}: cannot read the file ({exc.strerror}); valid: a readable GeoJSON file") from None
-    try:
-        data = json.loads(text)
-    except json.JSONDecodeError as exc:
-        raise InputError(f"--map = {str(path)!r}: not JSON ({exc.msg} at line {exc.lineno}, column {exc.colno}); "
-                         f"valid: a GeoJSON FeatureCollection") from None
+    # bounded, regular, UTF-8, finite numbers, shallow nesting: vinedesign.inputs
+    data = read_json(p, "--map", "map", "a readable GeoJSON FeatureCollection (UTF-8 JSON, coordinates in mm)")
     return parse_map(data, source=p.name)
 
 
