@@ -320,14 +320,79 @@ def calibrate(measurements: Measurements, design) -> Calibration:
     from vinedesign.model.turn import bend_angle_deg, planar_turn_angle_deg
 
     nominal_design = predict_design(design)["turn_model"]["nominal_deg"]
+    limit = largest_planar_turn_deg(design)
+    check_physical(measurements, limit)
     fold = measurements.fold_length_mm
     from_fold = planar_turn_angle_deg(bend_angle_deg(np.where(np.isnan(fold), 1.0, fold),
                                                      design.tube.flat_width_mm),
                                       design.tape.angle_deg, design.model.planar_projection)
     nominal = np.where(np.isnan(fold), nominal_design, from_fold)
-    return fit_turn_model(measurements.planar_angle_deg, nominal, measurements.streak,
-                          design_hash=design.hash, nominal_design_deg=nominal_design,
-                          measurements=measurements.source, n_sequences=measurements.n_sequences)
+    cal = fit_turn_model(measurements.planar_angle_deg, nominal, measurements.streak,
+                         design_hash=design.hash, nominal_design_deg=nominal_design,
+                         measurements=measurements.source, n_sequences=measurements.n_sequences)
+    check_fit(cal, limit)
+    return cal
+
+
+#: A fitted factor must exceed this many standard errors above zero to count as a measured turn.
+FACTOR_MIN_STD = 2.0
+
+
+def largest_planar_turn_deg(design) -> float:
+    """The largest turn on the table one wrinkle of ``design`` can make (deg).
+
+    The fold is shorter than half the flat width (:func:`vinedesign.model.fold.max_fold_length_mm`),
+    where the bend ``theta = D pi / L`` reaches 90 deg; that bend's planar projection is the
+    limit: ``90 cos(phi)`` (63.6 deg at phi = 45 deg) for the paper's projection, 90 deg for the
+    exact one.
+    """
+    from vinedesign.model.turn import planar_turn_angle_deg
+
+    return float(planar_turn_angle_deg(90.0, design.tape.angle_deg, design.model.planar_projection))
+
+
+def check_physical(m: Measurements, limit_deg: float) -> None:
+    """Refuse measured turns no wrinkle can make, naming the lines, with the reason.
+
+    * a side whose median turn is negative: ``planar_angle_deg`` is measured towards ``side``,
+      and a wrinkle turns the tube towards its own side, so a side of negative turns is a sign
+      error (right turns written as negative angles fit a factor near 0 and a turn of a
+      fraction of a degree);
+    * a turn larger than ``limit_deg`` (:func:`largest_planar_turn_deg`): the fold cannot make it
+      (near-179 deg turns fitted a 181.6 deg turn).
+    """
+    problems: list[Problem] = []
+    ang = m.planar_angle_deg
+    for side, word in (("L", "left"), ("R", "right")):
+        sel = np.array([s == side for s in m.side], dtype=bool)
+        if sel.any() and float(np.median(ang[sel])) < 0.0:
+            lines = ", ".join(str(x) for x in m.line[sel][:5]) + (", ..." if sel.sum() > 5 else "")
+            problems.append(Problem(f"lines {lines}, column planar_angle_deg", f"median {np.median(ang[sel]):.2f} deg "
+                                    f"over {int(sel.sum())} {word} turns",
+                                    f"the {word} turns are negative: a wrinkle turns the tube towards its own side and "
+                                    "planar_angle_deg is measured towards side, so this reads as a sign error",
+                                    f"{word} turns written as positive angles"))
+    for i in np.flatnonzero(np.abs(ang) > limit_deg):
+        problems.append(Problem(f"line {int(m.line[i])}, column planar_angle_deg", float(ang[i]),
+                                f"larger than any turn one wrinkle makes: a fold shorter than half the flat width "
+                                f"bends the tube less than 90 deg, at most {limit_deg:.1f} deg on the table",
+                                f"a turn of magnitude below {limit_deg:.1f} deg"))
+    if problems:
+        raise MeasurementError(problems, m.source)
+
+
+def check_fit(cal: Calibration, limit_deg: float) -> None:
+    """Refuse a fit that cannot be physical: a factor not clearly above 0, or a turn beyond the fold's limit."""
+    what = f"the fit to {cal.measurements}" if cal.measurements else "the fit"
+    if not cal.factor > FACTOR_MIN_STD * cal.factor_std or not cal.factor > 0.0:
+        raise InputError(f"{what} gives factor {cal.factor:.4g} +/- {cal.factor_std:.2g}: not clearly above 0 "
+                         f"(at least {FACTOR_MIN_STD:g} standard errors), so the measured turns show no turn; a "
+                         "wrinkle always turns the tube towards its side; valid: measurements of real turns, "
+                         "written as positive angles towards their side")
+    if cal.nominal_deg is not None and cal.factor * cal.nominal_deg > limit_deg:
+        raise InputError(f"{what} gives a turn of {cal.factor * cal.nominal_deg:.1f} deg (factor {cal.factor:.4g} x "
+                         f"nominal {cal.nominal_deg:.2f} deg): more than one wrinkle can turn ({limit_deg:.1f} deg, a "
+                         "fold of half the flat width); valid: measured turns of this design")
 
 
 def write_calibration(calibration: Calibration, path: str | Path) -> None:
@@ -373,7 +438,7 @@ def load_calibration(path: str | Path) -> Calibration:
     except (TypeError, ValueError):
         raise CalibrationFileError(f"calibration file {source}: covariance = {cov!r} must be a 2 x 2 list") from None
     return Calibration(
-        factor=num("factor", 0.0), factor_std=num("factor_std", 0.0),
+        factor=_positive(num("factor", 0.0), "factor", source), factor_std=num("factor_std", 0.0),
         streak_decrement_deg=num("streak_decrement_deg"),
         streak_decrement_std_deg=num("streak_decrement_std_deg", 0.0, optional=True),
         spread_deg=num("spread_deg", 0.0), spread_std_deg=num("spread_std_deg", 0.0),
@@ -384,3 +449,10 @@ def load_calibration(path: str | Path) -> Calibration:
         design_hash=raw.get("design_hash"), measurements=raw.get("measurements"),
         covariance=cov_t, source=source,
     )
+
+
+def _positive(v: float, key: str, source: str) -> float:
+    if not v > 0.0:
+        raise CalibrationFileError(f"calibration file {source}: {key} = {v!r} must be > 0 (a factor of 0 predicts "
+                                   "no turn at all); valid: a file written by 'vinedesign calibrate'")
+    return v
