@@ -47,7 +47,7 @@ def main(argv: list[str] | None = None) -> int:
     parser = make_parser()
     args = parser.parse_args(argv)
     if not getattr(args, "func", None):
-        parser.print_help()
+        parser.print_help(sys.stderr)  # no command is a usage error: exit 2, help on stderr
         return 2
     try:
         return int(args.func(args) or 0)
