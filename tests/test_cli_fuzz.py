@@ -15,7 +15,8 @@ deep nesting, a byte-order mark, truncation), and file arguments may instead poi
 keyboard) and ``controller-sim`` (a server that runs until stopped); the board commands get a
 port that refuses connections. ``plan --angles`` gets at most two options (capping the
 planner's angle table is issue 16's planner part). The cases are derandomised, so CI runs the
-same ones each time; set ``VINEDESIGN_FUZZ_EXAMPLES`` to run more.
+same ones each time; set ``VINEDESIGN_FUZZ_EXAMPLES`` to run more and ``VINEDESIGN_FUZZ_RANDOM=1``
+for new ones.
 """
 
 from __future__ import annotations
@@ -117,7 +118,8 @@ def _csv_mutation(t) -> bytes:
     return ("\n".join(lines) + "\n").encode()
 
 
-csv_bytes = st.one_of(st.just(MEASUREMENTS.encode()), st.tuples(st.integers(0, 120), st.integers(0, 5), token).map(_csv_mutation),
+csv_bytes = st.one_of(st.just(MEASUREMENTS.encode()),
+                      st.tuples(st.integers(0, 120), st.integers(0, 5), token).map(_csv_mutation),
                       st.just(("sequence_id,turn_index,side,planar_angle_deg\na,1,L," + "x" * 200_000).encode()),
                       _whole(MEASUREMENTS.encode()))
 
@@ -293,7 +295,8 @@ def fixed(tmp_path_factory):
     return {"base": base, "fifo": fifo, "ro": ro / "sub", "n": [0]}
 
 
-@settings(max_examples=EXAMPLES, deadline=None, derandomize=True, database=None,
+@settings(max_examples=EXAMPLES, deadline=None, derandomize=not os.environ.get("VINEDESIGN_FUZZ_RANDOM"),
+          database=None,
           suppress_health_check=[HealthCheck.too_slow, HealthCheck.function_scoped_fixture,
                                  HealthCheck.data_too_large])
 @given(case=cases())

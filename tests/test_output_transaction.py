@@ -8,6 +8,7 @@ moments) the folder must hold exactly the old bytes, and the parent nothing else
 from __future__ import annotations
 
 import errno
+import json
 import os
 import random
 import signal
@@ -18,6 +19,7 @@ import time
 from pathlib import Path
 
 import pytest
+import trimesh
 
 from vinedesign import output
 from vinedesign.build import assembly_files, build_parts, write_build
@@ -67,8 +69,6 @@ def test_rebuild_replaces_build_files_and_keeps_the_users(old_build, two_builds)
     before = snapshot(old_build)
     design, built, extra = two_builds[1]
     # a file the old build listed but the new one does not write is the old build's, so it goes
-    import json
-
     record = json.loads((old_build / "manifest.json").read_text())
     record["files"].append({"file": "retired_part.stl"})
     (old_build / "manifest.json").write_text(json.dumps(record))
@@ -310,3 +310,36 @@ def test_config_rewrite_keeps_other_files(tmp_path, capsys):
     assert main(["config", design, "--out", str(out)]) == 0
     assert sorted(os.listdir(out)) == ["controller.json", "notes.txt", "program.json"]
     assert_only(tmp_path, "ctl")
+
+
+def test_a_real_build_killed_at_random_moments(tmp_path):
+    """`vinedesign build` itself, SIGKILLed at random moments: after recovery the folder is one whole build."""
+    work = tmp_path / "work"
+    work.mkdir()
+    target = work / "out"
+    env = {**os.environ, "PYTHONPATH": str(ROOT)}
+    design = str(ROOT / "parts" / "two-tape-prototype.toml")
+    cmd = [sys.executable, "-m", "vinedesign", "build", design, "--out", str(target)]
+    subprocess.run(cmd, check=True, env=env, capture_output=True)
+    (target / "cal.json").write_text("{}")
+    t0 = time.monotonic()
+    subprocess.run(cmd + ["--set", "rollers.gear_face_width_mm=5"], check=True, env=env, capture_output=True)
+    seconds = time.monotonic() - t0
+    rng = random.Random(1600)
+    for trial in range(2):
+        face = 5.5 + trial
+        proc = subprocess.Popen(cmd + ["--set", f"rollers.gear_face_width_mm={face}"], env=env,
+                                stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+        time.sleep(rng.uniform(0.5, 1.2) * seconds)
+        proc.send_signal(signal.SIGKILL)
+        proc.wait()
+        output.recover(target)
+        record = json.loads((target / "manifest.json").read_text())
+        expected = {f["file"] for f in record["files"]} | set(record["assembly"]) | {"manifest.json", "cal.json"}
+        assert set(os.listdir(target)) == expected, "a build with missing or extra files"
+        assert (target / "cal.json").read_text() == "{}"
+        for f in record["files"]:  # every STL is the one its manifest describes
+            mesh = trimesh.load(target / f["file"], file_type="stl")
+            assert mesh.is_watertight and mesh.volume == pytest.approx(f["volume_mm3"], rel=1e-4)
+        assert record["design"]["rollers"]["gear_face_width_mm"] in (5.0, face, face - 1.0)
+        assert_only(work, "out")
