@@ -95,7 +95,9 @@ SECTIONS: dict[str, tuple[Field, ...]] = {
         _len("flat_width_mm", "width L of the tube laid flat (paper: 105 mm)", hi=2000.0),
         _len("wall_thickness_mm", "thickness of one wall of the tube", hi=5.0),
         _str("material", "tube material", ("PVC", "LDPE", "TPU", "nylon")),
-        _num("pressure_kpa", "inflation pressure above ambient", 0.0, 100.0),
+        _num("pressure_kpa", "inflation pressure above ambient; at least 0.1 kPa (1 mbar), below which no "
+             "torque or seal figure means anything (5e-324 made the torque margin infinite)", 0.1, 100.0,
+             lo_open=False),
     ),
     "tape": (
         _len("width_mm", "width of each of the two tape strips", hi=200.0),
