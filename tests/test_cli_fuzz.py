@@ -4,7 +4,8 @@ Each case runs in-process through :func:`vinedesign.cli.main` with a time limit
 (:data:`CASE_LIMIT_S`, enforced with ``SIGALRM``) and must
 
 * return an exit code (argparse's own usage errors exit 2), never raise;
-* print no traceback, and say something on stderr when it fails;
+* print no traceback, and say why when it fails (on stderr; exit 1, an answer such as "these
+  parts collide", may say it in its report on stdout);
 * leave every file of its workspace unchanged when it fails (exit code other than 0): the
   inputs, and an old output folder the command was pointed at.
 
@@ -338,7 +339,9 @@ def test_cli_fuzz(case, fixed):
         assert isinstance(code, int), (args, code)
         assert "Traceback" not in err, (args, err)
         if code != 0:
-            assert err.strip(), (args, code, "a failure says why on stderr")
+            # exit 1 is an answer (check: collisions; plan: no path), printed as the command's report
+            said = err.strip() or (code == 1 and stdout.getvalue().strip())
+            assert said, (args, code, "a failure says why")
             assert _snapshot(ws) == before, (args, code, err, "a refused command changed a file")
         leftovers = [n for n in os.listdir(ws) if ".vinedesign-" in n]
         assert not leftovers, (args, leftovers)
