@@ -343,7 +343,7 @@ def test_cli_fuzz(case, fixed):
             said = err.strip() or (code == 1 and stdout.getvalue().strip())
             assert said, (args, code, "a failure says why")
             assert _snapshot(ws) == before, (args, code, err, "a refused command changed a file")
-        leftovers = [n for n in os.listdir(ws) if ".vinedesign-" in n]
+        leftovers = [n for d in (ws, fixed["ro"].parent) for n in os.listdir(d) if ".vinedesign-" in n]
         assert not leftovers, (args, leftovers)
     finally:
         shutil.rmtree(ws, ignore_errors=True)
