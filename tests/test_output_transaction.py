@@ -343,3 +343,32 @@ def test_a_real_build_killed_at_random_moments(tmp_path):
             assert mesh.is_watertight and mesh.volume == pytest.approx(f["volume_mm3"], rel=1e-4)
         assert record["design"]["rollers"]["gear_face_width_mm"] in (5.0, face, face - 1.0)
         assert_only(work, "out")
+
+
+def test_a_mount_point_cannot_be_swapped(tmp_path, capsys, monkeypatch):
+    """A folder that is a mount point cannot be renamed: refused before anything is written."""
+    mp = tmp_path / "mp"
+    mp.mkdir()
+    (mp / "old.txt").write_text("old")
+    mounted = os.geteuid() == 0 and subprocess.run(
+        ["mount", "-t", "tmpfs", "-o", "size=64k", "tmpfs", str(mp)], capture_output=True).returncode == 0
+    if not mounted:  # stand-in: the staging folder reports another device than the target
+        real = os.stat
+
+        def other_device(path, *a, **k):
+            st_ = real(path, *a, **k)
+            if str(path).endswith(output.STAGING_SUFFIX):
+                return os.stat_result((st_.st_mode, st_.st_ino, st_.st_dev + 1, *tuple(st_)[3:]))
+            return st_
+
+        monkeypatch.setattr(os, "stat", other_device)
+    try:
+        (mp / "old.txt").write_text("old")
+        design = str(ROOT / "parts" / "two-tape-prototype.toml")
+        assert main(["config", design, "--out", str(mp)]) == 2
+        assert "is a mount point" in capsys.readouterr().err
+        assert os.listdir(mp) == ["old.txt"]
+        assert_only(tmp_path, "mp")
+    finally:
+        if mounted:
+            subprocess.run(["umount", str(mp)], check=True)
