@@ -12,9 +12,11 @@ reading it, with a message that names the file and the reason:
 
 :func:`parse_json` refuses what ``json`` accepts but nothing downstream can use: ``NaN`` and
 ``Infinity``, numbers that overflow a float, integers of more than :data:`MAX_DIGITS` digits,
-and nesting deeper than :data:`MAX_DEPTH` (GeoJSON needs 6 levels). :func:`check_toml_text`
-refuses TOML keys with more than :data:`MAX_KEY_PARTS` dotted parts before ``tomllib`` sees them:
-its time and memory grow with the square of that count (10,000 parts: 3.6 s and 400 MB).
+and nesting deeper than :data:`MAX_DEPTH` (a GeoJSON map of polygons needs 7 levels, of
+multipolygons 8; 100,000 levels overflow the parser's recursion). :func:`check_toml_text` refuses
+TOML keys with more than :data:`MAX_KEY_PARTS` dotted parts before ``tomllib`` sees them: its
+time and memory grow with the square of that count (10,000 parts: 3.6 s and 400 MB; 100,000
+parts were killed for memory).
 """
 
 from __future__ import annotations
