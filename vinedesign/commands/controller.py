@@ -19,6 +19,8 @@ from typing import Any
 from vinedesign.commands.common import add_design_arguments, load_device, print_json
 from vinedesign.controller import config as C
 from vinedesign.errors import InputError
+from vinedesign.inputs import read_json
+from vinedesign.output import transaction
 
 PING_S = 0.2  # keep-alive period while the robot moves; well under limits.link_timeout_ms
 
@@ -93,15 +95,12 @@ def cmd_config(args) -> int:
     cal = C.load_calibration(args.calibration)
     plan = None
     if args.plan:
-        try:
-            plan = json.loads(Path(args.plan).read_text(encoding="utf-8"))
-        except FileNotFoundError:
-            raise InputError(f"--plan {args.plan}: the file does not exist") from None
-        except (OSError, UnicodeDecodeError, json.JSONDecodeError) as e:
-            raise InputError(f"--plan {args.plan}: not a readable JSON plan ({e})") from None
-    paths = C.export(args.out, device, plan, args.plan, cal, _pins(args.pin), allow_mismatch=args.allow_mismatch)
-    written = {name: {"path": str(p), "bytes": len(p.read_bytes()), "crc32": C.crc32(p.read_bytes())}
-               for name, p in paths.items()}
+        plan = read_json(args.plan, "--plan", "plan", "a JSON plan written by 'vinedesign plan --json'")
+    # controller.json and program.json are replaced together or not at all (vinedesign.output)
+    with transaction(args.out, "--out", old_owned=lambda _: ("controller.json", "program.json")) as stage:
+        staged = C.export(stage, device, plan, args.plan, cal, _pins(args.pin), allow_mismatch=args.allow_mismatch)
+        written = {name: {"path": str(Path(args.out) / p.name), "bytes": len(p.read_bytes()),
+                          "crc32": C.crc32(p.read_bytes())} for name, p in staged.items()}
     if args.json:
         print_json({"design_hash": device.hash, "files": written})
         return 0

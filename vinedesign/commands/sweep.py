@@ -8,8 +8,11 @@ evaluates every combination of the varied values and writes ``DIR/results.csv``,
 
 from __future__ import annotations
 
+from pathlib import Path
+
 from vinedesign.commands.common import add_design_arguments, add_json_argument, load_design_of, print_json, turn_calibration
 from vinedesign.errors import InputError
+from vinedesign.output import transaction
 from vinedesign.sweep.grid import make_grid
 from vinedesign.sweep.run import run_sweep
 
@@ -49,9 +52,12 @@ def run(args) -> int:
     grid = make_grid(args.vary, args.overrides)
     design = load_design_of(args)
     calibration = turn_calibration(args)
-    result = run_sweep(design, grid, args.out, geometry=args.geometry, workers=args.workers,
-                       scheduler=args.scheduler, calibration=calibration, progress=not args.no_progress,
-                       plots=not args.no_plots, reasons=args.reasons)
+    # the old results stay whole until the new ones are complete (vinedesign.output)
+    with transaction(args.out, "--out", old_owned=lambda _: ("results.csv", "sweep.json", "plots")) as stage:
+        result = run_sweep(design, grid, stage, geometry=args.geometry, workers=args.workers,
+                           scheduler=args.scheduler, calibration=calibration, progress=not args.no_progress,
+                           plots=not args.no_plots, reasons=args.reasons)
+    result.out_dir, result.csv_path = Path(args.out), Path(args.out) / result.csv_path.name
     if args.json:
         print_json(result.record)
         return 0
