@@ -215,8 +215,8 @@ def cases(draw):
         if command == "build":
             argv += ["--out", out]
     elif command == "calibrate":
-        argv = ["calibrate", file_arg("m.csv", csv_bytes), "--out", draw(st.sampled_from([out + "/c.json", out])),
-                "--design", file_arg("d.toml", design_bytes)]
+        argv = ["calibrate", file_arg("d.toml", design_bytes), "--measurements", file_arg("m.csv", csv_bytes),
+                "--out", draw(st.sampled_from([out + "/c.json", out]))]
     elif command == "sweep":
         vary = draw(st.lists(st.tuples(st.sampled_from(SECTION_KEYS), st.one_of(
             token, st.tuples(token, token, token).map(":".join), st.tuples(token, token).map(",".join))),
@@ -243,7 +243,7 @@ def cases(draw):
         if draw(st.integers(0, 4)) == 0:
             argv += ["--angles", ",".join(draw(st.lists(token, min_size=1, max_size=2)))]
         if draw(st.integers(0, 4)) == 0:
-            argv += ["--design", file_arg("d.toml", design_bytes)]
+            argv += [file_arg("d.toml", design_bytes)]
         argv += draw(st.sampled_from([[], ["--json"], ["--planner", "paper"], ["--planner", draw(token)]]))
     elif command == "config":
         argv = ["config", *design, *sets(), "--out", out]

@@ -10,7 +10,7 @@ from pathlib import Path
 import pytest
 
 from vinedesign.cli import main
-from vinedesign.design import load_design
+from vinedesign.device import derive, load_design
 from vinedesign.errors import DesignError
 from vinedesign.inputs import LIMITS, MAX_DEPTH, check_toml_text, parse_json, FileReadError
 from vinedesign.model.calibration import (
@@ -146,7 +146,7 @@ def test_json_parse_limits_keep_good_documents():
 def test_a_10_mb_csv_cell(tmp_path, capsys):
     path = tmp_path / "m.csv"
     path.write_text("sequence_id,turn_index,side,planar_angle_deg\na,1,L," + "x" * 10_000_000 + "\n")
-    code, err = run(["calibrate", path, "--design", REFERENCE, "--out", tmp_path / "c.json"], capsys)
+    code, err = run(["calibrate", REFERENCE, "--measurements", path, "--out", tmp_path / "c.json"], capsys)
     assert code == 2
     assert "line 2" in err and "field larger than field limit" in err
     assert not (tmp_path / "c.json").exists()
@@ -195,21 +195,21 @@ def reference():
 
 
 def test_the_shipped_measurements_still_calibrate(reference):
-    cal = calibrate(parse_measurements(SYNTHETIC.read_text()), reference)
+    cal = calibrate(parse_measurements(SYNTHETIC.read_text()), reference, derive(reference).nominal_planar_turn_deg)
     assert cal.factor == pytest.approx(0.969, abs=0.001)
 
 
 def test_right_turns_written_negative_are_a_sign_error(reference):
     text = _synthetic(lambda c: c[:3] + [str(-float(c[3])) if c[2] == "R" else c[3]] + c[4:])
     with pytest.raises(MeasurementError, match=r"right turns are negative.*sign error") as exc:
-        calibrate(parse_measurements(text, "neg.csv"), reference)
+        calibrate(parse_measurements(text, "neg.csv"), reference, derive(reference).nominal_planar_turn_deg)
     assert "median -21." in str(exc.value)
 
 
 def test_all_zero_angles_are_no_turn(reference):
     text = _synthetic(lambda c: c[:3] + ["0"] + c[4:])
     with pytest.raises(Exception, match=r"factor 0 \+/- 0: not clearly above 0"):
-        calibrate(parse_measurements(text, "zero.csv"), reference)
+        calibrate(parse_measurements(text, "zero.csv"), reference, derive(reference).nominal_planar_turn_deg)
 
 
 def test_turns_beyond_the_fold_limit(reference):
@@ -219,7 +219,7 @@ def test_turns_beyond_the_fold_limit(reference):
     assert largest_planar_turn_deg(exact) == pytest.approx(90.0)
     text = _synthetic(lambda c: c[:3] + ["178.5"] + [""] * len(c[4:]))
     with pytest.raises(MeasurementError, match=r"larger than any turn one wrinkle makes.*at most 63.6 deg"):
-        calibrate(parse_measurements(text, "big.csv"), reference)
+        calibrate(parse_measurements(text, "big.csv"), reference, derive(reference).nominal_planar_turn_deg)
 
 
 def test_a_fit_whose_turn_exceeds_the_limit(reference):
@@ -227,11 +227,12 @@ def test_a_fit_whose_turn_exceeds_the_limit(reference):
     # the factor is measured against the folds, the design's calibrated turn is then 6 x 22 deg
     text = _synthetic(lambda c: c[:3] + ["60"] + ["7"] * len(c[4:]))
     with pytest.raises(Exception, match=r"more than one wrinkle can turn \(63.6 deg"):
-        calibrate(parse_measurements(text, "folds.csv"), reference)
+        calibrate(parse_measurements(text, "folds.csv"), reference, derive(reference).nominal_planar_turn_deg)
 
 
 def test_a_calibration_file_with_factor_zero_is_refused(tmp_path):
-    cal = calibrate(parse_measurements(SYNTHETIC.read_text()), load_design(REFERENCE))
+    d = load_design(REFERENCE)
+    cal = calibrate(parse_measurements(SYNTHETIC.read_text()), d, derive(d).nominal_planar_turn_deg)
     d = cal.as_dict()
     d["factor"] = 0.0
     path = tmp_path / "c.json"
@@ -241,12 +242,12 @@ def test_a_calibration_file_with_factor_zero_is_refused(tmp_path):
 
 
 def test_calibrate_out_onto_a_folder_exits_2(tmp_path, capsys):
-    code, err = run(["calibrate", SYNTHETIC, "--design", REFERENCE, "--out", tmp_path], capsys)
+    code, err = run(["calibrate", REFERENCE, "--measurements", SYNTHETIC, "--out", tmp_path], capsys)
     assert code == 2 and f"--out {tmp_path}: is a folder" in err
     assert os.listdir(tmp_path) == []
 
 
-def test_design_error_for_missing_reference(tmp_path, monkeypatch):
+def test_without_a_parts_folder_the_packaged_reference_loads(tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)
-    with pytest.raises(DesignError, match="no design file was given"):
-        load_design()
+    d = load_design()
+    assert d.hash == load_design(REFERENCE).hash and "designs" in d.source

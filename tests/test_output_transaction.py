@@ -24,7 +24,7 @@ import trimesh
 from vinedesign import output
 from vinedesign.build import assembly_files, build_parts, write_build
 from vinedesign.cli import main
-from vinedesign.design import load_design
+from vinedesign.device import load_design
 from vinedesign.errors import GeometryError, InputError
 
 ROOT = Path(__file__).resolve().parents[1]

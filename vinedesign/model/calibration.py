@@ -361,7 +361,7 @@ def check_physical(m: Measurements, limit_deg: float) -> None:
     """
     problems: list[Problem] = []
     ang = m.planar_angle_deg
-    for side, word in (("L", "left"), ("R", "right")):
+    for side, word in (("left", "left"), ("right", "right")):
         sel = np.array([s == side for s in m.side], dtype=bool)
         if sel.any() and float(np.median(ang[sel])) < 0.0:
             lines = ", ".join(str(x) for x in m.line[sel][:5]) + (", ..." if sel.sum() > 5 else "")
