@@ -64,7 +64,13 @@ def _fmt(x: float) -> str:
     return f"{x:g}"
 
 
-def _len(key: str, doc: str, lo: float = 0.0, hi: float = 1000.0, lo_open: bool = True) -> Field:
+#: Smallest length a design may give (mm): 10 um is below what a printer makes or a caliper
+#: measures, and above the float32 rounding of an STL corner (about 2 um at 20 mm), so a length
+#: this small cannot flatten a facet of a written part. (An open bound at 0 let 5e-324 through.)
+MIN_LENGTH_MM = 0.01
+
+
+def _len(key: str, doc: str, lo: float = MIN_LENGTH_MM, hi: float = 1000.0, lo_open: bool = False) -> Field:
     return Field(key, "float", doc, lo=lo, hi=hi, lo_open=lo_open)
 
 
@@ -89,13 +95,18 @@ SECTIONS: dict[str, tuple[Field, ...]] = {
         _len("flat_width_mm", "width L of the tube laid flat (paper: 105 mm)", hi=2000.0),
         _len("wall_thickness_mm", "thickness of one wall of the tube", hi=5.0),
         _str("material", "tube material", ("PVC", "LDPE", "TPU", "nylon")),
-        _num("pressure_kpa", "inflation pressure above ambient", 0.0, 100.0),
+        _num("pressure_kpa", "inflation pressure above ambient; at least 0.1 kPa (1 mbar), below which no "
+             "torque or seal figure means anything (5e-324 made the torque margin infinite)", 0.1, 100.0,
+             lo_open=False),
     ),
     "tape": (
         _len("width_mm", "width of each of the two tape strips", hi=200.0),
         _len("thickness_mm", "thickness of the tape (backing and adhesive)", hi=2.0),
         _ang("angle_deg", "angle phi of the tapes around the circumference from the horizontal "
              "(paper: 45 deg, the quarter points)", 0.0, 90.0, lo_open=False),
+        _str("layers", "layers of the flat tube that carry tapes at the two quarter points: 'top' = two tapes "
+             "(left, right; the paper's), 'both' = four, the two under them too (3D model and plan3d only; "
+             "the parts build the top set)", ("top", "both")),
     ),
     "rollers": (
         _len("core_diameter_mm", "diameter of the printed roller core under the rubber layer", hi=300.0),
@@ -105,7 +116,8 @@ SECTIONS: dict[str, tuple[Field, ...]] = {
         _num("rubber_allowed_compression_pct", "largest radial compression the rubber takes "
              "without losing its seal or set, as a percentage of its thickness", 0.0, 80.0),
         _len("centre_distance_mm", "distance between the two roller axes", hi=400.0),
-        _len("gear_module_mm", "module m of the side gears (pitch diameter = m x teeth)", hi=10.0),
+        _len("gear_module_mm", "module m of the side gears (pitch diameter = m x teeth); at least 0.2 mm, "
+             "the finest module printed gears are made with", lo=0.2, hi=10.0),
         _int("gear_teeth", "number of teeth z of each side gear", 6, 400),
         _ang("gear_pressure_angle_deg", "pressure angle of the involute teeth", 14.5, 30.0),
         _len("gear_face_width_mm", "axial face width of each side gear", hi=100.0),

@@ -45,8 +45,10 @@ import numpy as np
 import scipy.linalg
 
 from vinedesign.errors import InputError, Problem
+from vinedesign.inputs import FileReadError, read_json, read_text
 from vinedesign.model.turn import bend_angle_deg, planar_turn_angle_deg
 from vinedesign.model.turns import parse_side, same_side_streaks
+from vinedesign.output import write_file_atomic
 
 REQUIRED_COLUMNS = ("sequence_id", "turn_index", "side", "planar_angle_deg")
 OPTIONAL_COLUMNS = ("fold_length_mm",)
@@ -102,15 +104,12 @@ class Measurements:
 
 def read_measurements(path: str | Path) -> Measurements:
     """Read and check a measurement CSV; raise :class:`MeasurementError` naming every bad line and column."""
+
     source = str(path)
     try:
-        text = Path(path).read_text(encoding="utf-8-sig")
-    except FileNotFoundError:
-        raise MeasurementError([Problem("MEASUREMENTS", source, "the file does not exist",
-                                        "the path of an existing CSV file")]) from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise MeasurementError([Problem("MEASUREMENTS", source, f"the file cannot be read ({exc})",
-                                        "a readable UTF-8 CSV file")]) from None
+        text = read_text(path, "MEASUREMENTS", "measurements", "a readable UTF-8 CSV file")
+    except FileReadError as exc:
+        raise MeasurementError([Problem("MEASUREMENTS", source, exc.reason, exc.valid)]) from None
     return parse_measurements(text, source)
 
 
@@ -118,10 +117,17 @@ def parse_measurements(text: str, source: str | None = None) -> Measurements:
     """Parse measurement CSV text (see the module docstring for the columns)."""
     problems: list[Problem] = []
     rows: list[tuple[int, list[str]]] = []
-    for lineno, cells in enumerate(csv.reader(io.StringIO(text)), start=1):
-        if not cells or all(not c.strip() for c in cells) or cells[0].lstrip().startswith("#"):
-            continue
-        rows.append((lineno, cells))
+    reader = csv.reader(io.StringIO(text))
+    try:
+        for cells in reader:
+            if not cells or all(not c.strip() for c in cells) or cells[0].lstrip().startswith("#"):
+                continue
+            rows.append((reader.line_num, cells))
+    except csv.Error as exc:
+        # e.g. a cell longer than csv.field_size_limit() (131072 characters), or a NUL byte
+        raise MeasurementError([Problem(f"line {reader.line_num}", "", f"not readable as CSV ({exc})",
+                                        "rows of comma-separated cells, each a short label or number")],
+                               source) from None
     if not rows:
         raise MeasurementError([Problem("header", "", "the file has no header row",
                                         "a header naming the columns " + ", ".join(REQUIRED_COLUMNS))], source)
@@ -314,37 +320,96 @@ def calibrate(measurements: Measurements, design, nominal_design_deg: float) -> 
     equations (:mod:`vinedesign.model.turn`).
     """
     nominal_design = float(nominal_design_deg)
+    limit = largest_planar_turn_deg(design)
+    check_physical(measurements, limit)
     fold = measurements.fold_length_mm
     from_fold = planar_turn_angle_deg(bend_angle_deg(np.where(np.isnan(fold), 1.0, fold),
                                                      design.tube.flat_width_mm),
                                       design.tape.angle_deg, design.model.planar_projection)
     nominal = np.where(np.isnan(fold), nominal_design, from_fold)
-    return fit_turn_model(measurements.planar_angle_deg, nominal, measurements.streak,
-                          design_hash=design.hash, nominal_design_deg=nominal_design,
-                          measurements=measurements.source, n_sequences=measurements.n_sequences)
+    cal = fit_turn_model(measurements.planar_angle_deg, nominal, measurements.streak,
+                         design_hash=design.hash, nominal_design_deg=nominal_design,
+                         measurements=measurements.source, n_sequences=measurements.n_sequences)
+    check_fit(cal, limit)
+    return cal
+
+
+#: A fitted factor must exceed this many standard errors above zero to count as a measured turn.
+FACTOR_MIN_STD = 2.0
+
+
+def largest_planar_turn_deg(design) -> float:
+    """The largest turn on the table one wrinkle of ``design`` can make (deg).
+
+    The fold is shorter than half the flat width (:func:`vinedesign.model.fold.max_fold_length_mm`),
+    where the bend ``theta = D pi / L`` reaches 90 deg; that bend's planar projection is the
+    limit: ``90 cos(phi)`` (63.6 deg at phi = 45 deg) for the paper's projection, 90 deg for the
+    exact one.
+    """
+    return float(planar_turn_angle_deg(90.0, design.tape.angle_deg, design.model.planar_projection))
+
+
+def check_physical(m: Measurements, limit_deg: float) -> None:
+    """Refuse measured turns no wrinkle can make, naming the lines, with the reason.
+
+    * a side whose median turn is negative: ``planar_angle_deg`` is measured towards ``side``,
+      and a wrinkle turns the tube towards its own side, so a side of negative turns is a sign
+      error (right turns written as negative angles fit a factor near 0 and a turn of a
+      fraction of a degree);
+    * a turn larger than ``limit_deg`` (:func:`largest_planar_turn_deg`): the fold cannot make it
+      (near-179 deg turns fitted a 181.6 deg turn).
+    """
+    problems: list[Problem] = []
+    ang = m.planar_angle_deg
+    for side, word in (("left", "left"), ("right", "right")):
+        sel = np.array([s == side for s in m.side], dtype=bool)
+        if sel.any() and float(np.median(ang[sel])) < 0.0:
+            lines = ", ".join(str(x) for x in m.line[sel][:5]) + (", ..." if sel.sum() > 5 else "")
+            problems.append(Problem(f"lines {lines}, column planar_angle_deg", f"median {np.median(ang[sel]):.2f} deg "
+                                    f"over {int(sel.sum())} {word} turns",
+                                    f"the {word} turns are negative: a wrinkle turns the tube towards its own side and "
+                                    "planar_angle_deg is measured towards side, so this reads as a sign error",
+                                    f"{word} turns written as positive angles"))
+    for i in np.flatnonzero(np.abs(ang) > limit_deg):
+        problems.append(Problem(f"line {int(m.line[i])}, column planar_angle_deg", float(ang[i]),
+                                f"larger than any turn one wrinkle makes: a fold shorter than half the flat width "
+                                f"bends the tube less than 90 deg, at most {limit_deg:.1f} deg on the table",
+                                f"a turn of magnitude below {limit_deg:.1f} deg"))
+    if problems:
+        raise MeasurementError(problems, m.source)
+
+
+def check_fit(cal: Calibration, limit_deg: float) -> None:
+    """Refuse a fit that cannot be physical: a factor not clearly above 0, or a turn beyond the fold's limit."""
+    what = f"the fit to {cal.measurements}" if cal.measurements else "the fit"
+    if not cal.factor > FACTOR_MIN_STD * cal.factor_std or not cal.factor > 0.0:
+        raise InputError(f"{what} gives factor {cal.factor:.4g} +/- {cal.factor_std:.2g}: not clearly above 0 "
+                         f"(at least {FACTOR_MIN_STD:g} standard errors), so the measured turns show no turn; a "
+                         "wrinkle always turns the tube towards its side; valid: measurements of real turns, "
+                         "written as positive angles towards their side")
+    if cal.nominal_deg is not None and cal.factor * cal.nominal_deg > limit_deg:
+        raise InputError(f"{what} gives a turn of {cal.factor * cal.nominal_deg:.1f} deg (factor {cal.factor:.4g} x "
+                         f"nominal {cal.nominal_deg:.2f} deg): more than one wrinkle can turn ({limit_deg:.1f} deg, a "
+                         "fold of half the flat width); valid: measured turns of this design")
 
 
 def write_calibration(calibration: Calibration, path: str | Path) -> None:
     """Write a calibration as JSON (``format``, ``version`` and every :class:`Calibration` field)."""
-    try:
-        Path(path).write_text(json.dumps(calibration.as_dict(), indent=2) + "\n", encoding="utf-8")
-    except OSError as exc:
-        raise InputError(f"cannot write the calibration file {path}: {exc}") from None
+
+    write_file_atomic(path, (json.dumps(calibration.as_dict(), indent=2) + "\n").encode("utf-8"), "--out")
 
 
 def load_calibration(path: str | Path) -> Calibration:
     """Read a calibration file written by ``vinedesign calibrate``; raise :class:`CalibrationFileError` if unusable."""
+
     source = str(path)
     try:
-        raw = json.loads(Path(path).read_text(encoding="utf-8"))
-    except FileNotFoundError:
-        raise CalibrationFileError(f"calibration file {source} does not exist; "
-                                   "make one with 'vinedesign calibrate MEASUREMENTS.csv --out FILE'") from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise CalibrationFileError(f"calibration file {source} cannot be read: {exc}") from None
-    except json.JSONDecodeError as exc:
-        raise CalibrationFileError(f"calibration file {source} is not JSON ({exc}); "
-                                   "valid: a file written by 'vinedesign calibrate'") from None
+        raw = read_json(path, "calibration file", "calibration", "a file written by 'vinedesign calibrate'")
+    except FileReadError as exc:
+        if exc.reason == "the file does not exist":
+            raise CalibrationFileError(f"calibration file {source} does not exist; "
+                                       "make one with 'vinedesign calibrate MEASUREMENTS.csv --out FILE'") from None
+        raise CalibrationFileError(str(exc)) from None
     if not isinstance(raw, dict) or raw.get("format") != CALIBRATION_FORMAT:
         raise CalibrationFileError(f"calibration file {source}: 'format' must be {CALIBRATION_FORMAT!r}; "
                                    "valid: a file written by 'vinedesign calibrate'")
@@ -369,7 +434,7 @@ def load_calibration(path: str | Path) -> Calibration:
     except (TypeError, ValueError):
         raise CalibrationFileError(f"calibration file {source}: covariance = {cov!r} must be a 2 x 2 list") from None
     return Calibration(
-        factor=num("factor", 0.0), factor_std=num("factor_std", 0.0),
+        factor=_positive(num("factor", 0.0), "factor", source), factor_std=num("factor_std", 0.0),
         streak_decrement_deg=num("streak_decrement_deg"),
         streak_decrement_std_deg=num("streak_decrement_std_deg", 0.0, optional=True),
         spread_deg=num("spread_deg", 0.0), spread_std_deg=num("spread_std_deg", 0.0),
@@ -380,3 +445,10 @@ def load_calibration(path: str | Path) -> Calibration:
         design_hash=raw.get("design_hash"), measurements=raw.get("measurements"),
         covariance=cov_t, source=source,
     )
+
+
+def _positive(v: float, key: str, source: str) -> float:
+    if not v > 0.0:
+        raise CalibrationFileError(f"calibration file {source}: {key} = {v!r} must be > 0 (a factor of 0 predicts "
+                                   "no turn at all); valid: a file written by 'vinedesign calibrate'")
+    return v
