@@ -34,10 +34,12 @@ def test_json_program(capsys):
 def test_text_and_plot_with_map(tmp_path, capsys):
     from vinedesign.plan.maps import shipped_maps
     png = tmp_path / "plan.png"
-    code, out, err = run_plan(["--start", "300,300,0", "--goal", "3000,1700", "--map", str(shipped_maps()["clutter5"]),
-                               "--plot", str(png)], capsys)
+    code, out, err = run_plan(["--start", "300,400,10", "--goal", "3700,1600", "--map", str(shipped_maps()["clutter5"]),
+                               "--plot", str(png), "--max-ms", "none"], capsys)
     assert code == 0, err
     assert "min clearance" in out and "wrinkle" in out
+    assert "clear probability: 0.95" in out and "(target 0.95, spread 1.5 deg)" in out
+    assert "cost:" in out and "optimality gap:" in out
     assert png.stat().st_size > 10_000
 
 

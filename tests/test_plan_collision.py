@@ -85,12 +85,15 @@ def test_search_order_keeps_the_suboptimality_guarantee(query):
         g = np.array([rng.uniform(3300, 3850), rng.uniform(150, 1850)])
         if imap.point_free(s) and imap.point_free(g):
             problems.append(PlanProblem(Pose(float(s[0]), float(s[1]), float(rng.uniform(-45, 45))),
-                                        (float(g[0]), float(g[1]))))
+                                        (float(g[0]), float(g[1])), max_ms=None))
     p = problems[query]
-    fast = plan(p, wmap, search_options={"polish": False}).path
-    plain = plan(p, wmap, search_options={"polish": False, "order_weight": 0.0}).path
-    assert fast.length_mm <= plain.length_mm * 1.02 + 1e-6
-    assert fast.stats["expansions"] <= plain.stats["expansions"]
+    fast = plan(p, wmap, search_options={"polish": False})
+    plain = plan(p, wmap, search_options={"polish": False, "order_weight": 0.0})
+    assert fast.cost["total_mm"] <= plain.cost["total_mm"] * 1.02 + 1e-6
+    assert fast.path.stats["expansions"] <= plain.path.stats["expansions"]
+    # the certified gap is within the tolerance, and the other order's body does not beat it by more
+    assert fast.optimality_gap <= 0.02 + 1e-9
+    assert fast.cost["total_mm"] * (1 - fast.optimality_gap) <= plain.cost["total_mm"] + 1e-6
 
 
 def test_body_keeps_radius_where_geos_buffer_simplifies():
@@ -100,7 +103,7 @@ def test_body_keeps_radius_where_geos_buffer_simplifies():
     start_xy, goal_xy = (200.0, 750.0), (2300.0, float(rng.uniform(300, 1200)))
     wmap = random_map(rng, int(rng.integers(2, 6)), bounds=(0, 0, 2500, 1500), keep_clear=(start_xy, goal_xy),
                       clear_radius_mm=180.0)
-    res = plan(PlanProblem(Pose(*start_xy, 0.0), goal_xy, None, goal_heading_tolerance_deg=21.44), wmap)
+    res = plan(PlanProblem(Pose(*start_xy, 0.0), goal_xy, None, goal_heading_tolerance_deg=21.44, max_ms=None), wmap)
     line = LineString(res.path.points())
     assert min(line.distance(o) for o in wmap.obstacles) >= R - 1e-6
 

@@ -50,7 +50,7 @@ def test_random_maps_collision_free(seed, h0, with_heading):
     wmap = random_map(rng, int(rng.integers(2, 6)), bounds=(0, 0, 2500, 1500), keep_clear=(start_xy, goal_xy),
                       clear_radius_mm=180.0)
     goal_heading = float(rng.uniform(-40, 40)) if with_heading else None
-    problem = PlanProblem(Pose(*start_xy, h0), goal_xy, goal_heading, goal_heading_tolerance_deg=21.44)
+    problem = PlanProblem(Pose(*start_xy, h0), goal_xy, goal_heading, goal_heading_tolerance_deg=21.44, max_ms=None)
     try:
         result = plan(problem, wmap, search_options={"time_limit_s": 8.0})
     except PlanInfeasible as exc:
@@ -63,7 +63,7 @@ def test_random_maps_collision_free(seed, h0, with_heading):
 
 def test_shipped_map_detour_and_baseline():
     wmap = load_map(shipped_maps()["clutter5"])
-    problem = PlanProblem(Pose(300, 300, 0), (3000, 1700))
+    problem = PlanProblem(Pose(300, 300, 0), (3000, 1700), max_ms=None)
     best = plan(problem, wmap)
     assert_program_valid(best)
     assert_body_clear(best, wmap)
@@ -81,7 +81,7 @@ def test_wall_across_workspace_is_blocked():
     from vinedesign.plan.maps import WorkspaceMap
     wmap = WorkspaceMap((box(900, -10, 1000, 1510),), box(0, 0, 2000, 1500))
     with pytest.raises(PlanInfeasible) as exc:
-        plan(PlanProblem(Pose(200, 750, 0), (1800, 750)), wmap, search_options={"max_expansions": 300})
+        plan(PlanProblem(Pose(200, 750, 0), (1800, 750), max_ms=None), wmap, search_options={"max_expansions": 300})
     assert exc.value.reason == "blocked"
 
 
@@ -98,8 +98,8 @@ def test_goal_or_start_inside_obstacle_is_input_error():
 
 def test_margin_increases_clearance():
     wmap = load_map(shipped_maps()["clutter5"])
-    base = plan(PlanProblem(Pose(300, 300, 0), (3000, 1700)), wmap)
-    wide = plan(PlanProblem(Pose(300, 300, 0), (3000, 1700), margin_mm=40.0), wmap)
+    base = plan(PlanProblem(Pose(300, 300, 0), (3000, 1700), max_ms=None), wmap)
+    wide = plan(PlanProblem(Pose(300, 300, 0), (3000, 1700), margin_mm=40.0, max_ms=None), wmap)
     assert wide.min_clearance_mm >= 40.0 - 1e-6
     assert base.min_clearance_mm >= 0.0
 
@@ -141,14 +141,14 @@ def test_geodesic_bound_matches_shapely_visibility_graph():
         full = min([np.linalg.norm(p - goal)] if clear(p, goal) else
                    [np.linalg.norm(p - v) + d for v, d in zip(nodes[:-1], dist[:-1]) if clear(p, v)])
         assert bound(p) == pytest.approx(full, abs=1e-2)
-    res = plan(PlanProblem(Pose(200, 750, 0), tuple(goal)), wmap)
+    res = plan(PlanProblem(Pose(200, 750, 0), tuple(goal), max_ms=None), wmap)
     assert bound(np.array([200.0, 750.0])) <= res.path.length_mm + 1e-6
 
 
 def test_search_result_does_not_depend_on_cached_map_preparation():
     """A second query on the same map object (cached inflation and visibility graph) plans the same body."""
     wmap = load_map(shipped_maps()["clutter5"])
-    problem = PlanProblem(Pose(300, 300, 0), (3000, 1700))
+    problem = PlanProblem(Pose(300, 300, 0), (3000, 1700), max_ms=None)
     first = plan(problem, wmap).path
     again = plan(problem, wmap).path
     fresh = plan(problem, load_map(shipped_maps()["clutter5"])).path

@@ -20,7 +20,16 @@ from vinedesign.plan.geometry import (
     Pose,
     TurnModel,
 )
-from vinedesign.plan.problem import PlanProblem
+from vinedesign.plan.problem import (
+    DEFAULT_CLEAR_PROBABILITY,
+    DEFAULT_CLEARANCE_WEIGHT_MM,
+    DEFAULT_MAX_MS,
+    DEFAULT_TURN_WEIGHT_MM,
+    PlanProblem,
+)
+
+#: Turn-to-turn spread without --design: the paper's single-turn 21.5 +/- 1.5 deg.
+PAPER_SPREAD_DEG = 1.5
 
 _NAMES_START = ("x_mm", "y_mm", "heading_deg")
 
@@ -72,7 +81,20 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
     p.add_argument("--heading-tolerance", type=str, default=None, metavar="DEG",
                    help="goal heading tolerance (default: half the turn angle)")
     p.add_argument("--margin", type=str, default="0", metavar="MM", help="extra clearance beyond the body radius")
-    p.add_argument("--turn-weight", type=str, default="0", metavar="MM", help="cost per wrinkle, in mm of growth")
+    p.add_argument("--turn-weight", type=str, default=None, metavar="MM",
+                   help=f"cost per wrinkle, in mm of growth (default {DEFAULT_TURN_WEIGHT_MM:g}; docs/planning.md, Cost)")
+    p.add_argument("--clearance-weight", type=str, default=None, metavar="MM",
+                   help=f"cost of a collision in mm of growth, charged on the collision probability bound "
+                        f"(default {DEFAULT_CLEARANCE_WEIGHT_MM:g})")
+    p.add_argument("--clear-probability", type=str, default=None, metavar="P",
+                   help=f"probability with which the body must miss every obstacle under the turn spread "
+                        f"(default {DEFAULT_CLEAR_PROBABILITY:g}; 0 turns the chance constraint off)")
+    p.add_argument("--spread", type=str, default=None, metavar="DEG",
+                   help=f"turn-to-turn spread of the wrinkle angle (default: the design's, calibrated with "
+                        f"--calibration; without --design the paper's {PAPER_SPREAD_DEG:g})")
+    p.add_argument("--max-ms", type=str, default=None, metavar="MS",
+                   help=f"search time budget: the best plan so far is returned with its optimality gap "
+                        f"(default {DEFAULT_MAX_MS:g}; 'none' for no budget)")
     p.add_argument("--streak-weight", type=str, default="0", metavar="MM",
                    help="cost per preceding same-side wrinkle, in mm of growth")
     p.add_argument("--json", action="store_true", help="print the program as one JSON object")
@@ -154,7 +176,7 @@ def build_problem(args) -> PlanProblem:
         goal_tolerance_mm=_number("--goal-tolerance", args.goal_tolerance, positive=True, valid="> 0 mm"),
         goal_heading_tolerance_deg=(None if args.heading_tolerance is None else
                                     _number("--heading-tolerance", args.heading_tolerance, minimum=0.0, valid="0..180 deg")),
-        turn_model=model,
+        turn_model=_with_spread(model, args, bool(args.design)),
         angle_options_deg=options,
         spacing_mm=_number("--spacing", spacing_default if args.spacing is None else args.spacing, positive=True,
                            valid="> 0 mm"),
@@ -162,10 +184,42 @@ def build_problem(args) -> PlanProblem:
                               positive=True, valid="> 0 mm"),
         max_turns=max_turns,
         margin_mm=_number("--margin", args.margin, minimum=0.0, valid=">= 0 mm"),
-        turn_weight_mm=_number("--turn-weight", args.turn_weight, minimum=0.0, valid=">= 0 mm"),
+        turn_weight_mm=_number("--turn-weight", DEFAULT_TURN_WEIGHT_MM if args.turn_weight is None else args.turn_weight,
+                               minimum=0.0, valid=">= 0 mm"),
         streak_weight_mm=_number("--streak-weight", args.streak_weight, minimum=0.0, valid=">= 0 mm"),
+        **_robust_options(args),
     )
     return problem.validate()
+
+
+def _robust_options(args) -> dict:
+    """The cost, chance-constraint and budget options (only the ones given; PlanProblem has the defaults)."""
+    out = {}
+    if getattr(args, "clearance_weight", None) is not None:
+        out["clearance_weight_mm"] = _number("--clearance-weight", args.clearance_weight, minimum=0.0, valid=">= 0 mm")
+    if getattr(args, "clear_probability", None) is not None:
+        p = _number("--clear-probability", args.clear_probability, minimum=0.0, valid="0 <= P < 1 (default 0.95)")
+        if p >= 1.0:
+            raise InputError(f"--clear-probability = {args.clear_probability!r}: must be below 1 (no body is certain "
+                             f"to miss an obstacle under a spread); valid: 0 <= P < 1 (default 0.95)")
+        out["clear_probability"] = p
+    if getattr(args, "max_ms", None) is not None:
+        if str(args.max_ms).strip().lower() == "none":
+            out["max_ms"] = None
+        else:
+            out["max_ms"] = _number("--max-ms", args.max_ms, positive=True, valid="> 0 ms, or none")
+    return out
+
+
+def _with_spread(model: TurnModel, args, from_design: bool) -> TurnModel:
+    """The turn model with the spread of ``--spread``, or the paper's without a design."""
+    if getattr(args, "spread", None) is not None:
+        spread = _number("--spread", args.spread, minimum=0.0, valid=">= 0 deg (paper: 1.5)")
+    elif from_design:
+        return model
+    else:
+        spread = PAPER_SPREAD_DEG
+    return TurnModel(model.nominal_deg, model.factor, model.streak_decrement_deg, spread)
 
 
 def format_text(result) -> str:
@@ -178,9 +232,16 @@ def format_text(result) -> str:
             lines.append(f"{k:3d}. wrinkle {step['side']}")
     tip = result.path.tip()
     clear = "inf (no map)" if not math.isfinite(result.min_clearance_mm) else f"{result.min_clearance_mm:.1f} mm"
+    cost = result.cost
+    gap = result.optimality_gap
     lines += [f"length: {result.path.length_mm:.1f} mm", f"turns: {result.path.turns}",
               f"tip: ({tip.x_mm:.1f}, {tip.y_mm:.1f}) heading {tip.heading_deg:.2f} deg",
               f"min clearance: {clear}",
+              f"clear probability: {result.clear_probability:.4f} (target {result.problem.clear_probability:g}, "
+              f"spread {result.problem.turn_model.spread_deg:g} deg)",
+              f"cost: {cost['total_mm']:.1f} mm = length {cost['length_mm']:.1f} + wrinkles {cost['wrinkles_mm']:.1f} "
+              f"+ streaks {cost['streak_mm']:.1f} + clearance {cost['clearance_mm']:.1f}",
+              "optimality gap: " + ("n/a (paper's planner)" if gap is None else f"{100 * gap:.2f} %"),
               "centreline: " + " ".join(f"({x:.1f},{y:.1f})" for x, y in result.path.points())]
     return "\n".join(lines)
 
@@ -190,10 +251,15 @@ def run(args) -> int:
     from vinedesign.plan.maps import load_map  # noqa: PLC0415 - keep CLI start-up light
     from vinedesign.plan.planner import plan  # noqa: PLC0415
 
+    from vinedesign.plan.geometry import PlanInfeasible  # noqa: PLC0415
+    from vinedesign.plan.plot import check_plot_path  # noqa: PLC0415
+
     try:
         problem = build_problem(args)
+        if args.plot:
+            check_plot_path(args.plot)
         wmap = load_map(args.map) if args.map else None
-        result = plan(problem, wmap, planner=args.planner)
+        result = plan(problem, wmap, planner=args.planner, search_options={"progress": True})
         if args.json:
             print(json.dumps(result.to_json()))
         else:
@@ -203,6 +269,11 @@ def run(args) -> int:
             plot_result(result, args.plot)
     except VineDesignError as exc:
         print(f"vinedesign plan: {exc}", file=sys.stderr)
+        if args.json:
+            error = {"reason": getattr(exc, "reason", "bad_input"), "message": str(exc), "exit_code": exc.exit_code}
+            if isinstance(exc, PlanInfeasible):
+                error["tried"] = exc.tried
+            print(json.dumps({"error": error}))
         return exc.exit_code
     return 0
 

@@ -17,7 +17,8 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from functools import lru_cache
+from collections import OrderedDict
+from functools import wraps
 from itertools import product
 from typing import Callable
 
@@ -41,9 +42,49 @@ from vinedesign.plan.geometry import (
 MAX_SELF_CONTACT_REJECTIONS = 64
 #: Words whose exact cost is computed per numpy batch.
 _BATCH = 48
+#: Memory (bytes) the cached word tables may hold together; least recently used go first.
+CACHE_BYTES = 256 * 2**20
 
 
-@lru_cache(maxsize=64)
+def _nbytes(value) -> int:
+    if isinstance(value, np.ndarray):
+        return int(value.nbytes)
+    if isinstance(value, dict):
+        return sum(_nbytes(v) for v in value.values())
+    if isinstance(value, (tuple, list)):
+        return sum(_nbytes(v) for v in value) if value and isinstance(value[0], np.ndarray) else 8 * len(value)
+    return 8
+
+
+def _byte_bounded_cache(max_bytes: int):
+    """Memoise a function of hashable arguments, evicting least recently used results once they
+    hold more than ``max_bytes`` together (an ``lru_cache`` bounded by count let 64 tables of a
+    many-angle query take gigabytes)."""
+    def decorate(fn):
+        store: OrderedDict = OrderedDict()
+        held = [0]
+
+        @wraps(fn)
+        def wrapper(*args):
+            if args in store:
+                store.move_to_end(args)
+                return store[args][0]
+            value = fn(*args)
+            size = _nbytes(value)
+            store[args] = (value, size)
+            held[0] += size
+            while held[0] > max_bytes and len(store) > 1:
+                _, (_, old) = store.popitem(last=False)
+                held[0] -= old
+            return value
+
+        wrapper.cache_clear = lambda: (store.clear(), held.__setitem__(0, 0))
+        wrapper.cache_bytes = lambda: held[0]
+        return wrapper
+    return decorate
+
+
+@_byte_bounded_cache(CACHE_BYTES // 4)
 def _words(max_turns: int, n_options: int) -> tuple[np.ndarray, ...]:
     """All words of at most ``max_turns`` wrinkles: arrays ``sigma, a, b, c, o1, o2, o3``.
 
@@ -87,7 +128,7 @@ class _Candidate:
     lengths: tuple[float, ...]
 
 
-@lru_cache(maxsize=64)
+@_byte_bounded_cache(CACHE_BYTES)
 def _word_geometry(max_turns: int, turn_model: TurnModel, nominals: tuple[float, ...], c_left: int, c_right: int,
                    spacing_mm: float, first_lb_mm: float, single_lb_mm: float, last_mm: float,
                    turn_weight_mm: float, streak_weight_mm: float) -> dict:

@@ -49,12 +49,15 @@ EPS_MM = 1e-6
 
 class PlanInfeasible(VineDesignError):
     """The goal cannot be reached; ``reason`` is one of ``heading_unreachable``, ``blocked``,
-    ``turn_limit``, ``no_path``."""
+    ``turn_limit``, ``no_path``, ``time_budget`` (the search's time budget ran out first)."""
 
     exit_code = 1
 
-    def __init__(self, reason: str, message: str):
+    def __init__(self, reason: str, message: str, tried: dict | None = None):
         self.reason = reason
+        self.detail = message
+        #: what the planner tried before giving up (search counters, limits), for the JSON error
+        self.tried = dict(tried or {})
         super().__init__(f"goal infeasible ({reason}): {message}")
 
 
@@ -337,15 +340,25 @@ def _pair_indices(n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarra
     return ii, jj, ii + 1, jj + 1
 
 
+def _without_repeats(pts: np.ndarray) -> np.ndarray:
+    """The polyline without zero-length segments (consecutive vertices within ``EPS_MM``)."""
+    if pts.shape[0] < 2:
+        return pts
+    step = np.hypot(pts[1:, 0] - pts[:-1, 0], pts[1:, 1] - pts[:-1, 1])
+    return pts if (step > EPS_MM).all() else pts[np.concatenate([[True], step > EPS_MM])]
+
+
 def self_clearance_mm(points: np.ndarray, body_width_mm: float) -> float:
     """Smallest surface gap between non-neighbouring parts of the body, in mm (inf if none).
 
     Rule (docs/planning.md, "Self-collision"): segments ``i`` and ``j >= i + 2`` are compared
     when the centreline between them (segments ``i+1 .. j-1``) is at least one body width long;
     closer pairs are the same bend of the tube. The gap is centreline distance minus the width;
-    a negative value means the body crosses or touches itself.
+    a negative value means the body crosses or touches itself. Zero-length segments (a wrinkle at
+    the start or at the tip repeats a vertex) are dropped first: counted as segments they made a
+    point of the neighbouring segment look like a separate part of the body.
     """
-    pts = np.asarray(points, dtype=float)
+    pts = _without_repeats(np.asarray(points, dtype=float))
     n = pts.shape[0] - 1
     if n < 3:
         return math.inf
@@ -393,7 +406,7 @@ def new_segment_self_clearance_mm(points: np.ndarray, seg_start: np.ndarray, seg
 
     Same rule as :func:`self_clearance_mm`, only the pairs involving the new segment.
     """
-    pts = np.asarray(points, dtype=float)
+    pts = _without_repeats(np.asarray(points, dtype=float))
     if len(pts) < 3:
         return math.inf
     x = pts[:, 0]
@@ -416,7 +429,7 @@ def new_runs_self_clearance_mm(points: np.ndarray, seg_start: np.ndarray, seg_en
                                body_width_mm: float) -> np.ndarray:
     """:func:`new_segment_self_clearance_mm` for several candidate segments from one start point
     (the runs of one search expansion), in one vectorised pass: gap (mm) per row of ``seg_ends``."""
-    pts = np.asarray(points, dtype=float)
+    pts = _without_repeats(np.asarray(points, dtype=float))
     ends = np.atleast_2d(np.asarray(seg_ends, dtype=float))
     k = ends.shape[0]
     if len(pts) < 3 or k == 0:

@@ -204,6 +204,8 @@ class InflatedMap:
     _prepared: object = field(default=None, repr=False)
     _blocked_all: object = field(default=None, repr=False)
     _visibility: object = field(default=None, repr=False)
+    _pieces: object = field(default=None, repr=False)
+    _goal_bounds: dict = field(default_factory=dict, repr=False)
 
     def visibility_graph(self):
         """The reduced visibility graph of this map's inscribed inflated obstacles (built once)."""
@@ -211,6 +213,25 @@ class InflatedMap:
             from vinedesign.plan.visibility import VisibilityGraph  # noqa: PLC0415
             self._visibility = VisibilityGraph(self.source.obstacles, self.radius_mm)
         return self._visibility
+
+    def obstacle_pieces(self):
+        """Convex obstacle pieces and wall edges for the collision-probability bound (built once)."""
+        if self._pieces is None:
+            from vinedesign.plan.robust import ObstaclePieces  # noqa: PLC0415
+            self._pieces = ObstaclePieces(self.source, self.radius_mm)
+        return self._pieces
+
+    def goal_bound(self, goal_xy, use_geodesic: bool = True):
+        """The geodesic lower bound to one goal (its Dijkstra run once per goal and kept, so
+        replanning towards the same goal after each wrinkle reuses it)."""
+        key = (round(float(goal_xy[0]), 9), round(float(goal_xy[1]), 9), bool(use_geodesic))
+        if key not in self._goal_bounds:
+            from vinedesign.plan.visibility import GeodesicBound  # noqa: PLC0415
+            if len(self._goal_bounds) >= 16:
+                self._goal_bounds.pop(next(iter(self._goal_bounds)))
+            graph = self.visibility_graph() if use_geodesic and self.source.obstacles else None
+            self._goal_bounds[key] = GeodesicBound(graph, np.asarray(goal_xy, dtype=float))
+        return self._goal_bounds[key]
 
     @classmethod
     def build(cls, wmap: WorkspaceMap, body_radius_mm: float, margin_mm: float = 0.0) -> "InflatedMap":

@@ -38,6 +38,37 @@ class PlanResult:
         return self.inflated.clearance_mm(self.path.points()) if self.inflated is not None else math.inf
 
     @cached_property
+    def risk(self) -> float:
+        """Bound on the probability that the body hits an obstacle or the wall under the turn
+        spread (:mod:`vinedesign.plan.robust`); 0 without a map or without spread."""
+        if "risk" in self.path.stats:
+            return float(self.path.stats["risk"])
+        if self.inflated is None or self.problem.spread_rad <= 0.0:
+            return 0.0
+        from vinedesign.plan.robust import path_segment_risks  # noqa: PLC0415
+        return float(path_segment_risks(self.inflated.obstacle_pieces(), self.path.points(),
+                                        self.problem.spread_rad).sum())
+
+    @property
+    def clear_probability(self) -> float:
+        """Lower bound of the probability that the body keeps clear of every obstacle and wall."""
+        return max(0.0, 1.0 - self.risk)
+
+    @property
+    def cost(self) -> dict:
+        """Each cost term's contribution (mm of tube) and the total (:mod:`vinedesign.plan.cost`)."""
+        from vinedesign.plan.cost import cost_terms  # noqa: PLC0415
+        return cost_terms(self.path, self.problem, self.risk)
+
+    @property
+    def optimality_gap(self) -> float | None:
+        """Certified gap ``(cost - lower bound) / cost`` of the obstacle search over its lattice; 0
+        for the exact free-space planner, ``None`` for the paper's baseline."""
+        if self.path.planner == "paper":
+            return None
+        return float(self.path.stats.get("optimality_gap", 0.0))
+
+    @cached_property
     def self_clearance_mm(self) -> float:
         """Body surface to itself (non-neighbouring parts, rule of ``self_clearance_mm``); inf if none."""
         return self_clearance_mm(self.path.points(), self.problem.body_width_mm)
@@ -68,6 +99,16 @@ class PlanResult:
             "turn_angles_deg": [round(a, 4) for a in self.path.turn_angles_deg],
             "headings_deg": [round(float(h), 4) for h in self.path.headings_deg()],
             "planning_time_ms": round(self.planning_time_ms, 3),
+            "cost": {k: round(v, 3) for k, v in self.cost.items()},
+            "cost_weights": {"turn_weight_mm": self.problem.turn_weight_mm,
+                             "streak_weight_mm": self.problem.streak_weight_mm,
+                             "clearance_weight_mm": self.problem.clearance_weight_mm},
+            "clear_probability": round(self.clear_probability, 6),
+            "clear_probability_target": self.problem.clear_probability,
+            "spread_deg": self.problem.turn_model.spread_deg,
+            "optimality_gap": None if self.optimality_gap is None else round(self.optimality_gap, 6),
+            "search": {k: (round(v, 3) if isinstance(v, float) else v) for k, v in self.path.stats.items()
+                       if k in ("expansions", "shots", "stopped", "warm_start", "search_ms", "risk_rejections")},
         }
 
 

@@ -2,8 +2,29 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 from shapely.geometry import LineString, Point
+
+from vinedesign.errors import InputError
+
+
+def check_plot_path(filename) -> Path:
+    """Refuse a ``--plot`` target that cannot be written as a PNG file (InputError, exit 2): a
+    folder (matplotlib would write FOLDER.png beside it), a missing parent folder, another
+    suffix. Checked before planning, so a long search is not lost to a typo."""
+    p = Path(filename)
+    valid = "a .png file name in an existing folder, e.g. --plot out/plan.png"
+    if p.is_dir():
+        raise InputError(f"--plot = {str(filename)!r}: is a folder, not a file; valid: {valid}")
+    if p.suffix.lower() != ".png":
+        raise InputError(f"--plot = {str(filename)!r}: the plot is written as PNG, the name must end in .png; "
+                         f"valid: {valid}")
+    parent = p.parent if str(p.parent) else Path(".")
+    if not parent.is_dir():
+        raise InputError(f"--plot = {str(filename)!r}: folder {str(parent)!r} does not exist; valid: {valid}")
+    return p
 
 
 def _fill(ax, geom, **kw):
@@ -58,5 +79,10 @@ def plot_result(result, filename: str) -> None:
     ax.legend(loc="best", fontsize=8)
     ax.grid(alpha=0.3)
     fig.tight_layout()
-    fig.savefig(filename, dpi=120)
-    plt.close(fig)
+    try:
+        fig.savefig(check_plot_path(filename), dpi=120, format="png")
+    except OSError as exc:
+        raise InputError(f"--plot = {str(filename)!r}: cannot write the file ({exc.strerror}); "
+                         f"valid: a writable .png path") from None
+    finally:
+        plt.close(fig)

@@ -22,6 +22,32 @@ from vinedesign.plan.geometry import (
 )
 
 
+#: Cost of one wrinkle in mm of tube (docs/planning.md, "Cost"): a wrinkle has to save this much
+#: growth to be worth its tape, its cycle and, above all, its heading error.
+DEFAULT_TURN_WEIGHT_MM = 500.0
+#: Cost of a collision in mm of tube, charged on the collision probability bound (the clearance
+#: term): a collision ends the run, and the tube grown so far (up to a table's length) is lost.
+DEFAULT_CLEARANCE_WEIGHT_MM = 4000.0
+#: Probability with which the body must keep its radius from every obstacle under the turn spread.
+DEFAULT_CLEAR_PROBABILITY = 0.95
+#: Search time budget (ms) after which the best body found so far is returned with its gap.
+DEFAULT_MAX_MS = 40.0
+#: At most this many distinct nominal angles (the word table grows with their cube).
+MAX_ANGLE_OPTIONS = 4
+#: At most this many free-space words per table (about 300 bytes each at 24 wrinkles).
+MAX_WORDS = 300_000
+
+
+def word_count(max_turns: int, n_options: int) -> int:
+    """Number of free-space words ``sigma^a (-sigma)^b sigma^c`` with ``a + b + c <= N`` and one of
+    ``k`` nominal angles per chain (closed form of :func:`vinedesign.plan.freespace._words`)."""
+    n, k = int(max_turns), int(n_options)
+    one = n                                   # a >= 1, b = c = 0
+    two = n * (n - 1) // 2                    # a, b >= 1, a + b <= n
+    three = n * (n - 1) * (n - 2) // 6        # a, b, c >= 1, a + b + c <= n
+    return 1 + 2 * (one * k + two * k * k + three * k ** 3)
+
+
 def _bad(field_name: str, value, rule: str, valid: str) -> InputError:
     return InputError(f"{field_name} = {value!r}: {rule}; valid: {valid}")
 
@@ -47,8 +73,14 @@ class PlanProblem:
       and ``last_mm`` bound the growth before the first and after the last wrinkle.
     * ``goal_heading_tolerance_deg`` defaults to half the base angle, so every goal heading is
       reachable with enough turns.
-    * ``turn_weight_mm`` and ``streak_weight_mm`` add to the cost per wrinkle and per preceding
-      same-side wrinkle (mm-equivalent); ``margin_mm`` is extra clearance beyond the body radius.
+    * The cost of a body (docs/planning.md, "Cost") is its length, plus ``turn_weight_mm`` per
+      wrinkle and ``streak_weight_mm`` per preceding same-side wrinkle, plus the clearance term
+      ``clearance_weight_mm`` times the bound on its collision probability under the turn spread.
+    * ``clear_probability``: the body must miss every obstacle with at least this probability
+      under the turn model's ``spread_deg`` (:mod:`vinedesign.plan.robust`); 0 turns it off.
+      ``margin_mm`` is extra clearance beyond the body radius.
+    * ``max_ms``: search time budget (ms) after which the best body so far is returned with its
+      optimality gap; ``None`` for no budget (the search still stops at its hard limits).
     """
 
     start: Pose
@@ -64,9 +96,12 @@ class PlanProblem:
     first_mm: float = 0.0
     last_mm: float = 0.0
     initial_streak: tuple[str | None, int] = (None, 0)
-    turn_weight_mm: float = 0.0
+    turn_weight_mm: float = DEFAULT_TURN_WEIGHT_MM
     streak_weight_mm: float = 0.0
     margin_mm: float = 0.0
+    clearance_weight_mm: float = DEFAULT_CLEARANCE_WEIGHT_MM
+    clear_probability: float = DEFAULT_CLEAR_PROBABILITY
+    max_ms: float | None = DEFAULT_MAX_MS
 
     @property
     def body_radius_mm(self) -> float:
@@ -74,9 +109,23 @@ class PlanProblem:
 
     @property
     def nominal_angles_deg(self) -> tuple[float, ...]:
-        """Nominal angles available at each wrinkle (the model's nominal first)."""
-        opts = [self.turn_model.nominal_deg] + [a for a in self.angle_options_deg if a != self.turn_model.nominal_deg]
+        """Distinct nominal angles available at each wrinkle (the model's nominal first; options
+        equal to within 1e-9 deg are merged)."""
+        opts = [float(self.turn_model.nominal_deg)]
+        for a in self.angle_options_deg:
+            if all(abs(float(a) - b) > 1e-9 for b in opts):
+                opts.append(float(a))
         return tuple(opts)
+
+    @property
+    def spread_rad(self) -> float:
+        """Turn-to-turn standard deviation of the wrinkle angle, in radians."""
+        return math.radians(self.turn_model.spread_deg)
+
+    @property
+    def risk_budget(self) -> float:
+        """Largest allowed bound on the collision probability (1 - ``clear_probability``)."""
+        return 1.0 - self.clear_probability
 
     @property
     def heading_tolerance_deg(self) -> float:
@@ -122,9 +171,21 @@ class PlanProblem:
         if _finite("body_width_mm", self.body_width_mm) <= 0:
             raise _bad("body_width_mm", self.body_width_mm, "must be positive", "> 0 mm (paper: 66.8)")
         for name, v in (("first_mm", self.first_mm), ("last_mm", self.last_mm), ("margin_mm", self.margin_mm),
-                        ("turn_weight_mm", self.turn_weight_mm), ("streak_weight_mm", self.streak_weight_mm)):
+                        ("turn_weight_mm", self.turn_weight_mm), ("streak_weight_mm", self.streak_weight_mm),
+                        ("clearance_weight_mm", self.clearance_weight_mm)):
             if _finite(name, v) < 0:
                 raise _bad(name, v, "must not be negative", ">= 0")
+        if not 0.0 <= _finite("clear_probability", self.clear_probability) < 1.0:
+            raise _bad("clear_probability", self.clear_probability, "must be a probability below 1",
+                       "0 <= p < 1 (default 0.95; 0 turns the chance constraint off)")
+        if self.max_ms is not None and not _finite("max_ms", self.max_ms) > 0.0:
+            raise _bad("max_ms", self.max_ms, "the search budget must be positive", "> 0 ms, or None for no budget")
+        n_opts = len(self.nominal_angles_deg)
+        if n_opts > MAX_ANGLE_OPTIONS:
+            raise _bad("angle_options_deg", self.angle_options_deg,
+                       f"{n_opts} distinct angles (with the nominal {self.turn_model.nominal_deg:g}); the planner's "
+                       f"word table grows with the cube of their number",
+                       f"at most {MAX_ANGLE_OPTIONS} distinct angles including the nominal")
         if _finite("goal_tolerance_mm", self.goal_tolerance_mm) <= 0:
             raise _bad("goal_tolerance_mm", self.goal_tolerance_mm, "must be positive", "> 0 mm")
         if self.goal_heading_tolerance_deg is not None:
@@ -136,6 +197,12 @@ class PlanProblem:
                 raise _bad("max_turns", self.max_turns, "must be a whole number of wrinkles", "an integer >= 0")
             if self.max_turns > 60:
                 raise _bad("max_turns", self.max_turns, "planning is limited to 60 wrinkles", "0..60")
+        words = word_count(self.turn_cap, len(self.nominal_angles_deg))
+        if words > MAX_WORDS:
+            raise _bad("max_turns", self.turn_cap,
+                       f"{self.turn_cap} wrinkles with {len(self.nominal_angles_deg)} angles make {words} words, "
+                       f"more than the planner's limit of {MAX_WORDS} (memory and time)",
+                       "fewer wrinkles (--max-turns) or fewer angles (--angles)")
         side, count = self.initial_streak
         if side not in (None, LEFT, RIGHT) or not isinstance(count, int) or count < 0:
             raise _bad("initial_streak", self.initial_streak, "must be (side, count)", "(None, 0), ('left', n) or ('right', n)")
