@@ -206,3 +206,81 @@ def test_segment_distance_matches_shapely():
     for k in range(300):
         sa = LineString([a0[k], a1[k]]) if k >= 30 else LineString([a0[k], a0[k] + 1e-12])
         assert ours[k] == pytest.approx(sa.distance(LineString([b0[k], b1[k]])), abs=1e-6)
+
+
+def test_self_clearance_ignores_the_repeated_start_of_a_wrinkle_first_body():
+    """Regression (issue 16): a body that starts with a wrinkle repeats its start vertex; counted as
+    a segment, that point made short first runs look like a separate part of the body (-0.9 mm here)."""
+    h = headings_from_turns(0.0, (RIGHT, LEFT, RIGHT, LEFT, RIGHT, RIGHT), [ALPHA] * 6)
+    lengths = np.array([0.0, 33.0, 34.0, 37.0, 350.0, 147.0, 141.0])
+    pts = np.vstack([[0.0, 0.0], np.cumsum(lengths[:, None] * np.column_stack(
+        [np.cos(np.radians(h)), np.sin(np.radians(h))]), axis=0)])
+    assert self_clearance_mm(pts, 66.8) == pytest.approx(self_clearance_mm(pts[1:], 66.8))
+    assert self_clearance_mm(pts, 66.8) > 0
+
+
+def test_word_table_cache_is_bounded_by_bytes():
+    from vinedesign.plan import freespace
+    from vinedesign.plan.problem import word_count
+    assert word_count(24, 1) == len(freespace._words(24, 1)[0]) == 4649
+    assert word_count(9, 3) == len(freespace._words(9, 3)[0])
+    for k in range(40):   # many distinct tables: the cache evicts instead of growing
+        freespace._word_geometry(12, TurnModel(ALPHA + 0.01 * k), (ALPHA + 0.01 * k,), 0, 0, 150.0, 0.0, 0.0, 0.0,
+                                 0.0, 0.0)
+    assert freespace._word_geometry.cache_bytes() <= freespace.CACHE_BYTES
+
+
+@settings(max_examples=15, deadline=None)
+@given(queries, st.sampled_from([150.0, 500.0]))
+def test_weighted_cost_matches_brute_force(q, weight):
+    """With a turn weight the free-space planner minimises length + weight x wrinkles exactly
+    (brute force over every sequence of <= 6 wrinkles, same cost)."""
+    gx, gy, h0, gh, dec, streak_side = q
+    if math.hypot(gx, gy) < 50:
+        return
+    p = PlanProblem(Pose(0, 0, h0), (gx, gy), gh, goal_heading_tolerance_deg=15.0, max_turns=6,
+                    turn_model=TurnModel(ALPHA, streak_decrement_deg=dec), turn_weight_mm=weight)
+    best = brute_force_weighted(p, 6, weight)
+    try:
+        ours = plan_free_space(p)
+    except PlanInfeasible:
+        assert math.isinf(best)
+        return
+    assert ours.length_mm + weight * ours.turns == pytest.approx(best, rel=1e-9, abs=1e-6)
+
+
+def brute_force_weighted(problem, max_turns, weight):
+    best = math.inf
+    for n in range(max_turns + 1):
+        sub = PlanProblem(problem.start, problem.goal_xy, problem.goal_heading_deg,
+                          goal_heading_tolerance_deg=problem.goal_heading_tolerance_deg, max_turns=n,
+                          turn_model=problem.turn_model)
+        cost = _exactly_n(sub, n)
+        best = min(best, cost + weight * n)
+    return best
+
+
+def _exactly_n(problem, n):
+    """Shortest clear body with exactly ``n`` wrinkles (brute_force_optimum restricted to n)."""
+    length, sides, _ = brute_force_optimum(problem, n)
+    if sides is None:
+        return math.inf
+    if len(sides) == n:
+        return length
+    # the unrestricted brute force returned fewer wrinkles; enumerate exactly n
+    d = np.asarray(problem.goal_xy, dtype=float) - problem.start.xy
+    out = math.inf
+    for seq in itertools.product((LEFT, RIGHT), repeat=n):
+        ang = problem.turn_model.angles_deg(seq)
+        h = headings_from_turns(problem.start.heading_deg, seq, ang)
+        if problem.goal_heading_deg is not None and \
+                abs(wrap_deg(h[-1] - problem.goal_heading_deg)) > problem.heading_tolerance_deg:
+            continue
+        lb = segment_lower_bounds(n, problem.spacing_mm)
+        U = np.column_stack([np.cos(np.radians(h)), np.sin(np.radians(h))])
+        res = linprog(np.ones(n + 1), A_eq=U.T, b_eq=d, bounds=[(b, None) for b in lb], method="highs")
+        if res.status == 0:
+            pts = np.vstack([problem.start.xy, problem.start.xy + np.cumsum(res.x[:, None] * U, axis=0)])
+            if self_clearance_mm(pts, problem.body_width_mm) > 1e-6:
+                out = min(out, float(res.fun))
+    return out
