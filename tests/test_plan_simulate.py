@@ -68,3 +68,25 @@ def test_plot_paper_sequences(tmp_path):
     out = tmp_path / "seq.png"
     plot_paper_sequences(TurnModel(21.44, spread_deg=1.5, streak_decrement_deg=0.3), str(out), runs=5)
     assert out.stat().st_size > 10_000
+
+
+def test_closed_loop_reports_replanning_per_wrinkle_and_reuses_the_previous_plan():
+    """On a map, each replan after a wrinkle is timed; with reuse the rest of the previous plan,
+    re-closed from the measured pose, is the search's incumbent (a valid warm start), and the
+    run reaches the goal as well as the cold one."""
+    from vinedesign.plan.maps import load_map, shipped_maps
+    from vinedesign.plan.simulate import closed_loop_run, reclose_rest
+    wmap = load_map(shipped_maps()["clutter5"])
+    spread = TurnModel(21.44, spread_deg=1.5)
+    problem = PlanProblem(Pose(300, 400, 10), (3700, 1600), 90.0, turn_model=spread, max_ms=300.0)
+    warm = closed_loop_run(problem, spread, seed=1, wmap=wmap)
+    cold = closed_loop_run(problem, spread, seed=1, wmap=wmap, reuse=False)
+    wrinkles = len(warm.points) - 2
+    assert len(warm.replan_ms) == len(warm.replan_expansions) == len(warm.warm_start) == wrinkles >= 3
+    assert all(t > 0 for t in warm.replan_ms)
+    assert any(warm.warm_start) and not any(cold.warm_start)
+    assert warm.tip_error_mm <= max(cold.tip_error_mm, 10.0)
+    # the re-closed rest reaches the goal exactly from a perturbed pose
+    path = plan(problem, wmap).path
+    rest = reclose_rest(Pose(320.0, 410.0, 11.0), path.sides, path.turn_angles_deg, problem)
+    assert rest.tip().x_mm == pytest.approx(3700.0, abs=1e-6) and rest.tip().y_mm == pytest.approx(1600.0, abs=1e-6)

@@ -106,15 +106,47 @@ def monte_carlo(path: GrowthPath, turn_model: TurnModel, goal_xy, runs: int = 10
     return MonteCarlo(errors, tips)
 
 
-def closed_loop(problem, turn_model: TurnModel, *, seed: int = 0, measurement_std_mm: float = 0.0,
-                measurement_std_deg: float = 0.0, wmap=None) -> tuple[np.ndarray, float]:
+@dataclass
+class ClosedLoopRun:
+    """One closed-loop run: the grown centreline (mm), the final tip error (mm), and per replan
+    (one after each wrinkle) its time in ms, its search expansions (0 in free space) and whether
+    the rest of the previous plan, re-closed from the measured pose, was a valid warm start."""
+
+    points: np.ndarray
+    tip_error_mm: float
+    replan_ms: list[float]
+    replan_expansions: list[int]
+    warm_start: list[bool]
+
+
+def reclose_rest(pose: Pose, sides, angles_deg, problem) -> GrowthPath | None:
+    """The rest of the previous plan from the measured ``pose``: same wrinkles, lengths re-solved
+    by the closure LP so that it reaches the goal again (``None`` if it no longer can)."""
+    from vinedesign.plan.geometry import segment_lower_bounds, solve_closure  # noqa: PLC0415
+
+    heads = headings_from_turns(pose.heading_deg, sides, angles_deg)
+    lb = segment_lower_bounds(len(sides), problem.spacing_mm, problem.first_mm, problem.last_mm)
+    lengths = solve_closure(np.asarray(problem.goal_xy, dtype=float) - pose.xy, heads, lb)
+    if lengths is None:
+        return None
+    return GrowthPath(pose, tuple(sides), tuple(float(a) for a in angles_deg), tuple(float(v) for v in lengths))
+
+
+def closed_loop_run(problem, turn_model: TurnModel, *, seed: int = 0, measurement_std_mm: float = 0.0,
+                    measurement_std_deg: float = 0.0, wmap=None, reuse: bool = True) -> ClosedLoopRun:
     """One closed-loop run: grow to the next wrinkle, wrinkle, measure the tip, replan the rest.
 
     ``problem`` is planned with its own (deterministic) turn model; the robot turns by
-    ``turn_model`` with spread. Returns the actual centreline and the final tip error in mm.
-    When a replan is infeasible (e.g. the goal is now closer than the turning allows) the rest of
-    the previous plan is executed unchanged.
+    ``turn_model`` with spread. When a replan is infeasible (e.g. the goal is now closer than the
+    turning allows) the rest of the previous plan is executed unchanged.
+
+    Replanning reuses the previous search (``reuse``): the map's preparation and the goal's
+    geodesic distances are kept on the map, and the rest of the previous plan, re-closed from the
+    measured pose (:func:`reclose_rest`), is the new search's incumbent, so the search starts
+    with a bound and prunes everything that cannot beat it by the tolerance.
     """
+    import time  # noqa: PLC0415
+
     from vinedesign.plan.planner import plan  # noqa: PLC0415 - avoid an import cycle
 
     rng = np.random.default_rng(seed)
@@ -123,6 +155,10 @@ def closed_loop(problem, turn_model: TurnModel, *, seed: int = 0, measurement_st
     points = [pose.xy]
     current = plan(problem, wmap).path
     sides, lengths = list(current.sides), list(current.lengths_mm)
+    angles = list(current.turn_angles_deg)
+    times: list[float] = []
+    expansions: list[int] = []
+    warm: list[bool] = []
     while sides:
         # grow the run before the next wrinkle, then wrinkle with a random angle
         run, side = lengths[0], sides[0]
@@ -132,21 +168,40 @@ def closed_loop(problem, turn_model: TurnModel, *, seed: int = 0, measurement_st
         pose = Pose(float(xy[0]), float(xy[1]), pose.heading_deg + SIDE_SIGN[side] * angle)
         streak = final_streak((side,), streak)
         points.append(xy)
-        sides, lengths = sides[1:], lengths[1:]
+        sides, lengths, angles = sides[1:], lengths[1:], angles[1:]
         measured = Pose(pose.x_mm + rng.normal(0, measurement_std_mm) if measurement_std_mm else pose.x_mm,
                         pose.y_mm + rng.normal(0, measurement_std_mm) if measurement_std_mm else pose.y_mm,
                         pose.heading_deg + rng.normal(0, measurement_std_deg) if measurement_std_deg else pose.heading_deg)
         remaining = problem.max_turns - (len(points) - 1) if problem.max_turns is not None else None
+        sub = problem.with_start(measured, first_mm=problem.spacing_mm, initial_streak=streak, max_turns=remaining)
+        options = {}
+        if reuse and wmap is not None:
+            rest = reclose_rest(measured, sides, angles, sub)
+            if rest is not None:
+                options["incumbent"] = rest
+        t0 = time.perf_counter()
         try:
-            re = plan(problem.with_start(measured, first_mm=problem.spacing_mm, initial_streak=streak,
-                                         max_turns=remaining), wmap).path
-            sides, lengths = list(re.sides), list(re.lengths_mm)
+            re = plan(sub, wmap, search_options=options or None).path
+            sides, lengths, angles = list(re.sides), list(re.lengths_mm), list(re.turn_angles_deg)
+            expansions.append(int(re.stats.get("expansions", 0)))
+            warm.append(bool(re.stats.get("warm_start", False)))
         except PlanInfeasible:
-            pass
+            expansions.append(-1)
+            warm.append(False)
+        times.append((time.perf_counter() - t0) * 1e3)
     hr = math.radians(pose.heading_deg)
     tip = pose.xy + lengths[0] * np.array([math.cos(hr), math.sin(hr)])
     points.append(tip)
-    return np.array(points), float(np.hypot(*(tip - np.asarray(problem.goal_xy, dtype=float))))
+    return ClosedLoopRun(np.array(points), float(np.hypot(*(tip - np.asarray(problem.goal_xy, dtype=float)))),
+                         times, expansions, warm)
+
+
+def closed_loop(problem, turn_model: TurnModel, *, seed: int = 0, measurement_std_mm: float = 0.0,
+                measurement_std_deg: float = 0.0, wmap=None) -> tuple[np.ndarray, float]:
+    """:func:`closed_loop_run` as ``(centreline, tip error mm)``."""
+    run = closed_loop_run(problem, turn_model, seed=seed, measurement_std_mm=measurement_std_mm,
+                          measurement_std_deg=measurement_std_deg, wmap=wmap)
+    return run.points, run.tip_error_mm
 
 
 def compare_open_closed(problem, turn_model: TurnModel, runs: int = 100, seed: int = 0, wmap=None) -> dict:
