@@ -117,7 +117,8 @@ def test_nominal_plan_near_a_corner_is_refused():
     top = (2450.0 - 1472.0) * math.tan(alpha) - r / math.cos(alpha) - 8.0
     wmap = WorkspaceMap((box(2450.0, top - 300.0, 2650.0, top),), None)
     start, goal = Pose(0.0, 0.0, 0.0), (3000.0, 600.0)
-    nominal = plan(PlanProblem(start, goal, turn_model=SPREAD, clear_probability=0.0, max_ms=None), wmap)
+    nominal = plan(PlanProblem(start, goal, turn_model=SPREAD, clear_probability=0.0, clearance_weight_mm=0.0,
+                               max_ms=None), wmap)
     rate_nominal = monte_carlo_clear_rate(nominal.path, SPREAD, wmap, r, runs=10_000)
     assert 0.0 < nominal.min_clearance_mm < 10.0
     assert nominal.clear_probability < 0.95 and rate_nominal < 0.8

@@ -54,6 +54,8 @@ LENGTH_STEPS = (0.0, 1.0, 2.5, 5.0, 9.0)
 MERGE_CELL = 0.25
 #: Weight w of the expansion order g + (1 + w) h (the stopping rule does not depend on it).
 ORDER_WEIGHT = 0.05
+#: Order weight until the first body is found (greedier: the budget should not run out empty-handed).
+FIRST_ORDER_WEIGHT = 1.0
 #: Wrinkle counts swept exhaustively (on a length grid) before the search.
 FEW_WRINKLES = 3
 #: A progress bar (stderr) appears once a search has run this long.
@@ -83,17 +85,43 @@ def _prefix(node: _Node) -> tuple[list[str], list[float], list[float]]:
     return sides[::-1], angles[::-1], runs[::-1]
 
 
-def turns_needed(heading_deg: float, problem, ahead: bool) -> int:
-    """Fewest further wrinkles from a tip on ``heading_deg``: one unless the goal lies straight
-    ahead, and enough of the largest angle to come within the goal heading's tolerance."""
-    k = 0 if ahead else 1
-    if problem.goal_heading_deg is not None:
-        tm = problem.turn_model
-        alpha_max = max(problem.nominal_angles_deg) * tm.factor
-        off = abs(float(wrap_deg(problem.goal_heading_deg - heading_deg))) - problem.heading_tolerance_deg
-        if off > 1e-9:
-            k = max(k, math.ceil(off / alpha_max - 1e-9))
-    return k
+def turns_needed(xy, heading_deg: float, problem, ahead: bool) -> int:
+    """Fewest further wrinkles from a tip at ``xy`` on ``heading_deg`` (an admissible count).
+
+    The displacement to the goal is a non-negative combination of the headings the body takes,
+    so unless the goal lies straight ahead the headings must reach its bearing ``e`` (relative
+    to the heading, turning one way: ``e``, or the other: ``360 - e``), each wrinkle turning by
+    at most ``alpha`` (the largest angle). With a goal heading ``g`` the walk must then end
+    within the tolerance of ``g``: directly if ``g`` lies beyond ``e``, else after coming back,
+    ``(2 e - g - tol) / alpha`` steps in all.
+    """
+    alpha = max(problem.nominal_angles_deg) * problem.turn_model.factor
+
+    def reach(angle: float) -> int:
+        return max(0, math.ceil(angle / alpha - 1e-9))
+
+    if ahead:
+        bear = 0.0
+    else:
+        bear = (math.degrees(math.atan2(problem.goal_xy[1] - xy[1], problem.goal_xy[0] - xy[0]))
+                - heading_deg + 180.0) % 360.0 - 180.0
+        if abs(bear) < 1e-9:
+            bear = 1e-9   # a rounding error off the ray still needs a bracket
+    side = 1.0 if bear >= 0.0 else -1.0
+    routes = [(abs(bear), side), (360.0 - abs(bear), -side)] if not ahead else [(0.0, 1.0)]
+    if problem.goal_heading_deg is None:
+        return max(0 if ahead else 1, min(reach(e) for e, _ in routes))
+    tol = problem.heading_tolerance_deg
+    g0 = (problem.goal_heading_deg - heading_deg + 180.0) % 360.0 - 180.0
+    best = math.inf
+    for e, orient in routes:
+        for g in (orient * g0, orient * g0 - 360.0, orient * g0 + 360.0):
+            if g + tol >= e:
+                k = max(reach(e), reach(abs(g) - tol) if g - tol > 0 else reach(-g - tol) if g + tol < 0 else 0)
+            else:
+                k = reach(2.0 * e - g - tol)
+            best = min(best, k)
+    return max(0 if ahead else 1, int(best))
 
 
 def _first_run_bound(node: _Node, heur: GeodesicBound, imap: InflatedMap, goal: np.ndarray, lb_run: float,
@@ -118,7 +146,7 @@ def _first_run_bound(node: _Node, heur: GeodesicBound, imap: InflatedMap, goal: 
     bound = math.inf
     sees_goal = None
     if node.turns < cap:
-        k_turn = turns_needed(node.heading, problem, False)
+        k_turn = turns_needed(node.xy, node.heading, problem, False)
         if lb_run > EPS_MM:
             end = np.array([node.xy[0] + lb_run * ux, node.xy[1] + lb_run * uy])
             run_free, d_end, sees_goal = heur.look_ahead(node.xy, end, imap.blocked_region)
@@ -127,7 +155,7 @@ def _first_run_bound(node: _Node, heur: GeodesicBound, imap: InflatedMap, goal: 
         else:
             bound = heur(node.xy) + tw * k_turn
     if ahead:
-        bound = min(bound, straight + tw * turns_needed(node.heading, problem, True))
+        bound = min(bound, straight + tw * turns_needed(node.xy, node.heading, problem, True))
     return bound, sees_goal
 
 
@@ -136,7 +164,7 @@ class _Robust:
 
     def __init__(self, problem, imap: InflatedMap):
         self.sigma = problem.spread_rad
-        self.on = self.sigma > 0.0 and problem.clear_probability > 0.0
+        self.on = self.sigma > 0.0 and (problem.clear_probability > 0.0 or problem.clearance_weight_mm > 0.0)
         self.pieces = imap.obstacle_pieces() if self.on else None
         self.budget = problem.risk_budget if self.on else math.inf
         self.weight = problem.clearance_weight_mm
@@ -264,7 +292,9 @@ def plan_search(problem, imap: InflatedMap, *, max_expansions: int = 4000, shot_
     counter = 0
     by_f: list = []
     by_key: list = []
-    w1 = 1.0 + order_weight
+    # anytime order: until a first body is known the order is greedier (w = FIRST_ORDER_WEIGHT),
+    # so that a budget-limited search has something to return; then the heap is re-keyed with w
+    w1 = 1.0 + (order_weight if incumbent is not None else max(order_weight, FIRST_ORDER_WEIGHT))
 
     def push(nd: _Node, f_new: float) -> None:
         nonlocal counter
@@ -272,6 +302,12 @@ def plan_search(problem, imap: InflatedMap, *, max_expansions: int = 4000, shot_
         nd.f, nd.open = f_new, True
         heapq.heappush(by_f, (f_new, counter, nd))
         heapq.heappush(by_key, (nd.g + w1 * (f_new - nd.g), -nd.turns, counter, nd, f_new))
+
+    def rekey() -> None:
+        nonlocal by_key, w1
+        w1 = 1.0 + order_weight
+        by_key = [(e[3].g + w1 * (e[4] - e[3].g), e[1], e[2], e[3], e[4]) for e in by_key if e[3].open and e[3].f == e[4]]
+        heapq.heapify(by_key)
 
     def f_min() -> float:
         while by_f and (not by_f[0][2].open or by_f[0][2].f != by_f[0][0]):
@@ -289,9 +325,13 @@ def plan_search(problem, imap: InflatedMap, *, max_expansions: int = 4000, shot_
         if risk is not None:
             best_path, best_risk, warm = incumbent, risk, True
             best_cost = total_cost(incumbent, problem, risk)
-    few = sweep_few_wrinkles(problem, imap, robust, FEW_WRINKLES, soft_deadline) if few_wrinkles else None
+    # the sweep's three-wrinkle level only starts within the first half of the budget
+    few = sweep_few_wrinkles(problem, imap, robust, FEW_WRINKLES, 0.5 * (t_start + soft_deadline)
+                             if math.isfinite(soft_deadline) else math.inf) if few_wrinkles else None
     if few is not None and few[2] < best_cost - 1e-9:
         best_path, best_risk, best_cost = few
+    if best_path is not None:
+        w1 = 1.0 + order_weight
     pruned_f = math.inf   # smallest bound of a node dropped because it could not beat the best by the tolerance
     expansions = 0
     shots = 0
@@ -357,6 +397,8 @@ def plan_search(problem, imap: InflatedMap, *, max_expansions: int = 4000, shot_
             if shot is not None:
                 cost = node.g + _cost(shot, tw, sw, node.streak) + cw * shot_risk
                 if cost < best_cost - 1e-9:
+                    if best_path is None and w1 != 1.0 + order_weight:
+                        rekey()
                     sides, angles, runs = _prefix(node)
                     best_cost = cost
                     best_risk = node.risk + shot_risk
@@ -415,7 +457,7 @@ def plan_search(problem, imap: InflatedMap, *, max_expansions: int = 4000, shot_
                     if best_g.get(key, math.inf) <= g + 1e-9:
                         continue
                     best_g[key] = g
-                    h = math.hypot(q[0] - goal[0], q[1] - goal[1])
+                    h = math.hypot(q[0] - goal[0], q[1] - goal[1]) + tw * turns_needed(q, heading, problem, False)
                     if g + h >= best_cost * keep - 1e-9:
                         pruned_f = min(pruned_f, g + h)
                         continue
@@ -456,7 +498,9 @@ def plan_search(problem, imap: InflatedMap, *, max_expansions: int = 4000, shot_
                                         f"obstacles (inflated by {imap.radius_mm:.1f} mm) within {cap} wrinkles "
                                         f"after {expansions} expansions{limit}{why}", tried)
     if polish:
-        best_path, best_risk = polish_lengths(best_path, problem, imap, robust, best_risk)
+        # past the budget the line search is cut short (it only shortens a body already valid)
+        late = time.perf_counter() > soft_deadline
+        best_path, best_risk = polish_lengths(best_path, problem, imap, robust, best_risk, 4 if late else 14)
         best_cost = min(best_cost, total_cost(best_path, problem, best_risk))
     stats["optimality_gap"] = max(0.0, (best_cost - lower) / best_cost) if best_cost > 0 else 0.0
     stats["lower_bound_mm"] = lower

@@ -56,6 +56,8 @@ def sweep_few_wrinkles(problem, imap, robust, k_max: int = 3, deadline: float = 
             break
         lb = segment_lower_bounds(n, problem.spacing_mm, problem.first_mm, problem.last_mm)
         for sides in itertools.product((LEFT, RIGHT), repeat=n):
+            if n >= 2 and time.perf_counter() > deadline:
+                break
             angles = tm.angles_deg(sides, problem.initial_streak)
             h = headings_from_turns(problem.start.heading_deg, sides, angles)
             if problem.goal_heading_deg is not None and \
