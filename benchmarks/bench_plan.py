@@ -160,16 +160,19 @@ def replanning(seed: int, runs: int) -> None:
     """Replanning time per wrinkle in the closed loop on clutter5, reusing the previous plan or not."""
     from vinedesign.plan.simulate import closed_loop_run  # noqa: PLC0415
     wmap = load_map(shipped_maps()["clutter5"])
-    problem = PlanProblem(Pose(300, 400, 10), (3700, 1600), 90.0, turn_model=SPREAD)
-    print("\n== Replanning after each wrinkle, clutter5 (300, 400, 10 deg) -> (3700, 1600, 90 deg), 1.5 deg spread")
+    problem = PlanProblem(Pose(300, 400, 10), (3700, 1600), 90.0, turn_model=SPREAD, max_ms=None)
+    print("\n== Replanning after each wrinkle, clutter5 (300, 400, 10 deg) -> (3700, 1600, 90 deg), 1.5 deg spread, "
+          "no budget (each replan runs to its 2 % tolerance)")
     for reuse in (True, False):
-        ms, warm = [], []
+        ms, warm, exp = [], [], []
         for k in range(runs):
             run = closed_loop_run(problem, SPREAD, seed=seed + k, wmap=wmap, reuse=reuse)
             ms += run.replan_ms
             warm += run.warm_start
+            exp += [e for e in run.replan_expansions if e >= 0]
         print(f"  {'reusing the previous plan' if reuse else 'from scratch':26s}: {len(ms)} replans, time per replan "
-              f"median {np.median(ms):.1f} ms p95 {np.percentile(ms, 95):.1f} ms; warm starts {sum(warm)}")
+              f"median {np.median(ms):.1f} ms p95 {np.percentile(ms, 95):.1f} ms, total {sum(ms):.0f} ms; "
+              f"expansions total {sum(exp)}; warm starts {sum(warm)}")
 
 
 def main() -> None:

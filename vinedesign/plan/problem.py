@@ -31,7 +31,7 @@ DEFAULT_CLEARANCE_WEIGHT_MM = 4000.0
 #: Probability with which the body must keep its radius from every obstacle under the turn spread.
 DEFAULT_CLEAR_PROBABILITY = 0.95
 #: Search time budget (ms) after which the best body found so far is returned with its gap.
-DEFAULT_MAX_MS = 40.0
+DEFAULT_MAX_MS = 30.0
 #: At most this many distinct nominal angles (the word table grows with their cube).
 MAX_ANGLE_OPTIONS = 4
 #: At most this many free-space words per table (about 300 bytes each at 24 wrinkles).

@@ -54,8 +54,6 @@ LENGTH_STEPS = (0.0, 1.0, 2.5, 5.0, 9.0)
 MERGE_CELL = 0.25
 #: Weight w of the expansion order g + (1 + w) h (the stopping rule does not depend on it).
 ORDER_WEIGHT = 0.05
-#: Order weight until the first body is found (greedier: the budget should not run out empty-handed).
-FIRST_ORDER_WEIGHT = 1.0
 #: Wrinkle counts swept exhaustively (on a length grid) before the search.
 FEW_WRINKLES = 3
 #: A progress bar (stderr) appears once a search has run this long.
@@ -292,21 +290,29 @@ def plan_search(problem, imap: InflatedMap, *, max_expansions: int = 4000, shot_
     counter = 0
     by_f: list = []
     by_key: list = []
-    # anytime order: until a first body is known the order is greedier (w = FIRST_ORDER_WEIGHT),
-    # so that a budget-limited search has something to return; then the heap is re-keyed with w
-    w1 = 1.0 + (order_weight if incumbent is not None else max(order_weight, FIRST_ORDER_WEIGHT))
+    # anytime order: until a first body is known, nodes are chosen as if wrinkles were free
+    # (the turn weight left out of g and h: the near-shortest band is narrow and a shot soon
+    # lands, so a budget-limited search has something to return); then the heap is re-keyed with
+    # the full cost. The stop rule always uses the full bounds.
+    w1 = 1.0 + order_weight
+    free_turns = [incumbent is None]
+
+    def order_key(nd: _Node, f_new: float) -> float:
+        if free_turns[0]:
+            return nd.g - tw * nd.turns + w1 * (f_new - nd.g - tw * turns_needed(nd.xy, nd.heading, problem, False))
+        return nd.g + w1 * (f_new - nd.g)
 
     def push(nd: _Node, f_new: float) -> None:
         nonlocal counter
         counter += 1
         nd.f, nd.open = f_new, True
         heapq.heappush(by_f, (f_new, counter, nd))
-        heapq.heappush(by_key, (nd.g + w1 * (f_new - nd.g), -nd.turns, counter, nd, f_new))
+        heapq.heappush(by_key, (order_key(nd, f_new), -nd.turns, counter, nd, f_new))
 
     def rekey() -> None:
-        nonlocal by_key, w1
-        w1 = 1.0 + order_weight
-        by_key = [(e[3].g + w1 * (e[4] - e[3].g), e[1], e[2], e[3], e[4]) for e in by_key if e[3].open and e[3].f == e[4]]
+        nonlocal by_key
+        free_turns[0] = False
+        by_key = [(order_key(e[3], e[4]), e[1], e[2], e[3], e[4]) for e in by_key if e[3].open and e[3].f == e[4]]
         heapq.heapify(by_key)
 
     def f_min() -> float:
@@ -331,9 +337,10 @@ def plan_search(problem, imap: InflatedMap, *, max_expansions: int = 4000, shot_
     if few is not None and few[2] < best_cost - 1e-9:
         best_path, best_risk, best_cost = few
     if best_path is not None:
-        w1 = 1.0 + order_weight
+        free_turns[0] = False
     pruned_f = math.inf   # smallest bound of a node dropped because it could not beat the best by the tolerance
     expansions = 0
+    first_at = 0 if best_path is not None else None   # expansions before the first body
     shots = 0
     root_unreachable = False
     stopped = "converged"
@@ -397,8 +404,10 @@ def plan_search(problem, imap: InflatedMap, *, max_expansions: int = 4000, shot_
             if shot is not None:
                 cost = node.g + _cost(shot, tw, sw, node.streak) + cw * shot_risk
                 if cost < best_cost - 1e-9:
-                    if best_path is None and w1 != 1.0 + order_weight:
+                    if free_turns[0]:
                         rekey()
+                    if best_path is None:
+                        first_at = expansions
                     sides, angles, runs = _prefix(node)
                     best_cost = cost
                     best_risk = node.risk + shot_risk
@@ -469,7 +478,7 @@ def plan_search(problem, imap: InflatedMap, *, max_expansions: int = 4000, shot_
     lower = min(f_min(), pruned_f, best_cost)
     stats = {"expansions": expansions, "shots": shots, "geodesic_heuristic": heur.enabled,
              "search_ms": (time.perf_counter() - t_start) * 1e3, "stopped": stopped, "warm_start": warm,
-             "risk_rejections": robust.rejected}
+             "risk_rejections": robust.rejected, "first_body_expansions": first_at}
     if best_path is None:
         tried = dict(stats, planner="optimal", max_turns=cap, max_ms=problem.max_ms, time_limit_s=time_limit_s,
                      max_expansions=max_expansions, clear_probability=problem.clear_probability,
