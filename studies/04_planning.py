@@ -112,7 +112,8 @@ def main(argv=None) -> int:
         wmap = load_map(maps[name])
         results = {}
         for goal in goals:
-            problem = PlanProblem(start=START, goal_xy=goal, turn_model=planning, spacing_mm=spacing, body_width_mm=width)
+            problem = PlanProblem(start=START, goal_xy=goal, turn_model=planning, spacing_mm=spacing, body_width_mm=width,
+                                  max_ms=None)
             for planner in PLANNERS:
                 row = {"map": name, "goal_x_mm": goal[0], "goal_y_mm": goal[1], "planner": planner}
                 try:
@@ -139,7 +140,8 @@ def main(argv=None) -> int:
     for name in (["free space"] if args.small else ["free space", "empty", "clutter5"]):
         wmap = None if name == "free space" else load_map(maps[name])
         goal = GOALS[2]
-        problem = PlanProblem(start=START, goal_xy=goal, turn_model=planning, spacing_mm=spacing, body_width_mm=width)
+        problem = PlanProblem(start=START, goal_xy=goal, turn_model=planning, spacing_mm=spacing, body_width_mm=width,
+                                  max_ms=None)
         path = plan(problem, wmap).path
         open_loop = monte_carlo(path, robot, goal, runs=runs, seed=1).errors_mm
         closed = np.array([closed_loop(problem, robot, seed=1 + k, wmap=wmap)[1] for k in range(runs)])

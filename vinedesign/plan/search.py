@@ -331,9 +331,9 @@ def plan_search(problem, imap: InflatedMap, *, max_expansions: int = 4000, shot_
         if risk is not None:
             best_path, best_risk, warm = incumbent, risk, True
             best_cost = total_cost(incumbent, problem, risk)
-    # the sweep's three-wrinkle level only starts within the first half of the budget
-    few = sweep_few_wrinkles(problem, imap, robust, FEW_WRINKLES, 0.5 * (t_start + soft_deadline)
-                             if math.isfinite(soft_deadline) else math.inf) if few_wrinkles else None
+    # up to two wrinkles before the search (cheap, and a body found prunes the search); the
+    # three-wrinkle level after it, in what is left of the budget
+    few = sweep_few_wrinkles(problem, imap, robust, min(2, FEW_WRINKLES), soft_deadline) if few_wrinkles else None
     if few is not None and few[2] < best_cost - 1e-9:
         best_path, best_risk, best_cost = few
     if best_path is not None:
@@ -474,6 +474,11 @@ def plan_search(problem, imap: InflatedMap, *, max_expansions: int = 4000, shot_
                     push(child, g + h)
     if bar is not None:
         bar.close()
+    if few_wrinkles and FEW_WRINKLES >= 3 and time.perf_counter() < soft_deadline:
+        known = (best_path, best_risk, best_cost) if best_path is not None else None
+        few = sweep_few_wrinkles(problem, imap, robust, FEW_WRINKLES, soft_deadline, k_min=3, best=known)
+        if few is not None and few[2] < best_cost - 1e-9:
+            best_path, best_risk, best_cost = few
 
     lower = min(f_min(), pruned_f, best_cost)
     stats = {"expansions": expansions, "shots": shots, "geodesic_heuristic": heur.enabled,

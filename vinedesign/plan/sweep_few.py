@@ -37,10 +37,12 @@ GRID_2D = 13
 TRIES = 6
 
 
-def sweep_few_wrinkles(problem, imap, robust, k_max: int = 3, deadline: float = math.inf):
-    """Cheapest clear body (map, itself, chance constraint) with at most ``k_max`` wrinkles on the
-    grid, as ``(path, risk, cost)``, or ``None``. Stops raising ``k`` once a body costs less than
-    any body with more wrinkles can (its length bound plus the turn weight)."""
+def sweep_few_wrinkles(problem, imap, robust, k_max: int = 3, deadline: float = math.inf, k_min: int = 0,
+                       best=None):
+    """Cheapest clear body (map, itself, chance constraint) with ``k_min`` to ``k_max`` wrinkles on
+    the grid, as ``(path, risk, cost)``, or ``best`` (a body already known, same form, or
+    ``None``) if none is cheaper. Stops raising ``k`` once a body costs less than any body with
+    more wrinkles can (its length bound plus the turn weight)."""
     import time  # noqa: PLC0415
 
     tm = problem.turn_model
@@ -48,8 +50,7 @@ def sweep_few_wrinkles(problem, imap, robust, k_max: int = 3, deadline: float = 
     dist = float(np.hypot(*d))
     span = 2.0 * dist + 2.0 * problem.spacing_mm
     tw = problem.turn_weight_mm
-    best = None
-    for n in range(min(k_max, problem.turn_cap) + 1):
+    for n in range(k_min, min(k_max, problem.turn_cap) + 1):
         if best is not None and best[2] <= dist + tw * n:
             break   # no body with n or more wrinkles can be cheaper
         if time.perf_counter() > deadline:
