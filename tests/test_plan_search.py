@@ -1,6 +1,7 @@
 """Planning among obstacles: every body is checked independently with shapely."""
 
 import math
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -154,3 +155,31 @@ def test_search_result_does_not_depend_on_cached_map_preparation():
     fresh = plan(problem, load_map(shipped_maps()["clutter5"])).path
     assert first.sides == again.sides == fresh.sides
     assert first.lengths_mm == pytest.approx(fresh.lengths_mm, abs=1e-9)
+
+
+def test_budget_returns_the_best_body_so_far_with_a_certified_gap():
+    """A budget too small to converge returns the incumbent (here a valid warm start) with a gap
+    between 0 and 1 that the converged search's cost respects."""
+    from vinedesign.plan.search import plan_search
+    wmap = load_map(shipped_maps()["clutter15"])
+    problem = PlanProblem(Pose(300.0, 400.0, 10.0), (3700.0, 1600.0), max_ms=None)
+    full = plan(problem, wmap, search_options={"time_limit_s": 10.0})
+    imap = wmap.inflate(problem.body_radius_mm)
+    warm = full.path.with_lengths(full.path.lengths_mm)   # the converged body as a warm start
+    quick = plan_search(replace(problem, max_ms=1e-3), imap, incumbent=warm, few_wrinkles=False)
+    assert quick.stats["stopped"] == "budget" and quick.stats["warm_start"]
+    assert 0.0 <= quick.stats["optimality_gap"] < 1.0
+    lower = quick.stats["lower_bound_mm"]
+    assert lower <= full.cost["total_mm"] + 1e-6
+    with pytest.raises(PlanInfeasible) as exc:
+        plan_search(replace(problem, max_ms=1e-3), imap, few_wrinkles=False)
+    assert exc.value.reason == "time_budget" and exc.value.tried["stopped"] == "budget"
+
+
+def test_long_search_shows_progress_on_stderr(capsys, monkeypatch):
+    from vinedesign.plan import search
+    monkeypatch.setattr(search, "PROGRESS_AFTER_S", 0.0)
+    wmap = load_map(shipped_maps()["clutter15"])
+    plan(PlanProblem(Pose(300.0, 400.0, 10.0), (3700.0, 1600.0), max_ms=None), wmap,
+         search_options={"progress": True, "few_wrinkles": False})
+    assert "plan search" in capsys.readouterr().err
