@@ -331,9 +331,9 @@ def plan_search(problem, imap: InflatedMap, *, max_expansions: int = 4000, shot_
         if risk is not None:
             best_path, best_risk, warm = incumbent, risk, True
             best_cost = total_cost(incumbent, problem, risk)
-    # up to two wrinkles before the search (cheap, and a body found prunes the search); the
-    # three-wrinkle level after it, in what is left of the budget
-    few = sweep_few_wrinkles(problem, imap, robust, min(2, FEW_WRINKLES), soft_deadline) if few_wrinkles else None
+    # up to one wrinkle before the search (three bodies; one found prunes the search), two and
+    # three after it, in what is left of the budget (under load the sweep would eat the budget)
+    few = sweep_few_wrinkles(problem, imap, robust, min(1, FEW_WRINKLES), soft_deadline) if few_wrinkles else None
     if few is not None and few[2] < best_cost - 1e-9:
         best_path, best_risk, best_cost = few
     if best_path is not None:
@@ -474,9 +474,9 @@ def plan_search(problem, imap: InflatedMap, *, max_expansions: int = 4000, shot_
                     push(child, g + h)
     if bar is not None:
         bar.close()
-    if few_wrinkles and FEW_WRINKLES >= 3 and time.perf_counter() < soft_deadline:
+    if few_wrinkles and FEW_WRINKLES >= 2 and time.perf_counter() < soft_deadline:
         known = (best_path, best_risk, best_cost) if best_path is not None else None
-        few = sweep_few_wrinkles(problem, imap, robust, FEW_WRINKLES, soft_deadline, k_min=3, best=known)
+        few = sweep_few_wrinkles(problem, imap, robust, FEW_WRINKLES, soft_deadline, k_min=2, best=known)
         if few is not None and few[2] < best_cost - 1e-9:
             best_path, best_risk, best_cost = few
 
