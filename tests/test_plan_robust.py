@@ -8,7 +8,7 @@ import math
 import numpy as np
 import pytest
 import shapely
-from shapely.geometry import LineString, box
+from shapely.geometry import box
 
 from vinedesign.plan import PlanInfeasible, PlanProblem, Pose, TurnModel, plan
 from vinedesign.plan.geometry import (
@@ -66,7 +66,7 @@ def test_wall_beside_a_run_risk_matches_closed_form():
 
 
 def _queries(wmap, n, seed, start_x=(150, 700), goal_x=(3300, 3850), y=(150, 1850)):
-    imap = wmap.inflate(SPREAD and PlanProblem(Pose(0, 0, 0), (1, 1)).body_radius_mm)
+    imap = wmap.inflate(PlanProblem(Pose(0, 0, 0), (1, 1)).body_radius_mm)
     rng = np.random.default_rng(seed)
     out = []
     while len(out) < n:
