@@ -9,6 +9,13 @@ Times are end to end (``plan()``: validation, planner, goal checks), with the fr
 tables and each map's preparation built before the timed queries, as a long-running planner
 keeps them; the map preparation time is printed separately. Clearance figures are measured
 after the timed call.
+
+Each map query is planned with the default budget (timed), without a budget (which queries are
+feasible) and by the paper's planner (solved only if its body keeps the same probability target),
+in the default setting (95 % clear under the 1.5 deg spread) and the nominal one (chance
+constraint and clearance term off). The closed loop's replanning time per wrinkle is printed
+with and without reuse of the previous plan. A load gauge (one small numpy call) is printed first:
+the machine is shared and every time scales with it.
 """
 
 from __future__ import annotations
