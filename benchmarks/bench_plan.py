@@ -171,15 +171,17 @@ def replanning(seed: int, runs: int) -> None:
     print("\n== Replanning after each wrinkle, clutter5 (300, 400, 10 deg) -> (3700, 1600, 90 deg), 1.5 deg spread, "
           "no budget (each replan runs to its 2 % tolerance)")
     for reuse in (True, False):
-        ms, warm, exp = [], [], []
+        ok, failed, warm, exp = [], [], [], []
         for k in range(runs):
             run = closed_loop_run(problem, SPREAD, seed=seed + k, wmap=wmap, reuse=reuse)
-            ms += run.replan_ms
+            ok += [t for t, e in zip(run.replan_ms, run.replan_expansions) if e >= 0]
+            failed += [t for t, e in zip(run.replan_ms, run.replan_expansions) if e < 0]
             warm += run.warm_start
             exp += [e for e in run.replan_expansions if e >= 0]
-        print(f"  {'reusing the previous plan' if reuse else 'from scratch':26s}: {len(ms)} replans, time per replan "
-              f"median {np.median(ms):.1f} ms p95 {np.percentile(ms, 95):.1f} ms, total {sum(ms):.0f} ms; "
-              f"expansions total {sum(exp)}; warm starts {sum(warm)}")
+        print(f"  {'reusing the previous plan' if reuse else 'from scratch':26s}: {len(ok)} replans found a plan, "
+              f"time per replan median {np.median(ok):.1f} ms p95 {np.percentile(ok, 95):.1f} ms "
+              f"(expansions {sum(exp)}, warm starts {sum(warm)}); {len(failed)} found none "
+              f"(the rest of the plan is run), median {np.median(failed) if failed else 0:.1f} ms")
 
 
 def main() -> None:

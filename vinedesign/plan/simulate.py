@@ -15,6 +15,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from vinedesign.errors import InputError
 from vinedesign.plan.geometry import (
     LEFT,
     RIGHT,
@@ -140,10 +141,11 @@ def closed_loop_run(problem, turn_model: TurnModel, *, seed: int = 0, measuremen
     ``turn_model`` with spread. When a replan is infeasible (e.g. the goal is now closer than the
     turning allows) the rest of the previous plan is executed unchanged.
 
-    Replanning reuses the previous search (``reuse``): the map's preparation and the goal's
-    geodesic distances are kept on the map, and the rest of the previous plan, re-closed from the
+    Replanning reuses the previous search (``reuse``): the goal's geodesic distances (one
+    Dijkstra per goal) stay on the map, and the rest of the previous plan, re-closed from the
     measured pose (:func:`reclose_rest`), is the new search's incumbent, so the search starts
-    with a bound and prunes everything that cannot beat it by the tolerance.
+    with a bound and prunes everything that cannot beat it by the tolerance. ``reuse=False``
+    replans from scratch (the map's one-off preparation is still kept).
     """
     import time  # noqa: PLC0415
 
@@ -175,17 +177,22 @@ def closed_loop_run(problem, turn_model: TurnModel, *, seed: int = 0, measuremen
         remaining = problem.max_turns - (len(points) - 1) if problem.max_turns is not None else None
         sub = problem.with_start(measured, first_mm=problem.spacing_mm, initial_streak=streak, max_turns=remaining)
         options = {}
-        if reuse and wmap is not None:
+        if wmap is not None and reuse:
             rest = reclose_rest(measured, sides, angles, sub)
             if rest is not None:
                 options["incumbent"] = rest
+        elif wmap is not None:
+            # from scratch: forget the goal's geodesic distances too (the map's preparation stays)
+            for imap in wmap._inflated.values():
+                imap._goal_bounds.clear()
         t0 = time.perf_counter()
         try:
             re = plan(sub, wmap, search_options=options or None).path
             sides, lengths, angles = list(re.sides), list(re.lengths_mm), list(re.turn_angles_deg)
             expansions.append(int(re.stats.get("expansions", 0)))
             warm.append(bool(re.stats.get("warm_start", False)))
-        except PlanInfeasible:
+        except (PlanInfeasible, InputError):
+            # no plan from here (or the tip has left the free workspace): run the rest as planned
             expansions.append(-1)
             warm.append(False)
         times.append((time.perf_counter() - t0) * 1e3)
