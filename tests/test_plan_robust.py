@@ -222,3 +222,16 @@ def test_shipped_maps_min_wrinkles(name, start, goal):
     assert res.clear_probability >= 0.95
     if brute is not None:
         assert res.path.turns <= brute[0]
+
+
+def test_non_convex_obstacle_is_bounded_through_its_edges():
+    """An L-shaped obstacle is split into its boundary edges (a body that comes within r of it
+    comes within r of an edge); the plans around it keep their reported probability in 10 000 runs."""
+    from shapely.geometry import Polygon
+    ell = Polygon([(1200, 300), (1600, 300), (1600, 900), (1450, 900), (1450, 450), (1200, 450)])
+    wmap = WorkspaceMap((ell,), box(0, 0, 3000, 1500))
+    assert len(ObstaclePieces(wmap, 33.4).geoms) == 6 + 4   # six edges of the L, four walls
+    for goal in [(2600.0, 1100.0), (2700.0, 300.0)]:
+        res = plan(PlanProblem(Pose(200.0, 600.0, 0.0), goal, turn_model=SPREAD, max_ms=None), wmap)
+        rate = monte_carlo_clear_rate(res.path, SPREAD, wmap, res.problem.body_radius_mm, runs=10_000, seed=5)
+        assert rate >= res.clear_probability >= 0.95
