@@ -183,3 +183,33 @@ def test_long_search_shows_progress_on_stderr(capsys, monkeypatch):
     plan(PlanProblem(Pose(300.0, 400.0, 10.0), (3700.0, 1600.0), max_ms=None), wmap,
          search_options={"progress": True, "few_wrinkles": False})
     assert "plan search" in capsys.readouterr().err
+
+
+def test_wrinkles_still_needed_is_admissible():
+    """The count added to every bound never exceeds the fewest wrinkles of any heading walk that
+    brackets the goal's bearing and ends within the goal-heading tolerance (brute force)."""
+    import itertools
+
+    from vinedesign.plan.search import turns_needed
+    rng = np.random.default_rng(0)
+    for trial in range(150):
+        h0 = float(rng.uniform(-180, 180))
+        goal = tuple(rng.uniform(-2000, 2000, 2))
+        gh = float(rng.uniform(-180, 180)) if trial % 2 else None
+        p = PlanProblem(Pose(0, 0, h0), goal, gh, goal_heading_tolerance_deg=float(rng.choice([5.0, 10.72, 21.44])))
+        bear = math.degrees(math.atan2(goal[1], goal[0]))
+        fewest = None
+        for n in range(10):
+            for seq in itertools.product((1, -1), repeat=n):
+                hs = h0 + 21.44 * np.concatenate([[0], np.cumsum(seq)])
+                if gh is not None and abs(wrap_deg(hs[-1] - gh)) > p.heading_tolerance_deg + 1e-9:
+                    continue
+                d = wrap_deg(hs - bear)
+                lo, up = d[d <= 1e-9], d[d >= -1e-9]
+                if lo.size and up.size and up.min() - lo.max() < 180 - 1e-9:
+                    fewest = n
+                    break
+            if fewest is not None:
+                break
+        if fewest is not None:
+            assert turns_needed(np.zeros(2), h0, p, False) <= fewest

@@ -103,8 +103,8 @@ def turns_needed(xy, heading_deg: float, problem, ahead: bool) -> int:
     else:
         bear = (math.degrees(math.atan2(problem.goal_xy[1] - xy[1], problem.goal_xy[0] - xy[0]))
                 - heading_deg + 180.0) % 360.0 - 180.0
-        if abs(bear) < 1e-9:
-            bear = 1e-9   # a rounding error off the ray still needs a bracket
+        if abs(bear) < 1e-6:
+            ahead, bear = True, 0.0   # on the ray (to rounding): no wrinkle needed, stay admissible
     side = 1.0 if bear >= 0.0 else -1.0
     routes = [(abs(bear), side), (360.0 - abs(bear), -side)] if not ahead else [(0.0, 1.0)]
     if problem.goal_heading_deg is None:
