@@ -248,10 +248,9 @@ def format_text(result) -> str:
 
 def run(args) -> int:
     """Execute ``vinedesign plan``; returns the exit code (0 ok, 1 infeasible goal, 2 bad input)."""
-    from vinedesign.plan.maps import load_map  # noqa: PLC0415 - keep CLI start-up light
+    from vinedesign.plan.geometry import PlanInfeasible  # noqa: PLC0415 - keep CLI start-up light
+    from vinedesign.plan.maps import load_map  # noqa: PLC0415
     from vinedesign.plan.planner import plan  # noqa: PLC0415
-
-    from vinedesign.plan.geometry import PlanInfeasible  # noqa: PLC0415
     from vinedesign.plan.plot import check_plot_path  # noqa: PLC0415
 
     try:

@@ -17,12 +17,11 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from collections import OrderedDict
-from functools import wraps
 from itertools import product
 from typing import Callable
 
 import numpy as np
+from cachetools import LRUCache, cached
 
 from vinedesign.plan.geometry import (
     DEFAULT_MAX_TURNS,
@@ -47,39 +46,24 @@ CACHE_BYTES = 256 * 2**20
 
 
 def _nbytes(value) -> int:
+    """Bytes held by a cached word table (its numpy arrays)."""
     if isinstance(value, np.ndarray):
         return int(value.nbytes)
     if isinstance(value, dict):
         return sum(_nbytes(v) for v in value.values())
     if isinstance(value, (tuple, list)):
-        return sum(_nbytes(v) for v in value) if value and isinstance(value[0], np.ndarray) else 8 * len(value)
+        return sum(_nbytes(v) for v in value)
     return 8
 
 
 def _byte_bounded_cache(max_bytes: int):
-    """Memoise a function of hashable arguments, evicting least recently used results once they
-    hold more than ``max_bytes`` together (an ``lru_cache`` bounded by count let 64 tables of a
-    many-angle query take gigabytes)."""
+    """Memoise on the arguments in a ``cachetools.LRUCache`` sized in bytes (``getsizeof``), so
+    least recently used tables are evicted once they hold ``max_bytes`` together (an
+    ``lru_cache`` bounded by count let 64 tables of a many-angle query take gigabytes)."""
     def decorate(fn):
-        store: OrderedDict = OrderedDict()
-        held = [0]
-
-        @wraps(fn)
-        def wrapper(*args):
-            if args in store:
-                store.move_to_end(args)
-                return store[args][0]
-            value = fn(*args)
-            size = _nbytes(value)
-            store[args] = (value, size)
-            held[0] += size
-            while held[0] > max_bytes and len(store) > 1:
-                _, (_, old) = store.popitem(last=False)
-                held[0] -= old
-            return value
-
-        wrapper.cache_clear = lambda: (store.clear(), held.__setitem__(0, 0))
-        wrapper.cache_bytes = lambda: held[0]
+        store = LRUCache(maxsize=max_bytes, getsizeof=_nbytes)
+        wrapper = cached(store)(fn)
+        wrapper.cache_bytes = lambda: store.currsize
         return wrapper
     return decorate
 
