@@ -1,6 +1,7 @@
 """Planning among obstacles: every body is checked independently with shapely."""
 
 import math
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -50,7 +51,7 @@ def test_random_maps_collision_free(seed, h0, with_heading):
     wmap = random_map(rng, int(rng.integers(2, 6)), bounds=(0, 0, 2500, 1500), keep_clear=(start_xy, goal_xy),
                       clear_radius_mm=180.0)
     goal_heading = float(rng.uniform(-40, 40)) if with_heading else None
-    problem = PlanProblem(Pose(*start_xy, h0), goal_xy, goal_heading, goal_heading_tolerance_deg=21.44)
+    problem = PlanProblem(Pose(*start_xy, h0), goal_xy, goal_heading, goal_heading_tolerance_deg=21.44, max_ms=None)
     try:
         result = plan(problem, wmap, search_options={"time_limit_s": 8.0})
     except PlanInfeasible as exc:
@@ -63,7 +64,7 @@ def test_random_maps_collision_free(seed, h0, with_heading):
 
 def test_shipped_map_detour_and_baseline():
     wmap = load_map(shipped_maps()["clutter5"])
-    problem = PlanProblem(Pose(300, 300, 0), (3000, 1700))
+    problem = PlanProblem(Pose(300, 300, 0), (3000, 1700), max_ms=None)
     best = plan(problem, wmap)
     assert_program_valid(best)
     assert_body_clear(best, wmap)
@@ -81,7 +82,7 @@ def test_wall_across_workspace_is_blocked():
     from vinedesign.plan.maps import WorkspaceMap
     wmap = WorkspaceMap((box(900, -10, 1000, 1510),), box(0, 0, 2000, 1500))
     with pytest.raises(PlanInfeasible) as exc:
-        plan(PlanProblem(Pose(200, 750, 0), (1800, 750)), wmap, search_options={"max_expansions": 300})
+        plan(PlanProblem(Pose(200, 750, 0), (1800, 750), max_ms=None), wmap, search_options={"max_expansions": 300})
     assert exc.value.reason == "blocked"
 
 
@@ -98,8 +99,8 @@ def test_goal_or_start_inside_obstacle_is_input_error():
 
 def test_margin_increases_clearance():
     wmap = load_map(shipped_maps()["clutter5"])
-    base = plan(PlanProblem(Pose(300, 300, 0), (3000, 1700)), wmap)
-    wide = plan(PlanProblem(Pose(300, 300, 0), (3000, 1700), margin_mm=40.0), wmap)
+    base = plan(PlanProblem(Pose(300, 300, 0), (3000, 1700), max_ms=None), wmap)
+    wide = plan(PlanProblem(Pose(300, 300, 0), (3000, 1700), margin_mm=40.0, max_ms=None), wmap)
     assert wide.min_clearance_mm >= 40.0 - 1e-6
     assert base.min_clearance_mm >= 0.0
 
@@ -141,16 +142,74 @@ def test_geodesic_bound_matches_shapely_visibility_graph():
         full = min([np.linalg.norm(p - goal)] if clear(p, goal) else
                    [np.linalg.norm(p - v) + d for v, d in zip(nodes[:-1], dist[:-1]) if clear(p, v)])
         assert bound(p) == pytest.approx(full, abs=1e-2)
-    res = plan(PlanProblem(Pose(200, 750, 0), tuple(goal)), wmap)
+    res = plan(PlanProblem(Pose(200, 750, 0), tuple(goal), max_ms=None), wmap)
     assert bound(np.array([200.0, 750.0])) <= res.path.length_mm + 1e-6
 
 
 def test_search_result_does_not_depend_on_cached_map_preparation():
     """A second query on the same map object (cached inflation and visibility graph) plans the same body."""
     wmap = load_map(shipped_maps()["clutter5"])
-    problem = PlanProblem(Pose(300, 300, 0), (3000, 1700))
+    problem = PlanProblem(Pose(300, 300, 0), (3000, 1700), max_ms=None)
     first = plan(problem, wmap).path
     again = plan(problem, wmap).path
     fresh = plan(problem, load_map(shipped_maps()["clutter5"])).path
     assert first.sides == again.sides == fresh.sides
     assert first.lengths_mm == pytest.approx(fresh.lengths_mm, abs=1e-9)
+
+
+def test_budget_returns_the_best_body_so_far_with_a_certified_gap():
+    """A budget too small to converge returns the incumbent (here a valid warm start) with a gap
+    between 0 and 1 that the converged search's cost respects."""
+    from vinedesign.plan.search import plan_search
+    wmap = load_map(shipped_maps()["clutter15"])
+    problem = PlanProblem(Pose(300.0, 400.0, 10.0), (3700.0, 1600.0), max_ms=None)
+    full = plan(problem, wmap, search_options={"time_limit_s": 10.0})
+    imap = wmap.inflate(problem.body_radius_mm)
+    warm = full.path.with_lengths(full.path.lengths_mm)   # the converged body as a warm start
+    quick = plan_search(replace(problem, max_ms=1e-3), imap, incumbent=warm, few_wrinkles=False)
+    assert quick.stats["stopped"] == "budget" and quick.stats["warm_start"]
+    assert 0.0 <= quick.stats["optimality_gap"] < 1.0
+    lower = quick.stats["lower_bound_mm"]
+    assert lower <= full.cost["total_mm"] + 1e-6
+    with pytest.raises(PlanInfeasible) as exc:
+        plan_search(replace(problem, max_ms=1e-3), imap, few_wrinkles=False)
+    assert exc.value.reason == "time_budget" and exc.value.tried["stopped"] == "budget"
+
+
+def test_long_search_shows_progress_on_stderr(capsys, monkeypatch):
+    from vinedesign.plan import search
+    monkeypatch.setattr(search, "PROGRESS_AFTER_S", 0.0)
+    wmap = load_map(shipped_maps()["clutter15"])
+    plan(PlanProblem(Pose(300.0, 400.0, 10.0), (3700.0, 1600.0), max_ms=None), wmap,
+         search_options={"progress": True, "few_wrinkles": False})
+    assert "plan search" in capsys.readouterr().err
+
+
+def test_wrinkles_still_needed_is_admissible():
+    """The count added to every bound never exceeds the fewest wrinkles of any heading walk that
+    brackets the goal's bearing and ends within the goal-heading tolerance (brute force)."""
+    import itertools
+
+    from vinedesign.plan.search import turns_needed
+    rng = np.random.default_rng(0)
+    for trial in range(150):
+        h0 = float(rng.uniform(-180, 180))
+        goal = tuple(rng.uniform(-2000, 2000, 2))
+        gh = float(rng.uniform(-180, 180)) if trial % 2 else None
+        p = PlanProblem(Pose(0, 0, h0), goal, gh, goal_heading_tolerance_deg=float(rng.choice([5.0, 10.72, 21.44])))
+        bear = math.degrees(math.atan2(goal[1], goal[0]))
+        fewest = None
+        for n in range(10):
+            for seq in itertools.product((1, -1), repeat=n):
+                hs = h0 + 21.44 * np.concatenate([[0], np.cumsum(seq)])
+                if gh is not None and abs(wrap_deg(hs[-1] - gh)) > p.heading_tolerance_deg + 1e-9:
+                    continue
+                d = wrap_deg(hs - bear)
+                lo, up = d[d <= 1e-9], d[d >= -1e-9]
+                if lo.size and up.size and up.min() - lo.max() < 180 - 1e-9:
+                    fewest = n
+                    break
+            if fewest is not None:
+                break
+        if fewest is not None:
+            assert turns_needed(np.zeros(2), h0, p, False) <= fewest

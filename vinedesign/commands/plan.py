@@ -17,12 +17,18 @@ import math
 
 from vinedesign.commands.common import add_design_arguments, load_device, turn_calibration
 from vinedesign.device import Device
-from vinedesign.errors import InputError
-from vinedesign.plan.geometry import PAPER_PLANAR_ANGLE_DEG, Pose, TurnModel
+from vinedesign.errors import InputError, VineDesignError
+from vinedesign.plan.geometry import PAPER_PLANAR_ANGLE_DEG, PlanInfeasible, Pose, TurnModel
 from vinedesign.plan.maps import load_map
 from vinedesign.plan.planner import plan
-from vinedesign.plan.plot import plot_result
-from vinedesign.plan.problem import PlanProblem
+from vinedesign.plan.plot import check_plot_path, plot_result
+from vinedesign.plan.problem import (
+    DEFAULT_CLEAR_PROBABILITY,
+    DEFAULT_CLEARANCE_WEIGHT_MM,
+    DEFAULT_MAX_MS,
+    DEFAULT_TURN_WEIGHT_MM,
+    PlanProblem,
+)
 
 PLAN_FORMAT = "vinedesign-plan"
 PLAN_VERSION = 2
@@ -75,7 +81,20 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
     p.add_argument("--heading-tolerance", type=str, default=None, metavar="DEG",
                    help="goal heading tolerance (default: half the turn angle)")
     p.add_argument("--margin", type=str, default="0", metavar="MM", help="extra clearance beyond the body radius")
-    p.add_argument("--turn-weight", type=str, default="0", metavar="MM", help="cost per wrinkle, in mm of growth")
+    p.add_argument("--turn-weight", type=str, default=None, metavar="MM",
+                   help=f"cost per wrinkle, in mm of growth (default {DEFAULT_TURN_WEIGHT_MM:g}; docs/planning.md, Cost)")
+    p.add_argument("--clearance-weight", type=str, default=None, metavar="MM",
+                   help=f"cost of a collision in mm of growth, charged on the collision probability bound "
+                        f"(default {DEFAULT_CLEARANCE_WEIGHT_MM:g})")
+    p.add_argument("--clear-probability", type=str, default=None, metavar="P",
+                   help=f"probability with which the body must miss every obstacle under the turn spread "
+                        f"(default {DEFAULT_CLEAR_PROBABILITY:g}; 0 turns the chance constraint off)")
+    p.add_argument("--spread", type=str, default=None, metavar="DEG",
+                   help="turn-to-turn spread of the wrinkle angle (default: the design's turn model: 1.5 deg, the "
+                        "paper's, uncalibrated, or the calibration's)")
+    p.add_argument("--max-ms", type=str, default=None, metavar="MS",
+                   help=f"search time budget: the best plan so far is returned with its optimality gap "
+                        f"(default {DEFAULT_MAX_MS:g}; 'none' for no budget)")
     p.add_argument("--streak-weight", type=str, default="0", metavar="MM",
                    help="cost per preceding same-side wrinkle, in mm of growth")
     p.add_argument("--json", action="store_true", help="print the program as one JSON object")
@@ -136,7 +155,7 @@ def build_problem(args, device: Device | None = None) -> PlanProblem:
         goal_tolerance_mm=_number("--goal-tolerance", args.goal_tolerance, positive=True, valid="> 0 mm"),
         goal_heading_tolerance_deg=(None if args.heading_tolerance is None else
                                     _number("--heading-tolerance", args.heading_tolerance, minimum=0.0, valid="0..180 deg")),
-        turn_model=model,
+        turn_model=_with_spread(model, args),
         angle_options_deg=options,
         spacing_mm=_number("--spacing", spacing_default if args.spacing is None else args.spacing, positive=True,
                            valid="> 0 mm"),
@@ -146,10 +165,38 @@ def build_problem(args, device: Device | None = None) -> PlanProblem:
         first_mm=cycle.first_mm,
         last_mm=cycle.last_mm,
         margin_mm=_number("--margin", args.margin, minimum=0.0, valid=">= 0 mm"),
-        turn_weight_mm=_number("--turn-weight", args.turn_weight, minimum=0.0, valid=">= 0 mm"),
+        turn_weight_mm=_number("--turn-weight", DEFAULT_TURN_WEIGHT_MM if args.turn_weight is None else args.turn_weight,
+                               minimum=0.0, valid=">= 0 mm"),
         streak_weight_mm=_number("--streak-weight", args.streak_weight, minimum=0.0, valid=">= 0 mm"),
+        **_robust_options(args),
     )
     return problem.validate()
+
+
+def _robust_options(args) -> dict:
+    """The cost, chance-constraint and budget options (only the ones given; PlanProblem has the defaults)."""
+    out = {}
+    if getattr(args, "clearance_weight", None) is not None:
+        out["clearance_weight_mm"] = _number("--clearance-weight", args.clearance_weight, minimum=0.0, valid=">= 0 mm")
+    if getattr(args, "clear_probability", None) is not None:
+        p = _number("--clear-probability", args.clear_probability, minimum=0.0, valid="0 <= P < 1 (default 0.95)")
+        if p >= 1.0:
+            raise InputError(f"--clear-probability = {args.clear_probability!r}: must be below 1 (no body is certain "
+                             f"to miss an obstacle under a spread); valid: 0 <= P < 1 (default 0.95)")
+        out["clear_probability"] = p
+    if getattr(args, "max_ms", None) is not None:
+        if str(args.max_ms).strip().lower() == "none":
+            out["max_ms"] = None
+        else:
+            out["max_ms"] = _number("--max-ms", args.max_ms, positive=True, valid="> 0 ms, or none")
+    return out
+
+
+def _with_spread(model: TurnModel, args) -> TurnModel:
+    """The turn model with the spread of ``--spread`` (default: the model's own, the design's or its calibration's)."""
+    if getattr(args, "spread", None) is None:
+        return model
+    return model.with_spread(_number("--spread", args.spread, minimum=0.0, valid=">= 0 deg (paper: 1.5)"))
 
 
 def plan_document(result, device: Device) -> dict:
@@ -197,17 +244,33 @@ def format_text(doc: dict) -> str:
     lines += [f"length: {doc['length_mm']:.1f} mm (the tube the board feeds)", f"turns: {doc['turns']}",
               f"tip: ({tip['x_mm']:.1f}, {tip['y_mm']:.1f}) heading {tip['heading_deg']:.2f} deg",
               f"min clearance: {clear}",
+              f"clear probability: {doc['clear_probability']:.4f} (target {doc['clear_probability_target']:g}, "
+              f"spread {doc['spread_deg']:g} deg)"]
+    cost, gap = doc["cost"], doc["optimality_gap"]
+    lines += [f"cost: {cost['total_mm']:.1f} mm = length {cost['length_mm']:.1f} + wrinkles {cost['wrinkles_mm']:.1f} "
+              f"+ streaks {cost['streak_mm']:.1f} + clearance {cost['clearance_mm']:.1f}",
+              "optimality gap: " + ("n/a (paper's planner)" if gap is None else f"{100 * gap:.2f} %"),
               "centreline: " + " ".join(f"({x:.1f},{y:.1f})" for x, y in doc["centreline"])]
     return "\n".join(lines)
 
 
 def run(args) -> int:
     """Execute ``vinedesign plan``; returns the exit code (0 ok, 1 infeasible goal, 2 bad input)."""
-    device = load_device(args)
-    problem = build_problem(args, device)
-    wmap = load_map(args.map) if args.map else None
-    result = plan(problem, wmap, planner=args.planner)
-    doc = plan_document(result, device)
+    try:
+        device = load_device(args)
+        problem = build_problem(args, device)
+        if args.plot:
+            check_plot_path(args.plot)
+        wmap = load_map(args.map) if args.map else None
+        result = plan(problem, wmap, planner=args.planner, search_options={"progress": True})
+        doc = plan_document(result, device)
+    except VineDesignError as exc:
+        if args.json:
+            error = {"reason": getattr(exc, "reason", "bad_input"), "message": str(exc), "exit_code": exc.exit_code}
+            if isinstance(exc, PlanInfeasible):
+                error["tried"] = exc.tried
+            print(json.dumps({"error": error}))
+        raise
     if args.json:
         print(json.dumps(doc))
     else:

@@ -17,11 +17,11 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from functools import lru_cache
 from itertools import product
 from typing import Callable
 
 import numpy as np
+from cachetools import LRUCache, cached
 
 from vinedesign.plan.geometry import (
     DEFAULT_MAX_TURNS,
@@ -41,9 +41,34 @@ from vinedesign.plan.geometry import (
 MAX_SELF_CONTACT_REJECTIONS = 64
 #: Words whose exact cost is computed per numpy batch.
 _BATCH = 48
+#: Memory (bytes) the cached word tables may hold together; least recently used go first.
+CACHE_BYTES = 256 * 2**20
 
 
-@lru_cache(maxsize=64)
+def _nbytes(value) -> int:
+    """Bytes held by a cached word table (its numpy arrays)."""
+    if isinstance(value, np.ndarray):
+        return int(value.nbytes)
+    if isinstance(value, dict):
+        return sum(_nbytes(v) for v in value.values())
+    if isinstance(value, (tuple, list)):
+        return sum(_nbytes(v) for v in value)
+    return 8
+
+
+def _byte_bounded_cache(max_bytes: int):
+    """Memoise on the arguments in a ``cachetools.LRUCache`` sized in bytes (``getsizeof``), so
+    least recently used tables are evicted once they hold ``max_bytes`` together (an
+    ``lru_cache`` bounded by count let 64 tables of a many-angle query take gigabytes)."""
+    def decorate(fn):
+        store = LRUCache(maxsize=max_bytes, getsizeof=_nbytes)
+        wrapper = cached(store)(fn)
+        wrapper.cache_bytes = lambda: store.currsize
+        return wrapper
+    return decorate
+
+
+@_byte_bounded_cache(CACHE_BYTES // 4)
 def _words(max_turns: int, n_options: int) -> tuple[np.ndarray, ...]:
     """All words of at most ``max_turns`` wrinkles: arrays ``sigma, a, b, c, o1, o2, o3``.
 
@@ -87,7 +112,7 @@ class _Candidate:
     lengths: tuple[float, ...]
 
 
-@lru_cache(maxsize=64)
+@_byte_bounded_cache(CACHE_BYTES)
 def _word_geometry(max_turns: int, turn_model: TurnModel, nominals: tuple[float, ...], c_left: int, c_right: int,
                    spacing_mm: float, first_lb_mm: float, single_lb_mm: float, last_mm: float,
                    turn_weight_mm: float, streak_weight_mm: float) -> dict:
