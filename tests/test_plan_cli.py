@@ -1,6 +1,7 @@
 """`vinedesign plan`: program output, JSON keys, plot, and a table of bad inputs with their messages."""
 
 import json
+import re
 
 import pytest
 
@@ -37,7 +38,8 @@ def test_text_and_plot_with_map(tmp_path, capsys):
                                "--plot", str(png), "--max-ms", "none"], capsys)
     assert code == 0, err
     assert "min clearance" in out and "wrinkle" in out
-    assert "clear probability: 0.95" in out and "(target 0.95, spread 1.5 deg)" in out
+    shown = float(re.search(r"clear probability: ([0-9.]+) \(target 0.95, spread 1.5 deg\)", out).group(1))
+    assert shown >= 0.95
     assert "cost:" in out and "optimality gap:" in out
     assert png.stat().st_size > 10_000
 

@@ -30,8 +30,12 @@ DEFAULT_TURN_WEIGHT_MM = 500.0
 DEFAULT_CLEARANCE_WEIGHT_MM = 4000.0
 #: Probability with which the body must keep its radius from every obstacle under the turn spread.
 DEFAULT_CLEAR_PROBABILITY = 0.95
-#: Search time budget (ms) after which the best body found so far is returned with its gap.
-DEFAULT_MAX_MS = 30.0
+#: Search time budget (ms) after which the best body found so far is returned with its gap. A
+#: wall-clock budget depends on the machine's load: at 30 ms (the first choice, which met the
+#: 50 ms p95 aim on clutter50) a loaded 2-core machine made 3 expansions and returned no plan for
+#: most cluttered queries; 2 s still bounds every query and solves them (benchmarks/bench_plan.py
+#: reports both budgets).
+DEFAULT_MAX_MS = 2000.0
 #: At most this many distinct nominal angles (the word table grows with their cube).
 MAX_ANGLE_OPTIONS = 4
 #: At most this many free-space words per table (about 300 bytes each at 24 wrinkles).
