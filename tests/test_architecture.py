@@ -31,7 +31,7 @@ LAYERS = [
     ("vinedesign.parts",),
     ("vinedesign.device",),
     ("vinedesign.assembly", "vinedesign.build"),
-    ("vinedesign.sweep", "vinedesign.plan"),
+    ("vinedesign.sweep", "vinedesign.plan", "vinedesign.plan3d"),
     ("vinedesign.controller",),
     ("vinedesign.web", "vinedesign.kit"),
     ("vinedesign.commands", "vinedesign.cli", "vinedesign.__main__"),

@@ -29,6 +29,7 @@ from vinedesign.design import Design
 from vinedesign.device import Device, derive
 from vinedesign.errors import GeometryError
 from vinedesign.kernel import Solid
+from vinedesign.errors import DesignError, Problem
 
 COLLISION_MM3 = 1e-3
 GAP_SEARCH_MM = 10.0
@@ -112,8 +113,6 @@ def measure_tip_lift_mm(arm: Solid, pivot_yz: tuple[float, float], hub_radius: f
     r = np.hypot(verts[:, 1] - pivot_yz[0], verts[:, 2] - pivot_yz[1])
     beyond = verts[r > hub_radius + 1e-6, 2]
     if beyond.size == 0:
-        from vinedesign.errors import DesignError, Problem
-
         raise DesignError([Problem("wrinkle_inducer.support_arm_length_mm", round(float(r.max()), 3),
                                    f"the support arm ends inside its own pivot hub (radius {hub_radius:g} mm), "
                                    "so it has no tip to lift the fold",

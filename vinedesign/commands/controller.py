@@ -21,6 +21,12 @@ from vinedesign.controller import config as C
 from vinedesign.errors import InputError
 from vinedesign.inputs import read_json
 from vinedesign.output import transaction
+from vinedesign.controller import push as P
+from vinedesign.controller.link import DeviceError
+from vinedesign.controller.link import DeviceError, crc32
+from vinedesign.controller.link import Link
+from vinedesign.controller.link import LinkError
+from vinedesign.controller.sim import SimBoard
 
 PING_S = 0.2  # keep-alive period while the robot moves; well under limits.link_timeout_ms
 
@@ -56,8 +62,6 @@ def _port_args(p: argparse.ArgumentParser) -> None:
 
 
 def _link(args, **kw):
-    from vinedesign.controller.link import Link
-
     return Link(args.port, baudrate=args.baud, timeout_s=args.timeout, **kw)
 
 
@@ -65,8 +69,6 @@ def _link(args, **kw):
 def _holding(lk):
     """Release the board when the command ends, unless the link itself failed (then the
     device frees it after its lease)."""
-    from vinedesign.controller.link import LinkError
-
     try:
         yield
     except LinkError:
@@ -111,8 +113,6 @@ def cmd_config(args) -> int:
 
 
 def cmd_push(args) -> int:
-    from vinedesign.controller import push as P
-
     docs = P.read_local(args.dir)
     if not docs:
         raise InputError(f"{args.dir}: no controller.json or program.json; write them with vinedesign config --out {args.dir}")
@@ -164,8 +164,6 @@ def status_lines(info: dict[str, Any]) -> list[str]:
 
 
 def cmd_status(args) -> int:
-    from vinedesign.controller import push as P
-
     with _link(args) as lk:
         info = P.status(lk, args.dir)
     if getattr(args, "json", False):
@@ -192,8 +190,6 @@ def _describe(ev: dict[str, Any]) -> str:
 
 def _follow(lk, events: list, limit_s: float, out=print) -> dict[str, Any]:
     """Ping and print events until a done or fault event (or ``limit_s`` seconds)."""
-    from vinedesign.controller.link import DeviceError
-
     shown = 0
     deadline = time.monotonic() + limit_s
     try:
@@ -216,9 +212,6 @@ def _follow(lk, events: list, limit_s: float, out=print) -> dict[str, Any]:
 
 
 def cmd_run(args) -> int:
-    from vinedesign.controller import push as P
-    from vinedesign.controller.link import DeviceError, crc32
-
     events: list = []
     with _link(args, on_event=events.append) as lk:
         info = lk.hello()
@@ -286,8 +279,6 @@ def _keys(stream):
 
 def cmd_drive(args, stream=None) -> int:
     """Steer in real time. Every live command follows the program's safety rules on the device."""
-    from vinedesign.controller.link import DeviceError
-
     stream = stream or sys.stdin
     events: list = []
     with _link(args, on_event=events.append) as lk:
@@ -332,8 +323,6 @@ def cmd_drive(args, stream=None) -> int:
 
 
 def cmd_sim(args) -> int:
-    from vinedesign.controller.sim import SimBoard
-
     board = SimBoard(flash=args.flash, trace=args.trace, transport="pty" if args.pty else "socket", port=args.listen,
                      counts_per_s=args.counts_per_s)
     address = board.start()

@@ -49,6 +49,7 @@ from vinedesign.errors import InputError, Problem, VineDesignError
 from vinedesign.model.calibration import load_calibration as load_turn_calibration
 from vinedesign.model.cycle import CYCLE_STATES
 from vinedesign.model.turns import SIDES, TurnModel, differences
+from vinedesign.inputs import read_json
 
 CONFIG_SCHEMA = "vinedesign.controller"
 PROGRAM_SCHEMA = "vinedesign.program"
@@ -111,7 +112,6 @@ def load_calibration(path: str | Path | None) -> dict[str, Any] | None:
     if path is None:
         return None
     p = Path(path)
-    from vinedesign.inputs import read_json
 
     # bounded, regular, UTF-8, finite numbers, shallow nesting (vinedesign.inputs)
     cal = read_json(p, "--calibration", "calibration", "a readable JSON calibration file")

@@ -38,6 +38,7 @@ from vinedesign.model import bend3d
 from vinedesign.plan.geometry import PlanInfeasible
 from vinedesign.plan3d.device import Device3D
 from vinedesign.plan3d.path import Path3D, Problem3D, heading_of
+from vinedesign.plan3d.scene import self_clearance_mm
 
 #: Cheapest bodies refused for touching themselves before free-space planning gives up.
 MAX_SELF_CONTACT_REJECTIONS = 64
@@ -247,8 +248,6 @@ def plan_free_space3d(problem: Problem3D, *, accept: Callable[[Path3D], bool] | 
     ``self_clear``: refuse bodies that touch themselves (:func:`vinedesign.plan3d.scene.self_clearance_mm`).
     Raises :class:`PlanInfeasible` with the reason when nothing of at most ``max_turns`` wrinkles reaches.
     """
-    from vinedesign.plan3d.scene import self_clearance_mm
-
     problem.validate()
     rejected = 0
     solved = 0
