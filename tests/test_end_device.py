@@ -27,6 +27,14 @@ def report(reference, asm):
     return check_assembly(reference, asm)
 
 
+def whole_frame(asm):
+    """The frame's printed pieces (issue 11), posed and united: the frame less its joint features."""
+    from vinedesign.parts.frame_split import PIECES
+
+    front, rear = (asm.instance(p).posed(state("standby")) for p in PIECES)
+    return front.union(rear, step="frame pieces")
+
+
 def cheek_holes(frame, x):
     """Holes of the frame's cross-section at x, as (k, 2) arrays of world (y, z)."""
     rotated = frame.rotate((0, -90, 0))  # world x -> slice axis; a slice point (u, v) is world (y, z) = (v, -u)
@@ -69,7 +77,7 @@ def test_the_expected_contacts_and_nothing_else(report):
 
 def test_servo_bodies_fit_their_pockets_with_the_clearance(reference, asm, report):
     lay = layout(reference)
-    frame = asm.instance("frame").posed(state("standby"))
+    frame = whole_frame(asm)
     c = reference.print_fit.clearance_mm
     s = reference.servo
     for name, mount in lay.servo_mounts.items():
@@ -90,7 +98,7 @@ def test_servo_bodies_fit_their_pockets_with_the_clearance(reference, asm, repor
 
 def test_bearing_seats_lie_on_the_roller_axes(reference, asm):
     lay = layout(reference)
-    frame = asm.instance("frame").posed(state("standby"))
+    frame = whole_frame(asm)
     c = reference.print_fit.clearance_mm
     seat_x = lay.right_cheek_inner_x_mm + reference.frame.bearing_width_mm / 2
     bore_x = lay.right_cheek_inner_x_mm + reference.frame.bearing_width_mm + 1.0
@@ -111,7 +119,7 @@ def test_bearing_seats_lie_on_the_roller_axes(reference, asm):
 
 def test_arm_pivots_are_coaxial_with_their_frame_bores(reference, asm):
     lay = layout(reference)
-    frame = asm.instance("frame").posed(state("standby"))
+    frame = whole_frame(asm)
     left_x = lay.left_cheek_inner_x_mm - lay.cheek_thickness_mm / 2
     right_x = lay.right_cheek_inner_x_mm + lay.cheek_thickness_mm / 2
     pin_r = reference.frame.fastener_diameter_mm / 2 + reference.print_fit.clearance_mm
@@ -196,7 +204,7 @@ def test_build_writes_the_assembly_and_its_picture(reference, tmp_path):
     assert record["assembly"] == ["assembly.3mf", "assembly.png"]
     scene = trimesh.load(tmp_path / "assembly.3mf")
     names = set(scene.graph.nodes_geometry)
-    assert {"frame", "support_arm_left", "support_arm_right", "bonding_arm_left", "side_gear_upper",
+    assert {"frame_front", "frame_rear", "support_arm_left", "support_arm_right", "bonding_arm_left", "side_gear_upper",
             "servo_inducer", "roller_motor", "compensation_arm_right"} <= names
     png = (tmp_path / "assembly.png").read_bytes()
     assert png[:8] == b"\x89PNG\r\n\x1a\n" and len(png) > 20_000
@@ -205,8 +213,8 @@ def test_build_writes_the_assembly_and_its_picture(reference, tmp_path):
     w, h = Image.open(io.BytesIO(png)).size
     assert w > h > 400
     # the placed frame in the 3MF sits where the layout says
-    frame_geom = scene.geometry[scene.graph["frame"][1]]
-    lo, hi = frame_geom.bounds
+    lo = np.min([scene.geometry[scene.graph[p][1]].bounds[0] for p in ("frame_front", "frame_rear")], axis=0)
+    hi = np.max([scene.geometry[scene.graph[p][1]].bounds[1] for p in ("frame_front", "frame_rear")], axis=0)
     lay = layout(reference)
     assert lo[0] == pytest.approx(lay.left_cheek_outer_x_mm, abs=1e-3)
     assert hi[0] == pytest.approx(lay.right_cheek_outer_x_mm, abs=1e-3)

@@ -63,6 +63,9 @@ def build_part(spec: PartSpec, design: Design) -> BuiltPart:
     solid = spec.build(design)
     mesh = to_trimesh(solid)
     check_printable(spec.name, mesh)
+    from vinedesign.kit.files import print_pose  # issue 11: STL files are written in their print pose
+
+    mesh.apply_transform(print_pose(spec.name, mesh.vertices))
     return BuiltPart(spec, solid, mesh, time.perf_counter() - t0)
 
 
@@ -166,9 +169,15 @@ def run(args: argparse.Namespace) -> int:
     t0 = time.perf_counter()
     built = build_parts(design, progress=show)
     extra = assembly_files(design, built)
+    from vinedesign.kit.files import kit_files, slice_plates  # issue 11: plates, BOM, instructions
+
+    extra.update(kit_files(design, built, progress=lambda msg: print(msg, flush=True)))
     path = write_build(design, built, out_dir, extra)
-    print(f"wrote {len(built)} STL files, {ASSEMBLY_3MF}, {PREVIEW_PNG} and {path} "
-          f"in {time.perf_counter() - t0:.2f} s")
+    print(f"wrote {len(built)} STL files, {ASSEMBLY_3MF}, {PREVIEW_PNG}, the kit (plates, bom.md, instructions.md) "
+          f"and {path} in {time.perf_counter() - t0:.2f} s")
+    if args.slice:
+        slice_plates(design, built, out_dir, progress=lambda msg: print(msg, flush=True))
+        print(f"rewrote bom.csv, bom.md and kit.json with PrusaSlicer's figures ({time.perf_counter() - t0:.0f} s)")
     return 0
 
 
@@ -180,4 +189,6 @@ def add_parser(sub) -> None:
                                    "DIR/manifest.json. Nothing is written unless every part is a valid solid.")
     add_design_arguments(p)
     p.add_argument("--out", default="out", metavar="DIR", help="output folder (default: out)")
+    p.add_argument("--slice", action="store_true",
+                   help="also slice every plate with PrusaSlicer (slow) and take the BOM's filament and time from it")
     p.set_defaults(func=run)

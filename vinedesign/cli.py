@@ -32,6 +32,9 @@ def add_design_arguments(parser: argparse.ArgumentParser) -> None:
                         help="design TOML file (default: parts/two-tape-prototype.toml)")
     parser.add_argument("--set", dest="overrides", action="append", default=[], metavar="SECTION.KEY=VALUE",
                         help="override one design value (repeatable), validated like the file")
+    from vinedesign.kit.printer import add_printer_argument  # issue 11: --printer NAME = --set printer.*
+
+    add_printer_argument(parser)
 
 
 def make_parser() -> argparse.ArgumentParser:

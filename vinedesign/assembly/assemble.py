@@ -106,7 +106,13 @@ def assemble(design: Design, built: dict[str, Solid] | None = None) -> Assembly:
     add("side_gear_upper", "side_gear", built["side_gear"], STATIC, move(lay.gear_x_mm, 0, zu) @ AXIS_Z_TO_X)
     add("side_gear_lower", "side_gear", built["side_gear"], STATIC,
         move(lay.gear_x_mm, 0, zl) @ AXIS_Z_TO_X @ rot_z((180.0 - pitch / 2) % pitch))
-    add("frame", "frame", built["frame"], STATIC, np.eye(4))
+    # issue 11: the frame in its printed pieces, with the screws and nuts that join them
+    from vinedesign.parts import frame_split
+
+    for piece in frame_split.PIECES:
+        add(piece, piece, built[piece], STATIC, np.eye(4))
+    for name, _kind, solid in frame_split.joint_hardware(design):
+        add(name, None, solid, STATIC, np.eye(4))
 
     # the wrinkle inducer: support arms, bonding arms, linkage
     x_t = lay.tape_x_mm

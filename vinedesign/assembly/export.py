@@ -70,7 +70,7 @@ def preview_png(asm: Assembly, states: tuple[str, ...] = ("standby", "induced_ri
             shade = 0.5 + 0.5 * np.abs((normals / np.where(n > 0, n, 1)) @ light)
             base = np.array(matplotlib.colors.to_rgb(colour_of(inst.name, inst.part)))
             # the frame is drawn see-through so the mechanism inside it shows
-            alpha = 0.18 if inst.name == "frame" else 1.0
+            alpha = 0.18 if (inst.part or "").startswith("frame") else 1.0
             rgba = np.column_stack([np.clip(base[None, :] * shade[:, None], 0, 1), np.full(len(tris), alpha)])
             all_tris.append(tris)
             all_colours.append(rgba)

@@ -389,3 +389,16 @@ def linkage_turns_the_bonding_arm(v: Values) -> list[Problem]:
                         f"the coupler link locks before the support arms have turned {_f(wi['rotation_deg'])} deg",
                         "cranks closer in length, or a smaller wrinkle_inducer.rotation_deg")]
     return []
+
+
+# -- issue 11 (kit): the printer ------------------------------------------------------------------
+
+@rule
+def layer_fits_the_nozzle(v: Values) -> list[Problem]:
+    """FDM layers thicker than about 80 % of the nozzle do not bond (slicers' usual upper limit)."""
+    layer, nozzle = v["printer"]["layer_height_mm"], v["printer"]["nozzle_diameter_mm"]
+    if layer > 0.8 * nozzle:
+        return [Problem("printer.layer_height_mm", layer,
+                        f"a layer must be at most 80 % of the nozzle (printer.nozzle_diameter_mm = {_f(nozzle)})",
+                        f"printer.layer_height_mm <= {_f(0.8 * nozzle)}")]
+    return []

@@ -201,6 +201,19 @@ SECTIONS: dict[str, tuple[Field, ...]] = {
         _num("chord_error_mm", "largest distance between a true curve and its facets; sets every "
              "circle's resolution", 0.001, 1.0, lo_open=False),
     ),
+    # issue 11 (kit): the printer the parts are printed on; profiles in vinedesign/kit/printers.toml
+    "printer": (
+        _str("name", "printer profile label (vinedesign/kit/printers.toml; --printer NAME sets this whole section)"),
+        _len("bed_x_mm", "usable bed width (x)", hi=2000.0),
+        _len("bed_y_mm", "usable bed depth (y)", hi=2000.0),
+        _len("build_height_mm", "largest printable height (z)", hi=2000.0),
+        _num("nozzle_diameter_mm", "nozzle diameter", 0.1, 2.0),
+        _num("layer_height_mm", "layer height the parts are sliced at", 0.02, 1.5),
+        _str("filament", "filament material of the printed parts", ("PLA", "PETG", "ABS", "ASA")),
+        _num("filament_diameter_mm", "filament diameter", 1.0, 3.5),
+        _ang("max_overhang_deg", "steepest overhang the printer makes without supports, from the vertical",
+             0.0, 89.0, lo_open=True),
+    ),
     "model": (
         _str("planar_projection", "how the 3D bend projects onto the table: 'paper' uses "
              "theta*cos(phi), 'exact' uses atan(tan(theta)*cos(phi))", ("paper", "exact")),

@@ -14,7 +14,7 @@ from vinedesign.kernel import Solid
 from vinedesign.parts import (
     bonding_arm,
     compensation_arm,
-    frame,
+    frame_split,
     gear,
     horn_adapter,
     linkage,
@@ -53,5 +53,9 @@ PARTS: list[PartSpec] = [
     PartSpec(horn_adapter.PART, horn_adapter.build, 3, "servos", "servo spline to pin adapter, one per servo"),
     PartSpec(tape_guide.PART, tape_guide.build, 2, "tape", "tape guide at each quarter point"),
     PartSpec(motor_clamp.PART, motor_clamp.build, 1, "frame", "clamp for the roller gear motor"),
-    PartSpec(frame.PART, frame.build, 1, "frame", "cheeks and base plate holding every axis"),
+    # issue 11: the frame (parts/frame.py) is printed as two pieces that fit a 220 mm bed (parts/frame_split.py)
+    PartSpec(frame_split.FRONT, frame_split.build_front, 1, "frame",
+             "front piece of the frame (rollers' end): cheeks and base plate, screwed to the rear piece"),
+    PartSpec(frame_split.REAR, frame_split.build_rear, 1, "frame",
+             "rear piece of the frame (arms' end): cheeks and base plate, screwed to the front piece"),
 ]

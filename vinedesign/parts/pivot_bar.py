@@ -44,8 +44,25 @@ def build_pivot_bar(k: Kernel, d: PivotBarDims) -> Solid:
     z0 = -d.thickness_mm if d.body_side < 0 else 0.0
     bar = k.box((d.width_mm, d.length_mm, d.thickness_mm), step="bar").translate((-d.width_mm / 2, 0.0, z0))
     hub = k.cylinder(d.hub_radius_mm, d.width_mm, step="hub", center=True).rotate((0, 90, 0))
+    hub = _flush_with_back_face(k, hub, d)
     bore = k.hole(d.pin_bore_diameter_mm / 2, d.width_mm + 2.0, step="pin bore", center=True).rotate((0, 90, 0))
     return bar.union(hub, step="join hub").difference(bore, step="cut pin bore")
+
+
+def _flush_with_back_face(k: Kernel, hub: Solid, d: PivotBarDims) -> Solid:
+    """Cut the hub flush with the bar's back face where it stands proud of it by less than a wall.
+
+    (issue 11) A hub slightly larger than the bar is thick stood 0.2 mm beyond the support arm's
+    flat underside, so that face never lay on a bed or a mating face; the cut leaves the bore's
+    wall at least ``hub_radius - thickness`` thick (the loader's rules keep it printable)."""
+    back = -d.thickness_mm if d.body_side < 0 else d.thickness_mm
+    proud = d.hub_radius_mm - d.thickness_mm
+    if not 0.0 < proud < d.hub_radius_mm - d.pin_bore_diameter_mm / 2.0:
+        return hub
+    r, w = d.hub_radius_mm, d.width_mm
+    keep = k.box((w + 2.0, 2 * r + 2.0, 2 * r + 2.0), step="hub flush with the back face").translate(
+        (-w / 2 - 1.0, -r - 1.0, back - (2 * r + 2.0) if back > 0 else back))
+    return hub.intersection(keep, step="hub flush with the back face")
 
 
 def stadium(length: float, radius: float, chord_error: float) -> np.ndarray:

@@ -1,0 +1,164 @@
+"""The kit's files in the build folder: plates, fit test, BOM, instructions and the print report.
+
+:func:`kit_files` makes them all in memory from the built parts (so ``vinedesign build`` stays
+all-or-nothing); :func:`slice_plates` (``--slice``) slices the written plates with PrusaSlicer and
+rewrites the BOM with the slicer's figures.
+
+Files: ``plate_N.3mf`` (printed parts, quantities honoured), ``fit_test.3mf`` with
+``fit_coupon.stl`` and ``fit_coupon_key.stl``, ``bom.csv``, ``bom.md``, ``instructions.md`` with
+``instructions_step_N.png``, and ``kit.json`` (per part: print pose size, bed contact, overhang,
+bridges, supports; per plate: its parts and figures, and where the figures come from).
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from pathlib import Path
+
+import numpy as np
+
+from vinedesign.kit import bom, device, instructions, orient, plates
+from vinedesign.kit.printer import Printer, check_fits_printer
+
+KIT_JSON = "kit.json"
+FIT_TEST = "fit_test.3mf"
+
+
+def print_pose(name: str, verts: np.ndarray) -> np.ndarray:
+    """The 4x4 print frame of a part (identity for a part with no declared frame)."""
+    return orient.print_frame(name, verts) if name in orient.PRINT_DOWN else np.eye(4)
+
+
+def _posed(solid, name: str) -> tuple[np.ndarray, np.ndarray]:
+    v, f = solid.arrays()
+    m = print_pose(name, v)
+    return v @ m[:3, :3].T + m[:3, 3], f
+
+
+def fit_text(design) -> str:
+    from vinedesign.parts.fit_coupon import CLEARANCES_MM
+
+    cs = ", ".join(f"{c:g}" for c in CLEARANCES_MM)
+    return (f"Print `fit_test.3mf` (the coupon and its key) before the kit. From the notched end the bores have "
+            f"radial clearances of {cs} mm. Try the steel {design.frame.fastener_diameter_mm:g} mm pin and the key's "
+            "round pin in the round bores, and the key's hexagon in the hexagon bores; the smallest clearance that "
+            "slides in and turns freely is your printer's. Set it with `--set print_fit.clearance_mm=VALUE` (or in the "
+            f"design file; now {design.print_fit.clearance_mm:g} mm) and build again before printing the plates.")
+
+
+def _plate_rows(design, plate_list, meshes, sliced: dict | None) -> list[dict]:
+    p = Printer.of(design)
+    rows = []
+    for pl in plate_list:
+        if sliced and pl.filename in sliced:
+            s = sliced[pl.filename]
+            rows.append({"file": pl.filename, "parts": len(pl.items), "filament_g": s["filament_g"],
+                         "filament_m": s["filament_mm"] / 1000, "time_s": s["time_s"],
+                         "source": "PrusaSlicer slice (`--slice`)"})
+            continue
+        plastic = time_s = 0.0
+        for it in pl.items:
+            mesh = meshes[it.part]
+            pv, _, ts = bom.estimate(float(mesh.volume), float(mesh.area), p)
+            plastic += pv
+            time_s += ts
+        area = np.pi * (p.filament_diameter_mm / 2) ** 2
+        rows.append({"file": pl.filename, "parts": len(pl.items), "filament_g": plastic * p.density_g_cm3 / 1000,
+                     "filament_m": plastic / area / 1000, "time_s": time_s, "source": "estimate from volume"})
+    return rows
+
+
+def kit_files(design, built, progress=None, sliced: dict | None = None) -> dict[str, bytes]:
+    """Every kit file as bytes. ``built``: the build's parts (``.name``, ``.solid``, ``.spec``)."""
+    import trimesh
+
+    from vinedesign.parts import fit_coupon
+
+    t0 = time.perf_counter()
+    say = progress or (lambda msg: None)
+    printer = Printer.of(design)
+    solids = {b.name: b.solid for b in built}
+    solids[fit_coupon.PART] = fit_coupon.build(design)
+    solids[fit_coupon.KEY] = fit_coupon.build_key(design)
+    posed = {n: _posed(s, n) for n, s in solids.items()}
+    meshes = {n: trimesh.Trimesh(v, f, process=False) for n, (v, f) in posed.items()}
+    analyses = {n: orient.analyse(v, f, printer.max_overhang_deg, printer.layer_height_mm) for n, (v, f) in
+                posed.items()}
+    check_fits_printer(design, {n: a.size_mm for n, a in analyses.items() if n not in device.CAST_PARTS})
+    out: dict[str, bytes] = {}
+    for n in (fit_coupon.PART, fit_coupon.KEY):
+        out[f"{n}.stl"] = meshes[n].export(file_type="stl")
+    specs = device.part_specs()
+    printed = [(n, specs[n].quantity, posed[n][0]) for n in specs if n not in device.CAST_PARTS]
+    plate_list = plates.arrange((printer.bed_x_mm, printer.bed_y_mm), printed)
+    for pl in plate_list:
+        out[pl.filename] = plates.plate_3mf(pl, posed, f"{design.source} plate {pl.number}")
+    fit_plate = plates.arrange((printer.bed_x_mm, printer.bed_y_mm),
+                               [(fit_coupon.PART, 1, posed[fit_coupon.PART][0]), (fit_coupon.KEY, 1,
+                                                                                  posed[fit_coupon.KEY][0])])[0]
+    out[FIT_TEST] = plates.plate_3mf(fit_plate, posed, "fit test")
+    say(f"  {len(plate_list)} print plates for the {printer.name} printer ({printer.bed_x_mm:g} x "
+        f"{printer.bed_y_mm:g} mm), fit test plate {time.perf_counter() - t0:.2f} s")
+    asm = device.assemble(design, solids)
+    bought = bom.bought_parts(design, asm)
+    printed_lines = bom.printed_parts(design, {n: meshes[n] for n in specs}, analyses)
+    rows = _plate_rows(design, plate_list, meshes, sliced)
+    source = ("filament and time from PrusaSlicer slices of each plate (`--slice`); per-part figures are estimates "
+              "from volume" if sliced else "estimated from each part's volume and surface (no slicer was run; "
+              "`vinedesign build --slice` takes them from PrusaSlicer)")
+    out["bom.csv"] = bom.bom_csv(printed_lines, bought).encode()
+    out["bom.md"] = bom.bom_md(design, printed_lines, bought, rows, source).encode()
+    say(f"  bill of materials: {len(printed_lines)} printed, {len(bought)} bought lines "
+        f"{time.perf_counter() - t0:.2f} s")
+    step_list = instructions.steps(asm)
+    pics = instructions.step_pictures(asm, step_list)
+    names = [f"instructions_step_{k}.png" for k in range(1, len(pics) + 1)]
+    out.update(dict(zip(names, pics)))
+    out["instructions.md"] = instructions.instructions_md(asm, step_list, bought, names, fit_text(design)).encode()
+    say(f"  assembly instructions: {len(step_list)} steps with pictures, wiring table {time.perf_counter() - t0:.2f} s")
+    report = {
+        "design_hash": design.hash,
+        "printer": {k: getattr(printer, k) for k in printer.__dataclass_fields__},
+        "figures_source": source,
+        "parts": {n: {"size_mm": [round(x, 3) for x in a.size_mm], "bed_contact_mm2": round(a.contact_mm2, 1),
+                      "overhang_mm2": round(a.overhang_mm2, 1), "bridge_mm2": round(a.bridge_mm2, 1),
+                      "support_mm2": round(a.support_mm2, 1), "needs_supports": a.needs_supports,
+                      "print_down_build_axis": list(orient.PRINT_DOWN.get(n, (0, 0, -1))),
+                      "cast": n in device.CAST_PARTS}
+                  for n, a in analyses.items()},
+        "plates": [{"file": pl.filename, "items": [f"{i.part}_{i.copy}" for i in pl.items], **r}
+                   for pl, r in zip(plate_list, rows)],
+        "fit_test": {"file": FIT_TEST, "clearances_mm": list(fit_coupon.CLEARANCES_MM)},
+    }
+    out[KIT_JSON] = json.dumps(report, indent=2).encode()
+    return out
+
+
+def slice_plates(design, built, out_dir: Path, progress=None) -> dict:
+    """Slice every written plate with PrusaSlicer (supports on), then rewrite the BOM and kit.json."""
+    from concurrent.futures import ThreadPoolExecutor
+
+    from vinedesign.kit import slicer
+
+    say = progress or (lambda msg: None)
+    record = json.loads((out_dir / KIT_JSON).read_text())
+    files = [p["file"] for p in record["plates"]]
+    printer = Printer.of(design)
+    needs = {n for n, a in record["parts"].items() if a["needs_supports"]}
+
+    def one(name):
+        items = next(p["items"] for p in record["plates"] if p["file"] == name)
+        supports = any(i.rsplit("_", 1)[0] in needs for i in items)
+        t = time.perf_counter()
+        r = slicer.slice_file(out_dir / name, printer, out_dir / name.replace(".3mf", ".gcode"), supports=supports)
+        say(f"  sliced {name} with PrusaSlicer{' (supports)' if supports else ''}: {r.filament_g:.0f} g, "
+            f"{r.time_s / 3600:.1f} h, {time.perf_counter() - t:.0f} s")
+        return name, {"filament_g": r.filament_g, "filament_mm": r.filament_mm, "time_s": r.time_s}
+
+    with ThreadPoolExecutor(max_workers=2) as pool:
+        sliced = dict(pool.map(one, files))
+    again = kit_files(design, built, None, sliced)
+    for name in ("bom.csv", "bom.md", KIT_JSON):
+        (out_dir / name).write_bytes(again[name])
+    return sliced

@@ -1,0 +1,152 @@
+"""Assembly instructions, generated from the assembly: ordered steps, pictures, fasteners, wiring.
+
+:data:`STEPS` orders the device's instances into steps; each instance is added in exactly one
+step (tested against the assembly, so a new part without a step fails the tests) and comes
+*from* a direction: its picture shows it moved ``EXPLODE_MM`` that way from its place (exploded
+along its insertion direction), with an arrow home, and the parts of earlier steps in grey.
+The fasteners a step uses are the BOM lines of its joints. The last section is the wiring
+table from the controller's pin map (``vinedesign.controller.config.DEFAULT_PINS``).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from vinedesign.kit import device
+from vinedesign.kit.render import hex_to_rgb, render
+
+EXPLODE_MM = 40.0
+X, Y, Z = np.eye(3)
+
+
+@dataclass(frozen=True)
+class Step:
+    title: str
+    text: str
+    parts: dict  # instance name -> direction it comes from (world unit vector)
+    joints: tuple[str, ...] = ()  # BOM fastener joints used
+    extra: tuple[str, ...] = ()  # BOM items (by category) not in the assembly (bearings ...)
+
+
+def _side(name: str) -> float:
+    return -1.0 if "left" in name else 1.0
+
+
+def steps(asm) -> list[Step]:
+    """The steps for this assembly (instance names are the assembly's)."""
+    names = [i.name for i in asm.instances]
+    screws = [n for n in names if n.startswith("frame_screw_")]
+    nuts = [n for n in names if n.startswith("frame_nut_")]
+    j = device.frame_joint(asm.design)
+    cheek_of = {f"frame_nut_{k}": s[2] for k, s in enumerate(j.screws, start=1)}
+    out = [
+        Step("Join the frame", "Put a hex nut in each of the four nut traps of `frame_front` (they open to the "
+             "cheeks' outer faces). Butt `frame_rear` against it and drive the four screws from the head "
+             "pockets of `frame_rear` into the nuts.",
+             {"frame_rear": 0 * Y, "frame_front": Y, **{n: -Y for n in screws},
+              **{n: (-X if cheek_of[n] == "left" else X) for n in nuts}}, ("frame",)),
+        Step("Roller motor", "Slide the two nuts for the motor clamp into the slots beside the motor pocket of the "
+             "left cheek, from inside the pocket. Push the gear motor through the pocket from outside until its "
+             "gearbox face is flush with the cheek's inner face, cap it with `motor_clamp` and screw the clamp home.",
+             {"roller_motor": -X, "motor_clamp": -X}, ("motor clamp",)),
+        Step("Rollers, sleeves, gears and shafts", "Press a 685 bearing into each of the three seats (two in the right "
+             "cheek, one in the left). Stretch a cast sleeve onto each roller, slide a side gear onto each hexagon "
+             "hub (the lower one turned half a tooth), lower the rollers between the cheeks, the driven roller's "
+             "D-bore onto the motor shaft, and push the shafts in from the right cheek.",
+             {"rubber_sleeve_upper": Z, "rubber_sleeve_lower": Z, "roller_driven": Z, "roller_idler": Z,
+              "side_gear_upper": X, "side_gear_lower": X, "shaft_idler": X, "shaft_driven": X}, (), ("bearing",)),
+        Step("Servos and horn adapters", "Press a horn adapter onto each servo's spline, then put each servo into its "
+             "cheek pocket from outside, adapter first, and screw its tabs to the cheek with the servo's own screws.",
+             {n: _side(n) * X for n in names if n.startswith("servo_")}, ("servo tabs",)),
+        Step("Wrinkle inducer", "Hold the support arms, the support crank, the bonding arms and the bonding crank in "
+             "place between the cheeks and push the support pin and the bonding pin through them from the left "
+             "cheek (the support pin ends in the inducer servo's adapter). Fit the coupler link over the two crank "
+             "pins. Fix each arm and crank on its pin (a drop of glue or a set screw: the hubs are round).",
+             {"support_arm_left": Z, "support_arm_right": Z, "support_crank": Z, "bonding_arm_left": -Z,
+              "bonding_arm_right": -Z, "bonding_crank": -Z, "support_pin": -X, "bonding_pin": -X,
+              "coupler_link": X}),
+        Step("Compensation arms", "Put each compensation arm on its pin and push the pin into its servo's horn "
+             "adapter from inside the frame.",
+             {"compensation_arm_left": Z, "compensation_arm_right": Z, "compensation_pin_left": X,
+              "compensation_pin_right": -X}),
+        Step("Tape guides", "Screw a tape guide to the base plate on each tape's line, nuts under the plate; thread "
+             "each tape through its guide's eye, adhesive side up.", {"tape_guide_left": Z, "tape_guide_right": Z},
+             ("tape guide",)),
+    ]
+    return out
+
+
+def _colour(inst) -> tuple[int, int, int]:
+    from vinedesign.assembly.export import colour_of
+
+    return hex_to_rgb(colour_of(inst.name, inst.part))
+
+
+def step_pictures(asm, step_list: list[Step]) -> list[bytes]:
+    st = device.state("standby")
+    posed = {i.name: i.posed(st).arrays() for i in asm.instances}
+    by = {i.name: i for i in asm.instances}
+    allv = np.vstack([v for v, _ in posed.values()])
+    lo, hi = allv.min(0) - EXPLODE_MM * 0.6, allv.max(0) + EXPLODE_MM * 0.6
+    done: list[str] = []
+    out = []
+    for k, s in enumerate(step_list, start=1):
+        layers, arrows = [], []
+        for n in done:
+            v, t = posed[n]
+            frame = n.startswith("frame_") and by[n].part is not None
+            layers.append((v, t, (170, 170, 170), 70 if frame else 255))
+        for n, d in s.parts.items():
+            v, t = posed[n]
+            off = np.asarray(d, float) * EXPLODE_MM
+            layers.append((v + off, t, _colour(by[n]), 255))
+            c = (v.min(0) + v.max(0)) / 2
+            if np.any(off):
+                arrows.append((c + off * 0.8, c + off * 0.25))
+        out.append(render(layers, title=f"Step {k}: {s.title}", arrows=arrows, bounds=(lo, hi)))
+        done += list(s.parts)
+    return out
+
+
+def wiring_rows() -> list[tuple[str, str, str, str]]:
+    """(signal, Pico GPIO, Pico pin, goes to) from the controller's default pin map."""
+    to = {"servo_inducer": "inducer servo signal (support arms + bonding arm)",
+          "servo_compensation_left": "left compensation servo signal",
+          "servo_compensation_right": "right compensation servo signal",
+          "motor_pwm": "motor driver PWM / enable input (DRV8838 EN)",
+          "motor_dir": "motor driver direction input (DRV8838 PH; 1 = grow)",
+          "encoder_a": "motor encoder channel A (3.3 V)", "encoder_b": "motor encoder channel B (3.3 V)"}
+    rows = []
+    for name, gp in device.DEFAULT_PINS.items():
+        rows.append((name, f"GP{gp}", str(PICO_PIN[gp]), to.get(name, name)))
+    rows.append(("GND", "-", "3, 8, 13, 18, 23, 28, 33, 38", "common ground of servos, driver, encoder and supply"))
+    rows.append(("3V3", "-", "36", "encoder supply"))
+    return rows
+
+
+#: Raspberry Pi Pico: GPIO number -> physical pin (Pico datasheet pinout).
+PICO_PIN = {0: 1, 1: 2, 2: 4, 3: 5, 4: 6, 5: 7, 6: 9, 7: 10, 8: 11, 9: 12, 10: 14, 11: 15, 12: 16, 13: 17, 14: 19,
+            15: 20, 16: 21, 17: 22, 18: 24, 19: 25, 20: 26, 21: 27, 22: 29, 26: 31, 27: 32, 28: 34}
+
+
+def instructions_md(asm, step_list: list[Step], bought: list, picture_names: list[str], fit_text: str) -> str:
+    d = asm.design
+    lines = [f"# Assembly instructions: {d.source} (design {d.hash})", "",
+             "Print the parts on the plates (`plate_*.3mf`); buy the parts in `bom.md`.", "",
+             "## 0. Fit test first", "", fit_text, ""]
+    for k, (s, pic) in enumerate(zip(step_list, picture_names), start=1):
+        lines += [f"## {k}. {s.title}", "", f"![step {k}]({pic})", "", s.text, "",
+                  "Parts added: " + ", ".join(f"`{n}`" for n in s.parts) + "."]
+        used = [b for b in bought if b.key.get("joint") in s.joints] + [b for b in bought if b.category in s.extra]
+        if used:
+            lines += ["", "| bought part | qty | where |", "| --- | ---: | --- |"]
+            lines += [f"| {b.item} | {b.quantity} | {b.spec} |" for b in used]
+        lines.append("")
+    lines += [f"## {len(step_list) + 1}. Wiring", "",
+              "From the controller's pin map (`vinedesign config --pin NAME=GPIO` changes it; `controller/README.md`). "
+              "Power the servos and the motor driver from the 5-6 V supply, never from the Pico, and join the grounds.",
+              "", "| signal | GPIO | Pico pin | goes to |", "| --- | --- | ---: | --- |"]
+    lines += [f"| `{a}` | {b} | {c} | {e} |" for a, b, c, e in wiring_rows()]
+    return "\n".join(lines) + "\n"
