@@ -37,15 +37,16 @@ def colour_of(name: str, part: str | None) -> str:
 
 
 def assembly_3mf(asm: Assembly, st: State | None = None) -> bytes:
-    """The assembly in one state (standby by default) as 3MF bytes, one named object per instance."""
-    import trimesh
+    """The assembly in one state (standby by default) as 3MF bytes, one named object per instance.
+
+    Bought parts are marked not printable (issue 11: the file is for viewing; the print jobs are
+    the plates), so a slicer shows them but never slices them."""
+    from vinedesign.kit.threemf import Item, write_3mf
 
     st = st or state("standby")
-    scene = trimesh.Scene()
-    for inst in asm.instances:
-        mesh = to_trimesh(inst.solid)
-        scene.add_geometry(mesh, node_name=inst.name, geom_name=inst.name, transform=inst.placement(st))
-    return scene.export(file_type="3mf")
+    items = [Item(inst.name, *inst.solid.arrays(), inst.placement(st), printable=inst.part is not None)
+             for inst in asm.instances]
+    return write_3mf(items, f"vinedesign end-device {asm.design.hash} ({st.name})")
 
 
 def preview_png(asm: Assembly, states: tuple[str, ...] = ("standby", "induced_right"), dpi: int = 110) -> bytes:

@@ -143,7 +143,8 @@ def bought_parts(design, asm) -> list[Line]:
                       "rubber_sleeve_upper, rubber_sleeve_lower", {"volume_cm3": round(vol / 1000, 2)}))
     lines.append(Line("electronics", "controller board", BOARD, 1, "controller (wiring table in instructions.md)",
                       {"model": "Raspberry Pi Pico"}))
-    lines.append(Line("electronics", "motor driver", MOTOR_DRIVER, 1, "roller_motor", {"model": "DRV8838"}))
+    lines.append(Line("electronics", "motor driver", MOTOR_DRIVER, 1, "between the Pico and the gear motor",
+                      {"model": "DRV8838"}))
     lines.append(Line("electronics", "power supply", "5-6 V DC, 2 A (servos and gear motor), common ground with the "
                       "Pico", 1, "servos, motor driver", {}))
     return lines
@@ -164,11 +165,14 @@ def fasteners(design, asm) -> list[Line]:
     out = []
     # frame joint (modelled in the assembly)
     joint = [Hole((x, j.split_y_mm, z), "y", hr) for x, z, _ in j.screws]
+    hardware = [n for n, _, _ in device.joint_hardware(design)]
     out.append(Line("fastener", f"{size} x {j.screw_length_mm:g} socket head screw (ISO 4762)",
                     "joins frame_rear to frame_front across the cut, head in the pocket", len(joint),
-                    "frame joint", {"diameter_mm": d, "length_mm": j.screw_length_mm, "joint": "frame"}, joint))
+                    ", ".join(n for n in hardware if "_screw_" in n),
+                    {"diameter_mm": d, "length_mm": j.screw_length_mm, "joint": "frame"}, joint))
     out.append(Line("fastener", f"{size} hex nut (ISO 4032, {af:g} mm across flats)", "in the front piece's nut traps",
-                    len(joint), "frame joint", {"diameter_mm": d, "joint": "frame", "nut": True}, list(joint)))
+                    len(joint), ", ".join(n for n in hardware if "_nut_" in n),
+                    {"diameter_mm": d, "across_flats_mm": af, "joint": "frame", "nut": True}, list(joint)))
     # motor clamp: through the flange and the left cheek into nuts trapped in the cheek
     clamp = motor_clamp_dims(design)
     traps = device.clamp_nut_traps(design)

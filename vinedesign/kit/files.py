@@ -69,6 +69,32 @@ def _plate_rows(design, plate_list, meshes, sliced: dict | None) -> list[dict]:
     return rows
 
 
+def posed_solids(design, solids: dict) -> dict[str, tuple[np.ndarray, np.ndarray]]:
+    """Every solid's mesh in its print pose, with the fit coupon and its key added."""
+    from vinedesign.parts import fit_coupon
+
+    solids = dict(solids)
+    solids.setdefault(fit_coupon.PART, fit_coupon.build(design))
+    solids.setdefault(fit_coupon.KEY, fit_coupon.build_key(design))
+    return {n: _posed(s, n) for n, s in solids.items()}
+
+
+def plate_files(design, posed: dict) -> tuple[list, dict[str, bytes]]:
+    """The plates (printed parts, quantities honoured) and the fit-test plate, as 3MF bytes."""
+    from vinedesign.parts import fit_coupon
+
+    printer = Printer.of(design)
+    specs = device.part_specs()
+    printed = [(n, specs[n].quantity, posed[n][0]) for n in specs if n not in device.CAST_PARTS]
+    plate_list = plates.arrange((printer.bed_x_mm, printer.bed_y_mm), printed)
+    out = {pl.filename: plates.plate_3mf(pl, posed, f"{design.source} plate {pl.number}") for pl in plate_list}
+    fit_plate = plates.arrange((printer.bed_x_mm, printer.bed_y_mm),
+                               [(fit_coupon.PART, 1, posed[fit_coupon.PART][0]), (fit_coupon.KEY, 1,
+                                                                                  posed[fit_coupon.KEY][0])])[0]
+    out[FIT_TEST] = plates.plate_3mf(fit_plate, posed, "fit test")
+    return plate_list, out
+
+
 def kit_files(design, built, progress=None, sliced: dict | None = None) -> dict[str, bytes]:
     """Every kit file as bytes. ``built``: the build's parts (``.name``, ``.solid``, ``.spec``)."""
     import trimesh
@@ -78,10 +104,8 @@ def kit_files(design, built, progress=None, sliced: dict | None = None) -> dict[
     t0 = time.perf_counter()
     say = progress or (lambda msg: None)
     printer = Printer.of(design)
+    posed = posed_solids(design, {b.name: b.solid for b in built})
     solids = {b.name: b.solid for b in built}
-    solids[fit_coupon.PART] = fit_coupon.build(design)
-    solids[fit_coupon.KEY] = fit_coupon.build_key(design)
-    posed = {n: _posed(s, n) for n, s in solids.items()}
     meshes = {n: trimesh.Trimesh(v, f, process=False) for n, (v, f) in posed.items()}
     analyses = {n: orient.analyse(v, f, printer.max_overhang_deg, printer.layer_height_mm) for n, (v, f) in
                 posed.items()}
@@ -90,14 +114,8 @@ def kit_files(design, built, progress=None, sliced: dict | None = None) -> dict[
     for n in (fit_coupon.PART, fit_coupon.KEY):
         out[f"{n}.stl"] = meshes[n].export(file_type="stl")
     specs = device.part_specs()
-    printed = [(n, specs[n].quantity, posed[n][0]) for n in specs if n not in device.CAST_PARTS]
-    plate_list = plates.arrange((printer.bed_x_mm, printer.bed_y_mm), printed)
-    for pl in plate_list:
-        out[pl.filename] = plates.plate_3mf(pl, posed, f"{design.source} plate {pl.number}")
-    fit_plate = plates.arrange((printer.bed_x_mm, printer.bed_y_mm),
-                               [(fit_coupon.PART, 1, posed[fit_coupon.PART][0]), (fit_coupon.KEY, 1,
-                                                                                  posed[fit_coupon.KEY][0])])[0]
-    out[FIT_TEST] = plates.plate_3mf(fit_plate, posed, "fit test")
+    plate_list, plate_bytes = plate_files(design, posed)
+    out.update(plate_bytes)
     say(f"  {len(plate_list)} print plates for the {printer.name} printer ({printer.bed_x_mm:g} x "
         f"{printer.bed_y_mm:g} mm), fit test plate {time.perf_counter() - t0:.2f} s")
     asm = device.assemble(design, solids)

@@ -8,11 +8,13 @@ export (STL files, plates, slicing), so the assembly keeps placing build-frame s
 :data:`PRINT_DOWN` declares, for each part, which build-frame direction points down on the bed.
 The choice follows one rule -- no overhang steeper than the printer's limit where the geometry
 allows, then the largest flat face down -- and ``tests/test_kit_orient.py`` checks that no other
-axis-aligned pose of the part has less overhang needing support, or as little overhang and more
-contact. Why each part stands as it does:
+axis-aligned pose of the part needs no supports where the declared one needs them, or needs them
+as little and has more bed contact. Why each part stands as it does:
 
 * rollers, gears, mould cup and lid, tape guides, frame pieces, the fit coupon: as built (on
-  their flat end, floor, foot or base plate);
+  their flat end, floor, foot or base plate); the rollers (the far shoulder's ledge) and the frame
+  pieces (the tops of the horizontal bores) need supports in every pose, so they stand on their
+  largest face;
 * the pivoted arms (support, bonding, compensation) lie on their *side* (build -x down): bar and
   hub are one prism along x, so every wall is vertical, the pin bore is printed round and
   upright, and bending loads in the arm's plane of motion run along the layers;

@@ -1,0 +1,113 @@
+"""Print frames (issue 11): every part in its best axis pose, contact and overhang on closed forms,
+the support-arm hub flush with its flat face, STL files written in their print pose."""
+
+import numpy as np
+import pytest
+
+from vinedesign.build import build_parts
+from vinedesign.kernel import Kernel
+from vinedesign.kit.orient import AXES, PRINT_DOWN, analyse, analyse_pose, pose_matrix, rotation_down
+from vinedesign.parts import fit_coupon
+
+
+@pytest.fixture(scope="module")
+def solids(reference):
+    out = {b.name: b.solid for b in build_parts(reference)}
+    out[fit_coupon.PART] = fit_coupon.build(reference)
+    out[fit_coupon.KEY] = fit_coupon.build_key(reference)
+    return out
+
+
+@pytest.mark.parametrize("down", AXES)
+def test_rotation_down_is_a_proper_rotation_onto_minus_z(down):
+    r = rotation_down(down)[:3, :3]
+    assert np.allclose(r @ np.array(down, float), [0, 0, -1])
+    assert np.allclose(r @ r.T, np.eye(3)) and np.linalg.det(r) == pytest.approx(1.0)
+
+
+def test_every_printed_part_declares_a_print_frame(solids):
+    assert set(solids) - {fit_coupon.KEY} <= set(PRINT_DOWN) | {fit_coupon.KEY}
+    assert set(PRINT_DOWN) >= set(solids) - {fit_coupon.KEY}
+
+
+def test_the_declared_pose_is_the_best_axis_pose(reference, solids):
+    """No supports if some pose needs none, then the most bed contact: no other axis pose beats the declared one."""
+    lim, layer = reference.printer.max_overhang_deg, reference.printer.layer_height_mm
+    for name, s in solids.items():
+        v, f = s.arrays()
+        down = PRINT_DOWN.get(name, (0, 0, -1))
+        mine = analyse_pose(v, f, down, lim, layer)
+        for ax in AXES:
+            other = analyse_pose(v, f, ax, lim, layer)
+            assert (mine.needs_supports, -round(mine.contact_mm2, 3)) <= \
+                (other.needs_supports, -round(other.contact_mm2, 3)), (name, ax)
+
+
+def test_only_the_rollers_and_frame_pieces_need_supports(reference, solids):
+    lim, layer = reference.printer.max_overhang_deg, reference.printer.layer_height_mm
+    need = {n for n, s in solids.items() if analyse_pose(*s.arrays(), PRINT_DOWN.get(n, (0, 0, -1)), lim,
+                                                          layer).needs_supports}
+    assert need == {"roller_driven", "roller_idler", "frame_front", "frame_rear"}
+
+
+def _box(k, size, at=(0, 0, 0)):
+    return k.box(size, step="box").translate(at)
+
+
+def test_contact_and_overhang_of_closed_forms():
+    k = Kernel("test", 0.05)
+    # a plain box: all bottom in contact, nothing overhangs
+    v, f = _box(k, (10, 20, 30)).arrays()
+    a = analyse(v, f, 45.0, 0.2)
+    assert a.contact_mm2 == pytest.approx(200.0) and a.overhang_mm2 == 0.0
+    # a T: 10 x 10 stem, 30 x 10 cap from z = 10: two 10 x 10 ledges held on one side need support
+    t = _box(k, (10, 10, 10), (10, 0, 0)).union(_box(k, (30, 10, 2), (0, 0, 10)), step="T")
+    a = analyse(*t.arrays(), 45.0, 0.2)
+    assert a.contact_mm2 == pytest.approx(100.0)
+    assert a.overhang_mm2 == pytest.approx(200.0) and a.bridge_mm2 == 0.0 and a.needs_supports
+    # an arch: a 20 mm gap under a 40 x 10 x 3 top, held at both ends -> a bridge, no support
+    arch = _box(k, (10, 10, 10)).union(_box(k, (10, 10, 10), (30, 0, 0)), _box(k, (40, 10, 3), (0, 0, 10)),
+                                       step="arch")
+    a = analyse(*arch.arrays(), 45.0, 0.2)
+    assert a.contact_mm2 == pytest.approx(200.0)
+    assert a.overhang_mm2 == pytest.approx(200.0) and a.bridge_mm2 == pytest.approx(200.0)
+    assert not a.needs_supports
+    # a 30 deg chamfer (60 deg from vertical) overhangs at a 45 deg limit, not at a 65 deg one
+    wedge = k.extrude([np.array([[0, 0], [10, 0], [10 + 10 * np.tan(np.radians(60)), 10], [0, 10]])], 10,
+                      step="wedge").rotate((90, 0, 0))
+    v, f = wedge.arrays()
+    m = pose_matrix((0, 0, -1), v)
+    v = v @ m[:3, :3].T + m[:3, 3]
+    slope = 10 / np.cos(np.radians(60)) * 10
+    assert analyse(v, f, 45.0, 0.2).overhang_mm2 == pytest.approx(slope, rel=1e-6)
+    assert analyse(v, f, 65.0, 0.2).overhang_mm2 == 0.0
+
+
+def test_support_arm_hub_is_flush_with_its_flat_face(reference, solids):
+    wi = reference.wrinkle_inducer
+    lo, hi = solids["support_arm"].bounds
+    assert lo[2] == pytest.approx(-wi.support_arm_thickness_mm, abs=1e-9)  # was 0.2 mm below it
+    # the flat underside is one face of the full bar width and length (plus the hub's flat)
+    v, f = solids["support_arm"].arrays()
+    a = analyse_pose(v, f, (0, 0, -1), 45.0, 0.2)
+    assert a.contact_mm2 > wi.support_arm_width_mm * wi.support_arm_length_mm
+    lo, hi = solids["compensation_arm"].bounds
+    assert hi[2] == pytest.approx(reference.compensation_arm.thickness_mm, abs=1e-9)
+
+
+def test_stl_files_are_written_in_their_print_pose(reference, tmp_path):
+    import trimesh
+
+    from vinedesign.build import write_build
+
+    built = build_parts(reference)
+    write_build(reference, built, tmp_path)
+    arm = trimesh.load(tmp_path / "support_arm.stl")
+    lo, hi = arm.bounds
+    # on its side: the arm's width is the print height, the bar stands on z = 0 centred on x = y = 0
+    assert lo[2] == pytest.approx(0.0, abs=1e-4)
+    assert hi[2] == pytest.approx(reference.wrinkle_inducer.support_arm_width_mm, abs=1e-4)
+    assert np.allclose((lo[:2] + hi[:2]) / 2, 0.0, atol=1e-4)
+    clamp = trimesh.load(tmp_path / "motor_clamp.stl")  # upside down against its build frame: flange on the bed
+    z0 = clamp.vertices[:, 2] < 1e-4
+    assert clamp.area_faces[np.all(z0[clamp.faces], axis=1)].sum() > 400
