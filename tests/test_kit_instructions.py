@@ -23,7 +23,7 @@ def test_every_instance_is_added_in_exactly_one_step(asm):
     assert len(added) == len(set(added))
     for s in steps:
         for d in s.parts.values():
-            assert np.linalg.norm(d) in (0.0, pytest.approx(1.0))
+            assert np.linalg.norm(d) in (0.0, pytest.approx(1.0), pytest.approx(2.0))
 
 
 def test_wiring_table_is_the_pin_map(asm):

@@ -88,11 +88,29 @@ def plate_files(design, posed: dict) -> tuple[list, dict[str, bytes]]:
     printed = [(n, specs[n].quantity, posed[n][0]) for n in specs if n not in device.CAST_PARTS]
     plate_list = plates.arrange((printer.bed_x_mm, printer.bed_y_mm), printed)
     out = {pl.filename: plates.plate_3mf(pl, posed, f"{design.source} plate {pl.number}") for pl in plate_list}
+    for pl in plate_list:
+        out[pl.filename.replace(".3mf", ".png")] = plate_picture(design, pl, posed)
     fit_plate = plates.arrange((printer.bed_x_mm, printer.bed_y_mm),
                                [(fit_coupon.PART, 1, posed[fit_coupon.PART][0]), (fit_coupon.KEY, 1,
                                                                                   posed[fit_coupon.KEY][0])])[0]
     out[FIT_TEST] = plates.plate_3mf(fit_plate, posed, "fit test")
     return plate_list, out
+
+
+def plate_picture(design, plate, posed) -> bytes:
+    """A picture of a plate on the printer's bed (the bed's outline drawn as a thin slab)."""
+    from vinedesign.kit.render import render, view_matrix
+
+    p = Printer.of(design)
+    layers = [(np.array([[0, 0, -1.0], [p.bed_x_mm, 0, -1.0], [p.bed_x_mm, p.bed_y_mm, -1.0], [0, p.bed_y_mm, -1.0]]),
+               np.array([[0, 1, 2], [0, 2, 3]]), (225, 225, 235), 255)]
+    for it in plate.items:
+        v, f = posed[it.part]
+        layers.append((v @ it.transform[:3, :3].T + it.transform[:3, 3], f, (79, 129, 189), 255))
+    bounds = (np.array([0, 0, -1.0]), np.array([p.bed_x_mm, p.bed_y_mm, max(v[:, 2].max() for v, _, _, _ in layers)]))
+    return render(layers, view=view_matrix(55, -60), bounds=bounds, floor=1,
+                  title=f"{plate.filename}: {len(plate.items)} parts on the {p.name} bed "
+                        f"({p.bed_x_mm:g} x {p.bed_y_mm:g} mm)")
 
 
 def kit_files(design, built, progress=None, sliced: dict | None = None) -> dict[str, bytes]:

@@ -3,7 +3,9 @@
 :data:`STEPS` orders the device's instances into steps; each instance is added in exactly one
 step (tested against the assembly, so a new part without a step fails the tests) and comes
 *from* a direction: its picture shows it moved ``EXPLODE_MM`` that way from its place (exploded
-along its insertion direction), with an arrow home, and the parts of earlier steps in grey.
+along its insertion direction; twice as far for a part that goes on after another from the same
+side), with an arrow home, and the parts of earlier steps in grey (the frame as a
+backdrop: the inner sides of its walls, drawn under everything).
 The fasteners a step uses are the BOM lines of its joints. The last section is the wiring
 table from the controller's pin map (``vinedesign.controller.config.DEFAULT_PINS``).
 """
@@ -50,7 +52,7 @@ def steps(asm) -> list[Step]:
         Step("Roller motor", "Slide the two nuts for the motor clamp into the slots beside the motor pocket of the "
              "left cheek, from inside the pocket. Push the gear motor through the pocket from outside until its "
              "gearbox face is flush with the cheek's inner face, cap it with `motor_clamp` and screw the clamp home.",
-             {"roller_motor": -X, "motor_clamp": -X}, ("motor clamp",)),
+             {"roller_motor": -X, "motor_clamp": -2 * X}, ("motor clamp",)),
         Step("Rollers, sleeves, gears and shafts", "Press a 685 bearing into each of the three seats (two in the right "
              "cheek, one in the left). Stretch a cast sleeve onto each roller, slide a side gear onto each hexagon "
              "hub (the lower one turned half a tooth), lower the rollers between the cheeks, the driven roller's "
@@ -94,10 +96,12 @@ def step_pictures(asm, step_list: list[Step]) -> list[bytes]:
     out = []
     for k, s in enumerate(step_list, start=1):
         layers, arrows = [], []
+        frames = [n for n in done if n.startswith("frame_") and by[n].part is not None]
+        for n in frames:  # the frame as a backdrop: its far walls' inner sides, under everything
+            layers.append((*posed[n], (205, 205, 205), -1))
         for n in done:
-            v, t = posed[n]
-            frame = n.startswith("frame_") and by[n].part is not None
-            layers.append((v, t, (170, 170, 170), 70 if frame else 255))
+            if n not in frames:
+                layers.append((*posed[n], (150, 150, 150), 255))
         for n, d in s.parts.items():
             v, t = posed[n]
             off = np.asarray(d, float) * EXPLODE_MM
@@ -105,7 +109,7 @@ def step_pictures(asm, step_list: list[Step]) -> list[bytes]:
             c = (v.min(0) + v.max(0)) / 2
             if np.any(off):
                 arrows.append((c + off * 0.8, c + off * 0.25))
-        out.append(render(layers, title=f"Step {k}: {s.title}", arrows=arrows, bounds=(lo, hi)))
+        out.append(render(layers, title=f"Step {k}: {s.title}", arrows=arrows, bounds=(lo, hi), floor=len(frames)))
         done += list(s.parts)
     return out
 

@@ -3,7 +3,8 @@
 matplotlib's 3D axes take about half a second per picture of the device; the assembly
 instructions need one picture per step, so they are drawn here directly: triangles facing away
 from the viewer are dropped, the rest are sorted far to near and filled with Pillow (alpha
-blended, so context parts can be drawn see-through). About 30 ms for the whole device.
+blended, so context parts can be drawn see-through, or cut away: back faces only, so that a box
+shows its inside). About 50 ms for the whole device.
 """
 
 from __future__ import annotations
@@ -27,11 +28,14 @@ def view_matrix(elev_deg: float = 28.0, azim_deg: float = -35.0) -> np.ndarray:
 
 def render(layers: list[tuple[np.ndarray, np.ndarray, tuple[int, int, int], int]], size=(900, 640),
            view: np.ndarray | None = None, title: str = "", arrows: list[tuple[np.ndarray, np.ndarray]] = (),
-           bounds: tuple[np.ndarray, np.ndarray] | None = None) -> bytes:
-    """PNG bytes of ``layers`` = [(vertices (n, 3), triangles (m, 3), rgb, alpha 0-255)] in world mm.
+           bounds: tuple[np.ndarray, np.ndarray] | None = None, floor: int = 0) -> bytes:
+    """PNG bytes of ``layers`` = [(vertices (n, 3), triangles (m, 3), rgb, alpha)] in world mm.
+
+    ``alpha`` 0-255 blends the layer's front faces; -1 draws it cut away (its far inner walls only).
 
     ``arrows``: (from, to) world points drawn as lines with a head; ``bounds``: the world box to fit
-    in the picture (default: every layer)."""
+    in the picture (default: every layer); the first ``floor`` layers (a bed) are drawn first, under
+    everything, whatever their depth."""
     from PIL import Image, ImageDraw
 
     v = view if view is not None else view_matrix()
@@ -58,8 +62,9 @@ def render(layers: list[tuple[np.ndarray, np.ndarray, tuple[int, int, int], int]
         ok = nn > 0
         n[ok] /= nn[ok, None]
         facing = (n @ v[2]) > 0
-        if alpha < 255:
-            facing = ok  # see-through: draw both sides
+        if alpha < 0:  # cut away: only the faces turned away from the viewer (the far walls' inner sides)
+            facing = ok & ~facing
+            alpha = 255
         t, n = t[facing], n[facing]
         shade = 0.45 + 0.55 * np.abs(n @ LIGHT)
         col = np.clip(np.asarray(rgb)[None, :] * shade[:, None], 0, 255).astype(int)
@@ -72,7 +77,10 @@ def render(layers: list[tuple[np.ndarray, np.ndarray, tuple[int, int, int], int]
         px = to_px(P.reshape(-1, 2)).reshape(-1, 3, 2)
         e1, e2 = px[:, 1] - px[:, 0], px[:, 2] - px[:, 0]
         visible = np.abs(e1[:, 0] * e2[:, 1] - e1[:, 1] * e2[:, 0]) > 0.2  # drop sub-pixel slivers
-        order = np.flatnonzero(visible)[np.argsort(D[visible])]
+        n_floor = sum(len(polys[i]) for i in range(floor))
+        D = D.copy()
+        D[:n_floor] -= 1e9  # under everything, in their own depth order
+        order = np.flatnonzero(visible)[np.argsort(D[visible], kind="stable")]
         flat = px[order].reshape(len(order), 6).tolist()
         # shades quantised to 4 steps of 255, so that Pillow's colour lookup runs once per colour
         q = (C[order] // 4 * 4).astype(np.int64)
