@@ -15,7 +15,7 @@ from vinedesign.parts import PARTS
 
 
 def _plates(files):
-    return {n: read_items(b) for n, b in files.items() if n.startswith("plate_")}
+    return {n: read_items(b) for n, b in files.items() if n.startswith("plate_") and n.endswith(".3mf")}
 
 
 def _check_plates(design, files):

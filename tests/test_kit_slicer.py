@@ -52,7 +52,7 @@ def default_kit(reference):
 def test_every_plate_slices_as_laid_out_on_the_default_printer(reference, default_kit, tmp_path):
     _, files = default_kit
     p = Printer.of(reference)
-    names = sorted(n for n in files if n.startswith("plate_")) + ["fit_test.3mf"]
+    names = sorted(n for n in files if n.startswith("plate_") and n.endswith(".3mf")) + ["fit_test.3mf"]
     for n in names:
         (tmp_path / n).write_bytes(files[n])
 
