@@ -50,47 +50,29 @@ def assembly_3mf(asm: Assembly, st: State | None = None) -> bytes:
 
 
 def preview_png(asm: Assembly, states: tuple[str, ...] = ("standby", "induced_right"), dpi: int = 110) -> bytes:
-    """A picture of the assembly: one 3D view per state, side by side, parts coloured by kind."""
-    import matplotlib
+    """A picture of the assembly: one 3D view per state, side by side, parts coloured by kind.
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-    from mpl_toolkits.mplot3d.art3d import Poly3DCollection
+    Drawn with the kit's Pillow renderer (issue 11: matplotlib's 3D axes took about 0.6 s of the
+    build's 2 s); the frame pieces are drawn see-through so the mechanism inside them shows.
+    ``dpi`` scales the picture (110: each view 660 x 605 pixels)."""
+    from PIL import Image
 
-    fig = plt.figure(figsize=(6.0 * len(states), 5.5), dpi=dpi)
-    light = np.array([0.3, -0.5, 0.8]) / np.linalg.norm([0.3, -0.5, 0.8])
-    for k, name in enumerate(states):
+    from vinedesign.kit.render import hex_to_rgb, render
+
+    w, h = int(6.0 * dpi), int(5.5 * dpi)
+    panels = []
+    for name in states:
         st = state(name)
-        ax = fig.add_subplot(1, len(states), k + 1, projection="3d")
-        all_tris, all_colours = [], []
+        layers = []
         for inst in asm.instances:
-            verts, faces = inst.posed(st).arrays()
-            tris = verts[faces]
-            normals = np.cross(tris[:, 1] - tris[:, 0], tris[:, 2] - tris[:, 0])
-            n = np.linalg.norm(normals, axis=1, keepdims=True)
-            shade = 0.5 + 0.5 * np.abs((normals / np.where(n > 0, n, 1)) @ light)
-            base = np.array(matplotlib.colors.to_rgb(colour_of(inst.name, inst.part)))
-            # the frame is drawn see-through so the mechanism inside it shows
-            alpha = 0.18 if (inst.part or "").startswith("frame") else 1.0
-            rgba = np.column_stack([np.clip(base[None, :] * shade[:, None], 0, 1), np.full(len(tris), alpha)])
-            all_tris.append(tris)
-            all_colours.append(rgba)
-        tris = np.concatenate(all_tris)
-        ax.add_collection3d(Poly3DCollection(tris, facecolors=np.concatenate(all_colours), edgecolors="none",
-                                             linewidths=0))
-        lo, hi = tris.reshape(-1, 3).min(0), tris.reshape(-1, 3).max(0)
-        centre, half = (lo + hi) / 2, (hi - lo).max() / 2
-        for set_lim, c in zip((ax.set_xlim, ax.set_ylim, ax.set_zlim), centre):
-            set_lim(c - half, c + half)
-        ax.set_box_aspect((1, 1, 1))
-        ax.view_init(elev=28, azim=-35)
-        ax.set_xlabel("x (mm)")
-        ax.set_ylabel("y (mm, feed)")
-        ax.set_zlabel("z (mm)")
-        ax.set_title(f"{st.name}: {st.description}", fontsize=9)
-    fig.suptitle(f"vinedesign end-device, design {asm.design.hash}", fontsize=11)
-    fig.subplots_adjust(left=0.02, right=0.98, bottom=0.04, top=0.9, wspace=0.05)  # no tight_layout: it draws twice
+            v, f = inst.posed(st).arrays()
+            see_through = (inst.part or "").startswith("frame")
+            layers.append((v, f, hex_to_rgb(colour_of(inst.name, inst.part)), 60 if see_through else 255))
+        png = render(layers, size=(w, h), title=f"{st.name}: {st.description}  (design {asm.design.hash})")
+        panels.append(Image.open(io.BytesIO(png)))
+    out = Image.new("RGB", (w * len(panels), h), (255, 255, 255))
+    for k, im in enumerate(panels):
+        out.paste(im, (k * w, 0))
     buf = io.BytesIO()
-    fig.savefig(buf, format="png")
-    plt.close(fig)
+    out.save(buf, format="PNG", compress_level=1)
     return buf.getvalue()

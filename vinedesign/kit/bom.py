@@ -35,7 +35,7 @@ SHELL_LINES = 3
 INFILL = 0.20
 #: Mean volumetric rate (mm^3/s), fitted to PrusaSlicer 2.5's time estimate of the reference plates
 #: at its default speeds (docs/kit.md).
-FLOW_MM3_S = 2.5
+FLOW_MM3_S = 3.0
 
 #: Common miniature ball bearings: (bore, outer, width) mm -> designation.
 BEARINGS = {(5.0, 11.0, 5.0): "685ZZ", (5.0, 14.0, 5.0): "605ZZ", (5.0, 16.0, 5.0): "625ZZ",
