@@ -128,6 +128,9 @@ def kit_files(design, built, progress=None, sliced: dict | None = None) -> dict[
     analyses = {n: orient.analyse(v, f, printer.max_overhang_deg, printer.layer_height_mm) for n, (v, f) in
                 posed.items()}
     check_fits_printer(design, {n: a.size_mm for n, a in analyses.items() if n not in device.CAST_PARTS})
+    need = [f"{n} ({a.support_mm2:.0f} mm^2)" for n, a in analyses.items() if a.needs_supports]
+    say(f"  print poses: every part fits the {printer.name} printer; supports needed by {', '.join(need) or 'none'} "
+        f"(contact and overhang per part in {KIT_JSON})")
     out: dict[str, bytes] = {}
     for n in (fit_coupon.PART, fit_coupon.KEY):
         out[f"{n}.stl"] = meshes[n].export(file_type="stl")

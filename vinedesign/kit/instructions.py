@@ -53,8 +53,8 @@ def steps(asm) -> list[Step]:
              "left cheek, from inside the pocket. Push the gear motor through the pocket from outside until its "
              "gearbox face is flush with the cheek's inner face, cap it with `motor_clamp` and screw the clamp home.",
              {"roller_motor": -X, "motor_clamp": -2 * X}, ("motor clamp",)),
-        Step("Rollers, sleeves, gears and shafts", "Press a 685 bearing into each of the three seats (two in the right "
-             "cheek, one in the left). Stretch a cast sleeve onto each roller, slide a side gear onto each hexagon "
+        Step("Rollers, sleeves, gears and shafts", "Press a bearing (table below) into each of the three seats (two "
+             "in the right cheek, one in the left). Stretch a cast sleeve onto each roller, slide a side gear onto each hexagon "
              "hub (the lower one turned half a tooth), lower the rollers between the cheeks, the driven roller's "
              "D-bore onto the motor shaft, and push the shafts in from the right cheek.",
              {"rubber_sleeve_upper": Z, "rubber_sleeve_lower": Z, "roller_driven": Z, "roller_idler": Z,
