@@ -64,3 +64,13 @@ def test_build_refuses_a_printer_too_small_and_writes_nothing(reference_path, tm
     assert "part 'frame_rear' is 147.0 x 141.8 x 83.5 mm in its print pose" in err
     assert "printer.bed_x_mm = 120.0" in err and "Traceback" not in err
     assert not out.exists()
+
+
+def test_slice_without_prusaslicer_is_refused_before_building(reference_path, tmp_path, capsys, monkeypatch):
+    from vinedesign.kit import slicer
+
+    monkeypatch.setattr(slicer, "EXECUTABLE", "no-such-slicer-on-this-machine")
+    code = main(["build", str(reference_path), "--out", str(tmp_path / "out"), "--slice"])
+    err = capsys.readouterr().err
+    assert code == 2 and "--slice: PrusaSlicer ('prusa-slicer') is not installed" in err
+    assert not (tmp_path / "out").exists()

@@ -159,6 +159,12 @@ def write_build(design: Design, built: list[BuiltPart], out_dir: Path, extra: di
 def run(args: argparse.Namespace) -> int:
     design = load_design(args.design, args.overrides)
     out_dir = Path(args.out)
+    if args.slice:
+        from vinedesign.kit.slicer import find
+
+        if find() is None:
+            raise InputError("--slice: PrusaSlicer ('prusa-slicer') is not installed; install it (Debian: "
+                             "apt-get install prusa-slicer) or build without --slice")
     print(f"building {len(PARTS)} parts of {design.source} (design {design.hash}, "
           f"chord error {design.print_fit.chord_error_mm:g} mm)")
 

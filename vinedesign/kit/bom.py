@@ -134,9 +134,7 @@ def bought_parts(design, asm) -> list[Line]:
                       {"width_mm": t.width_mm}))
     lines.append(Line("consumable", "tube", f"{tube.material} lay-flat tube, {tube.flat_width_mm:g} mm flat width, "
                       f"{tube.wall_thickness_mm:g} mm wall", 1, "the vine body", {"flat_width_mm": tube.flat_width_mm}))
-    from vinedesign.parts.sleeve import sleeve_dims
-
-    sl = sleeve_dims(design)
+    sl = device.sleeve_dims(design)
     vol = math.pi / 4 * (sl.outer_diameter_mm ** 2 - sl.inner_diameter_mm ** 2) * sl.length_mm
     lines.append(Line("consumable", "casting rubber", f"two-part silicone or urethane, Shore 20-40 A, "
                       f"{2 * vol / 1000:.0f} cm^3 for the two sleeves (cast in sleeve_mould_cup/lid)", 2,
@@ -152,9 +150,6 @@ def bought_parts(design, asm) -> list[Line]:
 
 def fasteners(design, asm) -> list[Line]:
     """The screws and nuts of every fastened joint, with the holes they go through."""
-    from vinedesign.parts.motor_clamp import motor_clamp_dims
-    from vinedesign.parts.tape_guide import tape_guide_dims
-
     lay = asm.layout
     fr, c, s = design.frame, design.print_fit.clearance_mm, design.servo
     d = fr.fastener_diameter_mm
@@ -174,7 +169,7 @@ def fasteners(design, asm) -> list[Line]:
                     len(joint), ", ".join(n for n in hardware if "_nut_" in n),
                     {"diameter_mm": d, "across_flats_mm": af, "joint": "frame", "nut": True}, list(joint)))
     # motor clamp: through the flange and the left cheek into nuts trapped in the cheek
-    clamp = motor_clamp_dims(design)
+    clamp = device.motor_clamp_dims(design)
     traps = device.clamp_nut_traps(design)
     xl = (lay.left_cheek_outer_x_mm + lay.left_cheek_inner_x_mm) / 2
     ch = [Hole((xl, y, lay.driven_axis_z_mm), "x", hr) for y in traps.holes_y_mm]
@@ -187,7 +182,7 @@ def fasteners(design, asm) -> list[Line]:
                     "in the left cheek's nut traps, put in through the motor pocket before the motor", len(ch),
                     "motor_clamp", {"diameter_mm": d, "joint": "motor clamp", "nut": True}, list(ch)))
     # tape guides: foot + base plate, nut under the plate
-    g = tape_guide_dims(design)
+    g = device.tape_guide_dims(design)
     zp = lay.frame_z_mm[0] + lay.plate_thickness_mm / 2
     tg = [Hole((x, lay.tape_guide_y_mm + sg * g.hole_offset_y_mm, zp), "z", g.hole_radius_mm)
           for x in (-lay.tape_x_mm, lay.tape_x_mm) for sg in (-1, 1)]
@@ -210,9 +205,7 @@ def fasteners(design, asm) -> list[Line]:
     # servo tabs: the servo's own self-tapping screws in the pilot holes
     tabs = []
     for mount in lay.servo_mounts.values():
-        from vinedesign.parts.frame import servo_pocket_bounds
-
-        by0, by1, _, _ = servo_pocket_bounds(design, mount["pivot"])
+        by0, by1, _, _ = device.servo_pocket_bounds(design, mount["pivot"])
         x = xl if mount["side"] == "left" else (lay.right_cheek_outer_x_mm + lay.right_cheek_inner_x_mm) / 2
         for sg in (-1, 1):
             tabs.append(Hole((x, (by0 + by1) / 2 + sg * s.mount_hole_spacing_mm / 2, mount["pivot"][1]), "x",

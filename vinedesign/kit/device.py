@@ -11,8 +11,14 @@ from vinedesign.assembly.assemble import Assembly, Instance  # noqa: F401
 from vinedesign.controller.config import DEFAULT_PINS  # noqa: F401
 from vinedesign.design import Design, load_design  # noqa: F401
 from vinedesign.parts import PARTS, PartSpec  # noqa: F401
+from vinedesign.assembly.export import colour_of  # noqa: F401
+from vinedesign.parts import fit_coupon  # noqa: F401
+from vinedesign.parts.frame import servo_pocket_bounds  # noqa: F401
 from vinedesign.parts.frame_split import PIECES as FRAME_PIECES  # noqa: F401
 from vinedesign.parts.frame_split import clamp_nut_traps, frame_joint, joint_hardware  # noqa: F401
+from vinedesign.parts.motor_clamp import motor_clamp_dims  # noqa: F401
+from vinedesign.parts.sleeve import sleeve_dims  # noqa: F401
+from vinedesign.parts.tape_guide import tape_guide_dims  # noqa: F401
 
 #: Parts that are cast rather than printed (they get an STL for reference and the mould is printed).
 CAST_PARTS = {"rubber_sleeve"}

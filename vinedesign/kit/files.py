@@ -37,9 +37,7 @@ def _posed(solid, name: str) -> tuple[np.ndarray, np.ndarray]:
 
 
 def fit_text(design) -> str:
-    from vinedesign.parts.fit_coupon import CLEARANCES_MM
-
-    cs = ", ".join(f"{c:g}" for c in CLEARANCES_MM)
+    cs = ", ".join(f"{c:g}" for c in device.fit_coupon.CLEARANCES_MM)
     return (f"Print `fit_test.3mf` (the coupon and its key) before the kit. From the notched end the bores have "
             f"radial clearances of {cs} mm. Try the steel {design.frame.fastener_diameter_mm:g} mm pin and the key's "
             "round pin in the round bores, and the key's hexagon in the hexagon bores; the smallest clearance that "
@@ -71,8 +69,7 @@ def _plate_rows(design, plate_list, meshes, sliced: dict | None) -> list[dict]:
 
 def posed_solids(design, solids: dict) -> dict[str, tuple[np.ndarray, np.ndarray]]:
     """Every solid's mesh in its print pose, with the fit coupon and its key added."""
-    from vinedesign.parts import fit_coupon
-
+    fit_coupon = device.fit_coupon
     solids = dict(solids)
     solids.setdefault(fit_coupon.PART, fit_coupon.build(design))
     solids.setdefault(fit_coupon.KEY, fit_coupon.build_key(design))
@@ -81,8 +78,7 @@ def posed_solids(design, solids: dict) -> dict[str, tuple[np.ndarray, np.ndarray
 
 def plate_files(design, posed: dict) -> tuple[list, dict[str, bytes]]:
     """The plates (printed parts, quantities honoured) and the fit-test plate, as 3MF bytes."""
-    from vinedesign.parts import fit_coupon
-
+    fit_coupon = device.fit_coupon
     printer = Printer.of(design)
     specs = device.part_specs()
     printed = [(n, specs[n].quantity, posed[n][0]) for n in specs if n not in device.CAST_PARTS]
@@ -117,8 +113,7 @@ def kit_files(design, built, progress=None, sliced: dict | None = None) -> dict[
     """Every kit file as bytes. ``built``: the build's parts (``.name``, ``.solid``, ``.spec``)."""
     import trimesh
 
-    from vinedesign.parts import fit_coupon
-
+    fit_coupon = device.fit_coupon
     t0 = time.perf_counter()
     say = progress or (lambda msg: None)
     printer = Printer.of(design)

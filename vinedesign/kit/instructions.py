@@ -81,9 +81,7 @@ def steps(asm) -> list[Step]:
 
 
 def _colour(inst) -> tuple[int, int, int]:
-    from vinedesign.assembly.export import colour_of
-
-    return hex_to_rgb(colour_of(inst.name, inst.part))
+    return hex_to_rgb(device.colour_of(inst.name, inst.part))
 
 
 def step_pictures(asm, step_list: list[Step]) -> list[bytes]:
