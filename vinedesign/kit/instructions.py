@@ -80,8 +80,13 @@ def steps(asm) -> list[Step]:
     return out
 
 
+#: colour of the bought parts a step adds (the assembly's grey is kept for the parts already in)
+NEW_BOUGHT_RGB = (70, 90, 150)
+
+
 def _colour(inst) -> tuple[int, int, int]:
-    return hex_to_rgb(device.colour_of(inst.name, inst.part))
+    rgb = hex_to_rgb(device.colour_of(inst.name, inst.part))
+    return NEW_BOUGHT_RGB if rgb == hex_to_rgb(device.colour_of("", None)) else rgb
 
 
 def step_pictures(asm, step_list: list[Step]) -> list[bytes]:
