@@ -19,7 +19,7 @@ from vinedesign.device.layout import AXIS_Z_TO_MINUS_X, AXIS_Z_TO_X, Layout, Sta
 from vinedesign.errors import GeometryError
 from vinedesign.kernel import Solid, check_printable, to_trimesh
 from vinedesign.model import linkage
-from vinedesign.parts import PART_KEYS, PARTS, vitamins
+from vinedesign.parts import PART_KEYS, PARTS, frame_split, vitamins
 from vinedesign.parts.vitamins import frame_from_columns
 
 STATIC = "static"
@@ -119,7 +119,11 @@ def assemble(design: Design | Device, built: dict[str, Solid] | None = None) -> 
     add("side_gear_upper", "side_gear", built["side_gear"], STATIC, move(lay.gear_x_mm, 0, zu) @ AXIS_Z_TO_X)
     add("side_gear_lower", "side_gear", built["side_gear"], STATIC,
         move(lay.gear_x_mm, 0, zl) @ AXIS_Z_TO_X @ rot_z(float(dev.gear.lower_mesh_phase_deg)))
-    add("frame", "frame", built["frame"], STATIC, np.eye(4))
+    # the frame in its printed pieces, with the screws and nuts that join them (issue 11)
+    for piece in frame_split.PIECES:
+        add(piece, piece, built[piece], STATIC, np.eye(4))
+    for name, _kind, solid in frame_split.joint_hardware(dev):
+        add(name, None, solid, STATIC, np.eye(4))
 
     # the wrinkle inducer: support arms, bonding arms, linkage
     x_t = lay.tape_x_mm

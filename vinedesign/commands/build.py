@@ -8,6 +8,9 @@ from pathlib import Path
 from vinedesign.build import ASSEMBLY_3MF, PREVIEW_PNG, BuiltPart, assembly_files, build_parts, write_build
 from vinedesign.commands.common import add_design_arguments, add_json_argument, load_design_of, print_json
 from vinedesign.device import derive
+from vinedesign.errors import InputError
+from vinedesign.kit.files import kit_files, slice_plates
+from vinedesign.kit.slicer import find as find_slicer
 from vinedesign.parts import PARTS
 
 
@@ -15,6 +18,9 @@ def run(args) -> int:
     design = load_design_of(args)
     device = derive(design)
     out_dir = Path(args.out)
+    if args.slice and find_slicer() is None:
+        raise InputError("--slice: PrusaSlicer ('prusa-slicer') is not installed; install it (Debian: "
+                         "apt-get install prusa-slicer) or build without --slice")
     say = (lambda *a, **k: None) if args.json else print
     say(f"building {len(PARTS)} parts of {design.source} (design {design.hash}, "
         f"chord error {device.chord_error_mm:g} mm)")
@@ -26,13 +32,18 @@ def run(args) -> int:
     t0 = time.perf_counter()
     built = build_parts(device, progress=show)
     extra = assembly_files(device, built)
+    extra.update(kit_files(design, built, progress=lambda msg: say(msg, flush=True)))  # plates, BOM, instructions
     path = write_build(design, built, out_dir, extra)
+    if args.slice:
+        slice_plates(design, built, out_dir, progress=lambda msg: say(msg, flush=True))
+        say("rewrote bom.csv, bom.md and kit.json with PrusaSlicer's figures")
     seconds = time.perf_counter() - t0
     if args.json:
         print_json({"design_hash": design.hash, "out": str(out_dir), "manifest": str(path),
                     "files": [b.filename for b in built] + sorted(extra), "seconds": round(seconds, 3)})
     else:
-        print(f"wrote {len(built)} STL files, {ASSEMBLY_3MF}, {PREVIEW_PNG} and {path} in {seconds:.2f} s")
+        print(f"wrote {len(built)} STL files, {ASSEMBLY_3MF}, {PREVIEW_PNG}, the kit (plates, bom.md, instructions.md) "
+              f"and {path} in {seconds:.2f} s")
     return 0
 
 
@@ -42,5 +53,7 @@ def add_parser(sub) -> None:
                                    "DIR/manifest.json. Nothing is written unless every part is a valid solid.")
     add_design_arguments(p, calibration=False)
     p.add_argument("--out", default="out", metavar="DIR", help="output folder (default: out)")
+    p.add_argument("--slice", action="store_true",
+                   help="also slice every plate with PrusaSlicer (slow) and take the BOM's filament and time from it")
     add_json_argument(p)
     p.set_defaults(func=run)

@@ -18,6 +18,7 @@ from vinedesign.design import Design
 from vinedesign.device import load_design
 from vinedesign.device import Device, derive
 from vinedesign.errors import InputError
+from vinedesign.kit.printer import add_printer_argument
 from vinedesign.model.calibration import Calibration, load_calibration
 
 #: Exit codes of every command (the README's table is made from this).
@@ -39,6 +40,7 @@ def add_design_arguments(parser: argparse.ArgumentParser, calibration: bool = Tr
                         help="design TOML file (default: parts/two-tape-prototype.toml)")
     parser.add_argument("--set", dest="overrides", action="append", default=[], metavar="SECTION.KEY=VALUE",
                         help="override one design value (repeatable), validated like the file")
+    add_printer_argument(parser)  # --printer NAME = --set printer.* of a named profile
     if calibration:
         parser.add_argument("--calibration", metavar="FILE", default=None,
                             help="calibration file written by 'vinedesign calibrate' (default: uncalibrated)")

@@ -306,6 +306,16 @@ def four_tapes_are_distinct(dev) -> list[Failure]:
                     "0 < tape.angle_deg < 90 (the paper's 45), or tape.layers = 'top'")]
 
 
+@rule
+def layer_fits_the_nozzle(dev) -> list[Failure]:
+    """FDM layers thicker than about 80 % of the nozzle do not bond (slicers' usual upper limit)."""
+    pr = dev.design.printer
+    return [Failure("printer.layer_height_mm", _a(pr.layer_height_mm) > 0.8 * _a(pr.nozzle_diameter_mm),
+                    pr.layer_height_mm, "a layer must be at most 80 % of the nozzle (printer.nozzle_diameter_mm = {n})",
+                    "printer.layer_height_mm <= {most}",
+                    {"n": pr.nozzle_diameter_mm, "most": 0.8 * _a(pr.nozzle_diameter_mm)})]
+
+
 # -- the fold model (vinedesign.model.fold, docs/model.md): a fold the model describes ------------
 
 

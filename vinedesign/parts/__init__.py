@@ -16,7 +16,7 @@ from vinedesign.kernel import Solid
 from vinedesign.parts import (
     bonding_arm,
     compensation_arm,
-    frame,
+    frame_split,
     gear,
     horn_adapter,
     linkage,
@@ -61,6 +61,10 @@ PART_KEYS: dict[str, tuple[str, ...]] = {
     "tape_guide": ("tape.*", "frame.wall_mm", "wrinkle_inducer.pivot_z_mm", "wrinkle_inducer.support_arm_thickness_mm"),
     "motor_clamp": ("roller_motor.body_*", "roller_motor.encoder_length_mm", "frame.*"),
     "frame": ("frame.*", "servo.*", "roller_motor.*", "rollers.centre_distance_mm", "*.pivot_*"),
+    "frame_front": ("frame.*", "servo.*", "roller_motor.*", "rollers.centre_distance_mm", "*.pivot_*"),
+    "frame_rear": ("frame.*", "servo.*", "roller_motor.*", "rollers.centre_distance_mm", "*.pivot_*"),
+    "frame_screw": ("frame.fastener_*",),
+    "frame_nut": ("frame.fastener_*",),
     "servo": ("servo.*",),
     "roller_motor": ("roller_motor.*",),
     "pin": ("frame.fastener_diameter_mm", "*.pivot_*"),
@@ -84,5 +88,9 @@ PARTS: list[PartSpec] = [
     PartSpec(horn_adapter.PART, horn_adapter.build, 3, "servos", "servo spline to pin adapter, one per servo"),
     PartSpec(tape_guide.PART, tape_guide.build, 2, "tape", "tape guide at each quarter point"),
     PartSpec(motor_clamp.PART, motor_clamp.build, 1, "frame", "clamp for the roller gear motor"),
-    PartSpec(frame.PART, frame.build, 1, "frame", "cheeks and base plate holding every axis"),
+    # issue 11: the frame (parts/frame.py) is printed as two pieces that fit a 220 mm bed (parts/frame_split.py)
+    PartSpec(frame_split.FRONT, frame_split.build_front, 1, "frame",
+             "front piece of the frame (rollers' end): cheeks and base plate, screwed to the rear piece"),
+    PartSpec(frame_split.REAR, frame_split.build_rear, 1, "frame",
+             "rear piece of the frame (arms' end): cheeks and base plate, screwed to the front piece"),
 ]
