@@ -11,6 +11,7 @@ from vinedesign.assembly import STATES, assemble, check_assembly, state
 from vinedesign.assembly.check import measure_tip_lift_mm
 from vinedesign.build import assembly_files, build_parts, write_build
 from vinedesign.cli import main
+from vinedesign.design import read_design
 from vinedesign.device import derive
 from vinedesign.kernel import signed_area
 from vinedesign.model.fold import support_arm_tip_lift_mm
@@ -161,7 +162,9 @@ def test_tip_lift_on_the_mesh_matches_the_model(reference):
         d = reference.with_values({"wrinkle_inducer.support_arm_length_mm": length,
                                    "wrinkle_inducer.rotation_deg": rot,
                                    "wrinkle_inducer.pivot_z_mm": pz, "wrinkle_inducer.rest_angle_deg": rest,
-                                   "wrinkle_inducer.pivot_y_mm": -length - 35})
+                                   "wrinkle_inducer.pivot_y_mm": -length - 35,
+                                   # the compensation arms kept upstream of the support arms' hubs
+                                   "compensation_arm.pivot_y_mm": -length - 95})
         asm = assemble(d)
         lay = derive(d).layout
         arm = asm.instance("support_arm_right").posed(state("induced_right"))
@@ -175,13 +178,16 @@ def test_check_reports_the_fold_lift(reference, report):
     assert report.states[0].tip_lift_mm == pytest.approx(0.0, abs=1e-6)
 
 
-def test_check_catches_arms_that_hit_the_rollers(reference_path, capsys):
+def test_arms_that_hit_the_rollers_are_refused_and_the_mesh_check_agrees(reference_path, capsys):
+    """The loader refuses the design (its rule names the key); the mesh check, run on the design
+    without the cross-field rules, finds the same arms in the rollers."""
     code = main(["check", str(reference_path), "--set", "wrinkle_inducer.support_arm_length_mm=96"])
-    out = capsys.readouterr().out
-    assert code == 1
-    assert "COLLISION" in out and "collision  " in out
-    bad = [ln for ln in out.splitlines() if ln.strip().startswith("collision")]
-    assert any("support_arm" in ln and ("roller" in ln or "rubber_sleeve" in ln) for ln in bad), bad
+    err = capsys.readouterr().err
+    assert code == 2 and "wrinkle_inducer.pivot_y_mm" in err and "runs" in err and "into a roller" in err
+    unchecked = read_design(reference_path, ["wrinkle_inducer.support_arm_length_mm=96"])
+    report = check_assembly(unchecked)
+    assert any("support_arm" in c.a + c.b and ("roller" in c.a + c.b or "rubber_sleeve" in c.a + c.b)
+               for c in report.collisions), report.collisions
 
 
 def test_check_json(reference_path, capsys):

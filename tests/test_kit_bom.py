@@ -8,7 +8,8 @@ import io
 import numpy as np
 import pytest
 
-from vinedesign.assembly import assemble, layout, state
+from vinedesign.assembly import assemble, state
+from vinedesign.device import derive
 from vinedesign.assembly.export import assembly_3mf
 from vinedesign.kernel import Kernel
 from vinedesign.kit import bom
@@ -64,7 +65,7 @@ def _key(h):
 
 
 def test_every_hole_in_the_frame_clamp_and_tape_guides_has_a_bom_line(reference, asm, bought):
-    lay = layout(reference)
+    lay = derive(reference).layout
     st = state("standby")
     posed = asm.posed(st)
     fr = reference.frame
@@ -73,7 +74,7 @@ def test_every_hole_in_the_frame_clamp_and_tape_guides_has_a_bom_line(reference,
     x_planes = [li - w / 2, li - w - (t - w) / 2, li - t / 2, ri + w / 2, ri + w + (t - w) / 2, ri + t / 2]
     from vinedesign.parts.frame_split import frame_joint
 
-    j = frame_joint(reference)
+    j = frame_joint(derive(reference))
     found = set()
     for piece in ("frame_front", "frame_rear"):
         s = posed[piece]
@@ -82,7 +83,7 @@ def test_every_hole_in_the_frame_clamp_and_tape_guides_has_a_bom_line(reference,
         found |= {("z", h) for h in round_holes(s, "z", lay.frame_z_mm[0] + lay.plate_thickness_mm / 2)}
     from vinedesign.parts.motor_clamp import motor_clamp_dims
 
-    clamp = motor_clamp_dims(reference)
+    clamp = derive(reference).motor_clamp
     found |= {("xL", h) for h in round_holes(posed["motor_clamp"], "x", lay.left_cheek_outer_x_mm - clamp.wall_mm / 2)}
     for side in ("left", "right"):
         found |= {("z", h) for h in round_holes(posed[f"tape_guide_{side}"], "z", lay.plate_top_z_mm + 1.0)}

@@ -4,7 +4,8 @@ check still passes, and their volumes add up to the whole frame's less the joint
 import numpy as np
 import pytest
 
-from vinedesign.assembly import STATES, assemble, check_assembly, layout, state
+from vinedesign.assembly import STATES, assemble, check_assembly, state
+from vinedesign.device import derive
 from vinedesign.kernel import Kernel, signed_area
 from vinedesign.kit.orient import analyse_pose
 from vinedesign.kit.printer import Printer, profiles
@@ -13,16 +14,16 @@ from vinedesign.parts import frame, frame_split
 
 @pytest.fixture(scope="module")
 def pieces(reference):
-    return frame_split.build_pieces(reference)
+    return frame_split.build_pieces(derive(reference))
 
 
 @pytest.fixture(scope="module")
 def joint(reference):
-    return frame_split.frame_joint(reference)
+    return frame_split.frame_joint(derive(reference))
 
 
 def test_the_whole_frame_does_not_fit_but_each_piece_fits_every_profile(reference, pieces):
-    whole = frame.build(reference)
+    whole = frame.build(derive(reference))
     lo, hi = whole.bounds
     assert not Printer.of(reference).fits(hi - lo)  # 147 x 224 x 83.5 mm on a 220 mm bed
     for name, table in profiles().items():
@@ -35,10 +36,10 @@ def test_the_whole_frame_does_not_fit_but_each_piece_fits_every_profile(referenc
 
 
 def test_pieces_are_the_frame_less_the_joint_features(reference, pieces, joint):
-    whole = frame.build(reference)
+    whole = frame.build(derive(reference))
     k = Kernel("test", reference.print_fit.chord_error_mm)
-    rear_cut, front_cut = frame_split.joint_cutters(reference, k, joint)
-    features = rear_cut + front_cut + frame_split._clamp_trap_cutters(reference, k)
+    rear_cut, front_cut = frame_split.joint_cutters(k, joint)
+    features = rear_cut + front_cut + frame_split._clamp_trap_cutters(derive(reference), k)
     expected = whole.difference(*features, step="joint features").volume
     front, rear = pieces[frame_split.FRONT], pieces[frame_split.REAR]
     assert front.volume + rear.volume == pytest.approx(expected, rel=1e-9)
@@ -84,7 +85,7 @@ def test_screws_and_nuts_sit_on_the_bore_axes_and_the_check_passes(reference, jo
 
 
 def test_the_cut_clears_the_servos_pins_and_bearings(reference, joint):
-    lay = layout(reference)
+    lay = derive(reference).layout
     lo, hi = joint.extent_y_mm  # world y of the joint's features
     y0, y1 = lay.frame_y_mm
     assert y0 < lo < joint.split_y_mm < hi < y1

@@ -7,7 +7,7 @@ import pytest
 from vinedesign.assembly import assemble
 from vinedesign.assembly.export import assembly_3mf
 from vinedesign.build import build_parts
-from vinedesign.design import load_design
+from vinedesign.device import load_design
 from vinedesign.kit.files import kit_files, plate_files, posed_solids
 from vinedesign.kit.printer import profile_overrides, profiles
 from vinedesign.kit.threemf import read_items

@@ -3,7 +3,7 @@
 import pytest
 
 from vinedesign.cli import main, make_parser
-from vinedesign.design import load_design
+from vinedesign.device import load_design
 from vinedesign.errors import DesignError
 from vinedesign.kit.printer import PROFILE_KEYS, Printer, fit_problems, profile_overrides, profiles
 

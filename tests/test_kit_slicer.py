@@ -19,7 +19,7 @@ import numpy as np
 import pytest
 
 from vinedesign.build import build_parts
-from vinedesign.design import load_design
+from vinedesign.device import load_design
 from vinedesign.kit import slicer
 from vinedesign.kit.files import kit_files, plate_files, posed_solids
 from vinedesign.kit.plates import arrange, plate_3mf
