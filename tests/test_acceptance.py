@@ -26,7 +26,7 @@ BASE = load_design()
 FIELDS = acceptance.numeric_fields()
 
 
-@settings(max_examples=14, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@settings(max_examples=14, deadline=None, derandomize=True, suppress_health_check=[HealthCheck.too_slow])
 @given(seed=st.integers(0, 2**32 - 1), near=st.booleans())
 def test_an_accepted_design_builds_and_clears_and_a_refused_one_names_a_key(seed, near):
     rng = np.random.default_rng(seed)

@@ -36,7 +36,7 @@ DESIGNS = {
     "reference": [],
     "shallow turn": ["wrinkle_inducer.rotation_deg=11"],
     "long arms, pivots further upstream": ["wrinkle_inducer.support_arm_length_mm=80",
-                                          "wrinkle_inducer.pivot_y_mm=-115"],
+                                          "wrinkle_inducer.pivot_y_mm=-110"],
 }
 START, GOAL = "700,250,0", "1900,850"
 

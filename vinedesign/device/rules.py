@@ -541,8 +541,8 @@ def _segment_segment(a0, a1, b0, b1):
 @rule
 def compensation_arms_clear_the_support_arms(dev) -> list[Failure]:
     """The compensation arms (above the tube, their pads facing down) and the support arms (under it,
-    their top faces up) share the tapes' lines. Their facing surfaces (the compensation pad face and
-    hub, the support top face and hub) keep the fit clearance in every combination of the ends of
+    their top faces up) share the tapes' lines. The compensation arm's whole side profile and hub and
+    the support arms' top faces and hubs keep the fit clearance in every combination of the ends of
     their strokes (they move independently: a compensation arm stays pressed while the inducer strokes)."""
     lay, d, fit = dev.layout, dev.design, dev.design.print_fit
     gap = None
@@ -552,10 +552,11 @@ def compensation_arms_clear_the_support_arms(dev) -> list[Failure]:
         for pressed in (False, True):
             c = _bar_corners(lay.compensation_pivot, d.compensation_arm.length_mm, dev.compensation_arm.thickness_mm,
                              +1, lay.compensation_angle_deg(pressed))
-            g = np.minimum(np.minimum(
-                _segment_segment(s[0], s[2], c[0], c[2]),
-                _point_segment(lay.support_pivot, c[0], c[2]) - dev.support_arm.hub_radius_mm),
-                _point_segment(lay.compensation_pivot, s[0], s[2]) - dev.compensation_arm.hub_radius_mm)
+            # every edge of the compensation arm's side profile (pad face, tip end, back, pivot end)
+            g = _point_segment(lay.compensation_pivot, s[0], s[2]) - dev.compensation_arm.hub_radius_mm
+            for e0, e1 in ((c[0], c[2]), (c[2], c[3]), (c[3], c[1]), (c[1], c[0])):
+                g = np.minimum(g, np.minimum(_segment_segment(s[0], s[2], e0, e1),
+                                             _point_segment(lay.support_pivot, e0, e1) - dev.support_arm.hub_radius_mm))
             gap = g if gap is None else np.minimum(gap, g)
     return [Failure("compensation_arm.pivot_y_mm", gap < fit.clearance_mm, d.compensation_arm.pivot_y_mm,
                     "a compensation arm comes {gap} mm from a support arm (faces or hubs) at an end of their strokes; "
@@ -644,6 +645,77 @@ def coupler_clears_the_side_gears(dev) -> list[Failure]:
                     "cranks that keep the coupler further from the rollers (the bonding pivot further upstream, "
                     "longer cranks), or a smaller wrinkle_inducer.rotation_deg",
                     {"gap": gap, "tip": dev.gear.tip_radius_mm, "c": fit.clearance_mm})]
+
+
+def _roller_gap(dev, y, z, radius, roller_radius):
+    """Smallest gap (mm) from a circle (y, z, radius) to the two rollers' circles of ``roller_radius``."""
+    half_c = _a(dev.design.rollers.centre_distance_mm) / 2.0
+    up = np.hypot(_a(y), _a(z) - half_c) - roller_radius - radius
+    lo = np.hypot(_a(y), _a(z) + half_c) - roller_radius - radius
+    return np.minimum(up, lo)
+
+
+@rule
+def linkage_and_arms_clear_the_rollers(dev) -> list[Failure]:
+    """The bonding and support arms' hubs and profiles at both ends of their stroke, their pins
+    (which run the whole width, past the side gears) and the crank tips stay clear of the rollers:
+    the rubber's outer circle, and for the pins the gears' tip circle."""
+    lay, d, fit, link = dev.layout, dev.design, dev.design.print_fit, dev.link
+    rubber = _a(dev.roller.rubber_outer_diameter_mm) / 2.0
+    tip = np.maximum(rubber, dev.gear.tip_radius_mm)
+    c = fit.clearance_mm
+    out = []
+    for key, pivot, bar, length, side, angles, crank, crank_angles in (
+            ("bonding_arm.pivot_y_mm", lay.bonding_pivot, dev.bonding_arm, d.bonding_arm.length_mm, +1,
+             (lay.bonding_arm_angle_deg(0.0), lay.bonding_arm_angle_deg(1.0)), link.bonding_crank_mm,
+             (90.0 - lay.bonding_rotation_deg(0.0), 90.0 - lay.bonding_rotation_deg(1.0))),
+            ("wrinkle_inducer.pivot_y_mm", lay.support_pivot, dev.support_arm, d.wrinkle_inducer.support_arm_length_mm,
+             -1, (lay.support_arm_angle_deg(0.0), lay.support_arm_angle_deg(1.0)), link.support_crank_mm,
+             (-90.0 + lay.support_rotation_deg(0.0), -90.0 + lay.support_rotation_deg(1.0)))):
+        gap = np.minimum(_roller_gap(dev, pivot[0], pivot[1], bar.hub_radius_mm, rubber),
+                         _roller_gap(dev, pivot[0], pivot[1], link.pin_radius_mm, tip))
+        for ang in angles:
+            for cy, cz in _bar_corners(pivot, length, bar.thickness_mm, side, ang):
+                gap = np.minimum(gap, _roller_gap(dev, cy, cz, 0.0, rubber))
+        for ang in crank_angles:
+            ty = _a(pivot[0]) + _a(crank) * np.cos(np.radians(ang))
+            tz = _a(pivot[1]) + _a(crank) * np.sin(np.radians(ang))
+            gap = np.minimum(gap, _roller_gap(dev, ty, tz, link.hub_radius_mm, rubber))
+        out.append(Failure(key, gap < c, _a(pivot[0]),
+                           "the arm's hub, pin, tip or crank comes {gap} mm from a roller (the rubber, radius "
+                           "{rubber} mm; the gears' tip circle, {tip} mm, for the pin) at some point of its stroke; "
+                           "it needs print_fit.clearance_mm = {c} mm",
+                           f"{key} further upstream (more negative), or a pivot further from the nip plane",
+                           {"gap": gap, "rubber": rubber, "tip": tip, "c": c}))
+    return out
+
+
+
+@rule
+def bonding_arm_works_from_below(dev) -> list[Failure]:
+    """The bonding arm is the lower one (paper: "a lower bonding arm"): it presses the tape up onto the
+    fold from under the tube, so its pivot lies below the nip plane."""
+    b = dev.design.bonding_arm
+    return [Failure("bonding_arm.pivot_z_mm", _a(b.pivot_z_mm) >= 0.0, b.pivot_z_mm,
+                    "the bonding arm presses the tape up onto the fold from under the tube, so its pivot must lie "
+                    "below the nip plane", "pivot_z_mm < 0 (and |pivot_z_mm| < bonding_arm.length_mm)", {})]
+
+
+@rule
+def motor_fits_its_place(dev) -> list[Failure]:
+    """The gear motor's body holds its shaft, and hangs on the driven roller's axis clear of the idler shaft."""
+    m, fit = dev.design.roller_motor, dev.design.print_fit
+    reach = _a(dev.design.rollers.centre_distance_mm) - _a(dev.design.rollers.shaft_diameter_mm) / 2 - fit.clearance_mm
+    return [
+        Failure("roller_motor.body_width_mm", _a(m.body_width_mm) <= _a(m.shaft_diameter_mm) + 2 * fit.min_wall_mm,
+                m.body_width_mm, "the motor's body must be wider than its shaft with a wall each side",
+                "body_width_mm > {need}", {"need": _a(m.shaft_diameter_mm) + 2 * fit.min_wall_mm}),
+        Failure("roller_motor.body_height_mm", (_a(m.body_height_mm) <= _a(m.shaft_diameter_mm) + 2 * fit.min_wall_mm)
+                | (_a(m.body_height_mm) / 2 > reach), m.body_height_mm,
+                "the motor's body (centred on the driven roller's axis) must be taller than its shaft and reach no "
+                "further than {reach} mm towards the idler's shaft", "{need} < body_height_mm <= {most}",
+                {"reach": reach, "need": _a(m.shaft_diameter_mm) + 2 * fit.min_wall_mm, "most": 2 * reach}),
+    ]
 
 
 @rule
