@@ -136,3 +136,24 @@ def test_prediction_never_imports_the_mesh_kernel(module):
         path = PACKAGE.parent / module.replace(".", "/") / "__init__.py"
     names = [name for _, name, _ in _imports(ast.parse(path.read_text()), module, module.rpartition(".")[0])]
     assert not [n for n in names if n.startswith(("vinedesign.kernel", "vinedesign.parts"))]
+
+
+def test_an_installed_package_exports_a_configuration(tmp_path):
+    """The firmware the tool validates against, and the reference design, ship as package data: a
+    wheel installed outside the checkout exports controller.json from another folder."""
+    import subprocess
+    import sys
+
+    root = PACKAGE.parent
+    subprocess.run([sys.executable, "-m", "pip", "wheel", "-q", "--no-deps", "-w",
+                    str(tmp_path / "whl"), str(root)], check=True, capture_output=True, timeout=300)
+    wheel = next((tmp_path / "whl").glob("vinedesign-*.whl"))
+    subprocess.run([sys.executable, "-m", "pip", "install", "-q", "--no-deps", "--target", str(tmp_path / "site"),
+                    str(wheel)], check=True, capture_output=True, timeout=300)
+    env = {"PYTHONPATH": str(tmp_path / "site"), "PATH": "/usr/bin:/bin"}
+    run = subprocess.run([sys.executable, "-c", "import vinedesign, sys; from vinedesign.cli import main; "
+                          "print(vinedesign.__file__); sys.exit(main(['config', '--out', 'cfg']))"],
+                         cwd=tmp_path, env=env, capture_output=True, text=True, timeout=300)
+    assert run.returncode == 0, run.stderr
+    assert run.stdout.splitlines()[0].startswith(str(tmp_path / "site"))
+    assert (tmp_path / "cfg" / "controller.json").is_file()

@@ -35,10 +35,12 @@ class SimError(VineDesignError):
 
 
 def firmware_dir() -> Path:
-    """The repository's ``controller/`` folder (the firmware)."""
-    d = Path(__file__).resolve().parents[2] / "controller"
+    """The firmware's folder: ``vinedesign/firmware`` in the package (package data; in the repository
+    a link to ``controller/``), so an installed vinedesign validates and simulates with the firmware
+    it ships, not only a checkout."""
+    d = Path(__file__).resolve().parents[1] / "firmware"
     if not (d / "main.py").is_file():
-        raise SimError(f"firmware not found at {d}; run from a checkout of the vinedesign repository")
+        raise SimError(f"firmware not found at {d}; reinstall vinedesign (the firmware ships as package data)")
     return d
 
 
