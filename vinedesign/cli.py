@@ -23,6 +23,7 @@ COMMAND_MODULES = [
     "vinedesign.sweep.command",
     "vinedesign.plan.command",
     "vinedesign.controller.command",
+    "vinedesign.web.command",
 ]
 
 

@@ -1,0 +1,319 @@
+"""The design page's server: a Starlette (ASGI) application.
+
+The server is stateless about the design: every request carries the page's current values as
+``{"values": {"section.key": value, ...}}`` (the changes from the served file), and the server
+validates them with the loader, exactly like ``--set``. What it keeps are caches: the parts by
+the hash of their inputs (:class:`~vinedesign.web.engine.PartCache`), check reports and uploaded
+maps. The only request that writes to disk is ``/api/save``, and only a valid design, to a
+``.toml`` path inside the project folder.
+
+Errors are JSON ``{"error": message, "problems": [...]}``: 400 for a malformed request, 404, 409
+for a file that exists, 413 for a body over :data:`MAX_BODY_BYTES`, 422 for a design (or plan,
+or map) that breaks a rule -- the message is the loader's or planner's own.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import math
+import os
+import struct
+import tempfile
+import threading
+from collections import OrderedDict
+from pathlib import Path
+from typing import Any
+
+from starlette.applications import Starlette
+from starlette.concurrency import run_in_threadpool
+from starlette.requests import Request
+from starlette.responses import FileResponse, JSONResponse, Response
+from starlette.routing import Mount, Route
+from starlette.staticfiles import StaticFiles
+
+from vinedesign.web import engine as E
+from vinedesign.web.controls import controls
+
+STATIC = Path(__file__).with_name("static")
+#: Largest request body accepted (a GeoJSON upload is the biggest legitimate one).
+MAX_BODY_BYTES = 2 * 1024 * 1024
+#: Most values one request may carry (the schema has about a hundred keys).
+MAX_VALUES = 500
+MAGIC = b"VDS1"
+
+
+class BadRequest(Exception):
+    def __init__(self, status: int, message: str, problems: list | None = None):
+        super().__init__(message)
+        self.status, self.message, self.problems = status, message, problems or []
+
+
+def _error(status: int, message: str, problems: list | None = None) -> JSONResponse:
+    return JSONResponse({"error": message, "problems": problems or []}, status_code=status)
+
+
+async def _body(request: Request) -> dict:
+    """The JSON object of the request, read with a size limit."""
+    length = request.headers.get("content-length")
+    if length is not None:
+        try:
+            n = int(length)
+        except ValueError:
+            raise BadRequest(400, f"Content-Length = {length!r}: not a number; valid: the body's size in bytes")
+        if n > MAX_BODY_BYTES:
+            raise BadRequest(413, f"request body of {n} bytes is too large; valid: at most {MAX_BODY_BYTES} bytes")
+    chunks, size = [], 0
+    async for chunk in request.stream():
+        size += len(chunk)
+        if size > MAX_BODY_BYTES:
+            raise BadRequest(413, f"request body is larger than {MAX_BODY_BYTES} bytes; valid: at most "
+                                  f"{MAX_BODY_BYTES} bytes")
+        chunks.append(chunk)
+    raw = b"".join(chunks)
+    if not raw:
+        return {}
+    try:
+        data = json.loads(raw)
+    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
+        raise BadRequest(400, f"request body is not JSON ({exc}); valid: a JSON object like "
+                              '{"values": {"wrinkle_inducer.rotation_deg": 15}}')
+    if not isinstance(data, dict):
+        raise BadRequest(400, f"request body is a JSON {type(data).__name__}; valid: a JSON object like "
+                              '{"values": {...}}')
+    return data
+
+
+def _values(data: dict) -> dict:
+    values = data.get("values", {})
+    if not isinstance(values, dict):
+        raise BadRequest(400, f"values = {values!r:.80}: must be an object of \"section.key\": value; valid: e.g. "
+                              '{"wrinkle_inducer.rotation_deg": 15}')
+    if len(values) > MAX_VALUES:
+        raise BadRequest(413, f"values: {len(values)} entries is too many; valid: at most {MAX_VALUES}")
+    return values
+
+
+def _numbers(name: str, v: Any, lengths: tuple[int, ...], example: str) -> tuple[float, ...]:
+    ok = isinstance(v, list) and len(v) in lengths and all(
+        isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x) for x in v)
+    if not ok:
+        want = " or ".join(str(n) for n in lengths)
+        raise BadRequest(400, f"{name} = {json.dumps(v)[:80]}: must be a list of {want} finite numbers "
+                              f"(mm, heading deg CCW from +x); valid: e.g. {example}")
+    return tuple(float(x) for x in v)
+
+
+class DesignServer:
+    """The state the routes share: the served design, its text and the caches."""
+
+    def __init__(self, design_path: str | Path | None, root: str | Path | None = None):
+        self.root = Path(root or os.getcwd()).resolve()
+        self.base = E.load(design_path)
+        path = Path(self.base.source) if self.base.source else None
+        self.text = path.read_text(encoding="utf-8") if path and path.exists() else None
+        self.parts = E.PartCache()
+        self._checks: OrderedDict[str, dict] = OrderedDict()
+        self._maps: OrderedDict[str, Any] = OrderedDict()
+        self._lock = threading.Lock()
+
+    # -- helpers ---------------------------------------------------------------------------
+    def design(self, values: dict):
+        try:
+            return E.design_with(self.base, values)
+        except E.DesignError as exc:
+            raise BadRequest(422, str(exc), E.problems(exc)) from None
+
+    def check(self, design) -> dict:
+        with self._lock:
+            hit = self._checks.get(design.hash)
+        if hit is None:
+            hit = E.check(design, self.parts)
+            with self._lock:
+                self._checks[design.hash] = hit
+                while len(self._checks) > 32:
+                    self._checks.popitem(last=False)
+        return hit
+
+    def workspace(self, spec: Any):
+        """The map of a plan request: a shipped map's name, or an uploaded GeoJSON object."""
+        if spec is None or spec == "":
+            return None, None
+        if isinstance(spec, str):
+            return E.shipped_map(spec)
+        if isinstance(spec, dict):
+            key = hashlib.sha256(json.dumps(spec, sort_keys=True).encode()).hexdigest()
+            with self._lock:
+                hit = self._maps.get(key)
+            if hit is None:
+                hit = E.parse_map_geojson(spec)
+                with self._lock:
+                    self._maps[key] = hit
+                    while len(self._maps) > 8:
+                        self._maps.popitem(last=False)
+            return hit
+        raise BadRequest(400, f"map = {json.dumps(spec)[:80]}: valid: a shipped map's name ({', '.join(E.map_names())}) "
+                              "or a GeoJSON FeatureCollection object")
+
+    def plan(self, data: dict, design) -> dict:
+        start = _numbers("start", data.get("start"), (3,), "[300, 300, 0]")
+        goal = _numbers("goal", data.get("goal"), (2, 3), "[3000, 1700]")
+        wmap, _ = self.workspace(data.get("map"))
+        return E.plan(design, wmap, start, goal)
+
+    def save_path(self, text: Any) -> Path:
+        if not isinstance(text, str) or not text.strip():
+            raise BadRequest(400, f"path = {text!r}: valid: a file name ending in .toml inside {self.root}")
+        p = Path(text)
+        full = (p if p.is_absolute() else self.root / p).resolve()
+        if not full.is_relative_to(self.root):
+            raise BadRequest(400, f"path = {text!r}: is outside the project folder {self.root}; valid: a path "
+                                  "inside it, e.g. parts/my-design.toml")
+        if full.suffix != ".toml":
+            raise BadRequest(400, f"path = {text!r}: a design file must end in .toml; valid: e.g. parts/my-design.toml")
+        if not full.parent.is_dir():
+            raise BadRequest(400, f"path = {text!r}: the folder {full.parent} does not exist; valid: a path in an "
+                                  "existing folder of the project")
+        return full
+
+
+def _scene_bytes(scene: dict, have: set[str]) -> bytes:
+    """The scene as one binary message: magic, header length, JSON header, then the float32
+    vertex and uint32 index buffers of every mesh the page does not have yet."""
+    blobs, listing, offset = [], [], 0
+    for mesh_id, (verts, faces) in scene["meshes"].items():
+        if mesh_id in have:
+            continue
+        v, f = verts.tobytes(), faces.tobytes()
+        listing.append({"id": mesh_id, "offset": offset, "vertices": int(len(verts)), "triangles": int(len(faces))})
+        blobs += [v, f]
+        offset += len(v) + len(f)
+    header = {k: scene[k] for k in ("design_hash", "instances", "built", "states")}
+    header["meshes"] = listing
+    head = json.dumps(header, separators=(",", ":")).encode()
+    head += b" " * (-len(head) % 4)
+    return MAGIC + struct.pack("<I", len(head)) + head + b"".join(blobs)
+
+
+def create_app(design_path: str | Path | None = None, root: str | Path | None = None) -> Starlette:
+    """The design page application for ``design_path`` (default: the reference design)."""
+    srv = DesignServer(design_path, root)
+
+    def guarded(handler):
+        async def route(request: Request):
+            try:
+                return await handler(request)
+            except BadRequest as exc:
+                return _error(exc.status, exc.message, exc.problems)
+            except E.VineDesignError as exc:
+                return _error(422, str(exc))
+        return route
+
+    async def index(request: Request):
+        return FileResponse(STATIC / "index.html", headers={"Cache-Control": "no-cache"})
+
+    async def schema(request: Request):
+        return JSONResponse({
+            "design_source": srv.base.source, "design_hash": srv.base.hash,
+            "sections": controls(srv.base), "states": E.states(), "maps": E.map_names(),
+            "plan_defaults": {"map": "clutter5", "start": [300, 300, 0], "goal": [3000, 1700]},
+            "max_body_bytes": MAX_BODY_BYTES, "root": str(srv.root),
+        })
+
+    async def evaluate(request: Request):
+        data = await _body(request)
+        design = srv.design(_values(data))
+        return JSONResponse({"design_hash": design.hash, "prediction": E.predict(design)})
+
+    async def scene(request: Request):
+        data = await _body(request)
+        design = srv.design(_values(data))
+        have = data.get("have", [])
+        if not isinstance(have, list) or not all(isinstance(h, str) for h in have):
+            raise BadRequest(400, "have: must be a list of mesh ids (strings)")
+        built = await run_in_threadpool(E.scene, design, srv.parts)
+        return Response(_scene_bytes(built, set(have)), media_type="application/octet-stream")
+
+    async def check(request: Request):
+        design = srv.design(_values(await _body(request)))
+        return JSONResponse(await run_in_threadpool(srv.check, design))
+
+    async def inverse(request: Request):
+        data = await _body(request)
+        design = srv.design(_values(data))
+        target = data.get("target_planar_turn_deg")
+        if isinstance(target, bool) or not isinstance(target, (int, float)) or not math.isfinite(target):
+            raise BadRequest(400, f"target_planar_turn_deg = {json.dumps(target)}: must be a finite number of "
+                                  "degrees; valid: e.g. 25")
+        return JSONResponse(E.inverse(design, float(target)))
+
+    async def map_get(request: Request):
+        _, geojson = E.shipped_map(request.path_params["name"])
+        return JSONResponse(geojson)
+
+    async def map_upload(request: Request):
+        data = await _body(request)
+        _, geojson = srv.workspace(data.get("map", data) if "map" in data else data)
+        return JSONResponse(geojson)
+
+    async def plan(request: Request):
+        data = await _body(request)
+        design = srv.design(_values(data))
+        return JSONResponse(await run_in_threadpool(srv.plan, data, design))
+
+    def attachment(data: bytes, name: str, media: str) -> Response:
+        return Response(data, media_type=media, headers={"Content-Disposition": f'attachment; filename="{name}"'})
+
+    async def download_toml(request: Request):
+        design = srv.design(_values(await _body(request)))
+        return attachment(E.design_toml(design, srv.text).encode(), f"design-{design.hash}.toml",
+                          "application/toml")
+
+    async def download_build(request: Request):
+        design = srv.design(_values(await _body(request)))
+        data = await run_in_threadpool(E.build_zip, design, srv.parts)
+        return attachment(data, f"build-{design.hash}.zip", "application/zip")
+
+    async def download_controller(request: Request):
+        data = await _body(request)
+        design = srv.design(_values(data))
+        plan_json = await run_in_threadpool(srv.plan, data, design) if data.get("goal") is not None else None
+        return attachment(E.controller_zip(design, plan_json), f"controller-{design.hash}.zip", "application/zip")
+
+    async def save(request: Request):
+        data = await _body(request)
+        path = srv.save_path(data.get("path"))
+        design = srv.design(_values(data))
+        if path.exists() and data.get("overwrite") is not True:
+            raise BadRequest(409, f"path = {data.get('path')!r}: the file exists; valid: a new name, or "
+                                  "overwrite: true to replace it")
+        text = E.design_toml(design, srv.text)
+        fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=path.name + ".", suffix=".tmp")
+        with os.fdopen(fd, "w", encoding="utf-8") as f:
+            f.write(text)
+        os.replace(tmp, path)
+        return JSONResponse({"path": str(path.relative_to(srv.root)), "design_hash": design.hash,
+                             "bytes": len(text.encode())})
+
+    async def not_found(request: Request, exc):
+        return _error(404, f"{request.url.path}: no such page or API; valid: / and /api/...")
+
+    routes = [
+        Route("/", index),
+        Route("/api/schema", guarded(schema)),
+        Route("/api/evaluate", guarded(evaluate), methods=["POST"]),
+        Route("/api/scene", guarded(scene), methods=["POST"]),
+        Route("/api/check", guarded(check), methods=["POST"]),
+        Route("/api/inverse", guarded(inverse), methods=["POST"]),
+        Route("/api/maps/{name}", guarded(map_get)),
+        Route("/api/map", guarded(map_upload), methods=["POST"]),
+        Route("/api/plan", guarded(plan), methods=["POST"]),
+        Route("/api/download/design.toml", guarded(download_toml), methods=["POST"]),
+        Route("/api/download/build.zip", guarded(download_build), methods=["POST"]),
+        Route("/api/download/controller.zip", guarded(download_controller), methods=["POST"]),
+        Route("/api/save", guarded(save), methods=["POST"]),
+        Mount("/static", StaticFiles(directory=STATIC), name="static"),
+    ]
+    app = Starlette(routes=routes, exception_handlers={404: not_found})
+    app.state.server = srv
+    return app

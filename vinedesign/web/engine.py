@@ -1,0 +1,376 @@
+"""The one adapter between the design page and the rest of vinedesign.
+
+Every call the web package makes into the design, prediction, parts, assembly, check, planning
+and controller code goes through this module, so that a change of those APIs is met here alone.
+Nothing here knows about HTTP: the functions take a validated design and plain values and return
+plain values (or raise the project's own :class:`~vinedesign.errors.VineDesignError`).
+
+Incremental rebuilds (:class:`PartCache`): each part is built once through a *tracing* view of
+the design that records every ``section.key`` the build reads; the part is cached under the hash
+of exactly those values. After a change, a part whose recorded inputs all kept their values is
+taken from the cache -- its build is deterministic and took the same branches, so the solid is
+the same -- and only the parts that read a changed key are built again.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import io
+import json
+import math
+import tempfile
+import threading
+import zipfile
+from collections import OrderedDict
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Mapping
+
+import numpy as np
+
+from vinedesign.design import SECTIONS, Design, load_design
+from vinedesign.design.load import REFERENCE_DESIGN
+from vinedesign.errors import DesignError, InputError, Problem, VineDesignError
+
+__all__ = [
+    "REFERENCE_DESIGN", "SECTIONS", "Design", "DesignError", "InputError", "PartCache", "Problem",
+    "VineDesignError", "build_zip", "check", "controller_zip", "design_with", "inverse", "load", "map_names",
+    "parse_map_geojson", "plan", "predict", "shipped_map", "states",
+]
+
+
+# -- designs ---------------------------------------------------------------------------------
+
+def load(path: str | Path | None) -> Design:
+    """The design file (or the reference design), validated; raises DesignError."""
+    return load_design(path)
+
+
+def design_with(base: Design, values: Mapping[str, Any]) -> Design:
+    """``base`` with ``{"section.key": value}`` replaced, validated by the loader (DesignError)."""
+    return base.with_values(values) if values else base
+
+
+def problems(exc: DesignError) -> list[dict]:
+    """The loader's problems as plain dicts, with the loader's own one-line message."""
+    return [{"key": p.key, "value": _jsonable(p.value), "rule": p.rule, "valid": p.valid, "message": str(p)}
+            for p in exc.problems]
+
+
+def _jsonable(v: Any) -> Any:
+    if isinstance(v, float) and not math.isfinite(v):
+        return str(v)
+    try:
+        json.dumps(v, allow_nan=False)
+        return v
+    except (TypeError, ValueError):
+        return repr(v)
+
+
+# -- prediction --------------------------------------------------------------------------------
+
+def predict(design: Design) -> dict:
+    """The prediction of ``vinedesign predict --json`` (uncalibrated)."""
+    from vinedesign.model import predict_design
+
+    return predict_design(design)
+
+
+def inverse(design: Design, planar_turn_deg: float) -> dict:
+    """The support-arm rotation giving a wanted planar turn (OutOfReachError past the reach)."""
+    from vinedesign.model import inverse_design
+
+    out = inverse_design(design, planar_turn_deg, "rotation_deg")
+    reach = out["reach"]
+    return {"key": out["key"], "value": out["value"], "fold_length_mm": out["fold_length_mm"],
+            "bend_angle_deg": out["bend_angle_deg"], "planar_turn_angle_deg": out["planar_turn_angle_deg"],
+            "reach_planar_turn_deg": list(reach["planar_turn_deg"]), "reach_limit": reach["limit"]}
+
+
+# -- parts and the assembly -------------------------------------------------------------------
+
+class _SectionTrace:
+    __slots__ = ("_name", "_section", "_seen")
+
+    def __init__(self, name: str, section, seen: dict):
+        self._name, self._section, self._seen = name, section, seen
+
+    def __getattr__(self, key: str):
+        value = getattr(self._section, key)
+        self._seen[f"{self._name}.{key}"] = value
+        return value
+
+    def as_dict(self) -> dict:
+        d = self._section.as_dict()
+        self._seen.update({f"{self._name}.{k}": v for k, v in d.items()})
+        return d
+
+
+class _DesignTrace:
+    """A read-only view of a design that records every ``section.key`` read through it."""
+
+    def __init__(self, design: Design):
+        self._design = design
+        self.seen: dict[str, Any] = {}
+
+    def __getattr__(self, name: str):
+        if name in SECTIONS:
+            return _SectionTrace(name, getattr(self._design, name), self.seen)
+        # anything else (the hash, the source, the whole dict) depends on every value
+        self.seen.update({f"{s}.{k}": v for s, d in self._design.as_dict().items() for k, v in d.items()})
+        return getattr(self._design, name)
+
+    def value(self, dotted: str):
+        v = self._design.value(dotted)
+        self.seen[dotted] = v
+        return v
+
+    def section(self, name: str) -> dict:
+        return _SectionTrace(name, getattr(self._design, name), self.seen).as_dict()
+
+
+def _inputs_hash(design: Design, keys) -> str:
+    canonical = json.dumps({k: design.value(k) for k in sorted(keys)}, sort_keys=True)
+    return hashlib.sha256(canonical.encode()).hexdigest()[:16]
+
+
+@dataclass
+class Part:
+    """One built, checked part: the solid, its mesh, and what it read."""
+
+    name: str
+    quantity: int
+    family: str
+    description: str
+    solid: Any
+    mesh: Any  # trimesh.Trimesh
+    inputs: tuple[str, ...]
+    inputs_hash: str
+    seconds: float
+
+
+class PartCache:
+    """Parts built once per distinct set of input values (see the module docstring)."""
+
+    def __init__(self, max_entries: int = 256):
+        self._entries: OrderedDict[tuple[str, str], Part] = OrderedDict()
+        self._inputs: dict[str, tuple[str, ...]] = {}  # the keys each part read on its last build
+        self._lock = threading.Lock()
+        self.max_entries = max_entries
+        self.built: list[str] = []  # names built (not taken from the cache) by the last call
+
+    def parts(self, design: Design) -> dict[str, Part]:
+        import time
+
+        from vinedesign.build import check_printable
+        from vinedesign.kernel import to_trimesh
+        from vinedesign.parts import PARTS
+
+        out: dict[str, Part] = {}
+        with self._lock:
+            self.built = []
+            for spec in PARTS:
+                keys = self._inputs.get(spec.name)
+                hit = None
+                if keys is not None:
+                    hit = self._entries.get((spec.name, _inputs_hash(design, keys)))
+                if hit is not None:
+                    self._entries.move_to_end((spec.name, hit.inputs_hash))
+                    out[spec.name] = hit
+                    continue
+                t0 = time.perf_counter()
+                trace = _DesignTrace(design)
+                solid = spec.build(trace)
+                mesh = to_trimesh(solid)
+                check_printable(spec.name, mesh)
+                keys = tuple(sorted(trace.seen))
+                part = Part(spec.name, spec.quantity, spec.family, spec.description, solid, mesh, keys,
+                            _inputs_hash(design, keys), time.perf_counter() - t0)
+                self._inputs[spec.name] = keys
+                self._entries[(spec.name, part.inputs_hash)] = part
+                while len(self._entries) > self.max_entries:
+                    self._entries.popitem(last=False)
+                self.built.append(spec.name)
+                out[spec.name] = part
+        return out
+
+
+def states() -> list[dict]:
+    """The states of the wrinkle cycle, in order."""
+    from vinedesign.assembly import STATES
+
+    return [{"name": s.name, "description": s.description, "stroke": s.stroke} for s in STATES]
+
+
+def _kind(name: str, part: str | None) -> str:
+    """The legend entry of an instance (the colour classes of the build's preview picture)."""
+    from vinedesign.assembly.export import COLOURS, colour_of
+
+    colour = colour_of(name, part)
+    if part is None:
+        return "bought part"
+    for kind, c in COLOURS.items():
+        if c == colour:
+            return {"crank": "crank and coupler", "vitamin": "bought part"}.get(kind, kind.replace("_", " "))
+    return "other"
+
+
+def scene(design: Design, cache: PartCache) -> dict:
+    """Every instance of the assembly with its mesh (own frame), colour and size, and its
+    placement in every state of the wrinkle cycle (4x4, column-major for three.js)."""
+    from vinedesign.assembly import STATES, assemble
+    from vinedesign.assembly.export import colour_of
+
+    parts = cache.parts(design)
+    asm = assemble(design, {n: p.solid for n, p in parts.items()})
+    meshes: dict[str, tuple[np.ndarray, np.ndarray]] = {}
+    instances = []
+    for inst in asm.instances:
+        verts, faces = inst.solid.arrays()
+        verts = np.ascontiguousarray(verts, dtype=np.float32)
+        faces = np.ascontiguousarray(faces, dtype=np.uint32)
+        mesh_id = hashlib.sha1(verts.tobytes() + faces.tobytes()).hexdigest()[:16]
+        meshes[mesh_id] = (verts, faces)
+        lo, hi = inst.solid.bounds
+        spec = parts.get(inst.part) if inst.part else None
+        instances.append({
+            "name": inst.name, "part": inst.part, "mesh": mesh_id, "colour": colour_of(inst.name, inst.part),
+            "kind": _kind(inst.name, inst.part), "group": inst.group,
+            "size_mm": [round(float(v), 3) for v in (np.asarray(hi) - np.asarray(lo))],
+            "volume_mm3": round(float(inst.solid.volume), 3),
+            "quantity": spec.quantity if spec else 1,
+            "description": spec.description if spec else "bought part (not printed)",
+            "placements": {st.name: [round(float(v), 6) for v in inst.placement(st).T.reshape(-1)]
+                           for st in STATES},
+        })
+    return {"design_hash": design.hash, "instances": instances, "meshes": meshes,
+            "built": list(cache.built), "states": states()}
+
+
+def check(design: Design, cache: PartCache) -> dict:
+    """``vinedesign check --json`` of the design, on the cached parts."""
+    from vinedesign.assembly import assemble, check_assembly
+
+    parts = cache.parts(design)
+    asm = assemble(design, {n: p.solid for n, p in parts.items()})
+    out = check_assembly(design, asm).as_dict()
+    if not math.isfinite(out["min_gap_mm"]):
+        out["min_gap_mm"] = None
+    return out
+
+
+# -- outputs -----------------------------------------------------------------------------------
+
+def design_toml(design: Design, text: str | None) -> str:
+    """The design as TOML: the original file's text with the changed values written in place
+    (comments and layout kept, by tomlkit), or a fresh document when there is no file."""
+    import tomlkit
+
+    doc = tomlkit.parse(text) if text is not None else tomlkit.document()
+    for section, fields in design.as_dict().items():
+        if section not in doc:
+            doc[section] = tomlkit.table()
+        table = doc[section]
+        for key, value in fields.items():
+            if key in table and type(table[key].unwrap()) is type(value) and table[key].unwrap() == value:
+                continue  # unchanged: keep the file's own spelling of it
+            table[key] = value  # tomlkit keeps the line's comment
+    return tomlkit.dumps(doc)
+
+
+def build_files(design: Design, cache: PartCache) -> dict[str, bytes]:
+    """The files ``vinedesign build`` writes, written the same way (into a temporary folder)."""
+    from vinedesign.build import BuiltPart, assembly_files, write_build
+    from vinedesign.parts import PARTS
+
+    parts = cache.parts(design)
+    built = [BuiltPart(spec, parts[spec.name].solid, parts[spec.name].mesh, parts[spec.name].seconds)
+             for spec in PARTS]
+    with tempfile.TemporaryDirectory(prefix="vinedesign-web-") as tmp:
+        write_build(design, built, Path(tmp), assembly_files(design, built))
+        return {p.name: p.read_bytes() for p in sorted(Path(tmp).iterdir())}
+
+
+def build_zip(design: Design, cache: PartCache) -> bytes:
+    return _zip(build_files(design, cache))
+
+
+def _zip(files: Mapping[str, bytes]) -> bytes:
+    buf = io.BytesIO()
+    with zipfile.ZipFile(buf, "w", zipfile.ZIP_DEFLATED) as z:
+        for name, data in files.items():
+            z.writestr(name, data)
+    return buf.getvalue()
+
+
+def controller_files(design: Design, plan_json: dict | None) -> dict[str, bytes]:
+    """``controller.json`` and ``program.json`` as ``vinedesign config --plan`` writes them,
+    checked with the board's own rules."""
+    from vinedesign.controller import config as C
+
+    cfg = C.build_config(design)
+    program = C.build_program(plan_json if plan_json is not None else {"steps": []}, cfg, "design page")
+    C.validate(cfg, program)
+    return {"controller.json": C.dump(cfg), "program.json": C.dump(program)}
+
+
+def controller_zip(design: Design, plan_json: dict | None) -> bytes:
+    return _zip(controller_files(design, plan_json))
+
+
+# -- planning ----------------------------------------------------------------------------------
+
+def map_names() -> list[str]:
+    from vinedesign.plan.maps import shipped_maps
+
+    return list(shipped_maps())
+
+
+def shipped_map(name: str):
+    """A shipped map by name (InputError naming the valid ones), as (WorkspaceMap, GeoJSON dict)."""
+    from vinedesign.plan.maps import load_map, map_to_geojson, shipped_maps
+
+    maps = shipped_maps()
+    if name not in maps:
+        raise InputError(f"map = {name!r}: not a shipped map; valid: one of {', '.join(maps)}, or upload a GeoJSON map")
+    if name not in _SHIPPED:  # a map keeps its inflation and visibility graph: load each once
+        wmap = load_map(maps[name])
+        _SHIPPED[name] = (wmap, map_to_geojson(wmap))
+    return _SHIPPED[name]
+
+
+_SHIPPED: dict[str, tuple] = {}
+
+
+def parse_map_geojson(data: Any, source: str = "uploaded map"):
+    """An uploaded GeoJSON map, validated by the planner's own map loader."""
+    from vinedesign.plan.maps import map_to_geojson, parse_map
+
+    wmap = parse_map(data, source=source)
+    return wmap, map_to_geojson(wmap)
+
+
+
+def plan(design: Design, wmap, start: tuple[float, float, float], goal: tuple[float, ...]) -> dict:
+    """The plan ``vinedesign plan --design D --start X,Y,H --goal X,Y[,H] [--map M] --json`` gives:
+    the turn model, wrinkle spacing and body width from the design's prediction, the command's
+    other defaults."""
+    from vinedesign.plan import PlanProblem, Pose, TurnModel
+    from vinedesign.plan import plan as run_plan
+
+    pred = predict(design)
+    tm = pred["turn_model"]
+    problem = PlanProblem(
+        start=Pose(*(float(v) for v in start)),
+        goal_xy=(float(goal[0]), float(goal[1])),
+        goal_heading_deg=float(goal[2]) if len(goal) == 3 else None,
+        turn_model=TurnModel(abs(float(tm["nominal_deg"])), float(tm["factor"]), float(tm["streak_decrement_deg"]),
+                             float(tm["spread_deg"])),
+        spacing_mm=float(pred["min_wrinkle_spacing_mm"]),
+        body_width_mm=2.0 * float(design.tube.flat_width_mm) / math.pi,
+    ).validate()
+    result = run_plan(problem, wmap)
+    out = result.to_json()
+    out["body_width_mm"] = problem.body_width_mm
+    out["spacing_mm"] = problem.spacing_mm
+    return out

@@ -1,0 +1,700 @@
+// The vinedesign design page: controls from the schema, live prediction, 3D of the assembly
+// (three.js), the check's collisions and gaps, the inverse box, the plan view and downloads.
+//
+// The server is stateless about the design: every request carries the changed values
+// ({"section.key": value}) and the server's loader validates them. A change updates the
+// prediction first (one small JSON request), then the 3D (one binary request carrying only the
+// meshes the page does not have), then, in the background, the assembly check and the plan.
+// Requests for the 3D are coalesced: while one is in flight, only the newest design waits.
+
+import * as THREE from "three";
+import { OrbitControls } from "three/addons/OrbitControls.js";
+
+const $ = (sel, root = document) => root.querySelector(sel);
+const el = (tag, attrs = {}, ...children) => {
+  const e = document.createElement(tag);
+  for (const [k, v] of Object.entries(attrs)) {
+    if (k === "class") e.className = v; else if (k === "text") e.textContent = v; else e.setAttribute(k, v);
+  }
+  for (const c of children) e.append(c);
+  return e;
+};
+const svgEl = (tag, attrs = {}) => {
+  const e = document.createElementNS("http://www.w3.org/2000/svg", tag);
+  for (const [k, v] of Object.entries(attrs)) e.setAttribute(k, v);
+  return e;
+};
+const fmt = (x, d = 2) => (x === null || x === undefined || !Number.isFinite(x)) ? "–" : x.toFixed(d);
+
+// What the tests and the benchmark read: the hashes shown and when each change reached the screen.
+const vd = window.vd = {
+  ready: false, predictionHash: null, sceneHash: null, checkHash: null, planHash: null,
+  state: "standby", timings: [], errors: 0,
+};
+
+const S = {
+  schema: null, file: {}, values: {}, controls: {}, kinds: {},
+  seq: 0, valid: null, // {values, hash, prediction}
+  scene: null, plan: null, planReq: null, mapSpec: null, mapGeo: null,
+};
+
+async function post(url, body) {
+  const r = await fetch(url, { method: "POST", headers: { "Content-Type": "application/json" }, body: JSON.stringify(body) });
+  return r;
+}
+
+function changes() {
+  const out = {};
+  for (const [k, v] of Object.entries(S.values)) if (v !== S.file[k]) out[k] = v;
+  return out;
+}
+
+function setStatus(text, bad = false) {
+  const s = $("#status");
+  s.textContent = text;
+  s.classList.toggle("bad", bad);
+}
+
+// -- controls ------------------------------------------------------------------------------
+
+function parseControl(c, input) {
+  if (c.kind === "str") return input.value;
+  const t = input.value.trim();
+  if (t === "" || !Number.isFinite(Number(t))) return t;  // the loader says what is wrong with it
+  return Number(t);
+}
+
+function buildControls(sections) {
+  const host = $("#sections");
+  for (const sec of sections) {
+    const det = el("details", { open: "" }, el("summary", { text: sec.name }));
+    for (const c of sec.controls) {
+      S.file[c.key] = c.value; S.values[c.key] = c.value; S.kinds[c.key] = c.kind;
+      let input;
+      if (c.choices) {
+        input = el("select");
+        for (const ch of c.choices) input.append(el("option", { value: ch, text: ch }));
+        input.value = c.value;
+      } else if (c.kind === "str") {
+        input = el("input", { type: "text", value: c.value });
+      } else {
+        input = el("input", { type: "number", step: String(c.step), value: String(c.value) });
+        if (c.min !== null) input.min = c.min;
+        if (c.max !== null) input.max = c.max;
+      }
+      input.dataset.key = c.key;
+      input.title = c.doc;
+      const reset = el("button", { class: "reset", title: `back to the file's value ${c.value}`, text: "↺" });
+      const row = el("div", { class: "ctl", "data-key": c.key },
+        el("label", { text: c.name, title: `${c.key}: ${c.doc}` }), input, el("span", { class: "unit", text: c.unit }), reset,
+        el("div", { class: "range", text: c.range }), el("div", { class: "error", "data-key": c.key }));
+      input.addEventListener(c.choices ? "change" : "input", () => onControl(c.key, parseControl(c, input)));
+      reset.addEventListener("click", () => setControl(c.key, c.value));
+      S.controls[c.key] = { row, input, c };
+      det.append(row);
+    }
+    host.append(det);
+  }
+  $("#filter").addEventListener("input", (e) => {
+    const q = e.target.value.trim().toLowerCase();
+    for (const { row, c } of Object.values(S.controls)) row.hidden = q && !(`${c.key} ${c.doc}`.toLowerCase().includes(q));
+  });
+  $("#reset-all").addEventListener("click", () => {
+    for (const k of Object.keys(S.values)) { S.values[k] = S.file[k]; showControl(k); }
+    evaluate();
+  });
+}
+
+function showControl(key) {
+  const { row, input, c } = S.controls[key];
+  const v = S.values[key];
+  if (document.activeElement !== input || String(parseControl(c, input)) !== String(v)) input.value = String(v);
+  row.classList.toggle("changed", v !== S.file[key]);
+}
+
+function setControl(key, value) {
+  S.values[key] = value;
+  showControl(key);
+  onControl(key, value);
+}
+
+function onControl(key, value) {
+  S.values[key] = value;
+  S.controls[key].row.classList.toggle("changed", value !== S.file[key]);
+  evaluate({ key, t_input: performance.now() });
+}
+
+// -- prediction ------------------------------------------------------------------------------
+
+async function evaluate(change = null) {
+  const seq = ++S.seq;
+  const values = changes();
+  let r;
+  try { r = await post("/api/evaluate", { values }); } catch (e) { setStatus("server unreachable", true); return; }
+  const body = await r.json();
+  if (seq !== S.seq) return;  // a newer change is on its way
+  if (r.ok) {
+    S.valid = { values, hash: body.design_hash, prediction: body.prediction };
+    showProblems([]);
+    showPrediction(body.prediction);
+    vd.predictionHash = body.design_hash;
+    if (change) {
+      change.hash = body.design_hash; change.t_prediction = performance.now();
+      vd.timings.push(change);
+    }
+    setStatus(`design ${body.design_hash}`);
+    requestScene();
+    scheduleCheck();
+    schedulePlan();
+  } else {
+    vd.errors++;
+    showProblems(body.problems && body.problems.length ? body.problems : [{ key: null, message: body.error }]);
+    setStatus("invalid design: nothing rebuilt", true);
+  }
+}
+
+function showProblems(problems) {
+  for (const { row } of Object.values(S.controls)) { row.classList.remove("invalid"); $(".error", row).textContent = ""; }
+  const banner = $("#invalid-banner");
+  const stale = document.querySelectorAll("#prediction, #checks, #assembly-check");
+  if (!problems.length) { banner.hidden = true; stale.forEach((n) => n.classList.remove("stale")); return; }
+  const ul = el("ul");
+  for (const p of problems) {
+    const ctl = p.key && S.controls[p.key];
+    if (ctl) {
+      ctl.row.classList.add("invalid");
+      const e = $(".error", ctl.row);
+      e.textContent = e.textContent ? `${e.textContent}\n${p.message}` : p.message;
+    }
+    ul.append(el("li", { text: p.message }));
+  }
+  banner.replaceChildren(el("b", { text: `The design breaks ${problems.length} rule${problems.length > 1 ? "s" : ""}; ` +
+    `showing the last valid design${S.valid ? ` (${S.valid.hash})` : ""}.` }), ul);
+  banner.hidden = false;
+  stale.forEach((n) => n.classList.add("stale"));
+}
+
+function showPrediction(p) {
+  const rows = [
+    ["fold length D", "fold_length_mm", p.fold_length_mm, "mm"],
+    ["support-arm tip lift", "support_arm_tip_lift_mm", p.support_arm_tip_lift_mm, "mm"],
+    ["bend angle θ = Dπ/L", "bend_angle_deg", p.bend_angle_deg, "deg"],
+    ["planar turn angle", "planar_turn_angle_deg", p.planar_turn_angle_deg, "deg"],
+    ["  spread (1 sd per turn)", "planar_turn_spread_deg", p.planar_turn_spread_deg, "deg"],
+    ["min wrinkle spacing", "min_wrinkle_spacing_mm", p.min_wrinkle_spacing_mm, "mm"],
+  ];
+  const t = $("#prediction");
+  t.replaceChildren(...rows.map(([label, id, v, unit]) => {
+    const td = el("td", { class: "v", id: `num-${id}`, text: fmt(v, id.endsWith("spacing_mm") ? 1 : 2) });
+    td.dataset.value = String(v);
+    return el("tr", {}, el("td", { text: label }), td, el("td", { class: "u", text: unit }));
+  }));
+  t.append(el("tr", {}, el("td", { colspan: "3", class: "sum",
+    text: `projection '${p.planar_projection}', ${p.calibration ? "calibrated" : "uncalibrated"}; ` +
+      `at most ${p.turn_model.max_same_side_turns} same-side turns in a row` })));
+  const checks = $("#checks");
+  checks.replaceChildren(...Object.entries(p.checks).map(([name, c]) =>
+    el("div", { class: "check", id: `check-${name}` }, el("span", { class: `pill ${c.status}`, text: c.status.toUpperCase() }),
+      el("b", { text: name.replace("_", " ") }), el("div", { class: "sum", text: c.summary }))));
+}
+
+// -- 3D --------------------------------------------------------------------------------------
+
+const V = { renderer: null, scene: null, camera: null, controls: null, meshes: {}, geo: {}, fitted: false,
+  picked: null, anim: null, highlights: {} };
+
+function init3d() {
+  const canvas = $("#canvas3d");
+  V.renderer = new THREE.WebGLRenderer({ canvas, antialias: true, preserveDrawingBuffer: true });
+  V.renderer.setPixelRatio(Math.min(window.devicePixelRatio, 2));
+  V.scene = new THREE.Scene();
+  V.scene.background = new THREE.Color(0xeef1f5);
+  V.camera = new THREE.PerspectiveCamera(35, 1, 1, 5000);
+  V.camera.up.set(0, 0, 1);
+  V.scene.add(new THREE.HemisphereLight(0xffffff, 0x667080, 1.6));
+  const sun = new THREE.DirectionalLight(0xffffff, 1.6);
+  sun.position.set(-0.4, -1, 1.3);
+  V.camera.add(sun);
+  V.scene.add(V.camera);
+  V.controls = new OrbitControls(V.camera, canvas);
+  V.controls.addEventListener("change", render);
+  new ResizeObserver(resize).observe($("#view3d"));
+  let down = null;
+  canvas.addEventListener("pointerdown", (e) => { down = [e.clientX, e.clientY]; });
+  canvas.addEventListener("pointerup", (e) => {
+    if (down && Math.hypot(e.clientX - down[0], e.clientY - down[1]) < 4) pick(e);
+    down = null;
+  });
+  resize();
+}
+
+function resize() {
+  const box = $("#view3d").getBoundingClientRect();
+  if (!box.width || !box.height) return;
+  V.renderer.setSize(box.width, box.height, false);
+  V.camera.aspect = box.width / box.height;
+  V.camera.updateProjectionMatrix();
+  render();
+}
+
+function render() { if (V.renderer) V.renderer.render(V.scene, V.camera); }
+
+function parseScene(buf) {
+  const dv = new DataView(buf);
+  const magic = new TextDecoder().decode(new Uint8Array(buf, 0, 4));
+  if (magic !== "VDS1") throw new Error("not a scene message");
+  const hlen = dv.getUint32(4, true);
+  const header = JSON.parse(new TextDecoder().decode(new Uint8Array(buf, 8, hlen)));
+  const base = 8 + hlen;
+  for (const m of header.meshes) {
+    const pos = new Float32Array(buf, base + m.offset, m.vertices * 3);
+    const idx = new Uint32Array(buf, base + m.offset + m.vertices * 12, m.triangles * 3);
+    const g = new THREE.BufferGeometry();
+    g.setAttribute("position", new THREE.BufferAttribute(pos, 3));
+    g.setIndex(new THREE.BufferAttribute(idx, 1));
+    g.computeBoundingSphere();
+    V.geo[m.id] = g;
+  }
+  return header;
+}
+
+let sceneBusy = false, sceneWanted = null;
+function requestScene() {
+  sceneWanted = S.valid;
+  if (!sceneBusy) pumpScene();
+}
+
+async function pumpScene() {
+  sceneBusy = true;
+  while (sceneWanted) {
+    const want = sceneWanted; sceneWanted = null;
+    try {
+      const r = await post("/api/scene", { values: want.values, have: Object.keys(V.geo) });
+      if (!r.ok) { const b = await r.json(); setStatus(b.error.split("\n")[0], true); continue; }
+      const header = parseScene(await r.arrayBuffer());
+      applyScene(header);
+      render();
+      const now = performance.now();
+      for (const t of vd.timings) if (t.hash === header.design_hash && t.t_scene === undefined) t.t_scene = now;
+      vd.sceneHash = header.design_hash;
+      vd.sceneBuilt = header.built;
+    } catch (e) { setStatus(`3D update failed: ${e.message}`, true); }
+  }
+  sceneBusy = false;
+}
+
+function applyScene(header) {
+  S.scene = header;
+  const used = new Set();
+  const names = new Set(header.instances.map((i) => i.name));
+  for (const [name, m] of Object.entries(V.meshes)) if (!names.has(name)) { V.scene.remove(m); m.material.dispose(); delete V.meshes[name]; }
+  for (const inst of header.instances) {
+    used.add(inst.mesh);
+    let m = V.meshes[inst.name];
+    if (!m) {
+      const frame = inst.name === "frame";
+      const mat = new THREE.MeshStandardMaterial({ color: inst.colour, flatShading: true, metalness: 0.05, roughness: 0.75,
+        transparent: frame, opacity: frame ? 0.28 : 1, depthWrite: !frame, side: THREE.DoubleSide });
+      m = new THREE.Mesh(V.geo[inst.mesh], mat);
+      m.matrixAutoUpdate = false;
+      m.name = inst.name;
+      V.meshes[inst.name] = m;
+      V.scene.add(m);
+    }
+    m.geometry = V.geo[inst.mesh];
+    m.userData = inst;
+  }
+  for (const id of Object.keys(V.geo)) if (!used.has(id)) { V.geo[id].dispose(); delete V.geo[id]; }
+  pose(vd.state);
+  showLegend(header.instances);
+  if (!V.fitted) fitCamera();
+  if (V.picked) showPicked(V.meshes[V.picked] ? V.meshes[V.picked].userData : null);
+  showCheck();
+}
+
+function pose(stateName) {
+  for (const m of Object.values(V.meshes)) m.matrix.fromArray(m.userData.placements[stateName]);
+}
+
+function fitCamera() {
+  const box = new THREE.Box3();
+  for (const m of Object.values(V.meshes)) { m.updateMatrixWorld(true); box.expandByObject(m); }
+  if (box.isEmpty()) return;
+  const c = box.getCenter(new THREE.Vector3()), r = box.getSize(new THREE.Vector3()).length() / 2;
+  const dir = new THREE.Vector3(-0.55, -0.75, 0.45).normalize();
+  V.camera.position.copy(c).addScaledVector(dir, r / Math.sin(THREE.MathUtils.degToRad(V.camera.fov / 2)) * 0.8);
+  V.controls.target.copy(c);
+  V.controls.update();
+  V.fitted = true;
+}
+
+function showLegend(instances) {
+  const kinds = new Map();
+  for (const i of instances) {
+    const k = kinds.get(i.kind) || { colour: i.colour, names: [] };
+    k.names.push(i.name); kinds.set(i.kind, k);
+  }
+  const host = $("#legend");
+  host.replaceChildren(el("b", { text: "parts (click one)" }), ...[...kinds].map(([kind, k]) => {
+    const row = el("div", { title: k.names.join(", ") }, el("span", { class: "sw" }), el("span", { text: `${kind} ×${k.names.length}` }));
+    row.firstChild.style.background = k.colour;
+    row.addEventListener("mouseenter", () => { for (const n of k.names) V.highlights[n] = 0x2f6fdb; paintHighlights(); });
+    row.addEventListener("mouseleave", () => { V.highlights = {}; paintHighlights(); });
+    return row;
+  }));
+}
+
+function pick(e) {
+  const rect = e.target.getBoundingClientRect();
+  const ndc = new THREE.Vector2(((e.clientX - rect.left) / rect.width) * 2 - 1, -((e.clientY - rect.top) / rect.height) * 2 + 1);
+  const ray = new THREE.Raycaster();
+  ray.setFromCamera(ndc, V.camera);
+  const hits = ray.intersectObjects(Object.values(V.meshes), false);
+  // the see-through frame is picked only when nothing else is under the pointer
+  const hit = hits.find((h) => h.object.name !== "frame") || hits[0];
+  selectPart(hit ? hit.object.name : null);
+}
+
+function selectPart(name) {
+  V.picked = name;
+  showPicked(name && V.meshes[name] ? V.meshes[name].userData : null);
+  paintHighlights();
+}
+
+function showPicked(inst) {
+  const box = $("#picked");
+  if (!inst) { box.hidden = true; return; }
+  const vol = inst.volume_mm3;
+  const rows = [["part", inst.part || "bought part"], ["kind", inst.kind],
+    ["size", inst.size_mm.map((v) => v.toFixed(1)).join(" × ") + " mm"],
+    ["volume", `${vol.toFixed(0)} mm³ (${(vol / 1000).toFixed(2)} cm³)`], ["quantity", String(inst.quantity)],
+    ["moves with", inst.group]];
+  box.replaceChildren(el("h3", { text: inst.name }), el("div", { class: "sum", text: inst.description }),
+    el("table", {}, ...rows.map(([k, v]) => el("tr", {}, el("td", { text: k }), el("td", { text: v })))));
+  box.hidden = false;
+}
+
+function paintHighlights() {
+  const marks = {};
+  const st = S.check && S.scene && S.check.design_hash === S.scene.design_hash ? S.check.states.find((s) => s.state === vd.state) : null;
+  if (st) {
+    if (st.smallest_gaps.length) for (const n of [st.smallest_gaps[0].a, st.smallest_gaps[0].b]) marks[n] = 0xff9800;
+    for (const c of st.collisions) { marks[c.a] = 0xff0000; marks[c.b] = 0xff0000; }
+  }
+  Object.assign(marks, V.highlights);
+  if (V.picked) marks[V.picked] = 0x2f6fdb;
+  for (const [name, m] of Object.entries(V.meshes)) {
+    const c = marks[name];
+    m.material.emissive.setHex(c || 0x000000);
+    m.material.emissiveIntensity = c ? 0.55 : 0;
+  }
+  render();
+}
+
+function setState(name) {
+  vd.state = name;
+  $("#state").value = name;
+  const st = S.schema.states.find((s) => s.name === name);
+  $("#state-desc").textContent = st ? st.description : "";
+  pose(name);
+  showCheck();
+}
+
+function initStates(states) {
+  const sel = $("#state");
+  for (const s of states) sel.append(el("option", { value: s.name, text: s.name }));
+  sel.addEventListener("change", () => { stopAnimation(); setState(sel.value); });
+  $("#animate").addEventListener("click", () => (V.anim ? stopAnimation() : startAnimation()));
+  setState(states[0].name);
+}
+
+function startAnimation() {
+  const names = S.schema.states.map((s) => s.name);
+  const seg = 700;
+  let k = Math.max(0, names.indexOf(vd.state)), t0 = performance.now();
+  $("#animate").textContent = "■ Stop";
+  const a = new THREE.Matrix4(), b = new THREE.Matrix4();
+  const pa = new THREE.Vector3(), pb = new THREE.Vector3(), qa = new THREE.Quaternion(), qb = new THREE.Quaternion();
+  const sa = new THREE.Vector3(), sb = new THREE.Vector3();
+  const step = (now) => {
+    if (!V.anim) return;
+    let u = (now - t0) / seg;
+    if (u >= 1) { k = (k + 1) % names.length; t0 = now; u = 0; setState(names[k]); }
+    const from = names[k], to = names[(k + 1) % names.length];
+    const e = u < 0.35 ? 0 : (u - 0.35) / 0.65;  // hold each state, then move to the next
+    const s = e * e * (3 - 2 * e);
+    for (const m of Object.values(V.meshes)) {
+      a.fromArray(m.userData.placements[from]).decompose(pa, qa, sa);
+      b.fromArray(m.userData.placements[to]).decompose(pb, qb, sb);
+      m.matrix.compose(pa.lerp(pb, s), qa.slerp(qb, s), sa);
+    }
+    render();
+    V.anim = requestAnimationFrame(step);
+  };
+  V.anim = requestAnimationFrame(step);
+}
+
+function stopAnimation() {
+  if (V.anim) cancelAnimationFrame(V.anim);
+  V.anim = null;
+  $("#animate").textContent = "▶ Animate cycle";
+  pose(vd.state); render();
+}
+
+// -- the assembly check --------------------------------------------------------------------
+
+let checkTimer = null, checkBusy = false, checkWanted = null;
+function scheduleCheck() {
+  clearTimeout(checkTimer);
+  $("#assembly-check").textContent = "checking every state…";
+  checkTimer = setTimeout(() => { checkWanted = S.valid; if (!checkBusy) pumpCheck(); }, 250);
+}
+
+async function pumpCheck() {
+  checkBusy = true;
+  while (checkWanted) {
+    const want = checkWanted; checkWanted = null;
+    const r = await post("/api/check", { values: want.values });
+    const body = await r.json();
+    if (!r.ok) { $("#assembly-check").textContent = body.error; continue; }
+    if (S.valid && body.design_hash !== S.valid.hash) continue;
+    S.check = body;
+    vd.checkHash = body.design_hash;
+    const n = body.states.reduce((acc, s) => acc + s.collisions.length, 0);
+    let gap = null;
+    for (const s of body.states) for (const g of s.smallest_gaps) if (!gap || g.gap_mm < gap.gap_mm) gap = { ...g, state: s.state };
+    $("#assembly-check").replaceChildren(
+      el("div", { class: "check" }, el("span", { class: `pill ${n ? "fail" : "pass"}`, text: n ? "FAIL" : "PASS" }),
+        el("b", { text: n ? `${n} collision${n > 1 ? "s" : ""}` : "no collisions in any state" })),
+      el("div", { class: "sum", text: (gap ? `smallest gap between moving parts ${gap.gap_mm.toFixed(2)} mm (${gap.a} – ${gap.b}, ${gap.state}); ` : "") +
+        `support-arm tip lift measured on the mesh ${fmt(body.support_arm_tip_lift_mm)} mm` }));
+    showCheck();
+  }
+  checkBusy = false;
+}
+
+function showCheck() {
+  const bar = $("#check-bar");
+  const st = S.check && S.scene && S.check.design_hash === S.scene.design_hash ? S.check.states.find((s) => s.state === vd.state) : null;
+  if (!st) { bar.textContent = "assembly check: running…"; paintHighlights(); return; }
+  const parts = [el("b", { text: `${vd.state}: ` })];
+  if (st.collisions.length) for (const c of st.collisions) parts.push(el("span", { class: "coll", text: `collision ${c.a} × ${c.b} (${c.volume_mm3.toFixed(2)} mm³)  ` }));
+  else parts.push(el("span", { text: "no collisions; " }));
+  parts.push(el("span", { text: "smallest gaps: " }));
+  st.smallest_gaps.slice(0, 3).forEach((g, i) => parts.push(el("span", { class: i === 0 ? "gap" : "", text: `${g.a} – ${g.b} ${g.gap_mm.toFixed(2)} mm${i < 2 ? ";  " : ""}` })));
+  bar.replaceChildren(...parts);
+  paintHighlights();
+}
+
+// -- inverse ---------------------------------------------------------------------------------
+
+function initInverse() {
+  const solve = async () => {
+    const target = Number($("#inv-target").value);
+    const r = await post("/api/inverse", { values: S.valid ? S.valid.values : {}, target_planar_turn_deg: target });
+    const body = await r.json();
+    const out = $("#inv-result"), apply = $("#inv-apply");
+    if (!r.ok) { out.replaceChildren(el("span", { class: "err", text: body.error })); apply.hidden = true; return; }
+    const v = Math.round(body.value * 1000) / 1000;
+    out.replaceChildren(el("div", {}, el("b", { text: `${body.key} = ${v} deg` })),
+      el("div", { class: "sum", text: `fold ${body.fold_length_mm.toFixed(2)} mm, bend ${body.bend_angle_deg.toFixed(2)} deg; ` +
+        `reach ${body.reach_planar_turn_deg[0].toFixed(2)} to ${body.reach_planar_turn_deg[1].toFixed(2)} deg, limited by ${body.reach_limit}` }));
+    out.dataset.value = String(v);
+    apply.hidden = false;
+    apply.onclick = () => setControl(body.key, v);
+  };
+  $("#inv-solve").addEventListener("click", solve);
+  $("#inv-target").addEventListener("keydown", (e) => { if (e.key === "Enter") solve(); });
+}
+
+// -- the plan view ---------------------------------------------------------------------------
+
+const P = { start: null, goal: null, view: null };
+
+async function initPlan(defaults, maps) {
+  const sel = $("#map");
+  for (const m of maps) sel.append(el("option", { value: m, text: m }));
+  sel.append(el("option", { value: "", text: "(uploaded)", disabled: "" }));
+  sel.value = defaults.map;
+  P.start = defaults.start.slice(0, 2); $("#start-heading").value = defaults.start[2];
+  P.goal = defaults.goal.slice();
+  sel.addEventListener("change", () => loadMap(sel.value));
+  $("#map-file").addEventListener("change", async (e) => {
+    const f = e.target.files[0];
+    if (!f) return;
+    let data;
+    try { data = JSON.parse(await f.text()); } catch (err) { showPlanError(`${f.name}: not JSON (${err.message})`); return; }
+    const r = await post("/api/map", { map: data });
+    const body = await r.json();
+    if (!r.ok) { showPlanError(body.error); return; }
+    sel.value = ""; sel.options[sel.options.length - 1].textContent = `(uploaded: ${f.name})`;
+    S.mapSpec = body; S.mapGeo = body; drawMap(); schedulePlan(0);
+  });
+  $("#start-heading").addEventListener("input", () => schedulePlan(150));
+  $("#plan-svg").addEventListener("click", (e) => {
+    if (!P.view) return;
+    const pt = new DOMPoint(e.clientX, e.clientY).matrixTransform(P.view.getScreenCTM().inverse());
+    const xy = [Math.round(pt.x), Math.round(pt.y)];
+    if (document.querySelector("input[name=click]:checked").value === "start") {
+      P.start = xy; document.querySelector("input[name=click][value=goal]").checked = true;
+    } else P.goal = xy;
+    drawMarks(); schedulePlan(0);
+  });
+  await loadMap(defaults.map);
+}
+
+async function loadMap(name) {
+  const r = await fetch(`/api/maps/${encodeURIComponent(name)}`);
+  const body = await r.json();
+  if (!r.ok) { showPlanError(body.error); return; }
+  S.mapSpec = name; S.mapGeo = body;
+  drawMap(); schedulePlan(0);
+}
+
+function mapBox(geo) {
+  let x0 = Infinity, y0 = Infinity, x1 = -Infinity, y1 = -Infinity;
+  for (const f of geo.features) for (const poly of polygons(f.geometry)) for (const ring of poly) for (const [x, y] of ring) {
+    x0 = Math.min(x0, x); y0 = Math.min(y0, y); x1 = Math.max(x1, x); y1 = Math.max(y1, y);
+  }
+  if (!Number.isFinite(x0)) return [-500, -500, 4000, 2500];
+  return [x0, y0, x1, y1];
+}
+const polygons = (g) => (g.type === "Polygon" ? [g.coordinates] : g.coordinates);
+const ringPath = (ring) => "M" + ring.map(([x, y]) => `${x},${y}`).join("L") + "Z";
+
+function drawMap() {
+  const svg = $("#plan-svg");
+  const [x0, y0, x1, y1] = mapBox(S.mapGeo);
+  const pad = 0.03 * Math.max(x1 - x0, y1 - y0);
+  // SVG y grows downwards: the drawing is flipped so +y is up, as on the table
+  svg.setAttribute("viewBox", `${x0 - pad} ${-(y1 + pad)} ${x1 - x0 + 2 * pad} ${y1 - y0 + 2 * pad}`);
+  svg.setAttribute("preserveAspectRatio", "xMidYMid meet");
+  const g = svgEl("g", { transform: "scale(1,-1)", id: "plan-world" });
+  const unit = Math.max(x1 - x0, y1 - y0) / 400;
+  P.unit = unit;
+  for (const f of S.mapGeo.features) {
+    const bounds = f.properties && f.properties.role === "bounds";
+    for (const poly of polygons(f.geometry)) g.append(svgEl("path", { d: poly.map(ringPath).join(""),
+      fill: bounds ? "none" : "#9aa3ad", stroke: bounds ? "#555" : "#6b7480", "stroke-width": unit, "fill-rule": "evenodd" }));
+  }
+  // a 500 mm grid for scale
+  for (let x = Math.ceil(x0 / 500) * 500; x <= x1; x += 500) g.append(svgEl("line", { x1: x, y1: y0, x2: x, y2: y1, stroke: "#e3e5e8", "stroke-width": unit * 0.6 }));
+  for (let y = Math.ceil(y0 / 500) * 500; y <= y1; y += 500) g.append(svgEl("line", { x1: x0, y1: y, x2: x1, y2: y, stroke: "#e3e5e8", "stroke-width": unit * 0.6 }));
+  g.append(svgEl("g", { id: "plan-body" }), svgEl("g", { id: "plan-marks" }));
+  svg.replaceChildren(g);
+  P.view = g;
+  drawMarks();
+  if (S.plan) drawPlan(S.plan);
+}
+
+function drawMarks() {
+  const g = $("#plan-marks");
+  if (!g) return;
+  const u = P.unit, h = THREE.MathUtils.degToRad(Number($("#start-heading").value) || 0);
+  const [sx, sy] = P.start, L = 14 * u;
+  g.replaceChildren(
+    svgEl("path", { d: `M${sx + L * Math.cos(h)},${sy + L * Math.sin(h)}L${sx + 0.5 * L * Math.cos(h + 2.4)},${sy + 0.5 * L * Math.sin(h + 2.4)}` +
+      `L${sx + 0.5 * L * Math.cos(h - 2.4)},${sy + 0.5 * L * Math.sin(h - 2.4)}Z`, fill: "#1f8a4c", id: "plan-start" }),
+    svgEl("circle", { cx: P.goal[0], cy: P.goal[1], r: 6 * u, fill: "none", stroke: "#c53030", "stroke-width": 2.2 * u, id: "plan-goal" }),
+    svgEl("circle", { cx: P.goal[0], cy: P.goal[1], r: 1.6 * u, fill: "#c53030" }));
+  $("#plan-points").textContent = `start (${sx}, ${sy}) heading ${$("#start-heading").value}°  ·  goal (${P.goal[0]}, ${P.goal[1]})`;
+}
+
+let planTimer = null, planBusy = false, planWanted = null;
+function schedulePlan(delay = 200) {
+  clearTimeout(planTimer);
+  planTimer = setTimeout(() => { planWanted = planRequest(); if (!planBusy) pumpPlan(); }, delay);
+}
+
+function planRequest() {
+  if (!S.valid || !S.mapSpec || !P.goal) return null;
+  return { values: S.valid.values, map: S.mapSpec, start: [P.start[0], P.start[1], Number($("#start-heading").value) || 0],
+    goal: P.goal.slice(), hash: S.valid.hash };
+}
+
+async function pumpPlan() {
+  planBusy = true;
+  while (planWanted) {
+    const want = planWanted; planWanted = null;
+    $("#plan-info").textContent = "planning…";
+    const r = await post("/api/plan", want);
+    const body = await r.json();
+    if (planWanted) continue;
+    S.planReq = want;
+    if (!r.ok) { S.plan = null; $("#plan-body").replaceChildren(); showPlanError(body.error); vd.planHash = want.hash; vd.plan = null; continue; }
+    S.plan = body;
+    vd.plan = body; vd.planRequest = want; vd.planHash = want.hash;
+    drawPlan(body);
+  }
+  planBusy = false;
+}
+
+function showPlanError(msg) { $("#plan-info").replaceChildren(el("div", { class: "err", text: msg })); }
+
+function drawPlan(p) {
+  const g = $("#plan-body");
+  if (!g) return;
+  const pts = p.centreline.map(([x, y]) => `${x},${y}`).join(" ");
+  const u = P.unit;
+  const wr = [];
+  let k = 1;
+  for (const s of p.steps) if (s.op === "wrinkle") {
+    const [x, y] = p.centreline[k++];
+    wr.push(svgEl("circle", { cx: x, cy: y, r: 4 * u, fill: s.side === "left" ? "#2f6fdb" : "#d97706", stroke: "#fff", "stroke-width": u, class: "wrinkle" }));
+  }
+  g.replaceChildren(
+    svgEl("polyline", { points: pts, fill: "none", stroke: "#4f81bd", "stroke-opacity": 0.35, "stroke-width": p.body_width_mm,
+      "stroke-linejoin": "round", "stroke-linecap": "round" }),
+    svgEl("polyline", { points: pts, fill: "none", stroke: "#1d3f73", "stroke-width": 1.3 * u, id: "plan-centreline" }), ...wr);
+  const info = $("#plan-info");
+  info.replaceChildren(
+    el("div", {}, el("b", { text: `length ${p.length_mm.toFixed(0)} mm · ${p.turns} turn${p.turns === 1 ? "" : "s"}` })),
+    el("div", { class: "sum", text: `body ${p.body_width_mm.toFixed(1)} mm wide, wrinkles ≥ ${p.spacing_mm.toFixed(0)} mm apart; ` +
+      `clearance ${p.min_clearance_mm === null ? "∞" : p.min_clearance_mm.toFixed(0) + " mm"}; planned in ${p.planning_time_ms.toFixed(0)} ms` }),
+    el("div", { class: "sum", text: "wrinkles: ● left  ● right" }),
+    el("ol", {}, ...p.steps.map((s) => el("li", { text: s.op === "grow" ? `grow ${s.length_mm.toFixed(1)} mm` : `wrinkle ${s.side}` }))));
+  const legend = info.children[2];
+  legend.innerHTML = 'wrinkles: <span style="color:#2f6fdb">●</span> left  <span style="color:#d97706">●</span> right';
+}
+
+// -- downloads and save ----------------------------------------------------------------------
+
+async function download(url, extra = {}) {
+  const r = await post(url, { values: S.valid ? S.valid.values : {}, ...extra });
+  if (!r.ok) { const b = await r.json(); setStatus(b.error.split("\n")[0], true); return; }
+  const name = (r.headers.get("Content-Disposition") || "").match(/filename="([^"]+)"/)?.[1] || "download";
+  const a = el("a", { href: URL.createObjectURL(await r.blob()), download: name });
+  document.body.append(a); a.click(); a.remove();
+}
+
+function initDownloads() {
+  $("#dl-toml").addEventListener("click", () => download("/api/download/design.toml"));
+  $("#dl-build").addEventListener("click", async () => { setStatus("building…"); await download("/api/download/build.zip"); setStatus(`design ${S.valid.hash}`); });
+  $("#dl-controller").addEventListener("click", () => {
+    const req = S.planReq && S.plan ? { map: S.planReq.map, start: S.planReq.start, goal: S.planReq.goal } : {};
+    download("/api/download/controller.zip", req);
+  });
+  $("#save").addEventListener("click", async () => {
+    const r = await post("/api/save", { values: S.valid ? S.valid.values : {}, path: $("#save-path").value });
+    const b = await r.json();
+    if (r.ok) setStatus(`saved ${b.path} (design ${b.design_hash})`); else setStatus(b.error, true);
+  });
+}
+
+// -- start -----------------------------------------------------------------------------------
+
+async function main() {
+  const r = await fetch("/api/schema");
+  S.schema = await r.json();
+  $("#design-info").textContent = `${S.schema.design_source} · design ${S.schema.design_hash}`;
+  buildControls(S.schema.sections);
+  init3d();
+  initStates(S.schema.states);
+  initInverse();
+  initDownloads();
+  await evaluate();
+  await initPlan(S.schema.plan_defaults, S.schema.maps);
+  vd.ready = true;
+}
+
+main();
