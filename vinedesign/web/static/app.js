@@ -239,6 +239,28 @@ function resize() {
 
 function render() { if (V.renderer) V.renderer.render(V.scene, V.camera); }
 
+// For the tests: an instance's placement as drawn (column-major 4x4), and the point on the
+// canvas (CSS pixels, page coordinates) where a ray hits that instance first, if any.
+vd.matrixOf = (name) => (V.meshes[name] ? Array.from(V.meshes[name].matrix.elements) : null);
+vd.screenPointOf = (name) => {
+  const m = V.meshes[name];
+  if (!m) return null;
+  const rect = $("#canvas3d").getBoundingClientRect();
+  const ray = new THREE.Raycaster();
+  const pos = m.geometry.attributes.position;
+  const v = new THREE.Vector3();
+  for (let i = 0; i < pos.count; i += Math.max(1, Math.floor(pos.count / 200))) {
+    v.fromBufferAttribute(pos, i).applyMatrix4(m.matrix);
+    const c = m.geometry.boundingSphere.center.clone().applyMatrix4(m.matrix);
+    v.lerp(c, 0.2).project(V.camera);
+    ray.setFromCamera(new THREE.Vector2(v.x, v.y), V.camera);
+    const hits = ray.intersectObjects(Object.values(V.meshes), false).filter((h) => h.object.name !== "frame");
+    if (hits.length && hits[0].object === m && Math.abs(v.x) < 0.95 && Math.abs(v.y) < 0.95)
+      return [rect.left + (v.x + 1) / 2 * rect.width, rect.top + (1 - v.y) / 2 * rect.height];
+  }
+  return null;
+};
+
 function parseScene(buf) {
   const dv = new DataView(buf);
   const magic = new TextDecoder().decode(new Uint8Array(buf, 0, 4));
