@@ -195,9 +195,11 @@ def _scene_bytes(scene: dict, have: set[str]) -> bytes:
     return MAGIC + struct.pack("<I", len(head)) + head + b"".join(blobs)
 
 
-def create_app(design_path: str | Path | None = None, root: str | Path | None = None) -> Starlette:
+def create_app(design_path: str | Path | None = None, root: str | Path | None = None, warm: bool = False) -> Starlette:
     """The design page application for ``design_path`` (default: the reference design)."""
     srv = DesignServer(design_path, root)
+    if warm:  # build the served design's parts and check it now, so that the first page is quick
+        srv.check(srv.base)
 
     def guarded(handler):
         async def route(request: Request):

@@ -25,7 +25,7 @@ def run(args: argparse.Namespace) -> int:
         raise InputError("--set: the page changes values itself; valid: serve DESIGN, then change them on the page")
     if not 0 <= args.port <= 65535:
         raise InputError(f"--port = {args.port}: valid: 0 (any free port) to 65535")
-    app = create_app(args.design, args.root)  # a bad design stops here, with the loader's message
+    app = create_app(args.design, args.root, warm=True)  # a bad design stops here, with the loader's message
     config = uvicorn.Config(app, host=args.host, port=args.port, log_level="warning", lifespan="off")
     server = uvicorn.Server(config)
 

@@ -239,6 +239,8 @@ function resize() {
 
 function render() { if (V.renderer) V.renderer.render(V.scene, V.camera); }
 
+vd.timeRender = () => { const t0 = performance.now(); for (let i = 0; i < 5; i++) render(); V.renderer.getContext().finish(); return (performance.now() - t0) / 5; };
+
 // For the tests: an instance's placement as drawn (column-major 4x4), and the point on the
 // canvas (CSS pixels, page coordinates) where a ray hits that instance first, if any.
 vd.matrixOf = (name) => (V.meshes[name] ? Array.from(V.meshes[name].matrix.elements) : null);
@@ -291,12 +293,17 @@ async function pumpScene() {
   while (sceneWanted) {
     const want = sceneWanted; sceneWanted = null;
     try {
+      const t0 = performance.now();
       const r = await post("/api/scene", { values: want.values, have: Object.keys(V.geo) });
+      const t1 = performance.now();
       if (!r.ok) { const b = await r.json(); setStatus(b.error.split("\n")[0], true); continue; }
       const header = parseScene(await r.arrayBuffer());
+      const t2 = performance.now();
       applyScene(header);
+      const t3 = performance.now();
       render();
       const now = performance.now();
+      vd.sceneTimes = { request_ms: t1 - t0, parse_ms: t2 - t1, apply_ms: t3 - t2, render_ms: now - t3 };
       for (const t of vd.timings) if (t.hash === header.design_hash && t.t_scene === undefined) t.t_scene = now;
       vd.sceneHash = header.design_hash;
       vd.sceneBuilt = header.built;
@@ -430,20 +437,26 @@ function initStates(states) {
   setState(states[0].name);
 }
 
+// The animation holds each state, then moves to the next, decomposing both placements and
+// interpolating (position linearly, rotation by slerp). Frames are drawn at most every 40 ms,
+// and less often when drawing is slow (software WebGL), so the page keeps answering input.
 function startAnimation() {
   const names = S.schema.states.map((s) => s.name);
-  const seg = 700;
-  let k = Math.max(0, names.indexOf(vd.state)), t0 = performance.now();
+  const seg = 900;
+  let k = Math.max(0, names.indexOf(vd.state)), t0 = performance.now(), last = 0, cost = 0;
   $("#animate").textContent = "■ Stop";
   const a = new THREE.Matrix4(), b = new THREE.Matrix4();
   const pa = new THREE.Vector3(), pb = new THREE.Vector3(), qa = new THREE.Quaternion(), qb = new THREE.Quaternion();
   const sa = new THREE.Vector3(), sb = new THREE.Vector3();
   const step = (now) => {
     if (!V.anim) return;
+    V.anim = requestAnimationFrame(step);
+    if (now - last < Math.max(40, 4 * cost)) return;
+    last = now;
     let u = (now - t0) / seg;
     if (u >= 1) { k = (k + 1) % names.length; t0 = now; u = 0; setState(names[k]); }
     const from = names[k], to = names[(k + 1) % names.length];
-    const e = u < 0.35 ? 0 : (u - 0.35) / 0.65;  // hold each state, then move to the next
+    const e = u < 0.4 ? 0 : (u - 0.4) / 0.6;
     const s = e * e * (3 - 2 * e);
     for (const m of Object.values(V.meshes)) {
       a.fromArray(m.userData.placements[from]).decompose(pa, qa, sa);
@@ -451,7 +464,7 @@ function startAnimation() {
       m.matrix.compose(pa.lerp(pb, s), qa.slerp(qb, s), sa);
     }
     render();
-    V.anim = requestAnimationFrame(step);
+    cost = performance.now() - now;
   };
   V.anim = requestAnimationFrame(step);
 }
@@ -651,6 +664,12 @@ async function pumpPlan() {
   planBusy = false;
 }
 
+// For the tests: the page point (CSS pixels) of a map point in mm.
+vd.planScreenPoint = (x, y) => {
+  const p = new DOMPoint(x, y).matrixTransform(P.view.getScreenCTM());
+  return [p.x, p.y];
+};
+
 function showPlanError(msg) { $("#plan-info").replaceChildren(el("div", { class: "err", text: msg })); }
 
 function drawPlan(p) {
@@ -706,15 +725,20 @@ function initDownloads() {
 // -- start -----------------------------------------------------------------------------------
 
 async function main() {
+  vd.marks = { main: performance.now() };
   const r = await fetch("/api/schema");
   S.schema = await r.json();
   $("#design-info").textContent = `${S.schema.design_source} · design ${S.schema.design_hash}`;
+  vd.marks.schema = performance.now();
   buildControls(S.schema.sections);
+  vd.marks.controls = performance.now();
   init3d();
+  vd.marks.init3d = performance.now();
   initStates(S.schema.states);
   initInverse();
   initDownloads();
   await evaluate();
+  vd.marks.evaluate = performance.now();
   await initPlan(S.schema.plan_defaults, S.schema.maps);
   vd.ready = true;
 }

@@ -1,0 +1,320 @@
+"""The design page in a real browser: Debian's chromium, headless, driven by Playwright.
+
+One ``vinedesign serve`` process and one page serve the whole module (the page is put back to
+the file's values between tests). The screenshots in docs/ (docs/web.md) are taken here.
+
+Without chromium or Playwright these tests skip when ``CI`` is unset and fail in CI
+(``.ci/install-web.sh`` installs chromium; Playwright is in the dev extra).
+"""
+
+from __future__ import annotations
+
+import io
+import json
+import os
+import re
+import shutil
+import signal
+import subprocess
+import sys
+import threading
+import zipfile
+from pathlib import Path
+
+import pytest
+
+from vinedesign.cli import main as cli
+from vinedesign.design import all_keys, load_design
+from vinedesign.design.schema import field
+
+ROOT = Path(__file__).resolve().parents[1]
+DOCS = ROOT / "docs"
+CHROMIUM = shutil.which("chromium") or "/usr/bin/chromium"
+ROT = "wrinkle_inducer.rotation_deg"
+CLUTTER5 = ROOT / "vinedesign" / "plan" / "maps" / "clutter5.json"
+
+
+def _missing(what: str) -> None:
+    if os.environ.get("CI"):
+        pytest.fail(f"{what} is missing; .ci/install-web.sh and the dev extra install it")
+    pytest.skip(f"{what} is not installed (the browser tests need it: bash .ci/install-web.sh)")
+
+
+try:
+    from playwright.sync_api import sync_playwright
+except ImportError:  # pragma: no cover - depends on the machine
+    sync_playwright = None
+
+
+@pytest.fixture(scope="module")
+def server(tmp_path_factory):
+    """``vinedesign serve --port 0`` as a user runs it; stopped with Ctrl-C (SIGINT) at the end."""
+    root = tmp_path_factory.mktemp("served")
+    env = {**os.environ, "PYTHONPATH": str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", "")}
+    proc = subprocess.Popen([sys.executable, "-m", "vinedesign", "serve", "--port", "0", "--root", str(root)],
+                            cwd=ROOT, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    line: list[str] = []
+    reader = threading.Thread(target=lambda: line.append(proc.stdout.readline()), daemon=True)
+    reader.start()
+    reader.join(30)
+    if not line or "http://" not in line[0]:
+        proc.kill()
+        pytest.fail(f"vinedesign serve printed no address: {line} {proc.stderr.read() if proc.poll() is not None else ''}")
+    url = re.search(r"http://\S+/", line[0]).group(0)
+    assert url.startswith("http://127.0.0.1:")  # loopback only by default
+    yield url
+    proc.send_signal(signal.SIGINT)
+    out, err = proc.communicate(timeout=15)
+    assert proc.returncode == 0, err
+    assert "stopped" in err and "Traceback" not in err
+
+
+@pytest.fixture(scope="module")
+def page(server):
+    if not os.path.exists(CHROMIUM):
+        _missing("Debian's chromium")
+    if sync_playwright is None:
+        _missing("Playwright (pip install playwright)")
+    with sync_playwright() as p:
+        browser = p.chromium.launch(executable_path=CHROMIUM, args=["--enable-unsafe-swiftshader", "--use-angle=swiftshader"])
+        pg = browser.new_page(viewport={"width": 1600, "height": 1000}, accept_downloads=True)
+        errors: list[str] = []
+        pg.on("pageerror", lambda e: errors.append(str(e)))
+        pg.goto(server)
+        pg.wait_for_function("window.vd && vd.ready && vd.sceneHash && vd.checkHash && vd.plan", timeout=30000)
+        pg.errors = errors
+        yield pg
+        assert not errors, errors
+        browser.close()
+
+
+@pytest.fixture
+def fresh(page, reference):
+    """The page back at the file's values, with its 3D, check and plan up to date."""
+    if page.evaluate("Object.keys(document.querySelectorAll('.ctl.changed, .ctl.invalid')).length"):
+        page.click("#reset-all")
+    wait_for(page, reference.hash, scene=True)
+    page.select_option("#state", "standby")
+    return page
+
+
+def wait_for(page, design_hash: str, scene: bool = False, check: bool = False, plan: bool = False) -> None:
+    cond = [f"vd.predictionHash === '{design_hash}'"]
+    if scene:
+        cond.append(f"vd.sceneHash === '{design_hash}'")
+    if check:
+        cond.append(f"vd.checkHash === '{design_hash}'")
+    if plan:
+        cond.append(f"vd.planHash === '{design_hash}' && document.querySelector('#plan-info').textContent !== 'planning…'")
+    page.wait_for_function(" && ".join(cond), timeout=20000)
+
+
+def set_value(page, key: str, value) -> None:
+    page.fill(f'input[data-key="{key}"]', str(value))
+
+
+def number(page, name: str) -> float:
+    return float(page.get_attribute(f"#num-{name}", "data-value"))
+
+
+def shot(page, name: str, **kw) -> None:
+    page.screenshot(path=str(DOCS / name), **kw)
+
+
+def predict_cli(capsys, *sets: str) -> dict:
+    capsys.readouterr()
+    argv = ["predict", str(ROOT / "parts" / "two-tape-prototype.toml"), "--json"]
+    for s in sets:
+        argv += ["--set", s]
+    assert cli(argv) == 0
+    return json.loads(capsys.readouterr().out)
+
+
+def test_page_loads_with_every_control(fresh, reference):
+    page = fresh
+    keys = page.eval_on_selector_all(".ctl", "rows => rows.map(r => r.dataset.key)")
+    assert keys == all_keys()
+    for key in (ROT, "tube.flat_width_mm", "rollers.gear_teeth", "tube.material", "servo.pulse_min_us"):
+        row = page.locator(f'.ctl[data-key="{key}"]')
+        assert row.locator(".range").inner_text() == field(key).range_text()
+        value = row.locator("input, select").input_value()
+        assert value == str(reference.value(key)) or float(value) == reference.value(key)
+    assert page.locator(f'.ctl[data-key="{ROT}"] .unit').inner_text() == "deg"
+    assert page.locator('.ctl[data-key="servo.pulse_min_us"] .unit').inner_text() == "µs"
+    # the 3D shows every instance of the assembly, with a legend and every state to choose from
+    from vinedesign.assembly import STATES, assemble
+    assert page.locator("#legend div").count() >= 8
+    drawn = page.evaluate("(() => { const s = []; for (const i of %s) if (vd.matrixOf(i)) s.push(i); return s; })()"
+                          % json.dumps([i.name for i in assemble(reference).instances]))
+    assert len(drawn) == len(assemble(reference).instances)
+    assert page.eval_on_selector_all("#state option", "o => o.map(x => x.value)") == [s.name for s in STATES]
+    assert "PASS" in page.inner_text("#assembly-check")
+    shot(page, "web-page.png")
+
+
+def test_arm_rotation_changes_the_turn_to_predicts(fresh, reference, capsys):
+    page = fresh
+    before = number(page, "planar_turn_angle_deg")
+    set_value(page, ROT, 18.5)
+    want = predict_cli(capsys, f"{ROT}=18.5")
+    wait_for(page, want["design_hash"], scene=True)
+    got = number(page, "planar_turn_angle_deg")
+    assert got == pytest.approx(want["planar_turn_angle_deg"], abs=1e-9) and got != pytest.approx(before)
+    assert number(page, "fold_length_mm") == pytest.approx(want["fold_length_mm"], abs=1e-9)
+    assert page.inner_text("#num-planar_turn_angle_deg") == f"{want['planar_turn_angle_deg']:.2f}"
+    assert page.evaluate("vd.sceneBuilt") == []  # the rotation only poses the arms: no part rebuilt
+
+
+def test_out_of_range_shows_the_rules_message_and_keeps_the_model(fresh, reference):
+    page = fresh
+    set_value(page, ROT, 16)
+    good = reference.with_values({ROT: 16.0})
+    wait_for(page, good.hash, scene=True)
+    turn = number(page, "planar_turn_angle_deg")
+    set_value(page, ROT, 200)
+    page.wait_for_selector(f'.ctl.invalid[data-key="{ROT}"]')
+    with pytest.raises(Exception) as exc:
+        reference.with_values({ROT: 200})
+    message = str(exc.value.problems[0])
+    assert page.inner_text(f'.error[data-key="{ROT}"]') == message
+    assert "out of range; valid: a number in (0, 90]" in message
+    assert message in page.inner_text("#invalid-banner")
+    page.wait_for_timeout(300)  # time for a (wrong) rebuild to show, if one were made
+    assert page.evaluate("[vd.predictionHash, vd.sceneHash]") == [good.hash, good.hash]
+    assert number(page, "planar_turn_angle_deg") == turn
+    shot(page, "web-invalid.png", clip={"x": 0, "y": 0, "width": 1600, "height": 1000})
+
+
+def test_cycle_selector_moves_the_arms(fresh, reference):
+    import numpy as np
+
+    from vinedesign.assembly import assemble, state
+
+    page = fresh
+    asm = assemble(reference)
+    drawn = {}
+    for st in ("standby", "induced_right", "compensation_right"):
+        page.select_option("#state", st)
+        drawn[st] = {n: np.array(page.evaluate(f"vd.matrixOf('{n}')")).reshape(4, 4).T
+                     for n in ("support_arm_left", "bonding_arm_left", "compensation_arm_right", "frame")}
+        for name, m in drawn[st].items():
+            assert np.allclose(m, asm.instance(name).placement(state(st)), atol=1e-5), (st, name)
+    assert not np.allclose(drawn["standby"]["support_arm_left"], drawn["induced_right"]["support_arm_left"])
+    assert not np.allclose(drawn["standby"]["compensation_arm_right"], drawn["compensation_right"]["compensation_arm_right"])
+    assert np.allclose(drawn["standby"]["frame"], drawn["induced_right"]["frame"])
+    page.select_option("#state", "induced_right")
+    page.wait_for_timeout(100)
+    shot(page, "web-induced.png")
+    page.click("#animate")  # the animation walks through the states
+    page.wait_for_function("vd.state !== 'induced_right'", timeout=5000)
+    page.click("#animate")
+
+
+def test_clicking_a_part_shows_its_name_size_volume_and_quantity(fresh, reference):
+    page = fresh
+    xy = page.evaluate("vd.screenPointOf('support_arm_left')")
+    assert xy is not None
+    page.mouse.click(*xy)
+    page.wait_for_selector("#picked:not([hidden])")
+    assert page.inner_text("#picked h3") == "support_arm_left"
+    from vinedesign.parts import PARTS
+    from vinedesign.parts import support_arm
+
+    solid = support_arm.build(reference)
+    text = page.inner_text("#picked")
+    assert f"{solid.volume:.0f} mm³" in text
+    quantity = next(p.quantity for p in PARTS if p.name == "support_arm")
+    assert re.search(rf"quantity\s+{quantity}\b", text)
+    lo, hi = solid.bounds
+    assert " × ".join(f"{v:.1f}" for v in hi - lo) in text
+    shot(page, "web-picked.png", clip={"x": 370, "y": 40, "width": 860, "height": 600})
+    page.mouse.click(5, 990)  # off the canvas: nothing changes
+    assert page.inner_text("#picked h3") == "support_arm_left"
+
+
+def test_inverse_box_proposes_and_applies_the_rotation(fresh, reference):
+    from vinedesign.model import inverse_design
+
+    page = fresh
+    page.fill("#inv-target", "25")
+    page.click("#inv-solve")
+    page.wait_for_selector("#inv-apply:not([hidden])")
+    proposed = float(page.get_attribute("#inv-result", "data-value"))
+    assert proposed == pytest.approx(inverse_design(reference, 25.0)["value"], abs=1e-3)
+    page.click("#inv-apply")
+    applied = reference.with_values({ROT: proposed})
+    wait_for(page, applied.hash, scene=True)
+    assert page.input_value(f'input[data-key="{ROT}"]') == str(proposed)
+    assert number(page, "planar_turn_angle_deg") == pytest.approx(25.0, abs=1e-3)
+
+
+def test_clicked_goal_gives_the_plan_vinedesign_plan_gives(fresh, reference, capsys):
+    page = fresh
+    page.select_option("#map", "clutter5")
+    x, y = page.evaluate("vd.planScreenPoint(3400, 1200)")
+    page.mouse.click(x, y)
+    page.wait_for_function("vd.planRequest && vd.planRequest.goal[0] !== 3000", timeout=5000)
+    wait_for(page, reference.hash, plan=True)
+    req, got = page.evaluate("[vd.planRequest, vd.plan]")
+    gx, gy = req["goal"]
+    assert abs(gx - 3400) <= 20 and abs(gy - 1200) <= 20  # a pixel is about 8 mm of the 4 m map
+    capsys.readouterr()
+    assert cli(["plan", "--design", str(ROOT / "parts" / "two-tape-prototype.toml"), "--map", str(CLUTTER5),
+                "--start", ",".join(str(v) for v in req["start"]), "--goal", f"{gx},{gy}", "--json"]) == 0
+    want = json.loads(capsys.readouterr().out)
+    assert got["steps"] == want["steps"] and got["turns"] == want["turns"] and got["length_mm"] == want["length_mm"]
+    assert got["centreline"] == want["centreline"]
+    info = page.inner_text("#plan-info")
+    assert f"length {want['length_mm']:.0f} mm · {want['turns']} turns" in info
+    assert page.locator("#plan-body circle.wrinkle").count() == want["turns"]
+    # the plan follows the design: a larger turn angle re-plans
+    set_value(page, ROT, 17)
+    changed = reference.with_values({ROT: 17.0})
+    wait_for(page, changed.hash, plan=True)
+    assert page.evaluate("vd.plan.turn_angles_deg[0]") != pytest.approx(got["turn_angles_deg"][0])
+    shot(page, "web-plan.png", clip={"x": 370, "y": 660, "width": 860, "height": 340})
+
+
+def test_downloaded_toml_loads_back_to_the_same_design(fresh, reference, tmp_path):
+    page = fresh
+    set_value(page, ROT, 17.25)
+    set_value(page, "tube.pressure_kpa", 3)
+    page.select_option('select[data-key="tube.material"]', "LDPE")
+    want = reference.with_values({ROT: 17.25, "tube.pressure_kpa": 3, "tube.material": "LDPE"})
+    wait_for(page, want.hash)
+    with page.expect_download() as dl:
+        page.click("#dl-toml")
+    path = tmp_path / dl.value.suggested_filename
+    dl.value.save_as(path)
+    assert path.suffix == ".toml"
+    assert load_design(path).hash == want.hash
+    assert "# [paper]" in path.read_text()
+
+
+def test_zip_holds_the_files_build_writes(fresh, reference, tmp_path, capsys):
+    page = fresh
+    with page.expect_download(timeout=30000) as dl:
+        page.click("#dl-build")
+    z = zipfile.ZipFile(io.BytesIO(Path(dl.value.path()).read_bytes()))
+    out = tmp_path / "out"
+    assert cli(["build", str(ROOT / "parts" / "two-tape-prototype.toml"), "--out", str(out)]) == 0
+    capsys.readouterr()
+    written = sorted(p.name for p in out.iterdir())
+    assert sorted(z.namelist()) == written
+    for name in written:
+        if name.endswith(".stl"):
+            assert z.read(name) == (out / name).read_bytes(), name
+    manifest = json.loads(z.read("manifest.json"))
+    assert manifest["design_hash"] == reference.hash
+    assert manifest["files"] == json.loads((out / "manifest.json").read_text())["files"]
+
+
+def test_controller_files_hold_the_current_plan(fresh, reference):
+    page = fresh
+    wait_for(page, reference.hash, plan=True)
+    plan = page.evaluate("vd.plan")
+    with page.expect_download() as dl:
+        page.click("#dl-controller")
+    z = zipfile.ZipFile(io.BytesIO(Path(dl.value.path()).read_bytes()))
+    program = json.loads(z.read("program.json"))
+    assert program["steps"] == plan["steps"] and program["provenance"]["design_hash"] == reference.hash
