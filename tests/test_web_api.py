@@ -190,13 +190,12 @@ def test_part_cache_rebuilds_only_the_parts_a_change_reads(reference):
     from vinedesign.parts import PARTS
 
     cache = engine.PartCache()
-    first = cache.parts(reference)
-    assert len(cache.built) == len(PARTS)
-    cache.parts(reference.with_values({ROT: 20.0}))
-    assert cache.built == []  # the rotation poses the arms; no part's shape reads it
+    first, built = cache.build(reference)
+    assert built == [p.name for p in PARTS]
+    assert cache.build(reference.with_values({ROT: 20.0}))[1] == []  # the rotation only poses the arms
     changed = reference.with_values({"wrinkle_inducer.support_arm_length_mm": 72.0})
-    got = cache.parts(changed)
-    assert cache.built == ["support_arm"]
+    got, built = cache.build(changed)
+    assert built == ["support_arm"]
     spec = next(p for p in PARTS if p.name == "support_arm")
     fresh = build_part(spec, changed)
     assert got["support_arm"].mesh.volume == pytest.approx(fresh.mesh.volume, rel=1e-12)
@@ -205,8 +204,7 @@ def test_part_cache_rebuilds_only_the_parts_a_change_reads(reference):
     for name in ("frame", "roller_driven", "bonding_arm"):
         s = next(p for p in PARTS if p.name == name)
         assert got[name].mesh.volume == pytest.approx(build_part(s, changed).mesh.volume, rel=1e-12)
-    cache.parts(reference)
-    assert cache.built == []  # back to the reference: all from the cache
+    assert cache.build(reference)[1] == []  # back to the reference: all from the cache
 
 
 def test_check_is_the_check_commands(client, reference):

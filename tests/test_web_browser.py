@@ -169,7 +169,7 @@ def test_out_of_range_shows_the_rules_message_and_keeps_the_model(fresh, referen
     page = fresh
     set_value(page, ROT, 16)
     good = reference.with_values({ROT: 16.0})
-    wait_for(page, good.hash, scene=True)
+    wait_for(page, good.hash, scene=True, check=True)
     turn = number(page, "planar_turn_angle_deg")
     set_value(page, ROT, 200)
     page.wait_for_selector(f'.ctl.invalid[data-key="{ROT}"]')
@@ -203,8 +203,7 @@ def test_cycle_selector_moves_the_arms(fresh, reference):
     assert not np.allclose(drawn["standby"]["compensation_arm_right"], drawn["compensation_right"]["compensation_arm_right"])
     assert np.allclose(drawn["standby"]["frame"], drawn["induced_right"]["frame"])
     page.select_option("#state", "induced_right")
-    page.wait_for_timeout(100)
-    shot(page, "web-induced.png")
+    shot(page, "web-induced.png", clip={"x": 370, "y": 40, "width": 860, "height": 610})
     page.click("#animate")  # the animation walks through the states
     page.wait_for_function("vd.state !== 'induced_right'", timeout=5000)
     page.click("#animate")

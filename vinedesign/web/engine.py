@@ -23,6 +23,7 @@ import threading
 import zipfile
 from collections import OrderedDict
 from dataclasses import dataclass
+from functools import cached_property
 from pathlib import Path
 from typing import Any, Mapping
 
@@ -136,17 +137,29 @@ def _inputs_hash(design: Design, keys) -> str:
 
 @dataclass
 class Part:
-    """One built, checked part: the solid, its mesh, and what it read."""
+    """One built part: the solid (the kernel checked every step of it) and what it read.
+
+    The trimesh mesh and the build's printability check (closed, oriented, one body) are made
+    on first use -- by the build download -- not for every live update of the 3D.
+    """
 
     name: str
     quantity: int
     family: str
     description: str
     solid: Any
-    mesh: Any  # trimesh.Trimesh
     inputs: tuple[str, ...]
     inputs_hash: str
     seconds: float
+
+    @cached_property
+    def mesh(self):
+        from vinedesign.build import check_printable
+        from vinedesign.kernel import to_trimesh
+
+        mesh = to_trimesh(self.solid)
+        check_printable(self.name, mesh)
+        return mesh
 
 
 class PartCache:
@@ -157,18 +170,20 @@ class PartCache:
         self._inputs: dict[str, tuple[str, ...]] = {}  # the keys each part read on its last build
         self._lock = threading.Lock()
         self.max_entries = max_entries
-        self.built: list[str] = []  # names built (not taken from the cache) by the last call
 
     def parts(self, design: Design) -> dict[str, Part]:
+        """Every part of ``design``, built or from the cache."""
+        return self.build(design)[0]
+
+    def build(self, design: Design) -> tuple[dict[str, Part], list[str]]:
+        """Every part of ``design``, and the names of those that had to be built (not cached)."""
         import time
 
-        from vinedesign.build import check_printable
-        from vinedesign.kernel import to_trimesh
         from vinedesign.parts import PARTS
 
         out: dict[str, Part] = {}
+        built: list[str] = []
         with self._lock:
-            self.built = []
             for spec in PARTS:
                 keys = self._inputs.get(spec.name)
                 hit = None
@@ -181,18 +196,16 @@ class PartCache:
                 t0 = time.perf_counter()
                 trace = _DesignTrace(design)
                 solid = spec.build(trace)
-                mesh = to_trimesh(solid)
-                check_printable(spec.name, mesh)
                 keys = tuple(sorted(trace.seen))
-                part = Part(spec.name, spec.quantity, spec.family, spec.description, solid, mesh, keys,
+                part = Part(spec.name, spec.quantity, spec.family, spec.description, solid, keys,
                             _inputs_hash(design, keys), time.perf_counter() - t0)
                 self._inputs[spec.name] = keys
                 self._entries[(spec.name, part.inputs_hash)] = part
                 while len(self._entries) > self.max_entries:
                     self._entries.popitem(last=False)
-                self.built.append(spec.name)
+                built.append(spec.name)
                 out[spec.name] = part
-        return out
+        return out, built
 
 
 def states() -> list[dict]:
@@ -221,7 +234,7 @@ def scene(design: Design, cache: PartCache) -> dict:
     from vinedesign.assembly import STATES, assemble
     from vinedesign.assembly.export import colour_of
 
-    parts = cache.parts(design)
+    parts, built = cache.build(design)
     asm = assemble(design, {n: p.solid for n, p in parts.items()})
     meshes: dict[str, tuple[np.ndarray, np.ndarray]] = {}
     instances = []
@@ -240,11 +253,10 @@ def scene(design: Design, cache: PartCache) -> dict:
             "volume_mm3": round(float(inst.solid.volume), 3),
             "quantity": spec.quantity if spec else 1,
             "description": spec.description if spec else "bought part (not printed)",
-            "placements": {st.name: [round(float(v), 6) for v in inst.placement(st).T.reshape(-1)]
-                           for st in STATES},
+            "placements": {st.name: np.round(inst.placement(st).T.reshape(-1), 6).tolist() for st in STATES},
         })
     return {"design_hash": design.hash, "instances": instances, "meshes": meshes,
-            "built": list(cache.built), "states": states()}
+            "built": built, "states": states()}
 
 
 def check(design: Design, cache: PartCache) -> dict:

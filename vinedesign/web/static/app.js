@@ -129,6 +129,9 @@ function onControl(key, value) {
 async function evaluate(change = null) {
   const seq = ++S.seq;
   const values = changes();
+  // the 3D is asked for at once, beside the prediction: the server validates both the same way
+  // and builds nothing for an invalid design
+  requestScene(values);
   let r;
   try { r = await post("/api/evaluate", { values }); } catch (e) { setStatus("server unreachable", true); return; }
   const body = await r.json();
@@ -140,10 +143,11 @@ async function evaluate(change = null) {
     vd.predictionHash = body.design_hash;
     if (change) {
       change.hash = body.design_hash; change.t_prediction = performance.now();
+      const drawn = vd.drawnAt[body.design_hash];
+      if (drawn !== undefined && drawn >= change.t_input) change.t_scene = drawn;
       vd.timings.push(change);
     }
-    setStatus(`design ${body.design_hash}`);
-    requestScene();
+    if (vd.sceneHash !== body.design_hash) setStatus("updating the 3D…"); else showUpToDate();
     scheduleCheck();
     schedulePlan();
   } else {
@@ -163,6 +167,7 @@ function showProblems(problems) {
     const ctl = p.key && S.controls[p.key];
     if (ctl) {
       ctl.row.classList.add("invalid");
+      if (document.activeElement === ctl.input) ctl.row.scrollIntoView({ block: "nearest" });
       const e = $(".error", ctl.row);
       e.textContent = e.textContent ? `${e.textContent}\n${p.message}` : p.message;
     }
@@ -283,8 +288,9 @@ function parseScene(buf) {
 }
 
 let sceneBusy = false, sceneWanted = null;
-function requestScene() {
-  sceneWanted = S.valid;
+vd.drawnAt = {};
+function requestScene(values) {
+  sceneWanted = { values };
   if (!sceneBusy) pumpScene();
 }
 
@@ -296,6 +302,7 @@ async function pumpScene() {
       const t0 = performance.now();
       const r = await post("/api/scene", { values: want.values, have: Object.keys(V.geo) });
       const t1 = performance.now();
+      if (r.status === 422) continue;  // an invalid design: the prediction's answer shows why
       if (!r.ok) { const b = await r.json(); setStatus(b.error.split("\n")[0], true); continue; }
       const header = parseScene(await r.arrayBuffer());
       const t2 = performance.now();
@@ -304,12 +311,19 @@ async function pumpScene() {
       render();
       const now = performance.now();
       vd.sceneTimes = { request_ms: t1 - t0, parse_ms: t2 - t1, apply_ms: t3 - t2, render_ms: now - t3 };
+      vd.drawnAt[header.design_hash] = now;
       for (const t of vd.timings) if (t.hash === header.design_hash && t.t_scene === undefined) t.t_scene = now;
       vd.sceneHash = header.design_hash;
       vd.sceneBuilt = header.built;
+      if (S.valid && S.valid.hash === header.design_hash) showUpToDate();
     } catch (e) { setStatus(`3D update failed: ${e.message}`, true); }
   }
   sceneBusy = false;
+}
+
+function showUpToDate() {
+  const n = vd.sceneBuilt.length;
+  setStatus(`✓ design ${vd.sceneHash} up to date (${n} part${n === 1 ? "" : "s"} rebuilt)`);
 }
 
 function applyScene(header) {
@@ -351,7 +365,7 @@ function fitCamera() {
   if (box.isEmpty()) return;
   const c = box.getCenter(new THREE.Vector3()), r = box.getSize(new THREE.Vector3()).length() / 2;
   const dir = new THREE.Vector3(-0.55, -0.75, 0.45).normalize();
-  V.camera.position.copy(c).addScaledVector(dir, r / Math.sin(THREE.MathUtils.degToRad(V.camera.fov / 2)) * 0.8);
+  V.camera.position.copy(c).addScaledVector(dir, r / Math.sin(THREE.MathUtils.degToRad(V.camera.fov / 2)) * 0.72);
   V.controls.target.copy(c);
   V.controls.update();
   V.fitted = true;
@@ -407,7 +421,7 @@ function paintHighlights() {
   const marks = {};
   const st = S.check && S.scene && S.check.design_hash === S.scene.design_hash ? S.check.states.find((s) => s.state === vd.state) : null;
   if (st) {
-    if (st.smallest_gaps.length) for (const n of [st.smallest_gaps[0].a, st.smallest_gaps[0].b]) marks[n] = 0xff9800;
+    if (st.smallest_gaps.length) for (const n of [st.smallest_gaps[0].a, st.smallest_gaps[0].b]) marks[n] = 0xd000d0;
     for (const c of st.collisions) { marks[c.a] = 0xff0000; marks[c.b] = 0xff0000; }
   }
   Object.assign(marks, V.highlights);
@@ -710,7 +724,7 @@ async function download(url, extra = {}) {
 
 function initDownloads() {
   $("#dl-toml").addEventListener("click", () => download("/api/download/design.toml"));
-  $("#dl-build").addEventListener("click", async () => { setStatus("building…"); await download("/api/download/build.zip"); setStatus(`design ${S.valid.hash}`); });
+  $("#dl-build").addEventListener("click", async () => { setStatus("building…"); await download("/api/download/build.zip"); setStatus("build downloaded"); });
   $("#dl-controller").addEventListener("click", () => {
     const req = S.planReq && S.plan ? { map: S.planReq.map, start: S.planReq.start, goal: S.planReq.goal } : {};
     download("/api/download/controller.zip", req);
@@ -728,7 +742,7 @@ async function main() {
   vd.marks = { main: performance.now() };
   const r = await fetch("/api/schema");
   S.schema = await r.json();
-  $("#design-info").textContent = `${S.schema.design_source} · design ${S.schema.design_hash}`;
+  $("#design-info").textContent = `${S.schema.design_source} (file design ${S.schema.design_hash})`;
   vd.marks.schema = performance.now();
   buildControls(S.schema.sections);
   vd.marks.controls = performance.now();
