@@ -37,6 +37,7 @@ def client(project):
     app = create_app(project / "parts" / "two-tape-prototype.toml", project)
     with TestClient(app) as c:
         yield c
+    app.state.server.close()
 
 
 def tree(root):
@@ -256,3 +257,34 @@ def test_unknown_routes_and_methods(client):
     assert r.status_code == 404 and "no such page" in r.json()["error"]
     assert client.get("/api/evaluate").status_code == 405
     assert client.get("/static/../../pyproject.toml").status_code == 404
+
+
+def test_uploaded_map_is_validated_and_planned_on(client):
+    square = [[[1000, 400], [1400, 400], [1400, 800], [1000, 800], [1000, 400]]]
+    geo = {"type": "FeatureCollection", "features": [
+        {"type": "Feature", "properties": {"role": "bounds"},
+         "geometry": {"type": "Polygon", "coordinates": [[[0, 0], [3000, 0], [3000, 1500], [0, 1500], [0, 0]]]}},
+        {"type": "Feature", "properties": {}, "geometry": {"type": "Polygon", "coordinates": square}}]}
+    r = client.post("/api/map", json={"map": geo})
+    assert r.status_code == 200 and len(r.json()["features"]) == 2
+    plan = client.post("/api/plan", json={"map": geo, "start": [200, 600, 0], "goal": [2600, 600]}).json()
+    assert plan["turns"] >= 2 and plan["min_clearance_mm"] >= 0  # it goes round the square
+    bad = {"type": "FeatureCollection", "features": [{"type": "Feature", "properties": {"role": "wall"},
+                                                       "geometry": {"type": "Polygon", "coordinates": square}}]}
+    r = client.post("/api/map", json={"map": bad})
+    assert r.status_code == 422 and "unknown role" in r.json()["error"] and "obstacle" in r.json()["error"]
+
+
+@pytest.mark.parametrize("argv, words", [
+    (["serve", "no-such-design.toml"], ["the design file does not exist"]),
+    (["serve", "--port", "70000"], ["--port = 70000", "0 (any free port) to 65535"]),
+    (["serve", "--set", "tube.pressure_kpa=3"], ["--set"]),
+])
+def test_serve_refuses_bad_arguments(argv, words, capsys):
+    from vinedesign.cli import main
+
+    assert main(argv) == 2
+    err = capsys.readouterr().err
+    for w in words:
+        assert w in err
+    assert "Traceback" not in err

@@ -317,3 +317,26 @@ def test_controller_files_hold_the_current_plan(fresh, reference):
     z = zipfile.ZipFile(io.BytesIO(Path(dl.value.path()).read_bytes()))
     program = json.loads(z.read("program.json"))
     assert program["steps"] == plan["steps"] and program["provenance"]["design_hash"] == reference.hash
+
+
+def test_an_uploaded_map_is_drawn_and_planned_on(fresh, reference, tmp_path):
+    page = fresh
+    geo = {"type": "FeatureCollection", "features": [
+        {"type": "Feature", "properties": {"role": "bounds"},
+         "geometry": {"type": "Polygon", "coordinates": [[[0, 0], [3000, 0], [3000, 1500], [0, 1500], [0, 0]]]}},
+        {"type": "Feature", "properties": {},
+         "geometry": {"type": "Polygon", "coordinates": [[[1000, 0], [1200, 0], [1200, 900], [1000, 900], [1000, 0]]]}}]}
+    path = tmp_path / "wall.geojson"
+    path.write_text(json.dumps(geo))
+    page.set_input_files("#map-file", str(path))
+    page.wait_for_function("document.querySelectorAll('#plan-world > path').length === 2", timeout=15000)
+    page.mouse.click(*page.evaluate("vd.planScreenPoint(2600, 600)"))
+    page.wait_for_function("vd.planRequest && typeof vd.planRequest.map === 'object' && vd.planRequest.goal[0] < 2700"
+                           " && vd.plan && document.querySelector('#plan-info').textContent !== 'planning…'",
+                           timeout=15000)
+    plan, req = page.evaluate("[vd.plan, vd.planRequest]")
+    assert plan["turns"] >= 2  # round the wall: up, over and down again
+    ys = [y for _, y in plan["centreline"]]
+    assert max(ys) > 900 + plan["body_width_mm"] / 2  # the body passes above the wall's top
+    assert req["map"]["features"][1]["geometry"]["coordinates"] == geo["features"][1]["geometry"]["coordinates"]
+    page.select_option("#map", "clutter5")

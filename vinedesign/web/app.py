@@ -17,11 +17,13 @@ from __future__ import annotations
 import hashlib
 import json
 import math
+import multiprocessing
 import os
 import struct
 import tempfile
 import threading
 from collections import OrderedDict
+from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 from typing import Any
 
@@ -113,6 +115,7 @@ class DesignServer:
         path = Path(self.base.source) if self.base.source else None
         self.text = path.read_text(encoding="utf-8") if path and path.exists() else None
         self.parts = E.PartCache()
+        self._pool: ProcessPoolExecutor | None = None
         self._checks: OrderedDict[str, dict] = OrderedDict()
         self._maps: OrderedDict[str, Any] = OrderedDict()
         self._lock = threading.Lock()
@@ -125,15 +128,25 @@ class DesignServer:
             raise BadRequest(422, str(exc), E.problems(exc)) from None
 
     def check(self, design) -> dict:
+        """The check report of ``design``, computed in the worker process (cached by hash)."""
         with self._lock:
             hit = self._checks.get(design.hash)
+            if hit is None and self._pool is None:
+                self._pool = ProcessPoolExecutor(max_workers=1, mp_context=multiprocessing.get_context("spawn"),
+                                                 initializer=E.ignore_sigint)
         if hit is None:
-            hit = E.check(design, self.parts)
+            hit = self._pool.submit(E.check_values, design.as_dict()).result()
             with self._lock:
                 self._checks[design.hash] = hit
                 while len(self._checks) > 32:
                     self._checks.popitem(last=False)
         return hit
+
+    def close(self) -> None:
+        """Stop the worker process."""
+        if self._pool is not None:
+            self._pool.shutdown(wait=True, cancel_futures=True)
+            self._pool = None
 
     def workspace(self, spec: Any):
         """The map of a plan request: a shipped map's name, or an uploaded GeoJSON object."""
@@ -198,7 +211,8 @@ def _scene_bytes(scene: dict, have: set[str]) -> bytes:
 def create_app(design_path: str | Path | None = None, root: str | Path | None = None, warm: bool = False) -> Starlette:
     """The design page application for ``design_path`` (default: the reference design)."""
     srv = DesignServer(design_path, root)
-    if warm:  # build the served design's parts and check it now, so that the first page is quick
+    if warm:  # build the served design's parts and check it (starting the worker) now: the first page is quick
+        srv.parts.parts(srv.base)
         srv.check(srv.base)
 
     def guarded(handler):

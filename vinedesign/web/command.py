@@ -47,6 +47,8 @@ def run(args: argparse.Namespace) -> int:
         pass
     except SystemExit:  # uvicorn's way of saying it could not listen (reported below)
         pass
+    finally:
+        app.state.server.close()
     if not server.started:
         raise InputError(f"--host {args.host} --port {args.port}: the server could not listen there; valid: a free "
                          "port (or --port 0) on an address of this machine")

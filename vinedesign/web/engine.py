@@ -35,7 +35,7 @@ from vinedesign.errors import DesignError, InputError, Problem, VineDesignError
 
 __all__ = [
     "REFERENCE_DESIGN", "SECTIONS", "Design", "DesignError", "InputError", "PartCache", "Problem",
-    "VineDesignError", "build_zip", "check", "controller_zip", "design_with", "inverse", "load", "map_names",
+    "VineDesignError", "build_zip", "check", "check_values", "controller_zip", "design_with", "inverse", "load", "map_names",
     "parse_map_geojson", "plan", "predict", "shipped_map", "states",
 ]
 
@@ -269,6 +269,28 @@ def check(design: Design, cache: PartCache) -> dict:
     if not math.isfinite(out["min_gap_mm"]):
         out["min_gap_mm"] = None
     return out
+
+
+_WORKER_CACHE: PartCache | None = None
+
+
+def check_values(values: dict) -> dict:
+    """:func:`check` of a design given as its values: what a worker process runs, with a part
+    cache of its own (the check takes about half a second, so the server runs it in another
+    process, where it does not hold up the live 3D)."""
+    global _WORKER_CACHE
+    from vinedesign.design import design_from_dict
+
+    if _WORKER_CACHE is None:
+        _WORKER_CACHE = PartCache(max_entries=64)
+    return check(design_from_dict(values), _WORKER_CACHE)
+
+
+def ignore_sigint() -> None:
+    """Worker initializer: Ctrl-C reaches the whole process group; the server stops its workers."""
+    import signal
+
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
 
 
 # -- outputs -----------------------------------------------------------------------------------

@@ -364,8 +364,8 @@ function fitCamera() {
   for (const m of Object.values(V.meshes)) { m.updateMatrixWorld(true); box.expandByObject(m); }
   if (box.isEmpty()) return;
   const c = box.getCenter(new THREE.Vector3()), r = box.getSize(new THREE.Vector3()).length() / 2;
-  const dir = new THREE.Vector3(-0.55, -0.75, 0.45).normalize();
-  V.camera.position.copy(c).addScaledVector(dir, r / Math.sin(THREE.MathUtils.degToRad(V.camera.fov / 2)) * 0.72);
+  const dir = new THREE.Vector3(-0.45, -0.8, 0.5).normalize();
+  V.camera.position.copy(c).addScaledVector(dir, r / Math.sin(THREE.MathUtils.degToRad(V.camera.fov / 2)) * 0.78);
   V.controls.target.copy(c);
   V.controls.update();
   V.fitted = true;
@@ -452,12 +452,14 @@ function initStates(states) {
 }
 
 // The animation holds each state, then moves to the next, decomposing both placements and
-// interpolating (position linearly, rotation by slerp). Frames are drawn at most every 40 ms,
-// and less often when drawing is slow (software WebGL), so the page keeps answering input.
+// interpolating (position linearly, rotation by slerp). It draws at most every 50 ms, and never
+// more than half the time: the cost of a frame is measured as the time from drawing it to the
+// next animation callback (the frame's real cost, which is long with software WebGL), and the
+// next frame waits twice that, so the page keeps answering input.
 function startAnimation() {
   const names = S.schema.states.map((s) => s.name);
   const seg = 900;
-  let k = Math.max(0, names.indexOf(vd.state)), t0 = performance.now(), last = 0, cost = 0;
+  let k = Math.max(0, names.indexOf(vd.state)), t0 = performance.now(), drawnAt = -1, wait = 50;
   $("#animate").textContent = "■ Stop";
   const a = new THREE.Matrix4(), b = new THREE.Matrix4();
   const pa = new THREE.Vector3(), pb = new THREE.Vector3(), qa = new THREE.Quaternion(), qb = new THREE.Quaternion();
@@ -465,8 +467,8 @@ function startAnimation() {
   const step = (now) => {
     if (!V.anim) return;
     V.anim = requestAnimationFrame(step);
-    if (now - last < Math.max(40, 4 * cost)) return;
-    last = now;
+    if (drawnAt >= 0) { wait = Math.max(50, 2 * (now - drawnAt)); drawnAt = -1; V.animLast = now; return; }
+    if (V.animLast !== undefined && now - V.animLast < wait) return;
     let u = (now - t0) / seg;
     if (u >= 1) { k = (k + 1) % names.length; t0 = now; u = 0; setState(names[k]); }
     const from = names[k], to = names[(k + 1) % names.length];
@@ -478,8 +480,9 @@ function startAnimation() {
       m.matrix.compose(pa.lerp(pb, s), qa.slerp(qb, s), sa);
     }
     render();
-    cost = performance.now() - now;
+    drawnAt = now;
   };
+  V.animLast = undefined;
   V.anim = requestAnimationFrame(step);
 }
 
