@@ -288,3 +288,12 @@ def test_serve_refuses_bad_arguments(argv, words, capsys):
     for w in words:
         assert w in err
     assert "Traceback" not in err
+
+
+def test_the_check_worker_sends_errors_back_as_words(reference):
+    # the project's errors do not all pickle (GeometryError needs its part, step and reason), so
+    # the worker process returns the message rather than the exception
+    values = reference.as_dict()
+    values["wrinkle_inducer"]["rotation_deg"] = -1.0
+    out = engine.check_values(values)
+    assert list(out) == ["error"] and "wrinkle_inducer.rotation_deg = -1.0: out of range" in out["error"]

@@ -46,13 +46,17 @@ MAGIC = b"VDS1"
 
 
 class BadRequest(Exception):
-    def __init__(self, status: int, message: str, problems: list | None = None):
+    """A request the server refuses: HTTP status, message, the loader's problems, and what kind
+    of thing was wrong (``request``, ``design``: the values break a rule, ``geometry``: a valid
+    design whose parts the kernel cannot build, ``input``: a plan, map or other input)."""
+
+    def __init__(self, status: int, message: str, problems: list | None = None, kind: str = "request"):
         super().__init__(message)
-        self.status, self.message, self.problems = status, message, problems or []
+        self.status, self.message, self.problems, self.kind = status, message, problems or [], kind
 
 
-def _error(status: int, message: str, problems: list | None = None) -> JSONResponse:
-    return JSONResponse({"error": message, "problems": problems or []}, status_code=status)
+def _error(status: int, message: str, problems: list | None = None, kind: str = "request") -> JSONResponse:
+    return JSONResponse({"error": message, "kind": kind, "problems": problems or []}, status_code=status)
 
 
 async def _body(request: Request) -> dict:
@@ -125,7 +129,7 @@ class DesignServer:
         try:
             return E.design_with(self.base, values)
         except E.DesignError as exc:
-            raise BadRequest(422, str(exc), E.problems(exc)) from None
+            raise BadRequest(422, str(exc), E.problems(exc), kind="design") from None
 
     def check(self, design) -> dict:
         """The check report of ``design``, computed in the worker process (cached by hash)."""
@@ -136,6 +140,8 @@ class DesignServer:
                                                  initializer=E.ignore_sigint)
         if hit is None:
             hit = self._pool.submit(E.check_values, design.as_dict()).result()
+            if "error" in hit:
+                raise BadRequest(422, hit["error"], kind="geometry")
             with self._lock:
                 self._checks[design.hash] = hit
                 while len(self._checks) > 32:
@@ -220,9 +226,11 @@ def create_app(design_path: str | Path | None = None, root: str | Path | None = 
             try:
                 return await handler(request)
             except BadRequest as exc:
-                return _error(exc.status, exc.message, exc.problems)
+                return _error(exc.status, exc.message, exc.problems, exc.kind)
+            except E.GeometryError as exc:
+                return _error(422, str(exc), kind="geometry")
             except E.VineDesignError as exc:
-                return _error(422, str(exc))
+                return _error(422, str(exc), kind="input")
         return route
 
     async def index(request: Request):

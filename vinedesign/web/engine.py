@@ -31,10 +31,10 @@ import numpy as np
 
 from vinedesign.design import SECTIONS, Design, load_design
 from vinedesign.design.load import REFERENCE_DESIGN
-from vinedesign.errors import DesignError, InputError, Problem, VineDesignError
+from vinedesign.errors import DesignError, GeometryError, InputError, Problem, VineDesignError
 
 __all__ = [
-    "REFERENCE_DESIGN", "SECTIONS", "Design", "DesignError", "InputError", "PartCache", "Problem",
+    "REFERENCE_DESIGN", "SECTIONS", "Design", "DesignError", "GeometryError", "InputError", "PartCache", "Problem",
     "VineDesignError", "build_zip", "check", "check_values", "controller_zip", "design_with", "inverse", "load", "map_names",
     "parse_map_geojson", "plan", "predict", "shipped_map", "states",
 ]
@@ -283,7 +283,10 @@ def check_values(values: dict) -> dict:
 
     if _WORKER_CACHE is None:
         _WORKER_CACHE = PartCache(max_entries=64)
-    return check(design_from_dict(values), _WORKER_CACHE)
+    try:
+        return check(design_from_dict(values), _WORKER_CACHE)
+    except VineDesignError as exc:  # sent back as words: the project's errors do not all pickle
+        return {"error": str(exc)}
 
 
 def ignore_sigint() -> None:

@@ -302,8 +302,13 @@ async function pumpScene() {
       const t0 = performance.now();
       const r = await post("/api/scene", { values: want.values, have: Object.keys(V.geo) });
       const t1 = performance.now();
-      if (r.status === 422) continue;  // an invalid design: the prediction's answer shows why
-      if (!r.ok) { const b = await r.json(); setStatus(b.error.split("\n")[0], true); continue; }
+      if (!r.ok) {
+        const b = await r.json();
+        if (b.kind === "design") continue;  // an invalid design: the prediction's answer shows why
+        // a valid design whose parts cannot be built (or another failure): say so, keep the last 3D
+        setStatus(`3D not updated: ${b.error.split("\n")[0]}`, true);
+        continue;
+      }
       const header = parseScene(await r.arrayBuffer());
       const t2 = performance.now();
       applyScene(header);
