@@ -121,9 +121,13 @@ def main() -> None:
     for key in KEYS:
         line(key, [r for r in rows if r["key"] == key])
     line("all", rows)
-    med = {k: statistics.median(r[k] for r in rows) for k in ("request_ms", "parse_ms", "apply_ms", "render_ms")}
-    print("3D update, median of its phases in the page: " + ", ".join(f"{k[:-3]} {v:.1f} ms" for k, v in med.items())
-          + " (request = the server's validation, rebuild and assembly plus the transfer)")
+    print("3D update, median of its phases (request: sent to answered, of which server: validation, rebuild, "
+          "assembly, encoding):")
+    for key in KEYS:
+        rs = [r for r in rows if r["key"] == key]
+        med = {k: statistics.median(r[k] for r in rs) for k in ("request_ms", "server_ms", "parse_ms", "apply_ms",
+                                                                "render_ms")}
+        print(f"  {key:<40} " + ", ".join(f"{k[:-3]} {v:.1f}" for k, v in med.items()) + " ms")
 
 
 if __name__ == "__main__":

@@ -22,6 +22,7 @@ import os
 import struct
 import tempfile
 import threading
+import time
 from collections import OrderedDict
 from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
@@ -255,8 +256,11 @@ def create_app(design_path: str | Path | None = None, root: str | Path | None = 
         have = data.get("have", [])
         if not isinstance(have, list) or not all(isinstance(h, str) for h in have):
             raise BadRequest(400, "have: must be a list of mesh ids (strings)")
+        t0 = time.perf_counter()
         built = await run_in_threadpool(E.scene, design, srv.parts)
-        return Response(_scene_bytes(built, set(have)), media_type="application/octet-stream")
+        data = _scene_bytes(built, set(have))
+        ms = (time.perf_counter() - t0) * 1e3
+        return Response(data, media_type="application/octet-stream", headers={"Server-Timing": f"scene;dur={ms:.1f}"})
 
     async def check(request: Request):
         design = srv.design(_values(await _body(request)))

@@ -34,9 +34,10 @@ from vinedesign.design.load import REFERENCE_DESIGN
 from vinedesign.errors import DesignError, GeometryError, InputError, Problem, VineDesignError
 
 __all__ = [
-    "REFERENCE_DESIGN", "SECTIONS", "Design", "DesignError", "GeometryError", "InputError", "PartCache", "Problem",
-    "VineDesignError", "build_zip", "check", "check_values", "controller_zip", "design_with", "inverse", "load", "map_names",
-    "parse_map_geojson", "plan", "predict", "shipped_map", "states",
+    "REFERENCE_DESIGN", "SECTIONS", "Design", "DesignError", "GeometryError", "InputError", "Part", "PartCache",
+    "Problem", "VineDesignError", "build_files", "build_zip", "check", "check_values", "controller_files",
+    "controller_zip", "design_toml", "design_with", "ignore_sigint", "inverse", "load", "map_names",
+    "parse_map_geojson", "plan", "predict", "problems", "scene", "shipped_map", "states",
 ]
 
 
@@ -238,6 +239,7 @@ def scene(design: Design, cache: PartCache) -> dict:
     asm = assemble(design, {n: p.solid for n, p in parts.items()})
     meshes: dict[str, tuple[np.ndarray, np.ndarray]] = {}
     instances = []
+    names = [st.name for st in STATES]
     for inst in asm.instances:
         verts, faces = inst.solid.arrays()
         verts = np.ascontiguousarray(verts, dtype=np.float32)
@@ -253,7 +255,9 @@ def scene(design: Design, cache: PartCache) -> dict:
             "volume_mm3": round(float(inst.solid.volume), 3),
             "quantity": spec.quantity if spec else 1,
             "description": spec.description if spec else "bought part (not printed)",
-            "placements": {st.name: np.round(inst.placement(st).T.reshape(-1), 6).tolist() for st in STATES},
+            # column-major 4x4 per state, as three.js's Matrix4.fromArray reads it
+            "placements": dict(zip(names, np.round(np.stack([inst.placement(st).T.reshape(-1) for st in STATES]),
+                                                   6).tolist())),
         })
     return {"design_hash": design.hash, "instances": instances, "meshes": meshes,
             "built": built, "states": states()}

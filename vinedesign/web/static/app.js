@@ -315,7 +315,9 @@ async function pumpScene() {
       const t3 = performance.now();
       render();
       const now = performance.now();
-      vd.sceneTimes = { request_ms: t1 - t0, parse_ms: t2 - t1, apply_ms: t3 - t2, render_ms: now - t3 };
+      const server = /dur=([\d.]+)/.exec(r.headers.get("Server-Timing") || "");
+      vd.sceneTimes = { request_ms: t1 - t0, server_ms: server ? Number(server[1]) : NaN, parse_ms: t2 - t1,
+        apply_ms: t3 - t2, render_ms: now - t3 };
       vd.drawnAt[header.design_hash] = now;
       for (const t of vd.timings) if (t.hash === header.design_hash && t.t_scene === undefined) t.t_scene = now;
       vd.sceneHash = header.design_hash;
