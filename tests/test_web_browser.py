@@ -46,26 +46,36 @@ except ImportError:  # pragma: no cover - depends on the machine
     sync_playwright = None
 
 
+class Served:
+    """``vinedesign serve --port 0`` as a user runs it, started at once; :meth:`url` waits for
+    the address it prints (so that the browser starts while the server warms up)."""
+
+    def __init__(self, root: Path):
+        env = {**os.environ, "PYTHONPATH": str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", "")}
+        self.proc = subprocess.Popen([sys.executable, "-m", "vinedesign", "serve", "--port", "0", "--root", str(root)],
+                                     cwd=ROOT, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        self._line: list[str] = []
+        self._reader = threading.Thread(target=lambda: self._line.append(self.proc.stdout.readline()), daemon=True)
+        self._reader.start()
+
+    def url(self) -> str:
+        self._reader.join(60)
+        if not self._line or "http://" not in self._line[0]:
+            self.proc.kill()
+            pytest.fail(f"vinedesign serve printed no address: {self._line} {self.proc.stderr.read()}")
+        url = re.search(r"http://\S+/", self._line[0]).group(0)
+        assert url.startswith("http://127.0.0.1:")  # loopback only by default
+        return url
+
+
 @pytest.fixture(scope="module")
 def server(tmp_path_factory):
-    """``vinedesign serve --port 0`` as a user runs it; stopped with Ctrl-C (SIGINT) at the end."""
-    root = tmp_path_factory.mktemp("served")
-    env = {**os.environ, "PYTHONPATH": str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", "")}
-    proc = subprocess.Popen([sys.executable, "-m", "vinedesign", "serve", "--port", "0", "--root", str(root)],
-                            cwd=ROOT, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    line: list[str] = []
-    reader = threading.Thread(target=lambda: line.append(proc.stdout.readline()), daemon=True)
-    reader.start()
-    reader.join(30)
-    if not line or "http://" not in line[0]:
-        proc.kill()
-        pytest.fail(f"vinedesign serve printed no address: {line} {proc.stderr.read() if proc.poll() is not None else ''}")
-    url = re.search(r"http://\S+/", line[0]).group(0)
-    assert url.startswith("http://127.0.0.1:")  # loopback only by default
-    yield url
-    proc.send_signal(signal.SIGINT)
-    out, err = proc.communicate(timeout=15)
-    assert proc.returncode == 0, err
+    """The server, stopped with Ctrl-C (SIGINT) at the end: it must exit 0 with no traceback."""
+    served = Served(tmp_path_factory.mktemp("served"))
+    yield served
+    served.proc.send_signal(signal.SIGINT)
+    out, err = served.proc.communicate(timeout=30)
+    assert served.proc.returncode == 0, err
     assert "stopped" in err and "Traceback" not in err
 
 
@@ -80,8 +90,8 @@ def page(server):
         pg = browser.new_page(viewport={"width": 1600, "height": 1000}, accept_downloads=True)
         errors: list[str] = []
         pg.on("pageerror", lambda e: errors.append(str(e)))
-        pg.goto(server)
-        pg.wait_for_function("window.vd && vd.ready && vd.sceneHash && vd.checkHash && vd.plan", timeout=30000)
+        pg.goto(server.url())
+        pg.wait_for_function("window.vd && vd.ready && vd.sceneHash && vd.checkHash && vd.plan", timeout=60000)
         pg.errors = errors
         yield pg
         assert not errors, errors
@@ -292,11 +302,16 @@ def test_downloaded_toml_loads_back_to_the_same_design(fresh, reference, tmp_pat
 
 def test_zip_holds_the_files_build_writes(fresh, reference, tmp_path, capsys):
     page = fresh
-    with page.expect_download(timeout=30000) as dl:
+    out = tmp_path / "out"
+    codes: list[int] = []  # `vinedesign build` runs beside the server's zip (another process: two cores)
+    build = threading.Thread(target=lambda: codes.append(
+        cli(["build", str(ROOT / "parts" / "two-tape-prototype.toml"), "--out", str(out)])))
+    build.start()
+    with page.expect_download(timeout=60000) as dl:
         page.click("#dl-build")
     z = zipfile.ZipFile(io.BytesIO(Path(dl.value.path()).read_bytes()))
-    out = tmp_path / "out"
-    assert cli(["build", str(ROOT / "parts" / "two-tape-prototype.toml"), "--out", str(out)]) == 0
+    build.join(120)
+    assert codes == [0]
     capsys.readouterr()
     written = sorted(p.name for p in out.iterdir())
     assert sorted(z.namelist()) == written

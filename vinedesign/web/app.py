@@ -14,6 +14,7 @@ or map) that breaks a rule -- the message is the loader's or planner's own.
 
 from __future__ import annotations
 
+import asyncio
 import hashlib
 import json
 import math
@@ -24,7 +25,7 @@ import tempfile
 import threading
 import time
 from collections import OrderedDict
-from concurrent.futures import ProcessPoolExecutor
+from concurrent.futures import Future, ProcessPoolExecutor
 from pathlib import Path
 from typing import Any
 
@@ -121,6 +122,7 @@ class DesignServer:
         self.text = path.read_text(encoding="utf-8") if path and path.exists() else None
         self.parts = E.PartCache()
         self._pool: ProcessPoolExecutor | None = None
+        self._pending: dict[str, Future] = {}
         self._checks: OrderedDict[str, dict] = OrderedDict()
         self._maps: OrderedDict[str, Any] = OrderedDict()
         self._lock = threading.Lock()
@@ -133,21 +135,45 @@ class DesignServer:
             raise BadRequest(422, str(exc), E.problems(exc), kind="design") from None
 
     def check(self, design) -> dict:
-        """The check report of ``design``, computed in the worker process (cached by hash)."""
+        """The check report of ``design``, computed in the worker process (cached by hash; a
+        request for a design being checked waits for that check rather than starting another)."""
+        return self.check_future(design).result()
+
+    def check_future(self, design) -> Future:
         with self._lock:
             hit = self._checks.get(design.hash)
-            if hit is None and self._pool is None:
+            if hit is not None:
+                done: Future = Future()
+                done.set_result(hit)
+                return done
+            pending = self._pending.get(design.hash)
+            if pending is not None:
+                return pending
+            if self._pool is None:
                 self._pool = ProcessPoolExecutor(max_workers=1, mp_context=multiprocessing.get_context("spawn"),
                                                  initializer=E.ignore_sigint)
-        if hit is None:
-            hit = self._pool.submit(E.check_values, design.as_dict()).result()
-            if "error" in hit:
-                raise BadRequest(422, hit["error"], kind="geometry")
+            raw = self._pool.submit(E.check_values, design.as_dict())
+            out: Future = Future()
+            self._pending[design.hash] = out
+
+        def finished(f: Future) -> None:
+            try:
+                report = f.result()
+            except Exception as exc:  # the worker died: say so, do not cache
+                report = {"error": f"the check failed ({type(exc).__name__}: {exc})"}
             with self._lock:
-                self._checks[design.hash] = hit
-                while len(self._checks) > 32:
-                    self._checks.popitem(last=False)
-        return hit
+                self._pending.pop(design.hash, None)
+                if "error" not in report:
+                    self._checks[design.hash] = report
+                    while len(self._checks) > 32:
+                        self._checks.popitem(last=False)
+            if "error" in report:
+                out.set_exception(BadRequest(422, report["error"], kind="geometry"))
+            else:
+                out.set_result(report)
+
+        raw.add_done_callback(finished)
+        return out
 
     def close(self) -> None:
         """Stop the worker process."""
@@ -218,9 +244,9 @@ def _scene_bytes(scene: dict, have: set[str]) -> bytes:
 def create_app(design_path: str | Path | None = None, root: str | Path | None = None, warm: bool = False) -> Starlette:
     """The design page application for ``design_path`` (default: the reference design)."""
     srv = DesignServer(design_path, root)
-    if warm:  # build the served design's parts and check it (starting the worker) now: the first page is quick
+    if warm:  # build the served design's parts now, and start its check (and the worker): the first page is quick
         srv.parts.parts(srv.base)
-        srv.check(srv.base)
+        srv.check_future(srv.base)
 
     def guarded(handler):
         async def route(request: Request):
@@ -264,7 +290,7 @@ def create_app(design_path: str | Path | None = None, root: str | Path | None = 
 
     async def check(request: Request):
         design = srv.design(_values(await _body(request)))
-        return JSONResponse(await run_in_threadpool(srv.check, design))
+        return JSONResponse(await asyncio.wrap_future(srv.check_future(design)))
 
     async def inverse(request: Request):
         data = await _body(request)
