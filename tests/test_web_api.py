@@ -6,14 +6,19 @@ from __future__ import annotations
 
 import io
 import json
+import os
 import struct
 import zipfile
 
 import numpy as np
 import pytest
 
-pytest.importorskip("starlette", reason="the web extra is not installed (pip install -e '.[dev]')")
-from starlette.testclient import TestClient  # noqa: E402
+try:
+    from starlette.testclient import TestClient
+except ImportError:  # pragma: no cover - depends on the machine
+    if os.environ.get("CI"):
+        raise  # CI installs the dev extra: a missing web dependency is a failure there
+    pytest.skip("the web extra is not installed (pip install -e '.[dev]')", allow_module_level=True)
 
 from vinedesign.design import all_keys, load_design  # noqa: E402
 from vinedesign.model import predict_design  # noqa: E402

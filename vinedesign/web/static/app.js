@@ -358,7 +358,7 @@ function applyScene(header) {
   pose(vd.state);
   showLegend(header.instances);
   if (!V.fitted) fitCamera();
-  if (V.picked) showPicked(V.meshes[V.picked] ? V.meshes[V.picked].userData : null);
+  if (V.picked) selectPart(V.meshes[V.picked] ? V.picked : null);  // its mesh may be new
   showCheck();
 }
 
@@ -406,6 +406,15 @@ function pick(e) {
 }
 
 function selectPart(name) {
+  // the picked part gets its edges drawn (a child of its mesh, so it follows every pose)
+  if (V.outline) { V.outline.removeFromParent(); V.outline.geometry.dispose(); V.outline = null; }
+  const m = name && V.meshes[name];
+  if (m) {
+    V.outline = new THREE.LineSegments(new THREE.EdgesGeometry(m.geometry, 25),
+      new THREE.LineBasicMaterial({ color: 0x0050ff, depthTest: false, transparent: true }));
+    V.outline.renderOrder = 10;  // drawn last and through other parts, so it is seen wherever the part is
+    m.add(V.outline);
+  }
   V.picked = name;
   showPicked(name && V.meshes[name] ? V.meshes[name].userData : null);
   paintHighlights();
@@ -432,7 +441,7 @@ function paintHighlights() {
     for (const c of st.collisions) { marks[c.a] = 0xff0000; marks[c.b] = 0xff0000; }
   }
   Object.assign(marks, V.highlights);
-  if (V.picked) marks[V.picked] = 0x2f6fdb;
+  if (V.picked) marks[V.picked] = 0x404040;  // a little brighter; its outline says which it is
   for (const [name, m] of Object.entries(V.meshes)) {
     const c = marks[name];
     m.material.emissive.setHex(c || 0x000000);
