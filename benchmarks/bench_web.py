@@ -80,6 +80,7 @@ def main() -> None:
             page.goto(url)
             page.wait_for_function("window.vd && vd.ready && vd.sceneHash && vd.checkHash", timeout=60000)
             load_s = time.perf_counter() - t0
+            marks = page.evaluate("vd.marks")
             keys = list(KEYS)
             for i in range(args.changes + len(keys)):  # the first round warms the cache and the GPU up
                 key = keys[i % len(keys)]
@@ -107,7 +108,9 @@ def main() -> None:
         proc.wait(15)
 
     print(f"design page latency, {len(rows)} changes after a warm-up round; python {platform.python_version()}, "
-          f"{os.cpu_count()} cores, load average {os.getloadavg()[0]:.1f}; first page load {load_s:.2f} s")
+          f"{os.cpu_count()} cores, load average {os.getloadavg()[0]:.1f}; first page load {load_s:.2f} s "
+          f"(in the page: controls at {marks['controls']:.0f} ms, WebGL ready at {marks['init3d']:.0f} ms, first "
+          f"prediction at {marks['evaluate']:.0f} ms)")
     print(f"{'key':<40} {'parts':>5} {'prediction ms':>22} {'3D drawn ms':>22}")
     print(f"{'':<40} {'built':>5} {'median':>10} {'p95':>11} {'median':>10} {'p95':>11}")
 

@@ -244,8 +244,6 @@ function resize() {
 
 function render() { if (V.renderer) V.renderer.render(V.scene, V.camera); }
 
-vd.timeRender = () => { const t0 = performance.now(); for (let i = 0; i < 5; i++) render(); V.renderer.getContext().finish(); return (performance.now() - t0) / 5; };
-
 // For the tests: an instance's placement as drawn (column-major 4x4), and the point on the
 // canvas (CSS pixels, page coordinates) where a ray hits that instance first, if any.
 vd.matrixOf = (name) => (V.meshes[name] ? Array.from(V.meshes[name].matrix.elements) : null);
@@ -758,7 +756,7 @@ function initDownloads() {
 // -- start -----------------------------------------------------------------------------------
 
 async function main() {
-  vd.marks = { main: performance.now() };
+  vd.marks = { main: performance.now() };  // start-up phases (ms since navigation), for the benchmark
   const r = await fetch("/api/schema");
   S.schema = await r.json();
   $("#design-info").textContent = `${S.schema.design_source} (file design ${S.schema.design_hash})`;
