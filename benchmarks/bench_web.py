@@ -101,7 +101,9 @@ def main() -> None:
                     rows.append({"key": key, "prediction_ms": t["t_prediction"] - t["t_input"],
                                  "scene_ms": t["t_scene"] - t["t_input"], "built": built, **phases})
                 # the page settles (check, plan) before the next change, as after a person's edit
-                page.wait_for_function("vd.checkHash === vd.sceneHash", timeout=30000)
+                page.wait_for_function("vd.checkHash === vd.sceneHash && vd.planHash === vd.sceneHash && "
+                                       "document.querySelector('#plan-info').textContent !== 'planning…'",
+                                       timeout=30000)
             browser.close()
     finally:
         proc.send_signal(signal.SIGINT)
