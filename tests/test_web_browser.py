@@ -198,10 +198,22 @@ def test_out_of_range_shows_the_rules_message_and_keeps_the_model(fresh, referen
 def test_cycle_selector_moves_the_arms(fresh, reference):
     import numpy as np
 
-    from vinedesign.assembly import assemble, state
+    from vinedesign.assembly import assemble, check_assembly, state
 
     page = fresh
     asm = assemble(reference)
+    # the check's smallest gap in the shown state is tinted on its two parts, nothing else is
+    wait_for(page, reference.hash, check=True)
+    report = check_assembly(reference, asm)
+    for st in ("standby", "induced_right"):
+        page.select_option("#state", st)
+        rep = next(s for s in report.states if s.state.name == st)
+        assert not rep.collisions
+        pair = {rep.gaps[0].a, rep.gaps[0].b}
+        tinted = page.evaluate("(names) => names.filter(n => vd.highlightOf(n) === 0xd000d0)",
+                               [i.name for i in asm.instances])
+        assert set(tinted) == pair, st
+        assert f"{rep.gaps[0].a} – {rep.gaps[0].b} {rep.gaps[0].gap_mm:.2f} mm" in page.inner_text("#check-bar")
     drawn = {}
     for st in ("standby", "induced_right", "compensation_right"):
         page.select_option("#state", st)

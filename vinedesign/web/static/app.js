@@ -244,8 +244,9 @@ function resize() {
 
 function render() { if (V.renderer) V.renderer.render(V.scene, V.camera); }
 
-// For the tests: an instance's placement as drawn (column-major 4x4), and the point on the
-// canvas (CSS pixels, page coordinates) where a ray hits that instance first, if any.
+// For the tests: an instance's highlight colour, its placement as drawn (column-major 4x4),
+// and the point on the canvas (CSS pixels, page coordinates) where a ray hits that instance first, if any.
+vd.highlightOf = (name) => (V.meshes[name] ? V.meshes[name].material.emissive.getHex() : null);
 vd.matrixOf = (name) => (V.meshes[name] ? Array.from(V.meshes[name].matrix.elements) : null);
 vd.screenPointOf = (name) => {
   const m = V.meshes[name];
@@ -431,12 +432,14 @@ function showPicked(inst) {
   box.hidden = false;
 }
 
+const GAP = 0xd000d0, COLLISION = 0xff0000;  // emissive tints: the smallest gap's pair, colliding parts
+
 function paintHighlights() {
   const marks = {};
   const st = S.check && S.scene && S.check.design_hash === S.scene.design_hash ? S.check.states.find((s) => s.state === vd.state) : null;
   if (st) {
-    if (st.smallest_gaps.length) for (const n of [st.smallest_gaps[0].a, st.smallest_gaps[0].b]) marks[n] = 0xd000d0;
-    for (const c of st.collisions) { marks[c.a] = 0xff0000; marks[c.b] = 0xff0000; }
+    if (st.smallest_gaps.length) for (const n of [st.smallest_gaps[0].a, st.smallest_gaps[0].b]) marks[n] = GAP;
+    for (const c of st.collisions) { marks[c.a] = COLLISION; marks[c.b] = COLLISION; }
   }
   Object.assign(marks, V.highlights);
   if (V.picked) marks[V.picked] = 0x404040;  // a little brighter; its outline says which it is
