@@ -167,9 +167,9 @@ function showProblems(problems) {
     const ctl = p.key && S.controls[p.key];
     if (ctl) {
       ctl.row.classList.add("invalid");
-      if (document.activeElement === ctl.input) ctl.row.scrollIntoView({ block: "nearest" });
       const e = $(".error", ctl.row);
       e.textContent = e.textContent ? `${e.textContent}\n${p.message}` : p.message;
+      if (document.activeElement === ctl.input) ctl.row.scrollIntoView({ block: "nearest" });  // message in view
     }
     ul.append(el("li", { text: p.message }));
   }
