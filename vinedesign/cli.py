@@ -26,6 +26,7 @@ COMMAND_MODULES = [
     "vinedesign.commands.plan",
     "vinedesign.commands.plan3d",
     "vinedesign.commands.controller",
+    "vinedesign.commands.serve",
 ]
 
 

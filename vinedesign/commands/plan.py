@@ -20,6 +20,7 @@ from vinedesign.device import Device
 from vinedesign.errors import InputError, VineDesignError
 from vinedesign.plan.geometry import PAPER_PLANAR_ANGLE_DEG, PlanInfeasible, Pose, TurnModel
 from vinedesign.plan.maps import load_map
+from vinedesign.plan.document import plan_document
 from vinedesign.plan.planner import plan
 from vinedesign.plan.plot import check_plot_path, plot_result
 from vinedesign.plan.problem import (
@@ -30,8 +31,6 @@ from vinedesign.plan.problem import (
     PlanProblem,
 )
 
-PLAN_FORMAT = "vinedesign-plan"
-PLAN_VERSION = 2
 
 _NAMES_START = ("x_mm", "y_mm", "heading_deg")
 
@@ -197,36 +196,6 @@ def _with_spread(model: TurnModel, args) -> TurnModel:
     if getattr(args, "spread", None) is None:
         return model
     return model.with_spread(_number("--spread", args.spread, minimum=0.0, valid=">= 0 deg (paper: 1.5)"))
-
-
-def plan_document(result, device: Device) -> dict:
-    """The plan as the JSON object ``plan --json`` prints and ``config --plan`` reads.
-
-    ``steps`` is the board program of :meth:`vinedesign.model.cycle.WrinkleCycle.program_steps`
-    (it feeds exactly ``length_mm``); ``segments_mm`` are the body's straight segments between bends.
-    """
-    doc = result.to_json()
-    path = result.path
-    spacing = result.problem.spacing_mm
-    cycle = device.cycle
-    if spacing + 1e-9 < cycle.min_spacing_mm:
-        raise InputError(f"--spacing = {spacing:g}: shorter than the design's wrinkle-cycle advance "
-                         f"({cycle.min_spacing_mm:.3f} mm), which the board feeds after every wrinkle; "
-                         f"valid: --spacing >= {cycle.min_spacing_mm:.3f}")
-    try:
-        steps = cycle.program_steps(path.lengths_mm, path.sides)
-    except ValueError as exc:
-        raise InputError(f"the planned body cannot be grown with this design's wrinkle cycle: {exc}") from None
-    doc.update({
-        "format": PLAN_FORMAT,
-        "version": PLAN_VERSION,
-        "design_hash": device.hash,
-        "turn_model": result.problem.turn_model.as_dict(),
-        "wrinkle_cycle": cycle.as_dict(),
-        "steps": steps,
-        "segments_mm": [round(float(v), 6) for v in path.lengths_mm],
-    })
-    return doc
 
 
 def format_text(doc: dict) -> str:
