@@ -207,7 +207,7 @@ def test_part_cache_rebuilds_only_the_parts_a_change_reads(reference):
     assert got["support_arm"].mesh.volume == pytest.approx(fresh.mesh.volume, rel=1e-12)
     assert got["support_arm"].mesh.volume != pytest.approx(first["support_arm"].mesh.volume, rel=1e-6)
     # every part taken from the cache is the part a fresh build of the changed design gives
-    for name in ("frame", "roller_driven", "bonding_arm"):
+    for name in ("frame_front", "frame_rear", "roller_driven", "bonding_arm"):
         s = next(p for p in PARTS if p.name == name)
         assert got[name].mesh.volume == pytest.approx(build_part(s, changed).mesh.volume, rel=1e-12)
     assert cache.build(reference)[1] == []  # back to the reference: all from the cache
@@ -248,7 +248,7 @@ def test_bad_plan_requests(client, body, status, words):
 
 
 def test_controller_files_carry_the_plan(client, reference):
-    req = {"map": "clutter5", "start": [300, 300, 0], "goal": [3000, 1700]}
+    req = {"map": "clutter5", "start": [300, 400, 10], "goal": [3700, 1600]}
     plan = client.post("/api/plan", json=req).json()
     z = zipfile.ZipFile(io.BytesIO(client.post("/api/download/controller.zip", json=req).content))
     assert sorted(z.namelist()) == ["controller.json", "program.json"]

@@ -142,7 +142,8 @@ class _DeviceTrace:
     def __getattr__(self, name: str):
         if name == "design":
             return _DesignReads(self._dev.design, self.seen)
-        self.seen[name] = None
+        if name != "hash":  # a part keys its own memo on the hash; its inputs are what it reads besides
+            self.seen[name] = None
         return getattr(self._dev, name)
 
 
