@@ -13,6 +13,7 @@ import pytest
 
 from vinedesign.commands import controller as command
 from vinedesign.controller.sim import SimBoard
+from vinedesign.device import derive, load_design
 from vinedesign.errors import VineDesignError
 
 NO_LOAD_COUNTS_PER_S = 13906
@@ -159,10 +160,18 @@ def test_controller_sim_prints_an_address_and_serves_it():
         p.wait(timeout=10)
 
 
+def bound_plan(steps, overrides=()):
+    """A plan document for the reference design (with ``overrides``), bound to it as 'vinedesign plan' binds
+    its plans: the design hash, the turn model, and the length its board program feeds."""
+    dev = derive(load_design("parts/two-tape-prototype.toml", list(overrides)))
+    return {"steps": steps, "length_mm": dev.cycle.fed_mm(steps), "turns": sum(st["op"] == "wrinkle" for st in steps),
+            "design_hash": dev.hash, "turn_model": dev.turn_model().as_dict()}
+
+
 def test_an_unchanged_design_and_plan_export_byte_identical_files(tmp_path):
     plan = tmp_path / "plan.json"
-    plan.write_text(json.dumps({"steps": [{"op": "grow", "length_mm": 150.0}, {"op": "wrinkle", "side": "left"},
-                                          {"op": "grow", "length_mm": 20.0}], "length_mm": 170.0, "turns": 1}))
+    plan.write_text(json.dumps(bound_plan([{"op": "grow", "length_mm": 150.0}, {"op": "wrinkle", "side": "left"},
+                                           {"op": "grow", "length_mm": 20.0}])))
     first, second = tmp_path / "a", tmp_path / "b"
     assert cli(["config", "parts/two-tape-prototype.toml", "--plan", str(plan), "--out", str(first)])[0] == 0
     time.sleep(1.1)  # a timestamp with one-second resolution would now differ
@@ -170,7 +179,7 @@ def test_an_unchanged_design_and_plan_export_byte_identical_files(tmp_path):
     for name in ("controller.json", "program.json"):
         assert (first / name).read_bytes() == (second / name).read_bytes(), name
     # The CRC covers content: a changed design or plan changes it.
-    plan.write_text(json.dumps({"steps": [{"op": "grow", "length_mm": 151.0}], "length_mm": 151.0, "turns": 0}))
+    plan.write_text(json.dumps(bound_plan([{"op": "grow", "length_mm": 151.0}], ["operation.growth_speed_mm_per_s=12"])))
     third = tmp_path / "c"
     assert cli(["config", "parts/two-tape-prototype.toml", "--set", "operation.growth_speed_mm_per_s=12",
                 "--plan", str(plan), "--out", str(third)])[0] == 0
@@ -180,7 +189,8 @@ def test_an_unchanged_design_and_plan_export_byte_identical_files(tmp_path):
 
 def test_status_prints_the_design_and_plan_the_board_holds(tmp_path, board):
     steps = [{"op": "grow", "length_mm": 150.0}, {"op": "wrinkle", "side": "left"}, {"op": "grow", "length_mm": 20.0}]
-    plan_doc = {"steps": steps, "length_mm": 170.0, "turns": 1}
+    sets = fast([])
+    plan_doc = bound_plan(steps, [sets[i + 1] for i in range(0, len(sets), 2)])
     plan = tmp_path / "plan.json"
     plan.write_text(json.dumps(plan_doc))
     out = tmp_path / "ctl"
@@ -193,7 +203,7 @@ def test_status_prints_the_design_and_plan_the_board_holds(tmp_path, board):
     from vinedesign.controller.config import plan_hash
 
     assert f"program plan {plan_hash(plan_doc)} ({plan})" in text
-    assert "3 steps, 1 wrinkles" in text and "the plan says 170.0 mm, 1 turns" in text
+    assert "3 steps, 1 wrinkles" in text and f"the plan says {plan_doc['length_mm']:.1f} mm, 1 turns" in text
     code, text = cli(["status", "--port", board.address, "--dir", str(out), "--json"])
     info = json.loads(text)
     assert code == 0 and info["design_hash"] == design_hash and info["program"]["plan_hash"] == plan_hash(plan_doc)
@@ -225,26 +235,31 @@ def test_status_timeout_nan_exits_2_without_a_traceback():
 
 
 def test_run_after_a_drive_wrinkle(tmp_path, board):
-    """The board remembers the tube, not a stale fault: after a live wrinkle a program runs when
-    enough tube comes before its first wrinkle, and otherwise is refused saying how much to grow."""
+    """The board remembers the tube, not a stale fault: after live wrinkles a program runs, since each
+    wrinkle cycle's advance is the spacing (a completed cycle always leaves the tube ready); the board
+    counts every feed since the last wrinkle (the refusal when too little was fed, after an
+    interrupted cycle, is tested on the board in tests/test_controller_transactions.py)."""
+    sets = fast([])[0:]
+    overrides = [sets[i + 1] for i in range(0, len(sets), 2)]
+
     def export(steps, name):
         plan = tmp_path / f"{name}.json"
-        plan.write_text(json.dumps({"steps": steps, "length_mm": None, "turns": 1}))
+        plan.write_text(json.dumps(bound_plan(steps, overrides)))
         out = tmp_path / name
         code, text = cli(["config"] + fast(["parts/two-tape-prototype.toml"]) + ["--plan", str(plan), "--out", str(out)])
         assert code == 0, text
         return out
 
     long_first = export([{"op": "grow", "length_mm": 130.0}, {"op": "wrinkle", "side": "left"}], "long")
-    short_first = export([{"op": "grow", "length_mm": 5.0}, {"op": "wrinkle", "side": "left"}], "short")
+    wrinkle_first = export([{"op": "wrinkle", "side": "right"}, {"op": "grow", "length_mm": 5.0}], "short")
     assert cli(["push", str(long_first), "--port", board.address])[0] == 0
     code, text = cli(["drive", "--port", board.address], stdin=io.StringIO("g 130\nw 20\nr\nw 20\nq\n"))
     assert code == 0 and "E_SPACING" not in text
     code, text = cli(["run", "--port", board.address, "--dir", str(long_first), "--max-seconds", "30"])
     assert code == 0 and "1 wrinkles" in text, text
-    # The long program ended on its wrinkle: only that wrinkle's advance has been fed since.
-    assert cli(["push", str(short_first), "--port", board.address])[0] == 0
-    code, text = cli(["run", "--port", board.address, "--dir", str(short_first), "--max-seconds", "30"])
-    assert code == 5 and "E_SPACING" in text and "steps[1]" in text and "grow at least" in text, text
+    # The long program ended on its wrinkle: that wrinkle's advance has been fed since, which is the spacing.
+    assert cli(["push", str(wrinkle_first), "--port", board.address])[0] == 0
+    code, text = cli(["run", "--port", board.address, "--dir", str(wrinkle_first), "--max-seconds", "30"])
+    assert code == 0 and "1 wrinkles" in text and "E_SPACING" not in text, text
     code, text = cli(["status", "--port", board.address])
     assert code == 0 and "state idle" in text and "tube fed since the last wrinkle" in text
