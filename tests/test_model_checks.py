@@ -6,6 +6,7 @@ import math
 import numpy as np
 import pytest
 
+from vinedesign.design import read_design
 from vinedesign.cli import main
 from vinedesign.errors import DesignError, InputError
 from vinedesign.device import PREDICTION_KEYS, predict_arrays, predict_design
@@ -81,7 +82,8 @@ def test_roller_clearance_closest_point_matches_a_dense_sweep():
 
 def test_arm_tip_too_close_to_the_nip_runs_into_the_upper_roller(reference):
     """The first reference geometry (pivot at y = -80 mm) put the induced tip 7 mm inside the upper roller."""
-    close = predict_design(reference.with_values({"wrinkle_inducer.pivot_y_mm": -80.0}))
+    # the model's check, on the design layer alone: the loader now refuses this geometry (its rule reads the same check)
+    close = predict_design(read_design(reference.source).with_values({"wrinkle_inducer.pivot_y_mm": -80.0}))
     assert close["checks"]["roller_clearance"]["status"] == "fail"
     # the axis lies at atan(18.75 / 80) = 13.2 deg from the pivot, inside the 0..15 deg stroke, so the
     # closest approach is |pivot - axis| - L_arm

@@ -7,6 +7,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from vinedesign.design import read_design
 from vinedesign.device import predict_design
 from vinedesign.model import inverse, turn
 from vinedesign.model.inverse import OutOfReachError, inverse_design
@@ -78,7 +79,8 @@ def test_bend_projection_round_trip(theta, phi, proj):
 @settings(max_examples=100, deadline=None)
 @given(st.floats(0.02, 0.98), st.sampled_from(["paper", "exact"]), st.sampled_from(["rotation_deg", "support_arm_length_mm"]))
 def test_inverse_of_forward_is_identity(reference, frac, proj, solve_for):
-    design = reference.with_values({"model.planar_projection": proj})
+    # the model's inverse, on the design layer alone (the loader's geometric rules refuse part of the reach)
+    design = read_design(reference.source).with_values({"model.planar_projection": proj})
     reach = inverse.rotation_reach(design) if solve_for == "rotation_deg" else inverse.arm_length_reach(design)
     lo, hi = reach[solve_for if solve_for == "rotation_deg" else "support_arm_length_mm"]
     x = lo + frac * (hi - lo)
@@ -98,13 +100,14 @@ def test_inverse_for_the_papers_turn(reference):
 def test_inverse_out_of_reach_says_the_reach(reference):
     with pytest.raises(OutOfReachError, match=r"reaches \(0\.12, 63\.64\] deg.*largest fold the tube takes"):
         inverse_design(reference, 70.0)
-    small_servo = reference.with_values({"servo.travel_deg": 40.0, "compensation_arm.rotation_deg": 20.0})
+    unchecked = read_design(reference.source)  # the model's reach, on the design layer alone
+    small_servo = unchecked.with_values({"servo.travel_deg": 40.0, "compensation_arm.rotation_deg": 20.0})
     hi = 70 * math.sin(math.radians(20.0)) + 0.1  # half the travel from the rest angle
     hi_planar = math.degrees(hi * math.pi / 105) * math.cos(math.pi / 4)
     with pytest.raises(OutOfReachError, match=rf"{hi_planar:.2f}\] deg.*servo's travel"):
         inverse_design(small_servo, 30.0)
     with pytest.raises(OutOfReachError, match="arm tip reaching the nip line"):
-        inverse_design(reference.with_values({"wrinkle_inducer.pivot_y_mm": -80.0}), 30.0, "support_arm_length_mm")
+        inverse_design(unchecked.with_values({"wrinkle_inducer.pivot_y_mm": -80.0}), 30.0, "support_arm_length_mm")
 
 
 def test_inverse_with_a_calibration_divides_by_the_factor(reference):

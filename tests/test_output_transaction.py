@@ -116,12 +116,12 @@ def test_disk_full_leaves_the_old_build_whole(tmp_path, two_builds, monkeypatch)
 
 
 def test_folder_where_a_part_goes_is_refused(old_build, two_builds):
-    (old_build / "frame.stl").unlink()
-    (old_build / "frame.stl").mkdir()
-    (old_build / "frame.stl" / "notes.txt").write_text("keep me")
+    (old_build / "frame_front.stl").unlink()
+    (old_build / "frame_front.stl").mkdir()
+    (old_build / "frame_front.stl" / "notes.txt").write_text("keep me")
     before = snapshot(old_build)
     design, built, extra = two_builds[1]
-    with pytest.raises(InputError, match=r"frame\.stl is a folder where the output writes a file"):
+    with pytest.raises(InputError, match=r"frame_front\.stl is a folder where the output writes a file"):
         write_build(design, built, old_build, extra)
     assert snapshot(old_build) == before
     assert_only(old_build.parent, "out")

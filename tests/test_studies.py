@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 from conftest import ROOT
 
+from vinedesign.design import read_design
 from vinedesign.device import derive, predict_arrays, predict_design
 from vinedesign.model.calibration import calibrate, read_measurements
 from vinedesign.model.checks import STATUS_NAMES
@@ -82,8 +83,10 @@ def test_02_design_space(tmp_path, reference):
     assert {float(r["planar_turn_deg"]) for r in inverse} == {15.0, 30.0, 45.0}
     for r in inverse:
         if r["value"]:
-            design = reference.with_values({r["solve_for"]: float(r["value"])})
+            # the model's answer, on the design layer (the study records whether the loader accepts it)
+            design = read_design(reference.source).with_values({r["solve_for"]: float(r["value"])})
             assert predict_design(design)["planar_turn_angle_deg"] == pytest.approx(float(r["planar_turn_deg"]), rel=1e-9)
+            assert r["design_valid"] in ("True", "False") and (r["design_valid"] == "True" or r["reason"])
         else:
             assert "out of reach" in r["reason"]
 

@@ -49,7 +49,7 @@ def test_geometry_sweep_builds_valid_rows_only(tmp_path, coarse):
 
 
 def test_a_failing_build_is_recorded_not_raised(tmp_path, coarse, monkeypatch):
-    import vinedesign.build as build
+    import vinedesign.sweep.geometry as sweep_geometry
     from vinedesign.errors import GeometryError
 
     def failing(design, *a, **k):
@@ -58,7 +58,7 @@ def test_a_failing_build_is_recorded_not_raised(tmp_path, coarse, monkeypatch):
         raise ZeroDivisionError("kernel bug")
 
     # worker processes are forked, so they see the patched build
-    monkeypatch.setattr(build, "build_parts", failing)
+    monkeypatch.setattr(sweep_geometry, "build_parts", failing)
     grid = make_grid(["wrinkle_inducer.rotation_deg=12,15"])
     result = run_sweep(coarse, grid, tmp_path, geometry=True, workers=1, progress=False, plots=False)
     rows = read_rows(result.csv_path)
