@@ -92,7 +92,8 @@ class PlanProblem:
     goal_heading_deg: float | None = None
     goal_tolerance_mm: float = 1.0
     goal_heading_tolerance_deg: float | None = None
-    turn_model: TurnModel = field(default_factory=lambda: TurnModel(PAPER_PLANAR_ANGLE_DEG))
+    # the library default: the paper's angle, no spread (the commands give the design's turn model)
+    turn_model: TurnModel = field(default_factory=lambda: TurnModel(PAPER_PLANAR_ANGLE_DEG, spread_deg=0.0))
     angle_options_deg: tuple[float, ...] = ()
     spacing_mm: float = DEFAULT_SPACING_MM
     body_width_mm: float = DEFAULT_BODY_WIDTH_MM
