@@ -104,6 +104,7 @@ def manifest(design: Design, built: list[BuiltPart]) -> dict:
         })
     return {
         "design_hash": design.hash,
+        "turn_model": derive(design).turn_model().as_dict(),
         "design_source": design.source,
         "design": design.as_dict(),
         "units": {"length": "mm", "volume": "mm^3"},

@@ -118,10 +118,35 @@ def cmd_push(args) -> int:
         raise InputError(f"{args.dir}: no controller.json or program.json; write them with vinedesign config --out {args.dir}")
     if args.only:
         docs = {k: v for k, v in docs.items() if k == args.only}
+    check_pair(docs, args.dir, args.allow_mismatch)
     with _link(args) as lk:
-        res = P.push(lk, docs, progress=lambda s: print(s))
+        res = P.push(lk, docs, progress=(lambda s: None) if args.json else (lambda s: print(s)))
+    if args.json:
+        print_json({"payload_bytes": res.payload_bytes, "seconds": round(res.seconds, 3), "frames": res.frames,
+                    "link_bytes": res.link_bytes, "documents": sorted(docs)})
+        return 0
     print(f"pushed {res.payload_bytes} bytes in {res.seconds:.2f} s ({res.frames} frames, {res.link_bytes} bytes on the link)")
     return 0
+
+
+def check_pair(docs: dict[str, bytes], where, allow_mismatch: bool) -> None:
+    """Refuse to push a program made for another design or turn model than the configuration beside it."""
+    if "config" not in docs or "program" not in docs:
+        return
+    try:
+        cfg, prog = json.loads(docs["config"]), json.loads(docs["program"])
+        theirs, ours = prog.get("provenance", {}), cfg.get("provenance", {})
+    except (ValueError, AttributeError):
+        return  # the board's own checks name what is wrong with a broken document
+    diffs = [f"{k} {theirs.get(k)!r} vs {ours.get(k)!r}" for k in ("design_hash", "turn_model_id")
+             if theirs.get(k) != ours.get(k)]
+    if not diffs:
+        return
+    msg = (f"{where}: program.json was made for another design or turn model than controller.json ("
+           + "; ".join(diffs) + "); valid: export both with one 'vinedesign config', or --allow-mismatch")
+    if not allow_mismatch:
+        raise C.MismatchError(msg)
+    print(f"vinedesign: WARNING (--allow-mismatch): {msg}", file=sys.stderr)
 
 
 def status_lines(info: dict[str, Any]) -> list[str]:
@@ -281,13 +306,17 @@ def cmd_drive(args, stream=None) -> int:
     """Steer in real time. Every live command follows the program's safety rules on the device."""
     stream = stream or sys.stdin
     events: list = []
+    log: list = []  # with --json: every command and its answer, and every event, printed at the end
+    say = log.append if getattr(args, "json", False) else print
     with _link(args, on_event=events.append) as lk:
         lk.hello()
-        print(DRIVE_HELP)
+        if not getattr(args, "json", False):
+            print(DRIVE_HELP)
         try:
             for key in _keys(stream):
                 while events:
-                    print(_describe(events.pop(0)))
+                    ev = events.pop(0)
+                    say(ev if getattr(args, "json", False) else _describe(ev))
                 if key is None:
                     lk.request("ping")
                     continue
@@ -296,29 +325,31 @@ def cmd_drive(args, stream=None) -> int:
                     if cmd == "quit":
                         break
                     if cmd == "help":
-                        print(DRIVE_HELP)
+                        say(DRIVE_HELP)
                     elif cmd == "stop":
                         lk.request("stop")
-                        print("stopped")
+                        say("stopped")
                     elif cmd == "wrinkle":
                         lk.request("wrinkle", {"side": arg})
-                        print(f"wrinkle {arg}")
+                        say(f"wrinkle {arg}")
                     elif cmd == "grow":
                         mm = float(arg) if arg else args.step
                         if not math.isfinite(mm):
                             raise ValueError(arg)
                         lk.request("grow", {"mm": mm})
-                        print(f"grow {mm:g} mm")
+                        say(f"grow {mm:g} mm")
                     elif cmd == "wait":  # scripted input: follow the running command to its end
                         _follow(lk, events, float(arg) if arg else 60.0)
                         events.clear()
                 except DeviceError as e:
-                    print(str(e))
+                    say(str(e))
                 except ValueError:
-                    print(f"not a length in mm: {arg!r}")
+                    say(f"not a length in mm: {arg!r}")
         finally:
             with _holding(lk):
                 lk.request("stop")
+    if getattr(args, "json", False):
+        print_json({"log": log})
     return 0
 
 
@@ -327,7 +358,7 @@ def cmd_sim(args) -> int:
                      counts_per_s=args.counts_per_s)
     address = board.start()
     try:
-        print(address, flush=True)
+        print(json.dumps({"address": address, "flash": str(board.flash)}) if args.json else address, flush=True)
         print(f"simulated board running (flash {board.flash}); push with: vinedesign push DIR --port {address}",
               file=sys.stderr, flush=True)
         deadline = time.monotonic() + args.seconds
@@ -362,6 +393,9 @@ def add_parser(sub) -> None:
     p.add_argument("dir", metavar="DIR")
     p.add_argument("--only", choices=["config", "program"], help="push one document only")
     _port_args(p)
+    p.add_argument("--allow-mismatch", action="store_true",
+                   help="push a program made for another design or turn model than the configuration (warns loudly)")
+    p.add_argument("--json", action="store_true", help="print what was pushed as one JSON object")
     p.set_defaults(func=cmd_push)
 
     p = sub.add_parser("status", help="what the device runs (design, plan, CRCs), and whether it matches local files")
@@ -382,6 +416,7 @@ def add_parser(sub) -> None:
     _port_args(p)
     p.add_argument("--step", type=_number(float, 0, 100_000, "a length in mm", lo_open=True), default=20.0, metavar="MM",
                    help="length of one grow key press (default 20)")
+    p.add_argument("--json", action="store_true", help="print the session (commands, answers, events) as one JSON object at the end")
     p.set_defaults(func=cmd_drive)
 
     p = sub.add_parser("controller-sim", help="run the firmware on a simulated board and print its serial address")
@@ -394,4 +429,5 @@ def add_parser(sub) -> None:
                    help="simulated encoder counts per second at full duty")
     p.add_argument("--seconds", type=_number(float, 0, 10_000_000, "seconds", lo_open=True), default=3600.0,
                    help="stop by itself after this long (default 3600)")
+    p.add_argument("--json", action="store_true", help="print the address as one JSON object {address, flash}")
     p.set_defaults(func=cmd_sim)

@@ -8,6 +8,7 @@ uvicorn running the Starlette app of :mod:`vinedesign.web.app`; both come with t
 from __future__ import annotations
 
 import argparse
+import json
 import sys
 
 from vinedesign.commands.common import add_design_arguments
@@ -38,8 +39,12 @@ def run(args: argparse.Namespace) -> int:
             for sock in s.sockets:
                 host, port = sock.getsockname()[:2]
                 shown = f"[{host}]" if ":" in host else host
-                print(f"vinedesign serve: design {app.state.server.base.hash} at http://{shown}:{port}/ "
-                      "(Ctrl-C stops)", flush=True)
+                if args.json:
+                    print(json.dumps({"url": f"http://{shown}:{port}/", "design_hash": app.state.server.base.hash}),
+                          flush=True)
+                else:
+                    print(f"vinedesign serve: design {app.state.server.base.hash} at http://{shown}:{port}/ "
+                          "(Ctrl-C stops)", flush=True)
 
     server.startup = startup
     try:
@@ -67,4 +72,5 @@ def add_parser(sub) -> None:
     p.add_argument("--port", type=int, default=8000, help="port (default 8000; 0 picks a free one)")
     p.add_argument("--root", default=None, metavar="DIR",
                    help="project folder the page may save designs into (default: the current folder)")
+    p.add_argument("--json", action="store_true", help="print the address as one JSON object {url, design_hash}")
     p.set_defaults(func=run)
