@@ -719,6 +719,17 @@ def motor_fits_its_place(dev) -> list[Failure]:
 
 
 @rule
+def tape_guides_stand_apart(dev) -> list[Failure]:
+    """The two tape guides stand on the tapes' lines x = +/- tape_x: they must not reach each other."""
+    g, x, c = dev.tape_guide, _a(dev.layout.tape_x_mm), dev.design.print_fit.clearance_mm
+    half = _a(g.post_width_mm) / 2.0
+    return [Failure("tape.width_mm", half + c / 2 > x, dev.design.tape.width_mm,
+                    "the tape guides ({w} mm wide, for the tape and its walls) on the tapes' lines x = +/- {x} mm "
+                    "would reach each other", "a narrower tape, or the tapes further apart (a smaller tape.angle_deg)",
+                    {"w": 2 * half, "x": x})]
+
+
+@rule
 def tape_guide_eye_above_its_foot(dev) -> list[Failure]:
     g, fr = dev.tape_guide, dev.design.frame
     bottom = _a(g.slot_centre_z_mm) - g.slot_height_mm / 2.0
