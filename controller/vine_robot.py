@@ -53,8 +53,8 @@ class Robot:
         self.enc_pins = (a, b)
         self._ab = (a.value() << 1) | b.value()
         trig = machine.Pin.IRQ_RISING | machine.Pin.IRQ_FALLING
-        a.irq(self._edge, trig)
-        b.irq(self._edge, trig)
+        a.irq(self._edge, trig, hard=True)
+        b.irq(self._edge, trig, hard=True)
         self.safe()
 
     def release(self):

@@ -99,7 +99,7 @@ class Pin:
             self._v = v
             _trace.log(self.id, "level", v)
 
-    def irq(self, handler=None, trigger=IRQ_FALLING | IRQ_RISING):
+    def irq(self, handler=None, trigger=IRQ_FALLING | IRQ_RISING, hard=False):
         self._handler = handler
         self._trigger = trigger if handler else 0
 
