@@ -55,6 +55,7 @@ class Device:
         self.program = None  # (crc, parsed, steps, source)
         self.program_problem = None
         self.boot_note = None
+        self.mem_low = gc.mem_free()  # lowest free heap seen after a command (the Pico has ~190 kB)
         try:
             self.config = self.store.load("config", C.check_config)
         except Exception as e:
@@ -132,6 +133,7 @@ class Device:
         self.last_seq = seq
         self.last_line = line
         self.last_reply = reply
+        self.mem_low = min(self.mem_low, gc.mem_free())
         return reply
 
     def _err(self, seq, e):
@@ -184,6 +186,7 @@ class Device:
             "max_bytes": S.MAX_BYTES, "max_chunk": READ_CHUNK,
             "progress": self.robot.progress(), "last_fault": self.robot.last_fault,
             "since_wrinkle_mm": self.robot.since_wrinkle_mm, "note": self.boot_note,
+            "mem_free": gc.mem_free(), "mem_free_low": self.mem_low,
         }
 
     def cmd_ping(self, args):
