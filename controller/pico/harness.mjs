@@ -20,6 +20,8 @@
 // Control: one JSON object per line on stdin, one JSON reply per line on stdout:
 //   {"cmd":"stall","on":true}      {"cmd":"powercut","after_writes":N}   {"cmd":"reset"}
 //   {"cmd":"info"}                 {"cmd":"save"}                       {"cmd":"quit"}
+//   {"cmd":"record","path":F}      (log every flash write to F; no path: stop)
+//   {"cmd":"load_fs","path":IMG}   (replace the filesystem region and boot from it)
 // The first stdout line is {"ev":"listening","port":P}; others are replies or events
 // ({"ev":"boot"}, {"ev":"powercut"}, {"ev":"reset"}).
 //
@@ -147,7 +149,7 @@ class NorFlash {
     const a = this.addr & (FLASH_BYTES - 1);
     if (this.cmd === 0x02 && this.n > 4 && this.wel) {
       const data = this.page || [];
-      const keep = this.onWrite('program', a, data.length);
+      const keep = this.onWrite('program', a, data.length, data);
       const base = a & ~0xff;
       for (let i = 0; i < keep; i++) {
         const p = base + ((a + i) & 0xff);
@@ -189,8 +191,14 @@ function trace(pin, what, v) {
   }
 }
 
-function onFlashWrite(kind, addr, size) {
+let writeLog = null; // file descriptor recording every write, or null
+
+function onFlashWrite(kind, addr, size, data) {
   stats.writes++;
+  if (writeLog !== null) {
+    const hex = data ? Buffer.from(data).toString('hex') : '';
+    fs.writeSync(writeLog, JSON.stringify({ n: stats.writes, kind, addr, size, data: hex }) + '\n');
+  }
   if (kind === 'program') stats.programs++; else stats.erases++;
   if (cutAfter !== null) {
     cutAfter--;
@@ -286,13 +294,15 @@ function startRoller(m) {
     alarm.schedule(1e6);
   });
   alarm.schedule(1e6);
-  setEncoderPins(m);
+  setEncoderPins(m, true);
 }
 
-function setEncoderPins(m) {
+function setEncoderPins(m, force) {
+  // Only a pin whose level changes gets an edge (rp2040js flags an edge on every setInputValue).
   const ab = [0, 1, 3, 2][encoder.phase];
-  m.gpio[args.wiring.encoder_a].setInputValue(!!(ab >> 1));
-  m.gpio[args.wiring.encoder_b].setInputValue(!!(ab & 1));
+  const a = m.gpio[args.wiring.encoder_a], b = m.gpio[args.wiring.encoder_b];
+  if (force || a.rawInputValue !== !!(ab >> 1)) a.setInputValue(!!(ab >> 1));
+  if (force || b.rawInputValue !== !!(ab & 1)) b.setInputValue(!!(ab & 1));
 }
 
 function stepEncoder(d) {
@@ -340,13 +350,14 @@ function feedDevice() {
   mcu.usbCtrl.endpointReadDone(ep, buf);
 }
 
-function scheduleReboot(why, extra) {
+function scheduleReboot(why, extra, beforeBoot) {
   if (rebootPending) return;
   rebootPending = why;
   sim.stop();
   setImmediate(() => {
     sim.stop();
     rebootPending = null;
+    if (beforeBoot) beforeBoot();
     copyBack();
     saveFs();
     pendingRead = null;
@@ -363,8 +374,11 @@ function copyBack() {
 
 // -- TCP bridge ------------------------------------------------------------------------------
 const server = net.createServer((sock) => {
-  if (client) { sock.destroy(); return; } // one user of the port at a time
+  // One user of the port at a time: a new connection takes the port over (the previous one
+  // may be a host that has closed but whose close is not seen yet).
+  if (client) client.destroy();
   client = sock;
+  toDevice = [];
   sock.setNoDelay(true);
   sock.on('data', (d) => { for (const b of d) toDevice.push(b); feedDevice(); });
   const drop = () => { if (client === sock) { client = null; toDevice = []; } };
@@ -385,6 +399,18 @@ readline.createInterface({ input: process.stdin }).on('line', (line) => {
     case 'powercut': cutAfter = c.after_writes; out({ ok: 'powercut', after_writes: cutAfter }); break;
     case 'reset': scheduleReboot('reset', { reason: 'host' }); out({ ok: 'reset' }); break;
     case 'save': copyBack(); saveFs(); out({ ok: 'save' }); break;
+    case 'record': // log every flash write (kind, address, bytes) to a file, or stop logging
+      if (writeLog !== null) { fs.closeSync(writeLog); writeLog = null; }
+      if (c.path) writeLog = fs.openSync(c.path, 'w');
+      out({ ok: 'record', path: c.path || null });
+      break;
+    case 'load_fs': { // replace the filesystem region with an image file and boot from it
+      const img = fs.readFileSync(c.path);
+      if (img.length !== FS_BYTES) { out({ error: `image of ${img.length} bytes, expected ${FS_BYTES}` }); break; }
+      out({ ok: 'load_fs' });
+      scheduleReboot('reset', { reason: 'load_fs' }, () => live.set(img, FS_OFFSET));
+      break;
+    }
     case 'info':
       out({ ok: 'info', t_ms: nowMs(), count: encoder.count, stalled, cut_after: cutAfter,
         programs: stats.programs, erases: stats.erases, writes: stats.writes, boots: stats.boots });

@@ -260,6 +260,10 @@ def cmd_drive(args, stream=None) -> int:
 
 
 def cmd_sim(args) -> int:
+    if args.board == "pico":
+        from vinedesign.controller.pico import serve
+
+        return serve(args)
     from vinedesign.controller.sim import SimBoard
 
     board = SimBoard(flash=args.flash, trace=args.trace, transport="pty" if args.pty else "socket", port=args.listen,
@@ -315,6 +319,12 @@ def add_parser(sub) -> None:
     p.set_defaults(func=cmd_drive)
 
     p = sub.add_parser("controller-sim", help="run the firmware on a simulated board and print its serial address")
+    p.add_argument("--board", choices=["unix", "pico"], default="unix",
+                   help="unix: MicroPython unix port with a fake machine module (fast, default); "
+                        "pico: emulated RP2040 running the real MicroPython image (docs/pico.md)")
+    p.add_argument("--deploy", choices=["image", "mpremote", "none"], default=None,
+                   help="pico: how the firmware reaches the board's filesystem (default: image for a new "
+                        "--flash file, none for a kept one)")
     p.add_argument("--pty", action="store_true", help="serve on a pseudo-terminal instead of a 127.0.0.1 socket")
     p.add_argument("--listen", type=int, default=0, metavar="PORT", help="TCP port on 127.0.0.1 (default: any free)")
     p.add_argument("--flash", metavar="FILE", help="littlefs image file, kept between runs (default: temporary)")
