@@ -56,11 +56,12 @@ def pico_dir() -> Path:
 
 
 def check_images(d: Path) -> None:
-    """Refuse images other than the ones the harness was checked with (sha256)."""
-    for name, want in ((UF2_IMAGE, UF2_SHA256), ("bootrom.bin", BOOTROM_SHA256)):
-        got = hashlib.sha256((d / name).read_bytes()).hexdigest()
-        if got != want:
-            raise SimError(f"{d / name}: sha256 {got}, expected {want} (MicroPython v1.28.0 RPI_PICO / RP2040 B1 ROM)")
+    """Refuse a boot ROM other than the RP2040 B1 ROM (one fixed set of words). The MicroPython
+    image is not checked: a build of v1.28.0 made elsewhere embeds its own date (the shared one
+    has sha256 ``UF2_SHA256``)."""
+    got = hashlib.sha256((d / "bootrom.bin").read_bytes()).hexdigest()
+    if got != BOOTROM_SHA256:
+        raise SimError(f"{d / 'bootrom.bin'}: sha256 {got}, expected {BOOTROM_SHA256} (the RP2040 B1 boot ROM)")
 
 
 def harness_dir() -> Path:
