@@ -33,7 +33,7 @@ import net from 'node:net';
 import path from 'node:path';
 import readline from 'node:readline';
 import { fileURLToPath } from 'node:url';
-import { Simulator, USBCDC, ConsoleLogger, LogLevel } from 'rp2040js';
+import { RP2040, USBCDC, ConsoleLogger, LogLevel } from 'rp2040js';
 
 const FLASH_BYTES = 2 * 1024 * 1024; // W25Q16 on the Pico
 const FS_OFFSET = 0xa0000; // MicroPython RPI_PICO: 2 MB - 1408 kB
@@ -170,7 +170,7 @@ class NorFlash {
 }
 
 // -- one boot of the chip --------------------------------------------------------------------
-let sim = null;
+let sim = null; // the running chip's executor (see Runner)
 let mcu = null;
 let cdc = null;
 let client = null;
@@ -312,10 +312,45 @@ function stepEncoder(d) {
   trace(args.wiring.encoder_a, 'count', encoder.count);
 }
 
+class Runner {
+  // Executes the chip like rp2040js's Simulator (a sleeping core jumps to its next alarm), but
+  // never lets emulated time run ahead of wall time: a real board does not, host and device
+  // timeouts then keep their meaning, and an idle board leaves the CPU to the busy one.
+  constructor(m) { this.m = m; this.stopped = true; this.timer = null; }
+  execute() {
+    this.stopped = false;
+    this.wall0 = performance.now();
+    this.emu0 = this.m.clock.nanos;
+    this.slice();
+  }
+  slice() {
+    this.timer = null;
+    if (this.stopped) return;
+    const { core, clock } = this.m;
+    const ahead = (clock.nanos - this.emu0) / 1e6 - (performance.now() - this.wall0);
+    if (ahead > 1) { this.timer = setTimeout(() => this.slice(), Math.min(ahead, 50)); return; }
+    const cycleNanos = 8; // 125 MHz
+    for (let i = 0; i < 200000 && !this.stopped; i++) {
+      if (core.waiting) {
+        const n = clock.nanosToNextAlarm;
+        clock.tick(n);
+        i += n / cycleNanos;
+      } else {
+        clock.tick(core.executeInstruction() * cycleNanos);
+      }
+    }
+    if (!this.stopped) this.timer = setImmediate(() => this.slice());
+  }
+  stop() {
+    this.stopped = true;
+    if (this.timer !== null) { clearTimeout(this.timer); clearImmediate(this.timer); this.timer = null; }
+  }
+}
+
 function boot() {
   stats.boots++;
-  sim = new Simulator();
-  mcu = sim.rp2040;
+  mcu = new RP2040();
+  sim = new Runner(mcu);
   mcu.logger = new ConsoleLogger(LogLevel.Error);
   mcu.loadBootrom(bootrom); // resets the chip, which blanks rp2040js's flash array
   mcu.flash.set(flash); // the chip's XIP window reads the same bytes the NOR model writes
