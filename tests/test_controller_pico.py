@@ -11,8 +11,11 @@ skip, saying why.
 from __future__ import annotations
 
 import copy
+import hashlib
 import json
 import os
+import subprocess
+import sys
 import time
 from pathlib import Path
 
@@ -138,6 +141,15 @@ def test_mpremote_deployment_puts_the_firmware_files_on_the_board(user_board):
     # The unique id is the one the emulated flash chip answers to command 0x4B.
     assert info["board"] == "e6614104035a5a5a"
     print(f"mpremote deployment took {user_board.deploy_seconds:.1f} s wall")
+    # mpremote breaks into the running firmware (Ctrl-C) and reads the board's files, as the
+    # README's hash check does on a board that runs it; a reset starts the firmware again.
+    mp = [sys.executable, "-m", "mpremote", "connect", user_board.address]
+    user_board.drain_events()
+    r = subprocess.run(mp + ["fs", "sha256sum", ":main.py"], capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0 and hashlib.sha256(files["main.py"]).hexdigest() in r.stdout, r.stderr
+    subprocess.run(mp + ["reset"], capture_output=True, text=True, timeout=300, check=True)
+    user_board.wait_event("boot", 120)
+    assert hello(user_board)["fw"] == "0.1.0"
 
 
 def test_hello_and_status_from_an_image_board(image_board):
@@ -320,6 +332,9 @@ def test_spacing_and_stall_faults(user_board, fast_config):
     events = []
     with link(user_board, on_event=events.append) as lk:
         P.push(lk, {"config": C.dump(cfg)})
+        lk.request("grow", {"mm": cfg["turn"]["min_wrinkle_spacing_mm"] + 1.0})  # whatever ran before
+        assert follow(lk, events)["ev"] == "done"
+        events.clear()
         lk.request("wrinkle", {"side": "left"})
         assert follow(lk, events)["ev"] == "done"
         with pytest.raises(DeviceError) as e:

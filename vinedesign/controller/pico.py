@@ -228,6 +228,14 @@ class PicoBoard:
             if ev.get("ev") == name:
                 return ev
 
+    def drain_events(self) -> None:
+        """Forget harness events seen so far, so that wait_event waits for a new one."""
+        while True:
+            try:
+                self.events.get_nowait()
+            except queue.Empty:
+                return
+
     def control(self, cmd: str, **kw: Any) -> dict[str, Any]:
         self.proc.stdin.write(json.dumps(dict(cmd=cmd, **kw)) + "\n")
         self.proc.stdin.flush()
@@ -239,10 +247,12 @@ class PicoBoard:
 
     def power_cut_after(self, writes: int) -> None:
         """Cut the power during the ``writes``-th flash write (program or erase) from now."""
+        self.drain_events()
         self.control("powercut", after_writes=writes)
 
     def reset(self) -> None:
         """Reboot the chip (the flash is kept), as the reset button does."""
+        self.drain_events()
         self.control("reset")
 
     def record_writes(self, path: str | Path | None) -> None:
@@ -253,6 +263,7 @@ class PicoBoard:
         """Replace the board's filesystem with ``image`` and boot from it."""
         p = Path(self._tmp.name) / "load.img"
         p.write_bytes(image)
+        self.drain_events()
         self.control("load_fs", path=str(p))
         self.wait_event("boot", 30)
 
