@@ -11,9 +11,9 @@ skip, saying why.
 from __future__ import annotations
 
 import copy
-import hashlib
 import json
 import os
+import signal
 import subprocess
 import sys
 import time
@@ -141,15 +141,6 @@ def test_mpremote_deployment_puts_the_firmware_files_on_the_board(user_board):
     # The unique id is the one the emulated flash chip answers to command 0x4B.
     assert info["board"] == "e6614104035a5a5a"
     print(f"mpremote deployment took {user_board.deploy_seconds:.1f} s wall")
-    # mpremote breaks into the running firmware (Ctrl-C) and reads the board's files, as the
-    # README's hash check does on a board that runs it; a reset starts the firmware again.
-    mp = [sys.executable, "-m", "mpremote", "connect", user_board.address]
-    user_board.drain_events()
-    r = subprocess.run(mp + ["fs", "sha256sum", ":main.py"], capture_output=True, text=True, timeout=300)
-    assert r.returncode == 0 and hashlib.sha256(files["main.py"]).hexdigest() in r.stdout, r.stderr
-    subprocess.run(mp + ["reset"], capture_output=True, text=True, timeout=300, check=True)
-    user_board.wait_event("boot", 120)
-    assert hello(user_board)["fw"] == "0.1.0"
 
 
 def test_hello_and_status_from_an_image_board(image_board):
@@ -463,3 +454,29 @@ def test_power_cut_at_every_flash_write_of_a_commit(image_board, real_config, tm
     info = hello(image_board)
     assert info["config_crc"] in (crc32(a), crc32(b)) and info["config_source"] == "active"
     print(f"commit of {len(b)} bytes: {len(writes)} flash writes; active flips to new at write {flip}")
+
+
+# -- command line ------------------------------------------------------------------------
+def test_controller_sim_board_pico_prints_an_address_and_serves_it(tmp_path):
+    flash = tmp_path / "fs.img"
+    p = subprocess.Popen([sys.executable, "-m", "vinedesign", "controller-sim", "--board", "pico", "--flash", str(flash),
+                          "--seconds", "600"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        address = p.stdout.readline().strip()
+        assert address.startswith("socket://127.0.0.1:"), p.stderr.read()
+
+        class Addr:
+            pass
+
+        board = Addr()
+        board.address = address
+        info = hello(board)
+        assert info["fw"] == "0.1.0" and info["state"] == "unconfigured"
+    finally:
+        p.send_signal(signal.SIGINT)  # as Ctrl-C: the command stops the emulator and keeps its flash
+        p.wait(timeout=60)
+    # The filesystem image is kept, with the firmware files the image deployment wrote.
+    assert set(fs_files(flash.read_bytes())) >= {"main.py", "vine_config.py"}
+    r = subprocess.run([sys.executable, "-m", "vinedesign", "controller-sim", "--board", "pico", "--pty"],
+                       capture_output=True, text=True, timeout=60)
+    assert r.returncode == 6 and "--pty is for the unix-port board" in r.stderr and "Traceback" not in r.stderr

@@ -12,7 +12,8 @@
 //   * the roller: the encoder pins turn in quadrature at --counts-per-s counts per second at
 //     full motor PWM duty, in the sense of the direction pin, unless stalled;
 //   * a trace (JSON lines, as controller/sim/machine.py writes): servo pulse widths in ns,
-//     motor duty, direction level, encoder count, with the emulated time in ms;
+//     motor duty, direction level, encoder count, with the emulated time in ms since the
+//     chip's last boot (a {"what":"boot"} row marks each boot);
 //   * a power cut at the N-th flash write (page program or erase) from when it is armed:
 //     that write is torn (half of it done), the chip stops and boots again from the flash as
 //     it is; watchdog and machine.reset() reboot the same way (flash kept).
@@ -370,6 +371,7 @@ function boot() {
     if (client) client.write(Buffer.from(data));
   };
   startRoller(mcu);
+  trace(-1, 'boot', stats.boots); // t_ms counts from each boot of the chip
   mcu.core.PC = 0x10000000;
   sim.execute();
   out({ ev: 'boot', boots: stats.boots });
