@@ -58,6 +58,7 @@ class Device:
         self.program = None  # (crc, None, steps, source, info)
         self.program_problem = None
         self.boot_note = None
+        self.mem_low = gc.mem_free()  # lowest free heap seen after a command (the Pico has ~190 kB)
         self._load_pair()
 
     def _entry(self, doc, which, applied=None):
@@ -158,6 +159,7 @@ class Device:
         sess[1] = line
         sess[2] = reply
         self._heard(c, sess)
+        self.mem_low = min(self.mem_low, gc.mem_free())
         return reply
 
     def _heard(self, c, sess):
@@ -257,6 +259,7 @@ class Device:
             "progress": self.robot.progress(), "last_fault": self.robot.last_fault,
             "since_wrinkle_mm": self.robot.since_wrinkle_mm(), "note": self.boot_note,
             "writer": writer, "lease_ms": LEASE_MS,
+            "mem_free": gc.mem_free(), "mem_free_low": self.mem_low,
         }
 
     def cmd_ping(self, args):

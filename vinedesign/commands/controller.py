@@ -26,6 +26,7 @@ from vinedesign.controller.link import DeviceError
 from vinedesign.controller.link import DeviceError, crc32
 from vinedesign.controller.link import Link
 from vinedesign.controller.link import LinkError
+from vinedesign.controller.pico import serve as serve_pico
 from vinedesign.controller.sim import SimBoard
 
 PING_S = 0.2  # keep-alive period while the robot moves; well under limits.link_timeout_ms
@@ -354,6 +355,8 @@ def cmd_drive(args, stream=None) -> int:
 
 
 def cmd_sim(args) -> int:
+    if args.board == "pico":
+        return serve_pico(args)
     board = SimBoard(flash=args.flash, trace=args.trace, transport="pty" if args.pty else "socket", port=args.listen,
                      counts_per_s=args.counts_per_s)
     address = board.start()
@@ -420,6 +423,12 @@ def add_parser(sub) -> None:
     p.set_defaults(func=cmd_drive)
 
     p = sub.add_parser("controller-sim", help="run the firmware on a simulated board and print its serial address")
+    p.add_argument("--board", choices=["unix", "pico"], default="unix",
+                   help="unix: MicroPython unix port with a fake machine module (fast, default); "
+                        "pico: emulated RP2040 running the real MicroPython image (docs/pico.md)")
+    p.add_argument("--deploy", choices=["image", "mpremote", "none"], default=None,
+                   help="pico: how the firmware reaches the board's filesystem (default: image for a new "
+                        "--flash file, none for a kept one)")
     p.add_argument("--pty", action="store_true", help="serve on a pseudo-terminal instead of a 127.0.0.1 socket")
     p.add_argument("--listen", type=_number(int, 0, 65535, "a TCP port"), default=0, metavar="PORT",
                    help="TCP port on 127.0.0.1 (default: any free)")
