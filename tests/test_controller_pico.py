@@ -27,7 +27,7 @@ from vinedesign.controller import push as P
 from vinedesign.controller.link import DeviceError, Link, LinkError, crc32
 from vinedesign.controller.pico import PicoBoard, fs_files, node_command, pico_dir
 from vinedesign.controller.sim import SimError
-from vinedesign.design import load_design
+from vinedesign.device import load_design
 
 try:
     node_command()

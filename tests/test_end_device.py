@@ -159,7 +159,9 @@ def test_tip_lift_on_the_mesh_matches_the_model(reference):
     """Across the parameter range, within 0.1 mm (issue 4's cross-check)."""
     cases = [(70, 15, 0, 0), (50, 25, 0, 0), (90, 8, 2, 0), (60, 20, -1, 5), (110, 30, 0, -10), (40, 45, 3, 0)]
     for length, rot, pz, rest in cases:
-        d = reference.with_values({"wrinkle_inducer.support_arm_length_mm": length,
+        # the mesh against the model, on the design layer: some of these arms the loader now refuses
+        # for reaching the bonding arms, which does not change the lift measured on the arm's mesh
+        d = read_design(reference.source).with_values({"wrinkle_inducer.support_arm_length_mm": length,
                                    "wrinkle_inducer.rotation_deg": rot,
                                    "wrinkle_inducer.pivot_z_mm": pz, "wrinkle_inducer.rest_angle_deg": rest,
                                    "wrinkle_inducer.pivot_y_mm": -length - 35,

@@ -25,7 +25,7 @@ import pytest
 
 from vinedesign.cli import main as cli
 from vinedesign.design import all_keys
-from vinedesign.device import load_design
+from vinedesign.device import derive, load_design
 from vinedesign.design.schema import field
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -219,12 +219,12 @@ def test_cycle_selector_moves_the_arms(fresh, reference):
     for st in ("standby", "induced_right", "compensation_right"):
         page.select_option("#state", st)
         drawn[st] = {n: np.array(page.evaluate(f"vd.matrixOf('{n}')")).reshape(4, 4).T
-                     for n in ("support_arm_left", "bonding_arm_left", "compensation_arm_right", "frame")}
+                     for n in ("support_arm_left", "bonding_arm_left", "compensation_arm_right", "frame_front")}
         for name, m in drawn[st].items():
             assert np.allclose(m, asm.instance(name).placement(state(st)), atol=1e-5), (st, name)
     assert not np.allclose(drawn["standby"]["support_arm_left"], drawn["induced_right"]["support_arm_left"])
     assert not np.allclose(drawn["standby"]["compensation_arm_right"], drawn["compensation_right"]["compensation_arm_right"])
-    assert np.allclose(drawn["standby"]["frame"], drawn["induced_right"]["frame"])
+    assert np.allclose(drawn["standby"]["frame_front"], drawn["induced_right"]["frame_front"])
     page.select_option("#state", "induced_right")
     shot(page, "web-induced.png", clip={"x": 370, "y": 40, "width": 860, "height": 610})
     page.click("#animate")  # the animation walks through the states
@@ -242,7 +242,7 @@ def test_clicking_a_part_shows_its_name_size_volume_and_quantity(fresh, referenc
     from vinedesign.parts import PARTS
     from vinedesign.parts import support_arm
 
-    solid = support_arm.build(reference)
+    solid = support_arm.build(derive(reference))
     text = page.inner_text("#picked")
     assert f"{solid.volume:.0f} mm³" in text
     quantity = next(p.quantity for p in PARTS if p.name == "support_arm")
@@ -275,7 +275,7 @@ def test_clicked_goal_gives_the_plan_vinedesign_plan_gives(fresh, reference, cap
     page.select_option("#map", "clutter5")
     x, y = page.evaluate("vd.planScreenPoint(3400, 1200)")
     page.mouse.click(x, y)
-    page.wait_for_function("vd.planRequest && vd.planRequest.goal[0] !== 3000", timeout=5000)
+    page.wait_for_function("vd.planRequest && vd.planRequest.goal[0] !== 3700", timeout=5000)
     wait_for(page, reference.hash, plan=True)
     req, got = page.evaluate("[vd.planRequest, vd.plan]")
     gx, gy = req["goal"]
@@ -287,7 +287,7 @@ def test_clicked_goal_gives_the_plan_vinedesign_plan_gives(fresh, reference, cap
     assert got["steps"] == want["steps"] and got["turns"] == want["turns"] and got["length_mm"] == want["length_mm"]
     assert got["centreline"] == want["centreline"]
     info = page.inner_text("#plan-info")
-    assert f"length {want['length_mm']:.0f} mm · {want['turns']} turns" in info
+    assert f"length {want['length_mm']:.0f} mm · {want['turns']} turn{'s' if want['turns'] != 1 else ''}" in info
     assert page.locator("#plan-body circle.wrinkle").count() == want["turns"]
     # the plan follows the design: a larger turn angle re-plans
     set_value(page, ROT, 17)

@@ -18,7 +18,8 @@ from pathlib import Path
 
 import numpy as np
 
-from vinedesign.kit import bom, device, instructions, orient, plates
+from vinedesign.kit import bom, device, instructions, orient, plates, slicer
+from vinedesign.kit.render import render, view_matrix
 from vinedesign.kit.orient import print_pose
 from vinedesign.kit.printer import Printer, check_fits_printer
 
@@ -91,7 +92,6 @@ def plate_files(design, posed: dict) -> tuple[list, dict[str, bytes]]:
 
 def plate_picture(design, plate, posed) -> bytes:
     """A picture of a plate on the printer's bed (the bed's outline drawn as a thin slab)."""
-    from vinedesign.kit.render import render, view_matrix
 
     p = Printer.of(design)
     layers = [(np.array([[0, 0, -1.0], [p.bed_x_mm, 0, -1.0], [p.bed_x_mm, p.bed_y_mm, -1.0], [0, p.bed_y_mm, -1.0]]),
@@ -169,7 +169,6 @@ def slice_plates(design, built, out_dir: Path, progress=None) -> dict:
     """Slice every written plate with PrusaSlicer (supports on), then rewrite the BOM and kit.json."""
     from concurrent.futures import ThreadPoolExecutor
 
-    from vinedesign.kit import slicer
 
     say = progress or (lambda msg: None)
     record = json.loads((out_dir / KIT_JSON).read_text())

@@ -44,6 +44,8 @@ from vinedesign.design import REFERENCE_DESIGN, SECTIONS, Design
 from vinedesign.device import Device, derive, design_from_dict, load_design, predict_design
 from vinedesign.errors import DesignError, GeometryError, InputError, Problem, VineDesignError
 from vinedesign.kernel import check_printable, to_trimesh
+from vinedesign.kit.files import kit_files
+from vinedesign.kit.orient import print_pose
 from vinedesign.parts import PARTS
 from vinedesign.plan import Pose
 from vinedesign.plan import plan as run_plan
@@ -181,8 +183,10 @@ class Part:
 
     @cached_property
     def mesh(self):
+        """The part's mesh as ``vinedesign build`` writes it: checked, in its print pose."""
         mesh = to_trimesh(self.solid)
         check_printable(self.name, mesh)
+        mesh.apply_transform(print_pose(self.name, mesh.vertices))
         return mesh
 
 
@@ -329,8 +333,10 @@ def build_files(design: Design, cache: PartCache) -> dict[str, bytes]:
     parts = cache.parts(design)
     built = [BuiltPart(spec, parts[spec.name].solid, parts[spec.name].mesh, parts[spec.name].seconds)
              for spec in PARTS]
+    files = assembly_files(design, built)
+    files.update(kit_files(design, built))  # plates, BOM, instructions: as `vinedesign build` writes them
     with tempfile.TemporaryDirectory(prefix="vinedesign-web-") as tmp:
-        write_build(design, built, Path(tmp), assembly_files(design, built))
+        write_build(design, built, Path(tmp), files)
         return {p.name: p.read_bytes() for p in sorted(Path(tmp).iterdir())}
 
 
