@@ -15,6 +15,7 @@ import argparse
 import json
 import math
 
+from vinedesign.commands.common import number as _number
 from vinedesign.commands.common import add_design_arguments, load_device, turn_calibration
 from vinedesign.device import Device
 from vinedesign.errors import InputError, VineDesignError
@@ -102,15 +103,6 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
     return p
 
 
-def _number(option: str, text, *, positive: bool = False, minimum: float | None = None, valid: str = "") -> float:
-    try:
-        v = float(text)
-    except (TypeError, ValueError):
-        raise InputError(f"{option} = {text!r}: is not a number; valid: {valid or 'a number'}") from None
-    if not math.isfinite(v) or (positive and v <= 0) or (minimum is not None and v < minimum):
-        rule = "must be positive" if positive else f"must be at least {minimum:g}" if minimum is not None else "must be finite"
-        raise InputError(f"{option} = {text!r}: {rule}; valid: {valid or 'a finite number'}")
-    return v
 
 
 def turn_model_of(args, device: Device) -> TurnModel:

@@ -15,6 +15,7 @@ import math
 
 from dataclasses import replace
 
+from vinedesign.commands.common import number as _number
 from vinedesign.commands.common import add_design_arguments, load_design_of, turn_calibration
 from vinedesign.device import derive
 from vinedesign.errors import InputError
@@ -46,15 +47,6 @@ def _numbers(option: str, text: str, names: tuple[str, ...], counts: tuple[int, 
     return out
 
 
-def _number(option: str, text, *, positive=False, minimum=None, valid="a finite number") -> float:
-    try:
-        v = float(text)
-    except (TypeError, ValueError):
-        raise InputError(f"{option} = {text!r}: is not a number; valid: {valid}") from None
-    if not math.isfinite(v) or (positive and v <= 0) or (minimum is not None and v < minimum):
-        rule = "must be positive" if positive else f"must be at least {minimum:g}" if minimum is not None else "must be finite"
-        raise InputError(f"{option} = {text!r}: {rule}; valid: {valid}")
-    return v
 
 
 def _integer(option: str, text, valid: str) -> int:

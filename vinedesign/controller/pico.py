@@ -41,7 +41,7 @@ DEFAULT_COUNTS_PER_S = 13906  # the reference N20 298:1 motor's encoder at full 
 
 
 def repo_root() -> Path:
-    return firmware_dir().parent
+    return Path(__file__).resolve().parents[2]  # vinedesign/controller/pico.py -> the repository
 
 
 def pico_dir() -> Path:
