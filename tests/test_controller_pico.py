@@ -24,7 +24,7 @@ import pytest
 
 from vinedesign.controller import config as C
 from vinedesign.controller import push as P
-from vinedesign.controller.link import DeviceError, Link, LinkError, crc32
+from vinedesign.controller.link import PROTOCOL_VERSION, DeviceError, Link, LinkError, crc32
 from vinedesign.controller.pico import PicoBoard, fs_files, node_command, pico_dir
 from vinedesign.controller.sim import SimError
 from vinedesign.device import load_design
@@ -84,7 +84,7 @@ def hello(board: PicoBoard, timeout_s: float = 300.0) -> dict:
         while True:
             try:
                 if lk is None:
-                    lk = Link(board.address, timeout_s=2.0, retries=0)
+                    lk = Link(board.address, timeout_s=2.0, retries=0, client=CLIENT)
                 return lk.hello()
             except (LinkError, OSError) as e:
                 if time.monotonic() > deadline:
@@ -98,8 +98,23 @@ def hello(board: PicoBoard, timeout_s: float = 300.0) -> dict:
             lk.close()
 
 
+#: One client id for every link of these tests: a reconnect after a cut is the same writer, so the
+#: board's writer lease (300 ms, emulated) does not make it wait (the lease has its own unix-port test).
+CLIENT = "pico-tests"
+
+
+def active_pair(files: dict) -> dict:
+    """The active pair's documents in a board's filesystem (``pair.json`` names them; firmware 0.1's
+    ``controller.json`` / ``program.json`` without a pointer)."""
+    if "pair.json" not in files:
+        return {"config": files.get("controller.json"), "program": files.get("program.json")}
+    pair = json.loads(files["pair.json"])["active"] or {}
+    return {doc: (files.get(entry[0]) if entry else None) for doc, entry in pair.items()}
+
+
 def link(board: PicoBoard, **kw) -> Link:
     """A link with its session opened."""
+    kw.setdefault("client", CLIENT)
     lk = Link(board.address, timeout_s=kw.pop("timeout_s", 3.0), **kw)
     lk.hello()
     return lk
@@ -133,7 +148,7 @@ def image_board():
 # -- deployment, greeting ----------------------------------------------------------------
 def test_mpremote_deployment_puts_the_firmware_files_on_the_board(user_board):
     info = hello(user_board)
-    assert info["state"] == "unconfigured" and info["fw"] == "0.1.0" and info["proto"] == 1
+    assert info["state"] == "unconfigured" and info["fw"] == "0.1.0" and info["proto"] == PROTOCOL_VERSION
     files = user_board.filesystem()
     fw = Path("controller")
     for name in ("main.py", "vine_proto.py", "vine_config.py", "vine_store.py", "vine_robot.py"):
@@ -182,7 +197,8 @@ def test_push_of_config_and_200_step_program_survives_a_reboot_and_applies_float
         res = P.push(lk, {"config": cfg_b, "program": prog_b})  # ends with a readback of each
         assert res.crcs == {"config": crc32(cfg_b), "program": crc32(prog_b)}
     files = image_board.filesystem()
-    assert files["controller.json"] == cfg_b and files["program.json"] == prog_b
+    active = active_pair(files)
+    assert active["config"] == cfg_b and active["program"] == prog_b
     image_board.reset()
     image_board.wait_event("boot")
     info = hello(image_board)
@@ -382,7 +398,7 @@ def test_connection_cut_after_each_kind_of_frame_leaves_old_or_new_config(image_
     outcomes = []
     for k in cuts:
         new = a if current == b else b
-        lk = CutLink(image_board.address, timeout_s=3.0)
+        lk = CutLink(image_board.address, timeout_s=3.0, client=CLIENT)
         lk.cut_after = k
         try:
             P.push(lk, {"config": new}, chunk=384)
@@ -429,7 +445,7 @@ def test_power_cut_at_every_flash_write_of_a_commit(image_board, real_config, tm
         image = image_board.flash.read_bytes()  # the filesystem as the board left it before the commit
         log = tmp_path / "writes.jsonl"
         image_board.record_writes(log)
-        lk.request("commit", {"doc": "config", "crc": crc32(b)})
+        lk.request("commit", {"docs": {"config": crc32(b)}})
         image_board.record_writes(None)
     writes = [json.loads(x) for x in log.read_text().splitlines()]
     assert writes and all(w["addr"] >= 0xA0000 for w in writes)
@@ -437,7 +453,7 @@ def test_power_cut_at_every_flash_write_of_a_commit(image_board, real_config, tm
     outcome = []
     for n in range(1, len(writes) + 1):
         files = fs_files(apply_writes(image, writes, n))
-        active = files.get("controller.json")
+        active = active_pair(files).get("config")
         assert active in (a, b), n
         outcome.append("new" if active == b else "old")
     assert outcome[0] == "old" and outcome[-1] == "new"
@@ -451,7 +467,7 @@ def test_power_cut_at_every_flash_write_of_a_commit(image_board, real_config, tm
         P.stage(lk, "config", b)
         image_board.power_cut_after(flip)
         with pytest.raises(LinkError):
-            lk.request("commit", {"doc": "config", "crc": crc32(b)})
+            lk.request("commit", {"docs": {"config": crc32(b)}})
     image_board.wait_event("powercut")
     info = hello(image_board)
     assert info["config_crc"] in (crc32(a), crc32(b)) and info["config_source"] == "active"
