@@ -478,10 +478,13 @@ def test_power_cut_at_every_flash_write_of_a_commit(image_board, real_config, tm
 def test_controller_sim_board_pico_prints_an_address_and_serves_it(tmp_path):
     flash = tmp_path / "fs.img"
     p = subprocess.Popen([sys.executable, "-m", "vinedesign", "controller-sim", "--board", "pico", "--flash", str(flash),
-                          "--seconds", "600"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+                          "--seconds", "600", "--json"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:
-        address = p.stdout.readline().strip()
-        assert address.startswith("socket://127.0.0.1:"), p.stderr.read()
+        line = p.stdout.readline()
+        assert line.startswith("{"), p.stderr.read()
+        printed = json.loads(line)  # --json: {address, flash}
+        address = printed["address"]
+        assert address.startswith("socket://127.0.0.1:") and printed["flash"] == str(flash)
 
         class Addr:
             pass

@@ -314,7 +314,8 @@ def serve(args) -> int:
                       deploy=None if deploy == "none" else deploy)
     address = board.start()
     try:
-        print(address, flush=True)
+        print(json.dumps({"address": address, "flash": str(board.flash)}) if getattr(args, "json", False) else address,
+              flush=True)
         print(f"emulated Pico running (filesystem image {board.flash}); push with: vinedesign push DIR --port {address}",
               file=sys.stderr, flush=True)
         deadline = time.monotonic() + args.seconds
