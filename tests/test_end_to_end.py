@@ -64,7 +64,7 @@ def test_a_plan_run_on_the_board_lands_on_its_goal(tmp_path, name):
     cfg = cli_json(["config", *over, "--plan", str(tmp_path / "plan.json"), "--out", str(tmp_path / "ctl"), "--json"])
     assert cfg["design_hash"] == design.hash
     with SimBoard(counts_per_s=14000) as board:
-        port = board.start()
+        port = board.address
         assert main(["push", str(tmp_path / "ctl"), "--port", port]) == 0
         log = cli_json(["run", "--port", port, "--json", "--max-seconds", "120"])
     events = log["events"]

@@ -177,6 +177,9 @@ class PicoBoard:
         self.deploy_seconds: float | None = None
 
     def start(self) -> str:
+        """Start the emulator; starting a running board returns its address."""
+        if self.address is not None and self.proc is not None and self.proc.poll() is None:
+            return self.address
         d = pico_dir()
         check_images(d)
         cmd = node_command() + ["--pico-dir", str(d), "--fs", str(self.flash), "--listen", str(self.port),

@@ -186,7 +186,13 @@ class SimBoard:
                 self.to_firmware(data)
 
     def start(self) -> str:
-        """Start the firmware and the bridge; returns the address for pyserial."""
+        """Start the firmware and the bridge; returns the address for pyserial.
+
+        Starting a board that is already running returns its address: a second firmware
+        process on the same flash image would answer beside the first.
+        """
+        if self.address is not None:
+            return self.address
         self._spawn()
         if self.transport == "pty":
             import tty
