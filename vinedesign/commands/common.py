@@ -85,6 +85,28 @@ def number(option: str, text, *, positive: bool = False, minimum: float | None =
 SIGNED_OPTIONS = ("--start", "--goal")
 
 
+
+def comma_numbers(option: str, text, names: tuple[str, ...], counts: tuple[int, ...], example: str,
+                  hint: str = "") -> list[float]:
+    """The finite numbers of a comma-separated option (a pose, a goal, a box): ``counts`` are the
+    accepted lengths, ``names`` name the values in the message; ``hint`` states their units."""
+    parts = [p.strip() for p in str(text).split(",")]
+    valid = f"valid: e.g. {option}={example}{hint}"
+    if len(parts) not in counts:
+        want = " or ".join(str(n) for n in counts)
+        raise InputError(f"{option} = {text!r}: needs {want} comma-separated numbers "
+                         f"({', '.join(names[:max(counts)])}); {valid}")
+    out = []
+    for name, part in zip(names, parts):
+        try:
+            v = float(part)
+        except ValueError:
+            raise InputError(f"{option} {name} = {part!r}: is not a number; {valid}") from None
+        if not math.isfinite(v):
+            raise InputError(f"{option} {name} = {part!r}: must be finite; {valid}")
+        out.append(v)
+    return out
+
 def join_signed_values(argv: list[str]) -> list[str]:
     """``--start -100,0,90`` -> ``--start=-100,0,90``, so argparse does not take the value for an option."""
     out: list[str] = []

@@ -22,12 +22,11 @@ from vinedesign.errors import InputError
 from vinedesign.inputs import read_json
 from vinedesign.output import transaction
 from vinedesign.controller import push as P
-from vinedesign.controller.link import DeviceError
 from vinedesign.controller.link import DeviceError, crc32
 from vinedesign.controller.link import Link
 from vinedesign.controller.link import LinkError
 from vinedesign.controller.pico import serve as serve_pico
-from vinedesign.controller.sim import SimBoard
+from vinedesign.controller.sim import SimBoard, serve_board
 
 PING_S = 0.2  # keep-alive period while the robot moves; well under limits.link_timeout_ms
 
@@ -359,19 +358,7 @@ def cmd_sim(args) -> int:
         return serve_pico(args)
     board = SimBoard(flash=args.flash, trace=args.trace, transport="pty" if args.pty else "socket", port=args.listen,
                      counts_per_s=args.counts_per_s)
-    address = board.start()
-    try:
-        print(json.dumps({"address": address, "flash": str(board.flash)}) if args.json else address, flush=True)
-        print(f"simulated board running (flash {board.flash}); push with: vinedesign push DIR --port {address}",
-              file=sys.stderr, flush=True)
-        deadline = time.monotonic() + args.seconds
-        while time.monotonic() < deadline and (board.alive() or board.restarts < board.max_restarts):
-            time.sleep(0.2)
-    except KeyboardInterrupt:
-        pass
-    finally:
-        board.stop()
-    return 0
+    return serve_board(board, args.seconds, args.json, "simulated board", "flash")
 
 
 def add_parser(sub) -> None:

@@ -13,10 +13,9 @@ from __future__ import annotations
 
 import argparse
 import json
-import math
 
 from vinedesign.commands.common import number as _number
-from vinedesign.commands.common import add_design_arguments, load_device, turn_calibration
+from vinedesign.commands.common import add_design_arguments, comma_numbers, load_device, turn_calibration
 from vinedesign.device import Device
 from vinedesign.errors import InputError, VineDesignError
 from vinedesign.plan.geometry import PAPER_PLANAR_ANGLE_DEG, PlanInfeasible, Pose, TurnModel
@@ -34,25 +33,7 @@ from vinedesign.plan.problem import (
 
 
 _NAMES_START = ("x_mm", "y_mm", "heading_deg")
-
-
-def _numbers(option: str, text: str, names: tuple[str, ...], lengths: tuple[int, ...], example: str) -> list[float]:
-    parts = [p.strip() for p in str(text).split(",")]
-    if len(parts) not in lengths:
-        want = " or ".join(str(n) for n in lengths)
-        raise InputError(f"{option} = {text!r}: needs {want} comma-separated numbers ({', '.join(names[:max(lengths)])}); "
-                         f"valid: e.g. {option} {example}")
-    out = []
-    for name, part in zip(names, parts):
-        try:
-            v = float(part)
-        except ValueError:
-            raise InputError(f"{option} {name} = {part!r}: is not a number; valid: e.g. {option} {example} "
-                             f"(mm, and degrees CCW from +x)") from None
-        if not math.isfinite(v):
-            raise InputError(f"{option} {name} = {part!r}: must be finite; valid: e.g. {option} {example}")
-        out.append(v)
-    return out
+_UNITS = " (mm, and degrees CCW from +x)"
 
 
 def add_parser(subparsers) -> argparse.ArgumentParser:
@@ -123,8 +104,8 @@ def turn_model_of(args, device: Device) -> TurnModel:
 
 def build_problem(args, device: Device | None = None) -> PlanProblem:
     """Turn parsed arguments into a validated :class:`PlanProblem` (InputError on bad input)."""
-    sx, sy, sh = _numbers("--start", args.start, _NAMES_START, (3,), "0,0,90")
-    goal = _numbers("--goal", args.goal, _NAMES_START, (2, 3), "1500,800 or 1500,800,45")
+    sx, sy, sh = comma_numbers("--start", args.start, _NAMES_START, (3,), "0,0,90", hint=_UNITS)
+    goal = comma_numbers("--goal", args.goal, _NAMES_START, (2, 3), "1500,800 or 1500,800,45", hint=_UNITS)
     device = device or load_device(args)
     model = turn_model_of(args, device)
     cycle = device.cycle

@@ -16,7 +16,7 @@ import math
 from dataclasses import replace
 
 from vinedesign.commands.common import number as _number
-from vinedesign.commands.common import add_design_arguments, load_design_of, turn_calibration
+from vinedesign.commands.common import add_design_arguments, comma_numbers, load_design_of, turn_calibration
 from vinedesign.device import derive
 from vinedesign.errors import InputError
 from vinedesign.plan3d.device import PAPER_BEND_DEG, device_from_design, make_device
@@ -27,26 +27,6 @@ from vinedesign.plan3d.scene import Scene, load_scene
 from vinedesign.plan3d.search import DEFAULT_MAX_EXPANSIONS
 
 _POSE = ("x_mm", "y_mm", "z_mm", "yaw_deg", "pitch_deg", "roll_deg")
-
-
-def _numbers(option: str, text: str, names: tuple[str, ...], counts: tuple[int, ...], example: str) -> list[float]:
-    parts = [p.strip() for p in str(text).split(",")]
-    if len(parts) not in counts:
-        want = " or ".join(str(n) for n in counts)
-        raise InputError(f"{option} = {text!r}: needs {want} comma-separated numbers ({', '.join(names)}); "
-                         f"valid: e.g. {option}={example}")
-    out = []
-    for name, part in zip(names, parts):
-        try:
-            v = float(part)
-        except ValueError:
-            raise InputError(f"{option} {name} = {part!r}: is not a number; valid: e.g. {option}={example}") from None
-        if not math.isfinite(v):
-            raise InputError(f"{option} {name} = {part!r}: must be finite; valid: e.g. {option}={example}")
-        out.append(v)
-    return out
-
-
 
 
 def _integer(option: str, text, valid: str) -> int:
@@ -92,8 +72,8 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
 
 def build(args):
     """Parsed arguments -> (validated Problem3D, Scene or None)."""
-    start = _numbers("--start", args.start, _POSE, (4, 5, 6), "0,0,0,0,0")
-    goal = _numbers("--goal", args.goal, ("x_mm", "y_mm", "z_mm", "yaw_deg", "pitch_deg"), (3, 5), "2000,300,400")
+    start = comma_numbers("--start", args.start, _POSE, (4, 5, 6), "0,0,0,0,0")
+    goal = comma_numbers("--goal", args.goal, ("x_mm", "y_mm", "z_mm", "yaw_deg", "pitch_deg"), (3, 5), "2000,300,400")
     if args.tapes is not None:
         args.overrides = list(args.overrides) + [f"tape.layers={args.tapes}"]  # through the loader and its rules
     dev = derive(load_design_of(args))
@@ -126,7 +106,8 @@ def build(args):
     ).validate()
     scene = load_scene(args.scene) if args.scene else Scene()
     for k, text in enumerate(args.box):
-        c = _numbers("--box", text, ("x0_mm", "y0_mm", "z0_mm", "x1_mm", "y1_mm", "z1_mm"), (6,), "800,-200,-200,1000,200,200")
+        c = comma_numbers("--box", text, ("x0_mm", "y0_mm", "z0_mm", "x1_mm", "y1_mm", "z1_mm"), (6,),
+                          "800,-200,-200,1000,200,200")
         lo = [min(a, b) for a, b in zip(c[:3], c[3:])]
         hi = [max(a, b) for a, b in zip(c[:3], c[3:])]
         scene.add_box(lo, hi, f"--box {k + 1}")

@@ -29,7 +29,7 @@ import time
 from pathlib import Path
 from typing import Any
 
-from vinedesign.controller.sim import SimError, firmware_dir
+from vinedesign.controller.sim import SimError, firmware_dir, serve_board
 
 FIRMWARE_FILES = ("vine_proto.py", "vine_config.py", "vine_store.py", "vine_robot.py", "main.py")
 UF2_IMAGE = "RPI_PICO-v1.28.0.uf2"
@@ -282,6 +282,8 @@ class PicoBoard:
     def alive(self) -> bool:
         return self.proc is not None and self.proc.poll() is None
 
+    running = alive
+
     def stderr_text(self) -> str:
         return self.stderr_path.read_text(errors="replace") if self.stderr_path.exists() else ""
 
@@ -315,17 +317,4 @@ def serve(args) -> int:
         deploy = None if args.flash and Path(args.flash).exists() else "image"
     board = PicoBoard(flash=args.flash, trace=args.trace, port=args.listen, counts_per_s=args.counts_per_s,
                       deploy=None if deploy == "none" else deploy)
-    address = board.start()
-    try:
-        print(json.dumps({"address": address, "flash": str(board.flash)}) if getattr(args, "json", False) else address,
-              flush=True)
-        print(f"emulated Pico running (filesystem image {board.flash}); push with: vinedesign push DIR --port {address}",
-              file=sys.stderr, flush=True)
-        deadline = time.monotonic() + args.seconds
-        while time.monotonic() < deadline and board.alive():
-            time.sleep(0.2)
-    except KeyboardInterrupt:
-        pass
-    finally:
-        board.stop()
-    return 0
+    return serve_board(board, args.seconds, getattr(args, "json", False), "emulated Pico", "filesystem image")

@@ -14,12 +14,14 @@ client hears everything the firmware sends (replies carry the client id they ans
 from __future__ import annotations
 
 import importlib.util
+import json
 import os
 import socket
 import subprocess
 import sys
 import tempfile
 import threading
+import time
 from pathlib import Path
 
 from vinedesign.errors import VineDesignError
@@ -216,6 +218,10 @@ class SimBoard:
     def alive(self) -> bool:
         return self.proc is not None and self.proc.poll() is None
 
+    def running(self) -> bool:
+        """Alive, or between a watchdog reset and its restart."""
+        return self.alive() or self.restarts < self.max_restarts
+
     def stderr_text(self) -> str:
         """What the firmware has written to stderr (tracebacks, watchdog resets)."""
         if self.stderr_path.exists():
@@ -260,3 +266,22 @@ class SimBoard:
 
     def __exit__(self, *exc: object) -> None:
         self.stop()
+
+
+def serve_board(board, seconds: float, as_json: bool, what: str, flash_word: str) -> int:
+    """Run ``board`` (a :class:`SimBoard` or a ``PicoBoard``) for ``seconds`` or until Ctrl-C: print
+    its address (a JSON object with ``as_json``) on stdout, how to push to it on stderr, and stop
+    it cleanly at the end."""
+    address = board.start()
+    try:
+        print(json.dumps({"address": address, "flash": str(board.flash)}) if as_json else address, flush=True)
+        print(f"{what} running ({flash_word} {board.flash}); push with: vinedesign push DIR --port {address}",
+              file=sys.stderr, flush=True)
+        deadline = time.monotonic() + seconds
+        while time.monotonic() < deadline and board.running():
+            time.sleep(0.2)
+    except KeyboardInterrupt:
+        pass
+    finally:
+        board.stop()
+    return 0
