@@ -13,6 +13,7 @@ import os
 import re
 import shutil
 import signal
+import socket
 import subprocess
 from pathlib import Path
 
@@ -73,8 +74,17 @@ def test_the_setup_block_builds_the_reference_design(tmp_path):
     assert len(manifest["files"]) == 17 and all((ws / "out" / f["file"]).stat().st_size > 84 for f in manifest["files"])
 
 
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
 def test_the_whole_session_runs_verbatim(tmp_path):
     session = next(b for b in BLOCKS if "controller-sim" in b)
+    assert session.count("8765") == 5
+    # verbatim but for the port: a free one, so that two suites on one machine do not meet on 8765
+    session = session.replace("8765", str(_free_port()))
     ws = _workspace(tmp_path)
     r = _run(session, ws, 400)
     assert r.returncode == 0, f"stdout:\n{r.stdout}\nstderr:\n{r.stderr}"
