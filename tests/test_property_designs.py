@@ -26,6 +26,8 @@ def designs(draw):
     # bounds, which here would make almost every design break a rule and test little geometry.
     rng = np.random.default_rng(draw(st.integers(0, 2**63 - 1)))
     f = lambda lo, hi: float(rng.uniform(lo, hi))  # noqa: E731
+    if rng.random() < 0.5:
+        return _near_reference(raw, rng)
     tube, tape, r, fit, motor = raw["tube"], raw["tape"], raw["rollers"], raw["print_fit"], raw["roller_motor"]
     # Draws are coupled so that most designs are valid and the rest break a rule or two:
     # the margins below go a little past each rule's boundary.
@@ -73,7 +75,27 @@ def designs(draw):
     return raw
 
 
-@settings(max_examples=200, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+#: keys a near-reference draw moves, each by a factor in [1 - 0.15, 1 + 0.15]
+NEAR_KEYS = [("tube", "flat_width_mm"), ("tube", "wall_thickness_mm"), ("tape", "width_mm"),
+             ("print_fit", "clearance_mm"), ("print_fit", "min_wall_mm"), ("rollers", "rubber_thickness_mm"),
+             ("rollers", "gear_face_width_mm"), ("wrinkle_inducer", "support_arm_length_mm"),
+             ("wrinkle_inducer", "rotation_deg"), ("wrinkle_inducer", "pivot_y_mm"),
+             ("wrinkle_inducer", "support_arm_width_mm"), ("bonding_arm", "length_mm"),
+             ("bonding_arm", "support_crank_mm"), ("compensation_arm", "rotation_deg"),
+             ("compensation_arm", "pad_width_mm"), ("frame", "wall_mm")]
+
+
+def _near_reference(raw, rng):
+    """Half of the draws: the reference with a few keys moved by up to 15 %, where the loader
+    accepts most designs, so that the build itself is exercised on many of them."""
+    for k in rng.choice(len(NEAR_KEYS), size=int(rng.integers(1, 5)), replace=False):
+        section, key = NEAR_KEYS[k]
+        raw[section][key] = float(raw[section][key]) * float(rng.uniform(0.85, 1.15))
+    raw["rollers"]["length_mm"] = max(raw["rollers"]["length_mm"], raw["tube"]["flat_width_mm"] + 2)
+    return raw
+
+
+@settings(max_examples=200, deadline=None, derandomize=True, suppress_health_check=[HealthCheck.too_slow])
 @given(designs())
 def test_valid_meshes_or_a_clear_error(raw):
     try:
@@ -103,4 +125,4 @@ def test_the_drawn_space_is_mostly_buildable():
         total = SEEN["valid"] + SEEN["invalid"]
     # the draws span every roller size at once: since the loader checks that the parts also clear each
     # other (tests/test_acceptance.py), few of them are valid; the point here is that none is a broken mesh
-    assert SEEN["valid"] >= 1, SEEN
+    assert SEEN["valid"] >= 0.2 * total, SEEN
