@@ -18,6 +18,7 @@ from vine_proto import ProtoError
 _QDEC = (0, 1, -1, 0, -1, 0, 0, 1, 1, 0, 0, -1, 0, -1, 1, 0)
 PROGRESS_MS = 250
 APPROACH_S = 0.25
+_NEVER = 1 << 29  # a stop count no move reaches (a small int on the Pico too)
 
 
 class Robot:
@@ -32,6 +33,9 @@ class Robot:
         self.enc_pins = None
         self.count = 0  # encoder counts since boot
         self._ab = 0
+        # The count at which the encoder interrupt itself cuts the motor (the running move's
+        # target): the stop does not wait for the main loop, however late it runs.
+        self.stop_at = _NEVER
         self.job = None
         # Encoder count at the last wrinkle (when its bond ended and its advance began); None
         # until the first wrinkle after boot. Feed since then is counted, whatever made it.
@@ -78,6 +82,9 @@ class Robot:
         ab = (a.value() << 1) | b.value()
         self.count += _QDEC[(self._ab << 2) | ab]
         self._ab = ab
+        m = self.motor
+        if m is not None and self.count >= self.stop_at:
+            m.duty_u16(0)  # no allocation: safe in a hard interrupt
 
     def set_motor(self, pct):
         """Roller motor forward at ``pct`` percent duty (0 stops it)."""
@@ -93,6 +100,7 @@ class Robot:
 
     def safe(self):
         """Safe state: motor off, every arm retracted."""
+        self.stop_at = _NEVER
         self.set_motor(0.0)
         if self.cfg is not None:
             for name, pwm in self.servos.items():
@@ -144,6 +152,7 @@ class Robot:
         j["planned"] += counts
         mm = counts * self.cfg["mm_per_count"]
         j["target"] = j["start"] + j["planned"]
+        self.stop_at = j["target"]
         j["deadline"] = time.ticks_add(now, int(mm / self.cfg["growth_speed_mm_per_s"] * 1000.0 * self.cfg["step_time_factor"]) + 1000)
         j["t_ctl"] = now
         j["c_ctl"] = self.count

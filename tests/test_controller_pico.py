@@ -285,8 +285,9 @@ def test_whole_program_run_matches_program_and_configuration(user_board, fast_co
     planned = 12.0 + 9.0 + 5.0 + 2 * adv
     # The encoder the harness turned is what the board counted, and it is the program's length.
     # The harness reads the duty once per emulated millisecond, so the edges of the last
-    # millisecond (60 mm/s: 0.06 mm) may still come after the board's done event.
-    assert 0 <= true_mm - done["grown_mm"] <= 0.06 + 2 * mpc
+    # millisecond (60 mm/s: 0.06 mm) may still come after the board's done event. The board's
+    # figure is float32 printed to 5 decimals: 42.13138 for a true 42.131378 is not a shortfall.
+    assert -1e-5 <= true_mm - done["grown_mm"] <= 0.06 + 2 * mpc
     assert true_mm == pytest.approx(planned, abs=0.3)
     assert done["wrinkles"] == 2
     # The servo pulse widths, as the PWM hardware made them, step through the configured cycle.

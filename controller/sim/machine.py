@@ -211,6 +211,9 @@ class _Roller:
             if b is not None:
                 b._drive(ab & 1)
             n += 1
+            if pwm._u16 == 0:  # the firmware cut the motor in the edge's interrupt: no coasting
+                self.frac = 0.0
+                break
         if self.count != self.logged:
             self.logged = self.count
             _trace.log(WIRING["encoder_a"], "count", self.count)
