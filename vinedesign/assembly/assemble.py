@@ -15,7 +15,7 @@ import numpy as np
 
 from vinedesign.design import Design
 from vinedesign.device import Device, derive
-from vinedesign.device.layout import AXIS_Z_TO_MINUS_X, AXIS_Z_TO_X, Layout, State, move, rot_x, rot_z
+from vinedesign.device.layout import AXIS_Z_TO_MINUS_X, AXIS_Z_TO_X, MZ, Layout, State, move, rot_x, rot_z
 from vinedesign.errors import GeometryError
 from vinedesign.kernel import Solid, check_printable, to_trimesh
 from vinedesign.model import linkage
@@ -47,6 +47,12 @@ CONTACTS: dict[frozenset, str] = {
     frozenset({"servo_inducer", "servo_horn_adapter_inducer"}): "adapter pressed on the spline",
     frozenset({"servo_compensation_left", "servo_horn_adapter_compensation_left"}): "adapter pressed on the spline",
     frozenset({"servo_compensation_right", "servo_horn_adapter_compensation_right"}): "adapter pressed on the spline",
+    # the bottom station's (tape.layers = "both")
+    frozenset({"servo_inducer_lower", "servo_horn_adapter_inducer_lower"}): "adapter pressed on the spline",
+    frozenset({"servo_compensation_lower_left", "servo_horn_adapter_compensation_lower_left"}):
+        "adapter pressed on the spline",
+    frozenset({"servo_compensation_lower_right", "servo_horn_adapter_compensation_lower_right"}):
+        "adapter pressed on the spline",
 }
 
 
@@ -125,77 +131,90 @@ def assemble(design: Design | Device, built: dict[str, Solid] | None = None) -> 
     for name, _kind, solid in frame_split.joint_hardware(dev):
         add(name, None, solid, STATIC, np.eye(4))
 
-    # the wrinkle inducer: support arms, bonding arms, linkage
-    x_t = lay.tape_x_mm
-    for side, sgn in (("left", -1), ("right", 1)):
-        add(f"support_arm_{side}", "support_arm", built["support_arm"], "inducer",
-            lambda st, x=sgn * x_t: lay.pivot_placement(x, lay.support_pivot, lay.support_arm_angle_deg(st.stroke)))
-        add(f"bonding_arm_{side}", "bonding_arm", built["bonding_arm"], "bonding",
-            lambda st, x=sgn * x_t: lay.pivot_placement(x, lay.bonding_pivot, lay.bonding_arm_angle_deg(st.stroke)))
-        pressed = (lambda st: st.compensate_left) if side == "left" else (lambda st: st.compensate_right)
-        add(f"compensation_arm_{side}", "compensation_arm", built["compensation_arm"], f"compensation_{side}",
-            lambda st, x=sgn * x_t, p=pressed: lay.pivot_placement(x, lay.compensation_pivot,
-                                                                    lay.compensation_angle_deg(p(st))))
-    def tips(st: State):
-        delta = lay.support_rotation_deg(st.stroke)
-        return linkage.crank_tips(lay.support_pivot, lay.bonding_pivot, lay.support_crank_mm, lay.bonding_crank_mm,
-                                  delta, lay.bonding_rotation_deg(st.stroke))
-
-    add("support_crank", "support_crank", built["support_crank"], "inducer",
-        lambda st: lay.pivot_placement(lay.linkage_x_mm, lay.support_pivot, -90.0 + lay.support_rotation_deg(st.stroke)))
-    add("bonding_crank", "bonding_crank", built["bonding_crank"], "bonding",
-        lambda st: lay.pivot_placement(lay.linkage_x_mm, lay.bonding_pivot, 90.0 - lay.bonding_rotation_deg(st.stroke)))
-
-    def coupler(st: State) -> np.ndarray:
-        a, b = tips(st)
-        ang = math.degrees(math.atan2(b[1] - a[1], b[0] - a[0]))
-        return move(lay.linkage_x_mm + lay.link_thickness_mm + fit.clearance_mm, a[0], a[1]) @ rot_x(ang)
-
-    add("coupler_link", "coupler_link", built["coupler_link"], "coupler", coupler)
-
-    # servos on the cheeks, their horn adapters, and the pins they turn
+    # each inducer station (the top one; with four tapes the bottom one, placed as the top one reflected)
     servo = vitamins.servo_body(design)
     adapter = dev.horn_adapter
     above_tabs = s.body_height_mm - s.tab_height_mm - s.tab_thickness_mm
-    group_of = {"servo_inducer": "inducer", "servo_compensation_left": "compensation_left",
-                "servo_compensation_right": "compensation_right"}
-    adapter_inner_x = {}
-    for name, mount in lay.servo_mounts.items():
-        py, pz = mount["pivot"]
-        if mount["side"] == "right":
-            outer, inward = lay.right_cheek_outer_x_mm, -1.0
-        else:
-            outer, inward = lay.left_cheek_outer_x_mm, 1.0
-        bottom_x = outer - inward * (s.tab_height_mm + s.tab_thickness_mm)
-        z_axis = np.array([inward, 0.0, 0.0])
-        x_axis = np.array([0.0, 1.0, 0.0])
-        add(name, None, servo, STATIC, frame_from_columns(x_axis, np.cross(z_axis, x_axis), z_axis, (bottom_x, py, pz)))
-        top_x = outer + inward * above_tabs
-        turn = AXIS_Z_TO_MINUS_X if inward < 0 else AXIS_Z_TO_X
-        suffix = name.removeprefix("servo_")
-        add(f"servo_horn_adapter_{suffix}", "servo_horn_adapter", built["servo_horn_adapter"], group_of[name],
-            move(top_x, py, pz) @ turn)
-        adapter_inner_x[name] = top_x + inward * adapter.length_mm
+    x_t = lay.tape_x_mm
     pin_d = lay.pin_diameter_mm
-    sy, sz = lay.support_pivot
-    right_end = adapter_inner_x["servo_inducer"] + (adapter.pin_depth_mm - 0.5)
-    add("support_pin", None, vitamins.rod(design, "support_pin", pin_d, lay.left_cheek_outer_x_mm + 0.5, right_end,
-                                          0.0, 0.0), "inducer",
-        move(0, sy, sz))
-    by, bz = lay.bonding_pivot
-    add("bonding_pin", None, vitamins.rod(design, "bonding_pin", pin_d, lay.left_cheek_outer_x_mm + 0.5,
-                                          lay.right_cheek_outer_x_mm - 0.5, 0.0, 0.0), "bonding",
-        move(0, by, bz))
-    cy, cz = lay.compensation_pivot
     w = design.compensation_arm.pad_width_mm
-    left_start = adapter_inner_x["servo_compensation_left"] - (adapter.pin_depth_mm - 0.5)
-    add("compensation_pin_left", None, vitamins.rod(design, "compensation_pin_left", pin_d, left_start,
-                                                    -x_t + w / 2 - 0.5, 0.0, 0.0), "compensation_left",
-        move(0, cy, cz))
-    right_stop = adapter_inner_x["servo_compensation_right"] + (adapter.pin_depth_mm - 0.5)
-    add("compensation_pin_right", None, vitamins.rod(design, "compensation_pin_right", pin_d, x_t - w / 2 + 0.5,
-                                                     right_stop, 0.0, 0.0), "compensation_right",
-        move(0, cy, cz))
+    for station in lay.stations:
+        sx, st_name = station.suffix, station.name
+        place = station.place
+
+        def stroke(st, n=st_name):
+            return st.stroke_of(n)
+
+        # the wrinkle inducer: support arms, bonding arms, linkage
+        for (side, sgn), top_side in zip(station.sides, ("left", "right")):
+            add(f"support_arm_{side}", "support_arm", built["support_arm"], "inducer" + sx,
+                lambda st, x=sgn * x_t, p=place, k=stroke: p(lay.pivot_placement(
+                    x, lay.support_pivot, lay.support_arm_angle_deg(k(st)))))
+            add(f"bonding_arm_{side}", "bonding_arm", built["bonding_arm"], "bonding" + sx,
+                lambda st, x=sgn * x_t, p=place, k=stroke: p(lay.pivot_placement(
+                    x, lay.bonding_pivot, lay.bonding_arm_angle_deg(k(st)))))
+            add(f"compensation_arm_{side}", "compensation_arm", built["compensation_arm"], f"compensation_{side}",
+                lambda st, x=sgn * x_t, p=place, n=st_name, t=top_side: p(lay.pivot_placement(
+                    x, lay.compensation_pivot, lay.compensation_angle_deg(st.presses(n, t)))))
+
+        def tips(st: State, k=stroke):
+            delta = lay.support_rotation_deg(k(st))
+            return linkage.crank_tips(lay.support_pivot, lay.bonding_pivot, lay.support_crank_mm,
+                                      lay.bonding_crank_mm, delta, lay.bonding_rotation_deg(k(st)))
+
+        add("support_crank" + sx, "support_crank", built["support_crank"], "inducer" + sx,
+            lambda st, p=place, k=stroke: p(lay.pivot_placement(lay.linkage_x_mm, lay.support_pivot,
+                                                                 -90.0 + lay.support_rotation_deg(k(st))), MZ))
+        add("bonding_crank" + sx, "bonding_crank", built["bonding_crank"], "bonding" + sx,
+            lambda st, p=place, k=stroke: p(lay.pivot_placement(lay.linkage_x_mm, lay.bonding_pivot,
+                                                                 90.0 - lay.bonding_rotation_deg(k(st))), MZ))
+
+        def coupler(st: State, p=place, t=tips) -> np.ndarray:
+            a, b = t(st)
+            ang = math.degrees(math.atan2(b[1] - a[1], b[0] - a[0]))
+            return p(move(lay.linkage_x_mm + lay.link_thickness_mm + fit.clearance_mm, a[0], a[1]) @ rot_x(ang), MZ)
+
+        add("coupler_link" + sx, "coupler_link", built["coupler_link"], "coupler" + sx, coupler)
+
+        # servos on the cheeks, their horn adapters, and the pins they turn (on the station's own pivots)
+        group_of = {"servo_inducer" + sx: "inducer" + sx}
+        for side, _ in station.sides:
+            group_of[f"servo_compensation_{side}"] = f"compensation_{side}"
+        adapter_inner_x = {}
+        for name, group in group_of.items():
+            mount = lay.servo_mounts[name]
+            py, pz = mount["pivot"]
+            if mount["side"] == "right":
+                outer, inward = lay.right_cheek_outer_x_mm, -1.0
+            else:
+                outer, inward = lay.left_cheek_outer_x_mm, 1.0
+            bottom_x = outer - inward * (s.tab_height_mm + s.tab_thickness_mm)
+            z_axis = np.array([inward, 0.0, 0.0])
+            x_axis = np.array([0.0, 1.0, 0.0])
+            add(name, None, servo, STATIC, frame_from_columns(x_axis, np.cross(z_axis, x_axis), z_axis, (bottom_x, py, pz)))
+            top_x = outer + inward * above_tabs
+            turn = AXIS_Z_TO_MINUS_X if inward < 0 else AXIS_Z_TO_X
+            add(f"servo_horn_adapter_{name.removeprefix('servo_')}", "servo_horn_adapter",
+                built["servo_horn_adapter"], group, move(top_x, py, pz) @ turn)
+            adapter_inner_x[name] = top_x + inward * adapter.length_mm
+        sy, sz = station.support_pivot
+        right_end = adapter_inner_x["servo_inducer" + sx] + (adapter.pin_depth_mm - 0.5)
+        add("support_pin" + sx, None, vitamins.rod(design, "support_pin" + sx, pin_d, lay.left_cheek_outer_x_mm + 0.5,
+                                                   right_end, 0.0, 0.0), "inducer" + sx, move(0, sy, sz))
+        by, bz = station.bonding_pivot
+        add("bonding_pin" + sx, None, vitamins.rod(design, "bonding_pin" + sx, pin_d, lay.left_cheek_outer_x_mm + 0.5,
+                                                   lay.right_cheek_outer_x_mm - 0.5, 0.0, 0.0), "bonding" + sx,
+            move(0, by, bz))
+        cy, cz = station.compensation_pivot
+        (left, _), (right, _) = station.sides
+        left_start = adapter_inner_x[f"servo_compensation_{left}"] - (adapter.pin_depth_mm - 0.5)
+        add(f"compensation_pin_{left}", None, vitamins.rod(design, f"compensation_pin_{left}", pin_d, left_start,
+                                                           -x_t + w / 2 - 0.5, 0.0, 0.0), f"compensation_{left}",
+            move(0, cy, cz))
+        right_stop = adapter_inner_x[f"servo_compensation_{right}"] + (adapter.pin_depth_mm - 0.5)
+        add(f"compensation_pin_{right}", None, vitamins.rod(design, f"compensation_pin_{right}", pin_d,
+                                                            x_t - w / 2 + 0.5, right_stop, 0.0, 0.0),
+            f"compensation_{right}", move(0, cy, cz))
     # roller shafts
     shaft_d = design.rollers.shaft_diameter_mm
     add("shaft_idler", None, vitamins.rod(design, "shaft_idler", shaft_d, lay.left_cheek_outer_x_mm + 0.5,
@@ -208,7 +227,9 @@ def assemble(design: Design | Device, built: dict[str, Solid] | None = None) -> 
         frame_from_columns((0, 1, 0), (0, 0, 1), (1, 0, 0), (lay.left_cheek_inner_x_mm, 0.0, zu)))
     add("motor_clamp", "motor_clamp", built["motor_clamp"], STATIC,
         frame_from_columns((0, 1, 0), (0, 0, 1), (1, 0, 0), (lay.left_cheek_outer_x_mm, 0.0, zu)))
-    for side, sgn in (("left", -1), ("right", 1)):
-        add(f"tape_guide_{side}", "tape_guide", built["tape_guide"], STATIC,
-            move(sgn * x_t, lay.tape_guide_y_mm, lay.plate_top_z_mm))
+    # the tape guides on the base plate; the lower ones, reflected, hang under the beam across the cheeks' tops
+    for station in lay.stations:
+        for side, sgn in station.sides:
+            add(f"tape_guide_{side}", "tape_guide", built["tape_guide"], STATIC,
+                station.place(move(sgn * x_t, station.tape_guide_y_mm + station.offset_y_mm, lay.plate_top_z_mm)))
     return Assembly(dev, inst)

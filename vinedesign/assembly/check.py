@@ -13,6 +13,11 @@ Static pairs are the same in every state, so they are measured once. The support
 above the nip plane in each state is measured on the posed mesh: the highest vertex of the arm's
 bar beyond its hub, which is the top-face tip corner -- the fold the mechanism lifts, to compare
 with :func:`vinedesign.model.fold.support_arm_tip_lift_mm`.
+
+With ``tape.layers = "both"`` the states are the top station's cycle (the bottom one standing by)
+and then the bottom station's (the top one standing by; never both at once), and in a bottom
+state the lift is the bottom support arms' reflected: the depth of their lowest vertex beyond the
+hub below the nip plane.
 """
 
 from __future__ import annotations
@@ -24,7 +29,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from vinedesign.assembly.assemble import CONTACTS, STATIC, Assembly, assemble, instance_keys
-from vinedesign.device.layout import STATES, State
+from vinedesign.device.layout import MX, MZ, State
 from vinedesign.design import Design
 from vinedesign.device import Device, derive
 from vinedesign.errors import GeometryError
@@ -64,6 +69,7 @@ class StateReport:
 class AssemblyReport:
     design_hash: str
     states: list[StateReport]
+    four_tapes: bool = False
 
     @property
     def collisions(self) -> list[Collision]:
@@ -91,6 +97,7 @@ class AssemblyReport:
             "support_arm_tip_lift_mm": self.tip_lift_mm,
             "states": [{
                 "state": s.state.name,
+                **({"station": s.state.station} if self.four_tapes else {}),
                 "description": s.state.description,
                 "support_arm_tip_lift_mm": s.tip_lift_mm,
                 "collisions": [{"a": c.a, "b": c.b, "volume_mm3": c.volume_mm3,
@@ -120,6 +127,15 @@ def measure_tip_lift_mm(arm: Solid, pivot_yz: tuple[float, float], hub_radius: f
     return float(beyond.max())
 
 
+def station_tip_lift_mm(arm: Solid, station, hub_radius: float) -> float:
+    """The fold lift of a posed support arm of ``station``: :func:`measure_tip_lift_mm`, for the bottom
+    station on the arm reflected back through the nip plane (its fold is lifted downwards)."""
+    if station.mirrored:
+        arm = arm.transform(MZ @ MX)  # a proper half turn about y: z -> -z (x -> -x does not change the heights)
+    return measure_tip_lift_mm(arm, station.support_pivot if not station.mirrored else
+                               (station.support_pivot[0], -station.support_pivot[1]), hub_radius)
+
+
 def check_assembly(design: Design | Device, assembly: Assembly | None = None, keep_gaps: int = 5) -> AssemblyReport:
     """Check every state; ``keep_gaps`` smallest relative-motion gaps are kept per state."""
     dev = derive(design)
@@ -128,7 +144,8 @@ def check_assembly(design: Design | Device, assembly: Assembly | None = None, ke
     static_cache: dict[frozenset, tuple[float, float | None]] = {}
     hub_r = dev.support_arm.hub_radius_mm
     reports = []
-    for st in STATES:
+    lay = asm.layout
+    for st in lay.states:
         posed = asm.posed(st)
         boxes = {n: s.bounds for n, s in posed.items()}
         rep = StateReport(st)
@@ -156,10 +173,11 @@ def check_assembly(design: Design | Device, assembly: Assembly | None = None, ke
             elif gap is not None and gap < GAP_SEARCH_MM and key not in CONTACTS:
                 gaps.append(Gap(st.name, a, b, gap))
         rep.gaps = sorted(gaps, key=lambda g: g.gap_mm)[:keep_gaps]
-        rep.tip_lift_mm = max(measure_tip_lift_mm(posed[f"support_arm_{s}"], asm.layout.support_pivot, hub_r)
-                              for s in ("left", "right"))
+        station = next(t for t in lay.stations if t.name == st.station)
+        rep.tip_lift_mm = max(station_tip_lift_mm(posed[f"support_arm_{side}"], station, hub_r)
+                              for side, _ in station.sides)
         reports.append(rep)
-    return AssemblyReport(dev.hash, reports)
+    return AssemblyReport(dev.hash, reports, lay.four_tapes)
 
 
 def format_report(report: AssemblyReport, predicted_lift_mm: float | None = None) -> str:

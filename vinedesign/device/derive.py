@@ -204,7 +204,9 @@ def _derive(design: Design | ArrayDesign, arrays: bool = False) -> Device:
         pred = _plain(pred)
     roller = roller_dims(design)
     sleeve = sleeve_dims(design)
-    lay = layout(design, roller, pred["support_arm_x_mm"], pred["bonding_pressed_psi_deg"])
+    bars = {"support_arm": support_arm_dims(design, eye_wall), "bonding_arm": bonding_arm_dims(design, eye_wall),
+            "compensation_arm": compensation_arm_dims(design, eye_wall)}
+    lay = layout(design, roller, pred["support_arm_x_mm"], pred["bonding_pressed_psi_deg"], bars, eye_wall)
     wi, op, servo, motor = design.wrinkle_inducer, design.operation, design.servo, design.roller_motor
     servos = ServoAngles(servo.travel_deg / 2.0, wi.rest_angle_deg, wi.rest_angle_deg + wi.rotation_deg,
                          design.compensation_arm.rotation_deg)
@@ -215,8 +217,7 @@ def _derive(design: Design | ArrayDesign, arrays: bool = False) -> Device:
     return Device(
         design=design, eye_wall_mm=eye_wall, prediction=pred,
         roller=roller, gear=gear_dims(design), sleeve=sleeve, mould=mould_dims(design, sleeve),
-        support_arm=support_arm_dims(design, eye_wall), bonding_arm=bonding_arm_dims(design, eye_wall),
-        compensation_arm=compensation_arm_dims(design, eye_wall),
+        support_arm=bars["support_arm"], bonding_arm=bars["bonding_arm"], compensation_arm=bars["compensation_arm"],
         layout=lay, link=link_dims(design, lay, eye_wall), horn_adapter=horn_adapter_dims(design, lay, eye_wall),
         tape_guide=tape_guide_dims(design, lay, eye_wall), motor_clamp=motor_clamp_dims(design, lay),
         servos=servos, drive=drive, cycle=cycle,

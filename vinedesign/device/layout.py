@@ -19,13 +19,14 @@ derived sizes and named frames, never from copied numbers:
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
 from vinedesign.design import Design
 from vinedesign.model import linkage
 from vinedesign.parts.roller import RollerDims
+from vinedesign.parts.tape_guide import post_depth_mm
 
 
 def rot_x(deg: float) -> np.ndarray:
@@ -56,6 +57,12 @@ def move(x: float, y: float, z: float) -> np.ndarray:
     return m
 
 
+#: the reflection z -> -z through the nip plane (world), and the local reflections that make a mirrored
+#: placement a proper motion again: ``MZ @ m @ MX`` for a part symmetric in its local x (the arms, the
+#: tape guides), ``MZ @ m @ MZ`` for a part symmetric in its local z (the cranks and the coupler)
+MZ = np.diag([1.0, 1.0, -1.0, 1.0])
+MX = np.diag([-1.0, 1.0, 1.0, 1.0])
+
 #: local +z (a roller's or gear's shaft axis) onto world +x
 AXIS_Z_TO_X = rot_y(90.0)
 #: local +z onto world -x (for parts facing the other way)
@@ -64,11 +71,13 @@ AXIS_Z_TO_MINUS_X = rot_y(-90.0)
 
 @dataclass(frozen=True)
 class State:
-    """One pose of the wrinkle cycle.
+    """One pose of the wrinkle cycle of one inducer station.
 
     ``stroke`` is the inducer servo's stroke (0 standby, 1 full: support arms rotated by
     ``wrinkle_inducer.rotation_deg`` and, through the linkage, the bonding arm pressed);
-    ``compensate_left`` / ``compensate_right`` say which compensation arm is pressed.
+    ``compensate_left`` / ``compensate_right`` say which compensation arm is pressed. ``station``
+    is the set they belong to (``"top"``, or ``"bottom"`` with ``tape.layers = "both"``); the other
+    station stands by (the controller makes one wrinkle at a time).
     """
 
     name: str
@@ -76,6 +85,17 @@ class State:
     compensate_left: bool
     compensate_right: bool
     description: str
+    station: str = "top"
+
+    def stroke_of(self, station: str) -> float:
+        """The inducer stroke of ``station`` in this state (0 for the station standing by)."""
+        return self.stroke if self.station == station else 0.0
+
+    def presses(self, station: str, side: str) -> bool:
+        """Whether the compensation arm on ``side`` ("left"/"right") of ``station`` is pressed."""
+        if self.station != station:
+            return False
+        return self.compensate_left if side == "left" else self.compensate_right
 
 
 #: The wrinkle cycle. A wrinkle on the right side is made with the LEFT tape pre-attached by the
@@ -91,12 +111,55 @@ STATES: tuple[State, ...] = (
     State("retracted", 0.0, False, False, "arms back at rest; the roller advances the wrinkle"),
 )
 
+#: The same cycle on the bottom station (``tape.layers = "both"``: tapes ``lower_left`` under
+#: ``left``, ``lower_right`` under ``right``), the top station standing by.
+LOWER_STATES: tuple[State, ...] = tuple(
+    State("lower_" + s.name, s.stroke, s.compensate_left, s.compensate_right,
+          "bottom station: " + s.description.replace("left tape", "lower_left tape").replace(
+              "right tape", "lower_right tape"), "bottom")
+    for s in STATES if s.name != "standby")
+
 
 def state(name: str) -> State:
-    for s in STATES:
+    for s in STATES + LOWER_STATES:
         if s.name == name:
             return s
-    raise KeyError(f"unknown state '{name}'; states: {', '.join(s.name for s in STATES)}")
+    raise KeyError(f"unknown state '{name}'; states: {', '.join(s.name for s in STATES + LOWER_STATES)}")
+
+
+@dataclass(frozen=True)
+class Station:
+    """One inducer station: support arms + inducer servo, bonding arms + linkage, compensation arms +
+    their servos, tape guides. The top station is the reference design's; the bottom one
+    (``tape.layers = "both"``) is the top one reflected through the nip plane (z -> -z) and moved
+    ``offset_y_mm`` upstream (docs/four-tape-end-device.md).
+
+    ``suffix`` ends every instance name of the station ("" top, "_lower" bottom); its sides are
+    ``left``/``right`` and ``lower_left``/``lower_right``, the names of its tapes.
+    """
+
+    name: str
+    suffix: str
+    offset_y_mm: float
+    mirrored: bool
+    support_pivot: tuple[float, float]
+    bonding_pivot: tuple[float, float]
+    compensation_pivot: tuple[float, float]
+    tape_guide_y_mm: float
+
+    @property
+    def sides(self) -> tuple[tuple[str, int], tuple[str, int]]:
+        """(side name, sign of x) of the station's two tapes."""
+        pre = "lower_" if self.mirrored else ""
+        return ((pre + "left", -1), (pre + "right", 1))
+
+    def place(self, m: np.ndarray, local: np.ndarray = MX) -> np.ndarray:
+        """The top station's placement ``m`` of a part, as this station places it: the same for the top
+        station; reflected z -> -z and moved ``offset_y_mm`` upstream for the bottom one, with the
+        part's own local reflection ``local`` (:data:`MX` or :data:`MZ`) so the result is a proper motion."""
+        if not self.mirrored:
+            return m
+        return move(0.0, -self.offset_y_mm, 0.0) @ MZ @ m @ local
 
 
 @dataclass(frozen=True)
@@ -133,6 +196,26 @@ class Layout:
     tape_guide_y_mm: float
     tape_level_z_mm: float
     servo_mounts: dict = field(default_factory=dict)
+    # the inducer stations: the top one, and with tape.layers = "both" the bottom one
+    stations: tuple = ()
+    station_y_extent_mm: tuple = (0.0, 0.0)
+    lower_station_offset_mm: float = 0.0
+
+    @property
+    def four_tapes(self) -> bool:
+        """Whether the device carries the bottom station (``tape.layers = "both"``)."""
+        return len(self.stations) > 1
+
+    @property
+    def states(self) -> tuple[State, ...]:
+        """Every pose ``check`` examines: the top cycle, then (four tapes) the bottom one."""
+        return STATES + LOWER_STATES if self.four_tapes else STATES
+
+    @property
+    def beam_z_mm(self) -> tuple[float, float]:
+        """(underside, top) of the beam across the cheeks' tops that carries the lower tape guides: the
+        base plate reflected through the nip plane, so a lower guide is the top one's rotated copy."""
+        return -self.plate_top_z_mm, -self.frame_z_mm[0]
 
     # -- rollers ----------------------------------------------------------------------------
     @property
@@ -208,6 +291,63 @@ class Layout:
         return np.array([self.support_pivot[0] + L * math.cos(a), self.support_pivot[1] + L * math.sin(a)])
 
 
+def _bar_y_range(pivot, length, thickness, body_side, hub_r, angles):
+    """(lowest, highest) y of a pivoted bar's side profile and hub over the angles (deg) it takes."""
+    lo, hi = _arr(pivot[0]) - hub_r, _arr(pivot[0]) + hub_r
+    for ang in angles:
+        a = np.radians(ang)
+        uy, ny = np.cos(a), -np.sin(a) * body_side
+        for s_ in (0.0, length):
+            for t in (0.0, thickness):
+                y = _arr(pivot[0]) + s_ * uy + t * ny
+                lo, hi = np.minimum(lo, y), np.maximum(hi, y)
+    return lo, hi
+
+
+def _arr(x):
+    return np.asarray(x, dtype=float)
+
+
+#: Fractions of a stroke at which a station's y-extent is sampled (an arm's extreme y can lie inside
+#: its stroke where it passes the horizontal; the endpoints and the crossing are added).
+EXTENT_STEPS = 8
+
+
+def station_y_extent(lay: "Layout", bars: dict) -> tuple:
+    """(lowest, highest) y (mm) that the top station occupies over its whole cycle: the support,
+    bonding and compensation arms' side profiles and hubs, the cranks' tips with their eyes, and the
+    servo bodies with their tabs (the pockets in the cheeks). ``bars`` maps ``support_arm``,
+    ``bonding_arm``, ``compensation_arm`` to their :class:`~vinedesign.parts.pivot_bar.PivotBarDims`."""
+    d, s = lay.design, lay.design.servo
+    steps = [k / EXTENT_STEPS for k in range(EXTENT_STEPS + 1)]
+    sup, bon, com = bars["support_arm"], bars["bonding_arm"], bars["compensation_arm"]
+    rot = d.compensation_arm.rotation_deg
+    ranges = [
+        _bar_y_range(lay.support_pivot, d.wrinkle_inducer.support_arm_length_mm, sup.thickness_mm, -1,
+                     sup.hub_radius_mm, [lay.support_arm_angle_deg(k) for k in steps]
+                     + [np.clip(0.0, lay.support_arm_angle_deg(0.0), lay.support_arm_angle_deg(1.0))]),
+        _bar_y_range(lay.bonding_pivot, d.bonding_arm.length_mm, bon.thickness_mm, +1, bon.hub_radius_mm,
+                     [lay.bonding_arm_angle_deg(k) for k in steps]),
+        _bar_y_range(lay.compensation_pivot, d.compensation_arm.length_mm, com.thickness_mm, +1, com.hub_radius_mm,
+                     [-_arr(rot) * k for k in steps] + [np.clip(0.0, -_arr(rot), 0.0)]),
+    ]
+    for pivot, crank, turn in ((lay.support_pivot, lay.support_crank_mm, lambda k: -90.0 + lay.support_rotation_deg(k)),
+                               (lay.bonding_pivot, lay.bonding_crank_mm, lambda k: 90.0 - lay.bonding_rotation_deg(k))):
+        for k in steps:
+            y = _arr(pivot[0]) + _arr(crank) * np.cos(np.radians(turn(k)))
+            ranges.append((y - sup.hub_radius_mm, y + sup.hub_radius_mm))
+    c = d.print_fit.clearance_mm
+    over = (_arr(s.tab_span_mm) - s.body_length_mm) / 2.0
+    for mount in lay.servo_mounts.values():
+        y0 = _arr(mount["pivot"][0]) - s.shaft_offset_mm - c
+        ranges.append((y0 - over, y0 + s.body_length_mm + 2 * c + over))
+    lo = hi = None
+    for a, b in ranges:
+        lo = a if lo is None else np.minimum(lo, a)
+        hi = b if hi is None else np.maximum(hi, b)
+    return lo, hi
+
+
 def _servo_mount(design: Design, side: str, pivot: tuple[float, float]) -> dict:
     """A servo on the outer face of a cheek, its output coaxial with ``pivot`` and pointing inwards.
 
@@ -221,11 +361,13 @@ def _servo_mount(design: Design, side: str, pivot: tuple[float, float]) -> dict:
             "body_y_mm": (pivot[0] - s.shaft_offset_mm, pivot[0] - s.shaft_offset_mm + s.body_length_mm)}
 
 
-def layout(design: Design, d: RollerDims, tape_x_mm: float, bonding_pressed_psi_deg: float) -> Layout:
+def layout(design: Design, d: RollerDims, tape_x_mm: float, bonding_pressed_psi_deg: float, bars: dict,
+           eye_wall_mm: float) -> Layout:
     """The layout of a validated design (called once per design by :func:`vinedesign.device.derive`).
 
     It reads the rollers' derived sizes, the tapes' distance from the centre line and the pressed
-    bonding arm's angle from the model (:mod:`vinedesign.device.predict`)."""
+    bonding arm's angle from the model (:mod:`vinedesign.device.predict`), and the pivoted arms'
+    sizes (``bars``: their hubs and thicknesses set each station's y-extent)."""
     r, fit, fr, wi, ba, ca = (design.rollers, design.print_fit, design.frame, design.wrinkle_inducer,
                               design.bonding_arm, design.compensation_arm)
     motor_gap = design.roller_motor.shaft_length_mm - r.motor_coupling_depth_mm
@@ -258,7 +400,8 @@ def layout(design: Design, d: RollerDims, tape_x_mm: float, bonding_pressed_psi_
         "servo_compensation_left": _servo_mount(design, "left", comp_pivot),
         "servo_compensation_right": _servo_mount(design, "right", comp_pivot),
     }
-    return Layout(
+    guide_y = y_min + fr.wall_mm + 10.0
+    top = Layout(
         design=design, centre_distance_mm=r.centre_distance_mm, rubber_radius_mm=rubber_r,
         roller_body_length_mm=d.body_length_mm, roller_total_length_mm=d.total_length_mm, roller_x0_mm=x0,
         motor_gap_mm=motor_gap, end_gap_mm=end_gap, cheek_thickness_mm=cheek_t,
@@ -268,5 +411,38 @@ def layout(design: Design, d: RollerDims, tape_x_mm: float, bonding_pressed_psi_
         support_pivot=support_pivot, bonding_pivot=bonding_pivot, compensation_pivot=comp_pivot,
         linkage_x_mm=linkage_x, link_thickness_mm=link_t, support_crank_mm=ba.support_crank_mm,
         bonding_crank_mm=c_b, bonding_pressed_psi_deg=psi_pressed,
-        tape_guide_y_mm=y_min + fr.wall_mm + 10.0, tape_level_z_mm=tape_level, servo_mounts=servos,
+        tape_guide_y_mm=guide_y, tape_level_z_mm=tape_level, servo_mounts=servos,
     )
+    lo, hi = station_y_extent(top, bars)
+    if not _four_tapes(design):
+        top_station = Station("top", "", 0.0, False, support_pivot, bonding_pivot, comp_pivot, guide_y)
+        return replace(top, stations=(top_station,), station_y_extent_mm=(lo, hi))
+    # the bottom station: the top one reflected z -> -z and staggered upstream by its own y-extent plus
+    # the fit clearance, so that no part of one station ever reaches into the other (docs/four-tape-end-device.md)
+    dy = hi - lo + fit.clearance_mm
+
+    def lower(p):
+        return (p[0] - dy, -_arr(p[1]) if np.ndim(p[1]) else -p[1])
+
+    # its tape guides are the top ones reflected (hanging under the beam); the top tapes, under the tube, must
+    # not run under the bottom station (its fold is pushed down into them, its compensation arms press up), so
+    # the top guides stand just downstream of the bottom support arms' reach: post clear of their tips
+    bottom = Station("bottom", "_lower", dy, True, lower(support_pivot), lower(bonding_pivot), lower(comp_pivot),
+                     guide_y - dy)
+    top_guide_y = bottom.support_pivot[0] + wi.support_arm_length_mm + post_depth_mm(eye_wall_mm) / 2 \
+        + fit.clearance_mm
+    top_station = Station("top", "", 0.0, False, support_pivot, bonding_pivot, comp_pivot, top_guide_y)
+    servos = dict(servos)
+    servos["servo_inducer_lower"] = _servo_mount(design, "right", bottom.support_pivot)
+    servos["servo_compensation_lower_left"] = _servo_mount(design, "left", bottom.compensation_pivot)
+    servos["servo_compensation_lower_right"] = _servo_mount(design, "right", bottom.compensation_pivot)
+    # the frame grows upstream by the offset, and its cheeks reach as far above the nip plane as the base plate
+    # lies below it: the beam across their tops (the base plate reflected) carries the lower tape guides
+    return replace(top, frame_y_mm=(y_min - dy, y_max), frame_z_mm=(z_bottom, np.maximum(z_top, -z_bottom)),
+                   servo_mounts=servos, stations=(top_station, bottom), station_y_extent_mm=(lo, hi),
+                   tape_guide_y_mm=top_guide_y,
+                   lower_station_offset_mm=dy)
+
+
+def _four_tapes(design) -> bool:
+    return bool(np.all(np.asarray(design.tape.layers) == "both"))

@@ -4,7 +4,9 @@ A part's derived sizes (``*_dims``) are computed once per design by
 :func:`vinedesign.device.derive` and held by the :class:`~vinedesign.device.Device`; its build
 function takes that device and reads its own sizes (and, for parts placed against the frame, the
 device's layout) from it. :data:`PARTS` lists every part the build writes, in order: name,
-build function, and how many of it the device needs.
+build function, and how many of it one inducer station needs (parts of the station: ``per_station``)
+or the device needs; :meth:`PartSpec.count` gives a device's number (with ``tape.layers = "both"``
+the bottom station uses the same part files, as rotated copies: docs/four-tape-end-device.md).
 """
 
 from __future__ import annotations
@@ -40,6 +42,11 @@ class PartSpec:
     quantity: int
     family: str
     description: str
+    per_station: bool = False
+
+    def count(self, device: "Device") -> int:
+        """How many of this part ``device`` needs: ``quantity`` per inducer station for a station's part."""
+        return self.quantity * (len(device.layout.stations) if self.per_station else 1)
 
 
 #: The design sections and keys that size (or, for the arms, move) each part and bought part,
@@ -78,15 +85,21 @@ PARTS: list[PartSpec] = [
     PartSpec(sleeve.PART, sleeve.build, 2, "rollers", "rubber sleeve on each roller seat (cast, or for reference)"),
     PartSpec(mould.CUP, mould.build_cup, 1, "rollers", "casting mould for the sleeve: cup with core pin"),
     PartSpec(mould.LID, mould.build_lid, 1, "rollers", "casting mould for the sleeve: lid with pour and vent holes"),
-    PartSpec(support_arm.PART, support_arm.build, 2, "wrinkle_inducer", "support arm, left and right, lifts the fold"),
-    PartSpec(bonding_arm.PART, bonding_arm.build, 2, "wrinkle_inducer", "bonding arm, one under each tape"),
-    PartSpec(linkage.SUPPORT_CRANK, linkage.build_support_crank, 1, "wrinkle_inducer", "crank on the support-arm pin"),
-    PartSpec(linkage.BONDING_CRANK, linkage.build_bonding_crank, 1, "wrinkle_inducer", "crank on the bonding-arm pin"),
+    PartSpec(support_arm.PART, support_arm.build, 2, "wrinkle_inducer", "support arm, left and right, lifts the fold",
+             per_station=True),
+    PartSpec(bonding_arm.PART, bonding_arm.build, 2, "wrinkle_inducer", "bonding arm, one under each tape",
+             per_station=True),
+    PartSpec(linkage.SUPPORT_CRANK, linkage.build_support_crank, 1, "wrinkle_inducer", "crank on the support-arm pin",
+             per_station=True),
+    PartSpec(linkage.BONDING_CRANK, linkage.build_bonding_crank, 1, "wrinkle_inducer", "crank on the bonding-arm pin",
+             per_station=True),
     PartSpec(linkage.COUPLER, linkage.build_coupler, 1, "wrinkle_inducer",
-             "coupler link: bonding arm turns opposite to the support arms"),
-    PartSpec(compensation_arm.PART, compensation_arm.build, 2, "compensation", "compensation arm, one per tape"),
-    PartSpec(horn_adapter.PART, horn_adapter.build, 3, "servos", "servo spline to pin adapter, one per servo"),
-    PartSpec(tape_guide.PART, tape_guide.build, 2, "tape", "tape guide at each quarter point"),
+             "coupler link: bonding arm turns opposite to the support arms", per_station=True),
+    PartSpec(compensation_arm.PART, compensation_arm.build, 2, "compensation", "compensation arm, one per tape",
+             per_station=True),
+    PartSpec(horn_adapter.PART, horn_adapter.build, 3, "servos", "servo spline to pin adapter, one per servo",
+             per_station=True),
+    PartSpec(tape_guide.PART, tape_guide.build, 2, "tape", "tape guide at each quarter point", per_station=True),
     PartSpec(motor_clamp.PART, motor_clamp.build, 1, "frame", "clamp for the roller gear motor"),
     # issue 11: the frame (parts/frame.py) is printed as two pieces that fit a 220 mm bed (parts/frame_split.py)
     PartSpec(frame_split.FRONT, frame_split.build_front, 1, "frame",

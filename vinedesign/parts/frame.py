@@ -15,6 +15,11 @@ by the layout, with the fit clearance:
   on the support-arm pivot) and one compensation servo per cheek (on the compensation pivot);
 * four fastener holes for each pair of tape guides and four mounting holes in the base plate.
 
+With ``tape.layers = "both"`` the bottom inducer station adds its pin bores and three more servo
+pockets (all on the station's own axes, from the device's layout), and a *beam* across the cheeks'
+tops, the base plate reflected through the nip plane, under which the lower tape guides hang
+(their fastener holes go through it).
+
 Printing: on the base plate, cheeks up; the horizontal bores in the cheeks bridge without support.
 """
 
@@ -61,7 +66,13 @@ def build(device: "Device") -> Solid:
     left = _x_box(k, lo, li + eps, y0, y1, z0, z1, "left cheek")
     right = _x_box(k, ri - eps, ro, y0, y1, z0, z1, "right cheek")
     plate = _x_box(k, lo, ro, y0, y1, z0, z0 + lay.plate_thickness_mm, "base plate")
-    body = k.union_all([left, right, plate], step="join cheeks and plate")
+    pieces = [left, right, plate]
+    if lay.four_tapes:
+        bottom = lay.stations[1]
+        g = device.tape_guide
+        by0, by1 = y0, bottom.tape_guide_y_mm + g.foot_depth_mm / 2 + fr.wall_mm
+        pieces.append(_x_box(k, lo, ro, by0, by1, z1 - lay.plate_thickness_mm, z1, "tape guide beam"))
+    body = k.union_all(pieces, step="join cheeks and plate")
 
     cuts = []
     shaft_r = design.rollers.shaft_diameter_mm / 2 + c
@@ -83,9 +94,10 @@ def build(device: "Device") -> Solid:
                                 zd, "motor clamp hole"))
     # pin bores
     pin_r = lay.pin_diameter_mm / 2 + c
-    cuts.append(_x_cylinder(k, pin_r, lo - 1.0, li + 1.0, *lay.support_pivot, "support pin bore"))
-    for x0, x1 in ((lo - 1.0, li + 1.0), (ri - 1.0, ro + 1.0)):
-        cuts.append(_x_cylinder(k, pin_r, x0, x1, *lay.bonding_pivot, "bonding pin bore"))
+    for station in lay.stations:
+        cuts.append(_x_cylinder(k, pin_r, lo - 1.0, li + 1.0, *station.support_pivot, "support pin bore"))
+        for x0, x1 in ((lo - 1.0, li + 1.0), (ri - 1.0, ro + 1.0)):
+            cuts.append(_x_cylinder(k, pin_r, x0, x1, *station.bonding_pivot, "bonding pin bore"))
     # servo pockets with pilot holes for the tab screws
     for name, mount in lay.servo_mounts.items():
         xa, xb = (lo - 1.0, li + 1.0) if mount["side"] == "left" else (ri - 1.0, ro + 1.0)
@@ -98,10 +110,12 @@ def build(device: "Device") -> Solid:
     # tape guide holes and mounting holes through the base plate
     g = device.tape_guide
     plate_z = z0 - 1.0
-    for x in (-lay.tape_x_mm, lay.tape_x_mm):
-        for sgn in (-1, 1):
-            cuts.append(k.hole(g.hole_radius_mm, lay.plate_thickness_mm + 2.0, step="tape guide hole").translate(
-                (x, lay.tape_guide_y_mm + sgn * g.hole_offset_y_mm, plate_z)))
+    for station in lay.stations:
+        hole_z = z1 - lay.plate_thickness_mm - 1.0 if station.mirrored else plate_z
+        for x in (-lay.tape_x_mm, lay.tape_x_mm):
+            for sgn in (-1, 1):
+                cuts.append(k.hole(g.hole_radius_mm, lay.plate_thickness_mm + 2.0, step="tape guide hole").translate(
+                    (x, station.tape_guide_y_mm + sgn * g.hole_offset_y_mm, hole_z)))
     margin = fr.fastener_head_diameter_mm
     for x in (lo + margin, ro - margin):
         for y in (y0 + margin, y1 - margin):

@@ -112,8 +112,9 @@ def _keep_clear(dev: "Device") -> list[tuple[float, float, float, float, frozens
     out.append((-clamp.flange_span_mm / 2 - wall, clamp.flange_span_mm / 2 + wall, lay.driven_axis_z_mm - half_h,
                 lay.driven_axis_z_mm + half_h, left))  # motor pocket, clamp flange, its holes and nut traps
     pin_r = lay.pin_diameter_mm / 2 + c + wall
-    for (y, z), cheeks in ((lay.support_pivot, left), (lay.bonding_pivot, both)):
-        out.append((y - pin_r, y + pin_r, z - pin_r, z + pin_r, cheeks))
+    for station in lay.stations:
+        for (y, z), cheeks in ((station.support_pivot, left), (station.bonding_pivot, both)):
+            out.append((y - pin_r, y + pin_r, z - pin_r, z + pin_r, cheeks))
     for mount in lay.servo_mounts.values():
         y0, y1, z0, z1 = servo_pocket_bounds(design, mount["pivot"])
         over = (s.tab_span_mm - s.body_length_mm) / 2
