@@ -89,13 +89,14 @@ def package_versions() -> dict[str, str]:
 def manifest(design: Design, built: list[BuiltPart]) -> dict:
     """The build record: per file its part, volume, bounding box and triangles; design hash and versions."""
     files = []
+    dev = derive(design)
     for b in built:
         lo, hi = b.mesh.bounds
         files.append({
             "file": b.filename,
             "part": b.name,
             "family": b.spec.family,
-            "quantity": b.spec.quantity,
+            "quantity": b.spec.count(dev),
             "description": b.spec.description,
             "volume_mm3": round(float(b.mesh.volume), 4),
             "bounding_box_mm": {"min": [round(float(v), 4) for v in lo], "max": [round(float(v), 4) for v in hi]},

@@ -102,8 +102,10 @@ def bought_parts(design, asm) -> list[Line]:
     pin_r = lay.pin_diameter_mm / 2 + c
     lx = (lay.left_cheek_outer_x_mm + lay.left_cheek_inner_x_mm) / 2
     rx = (lay.right_cheek_outer_x_mm + lay.right_cheek_inner_x_mm) / 2
-    bore_at = {"support_pin": [(lx, *lay.support_pivot)], "bonding_pin": [(lx, *lay.bonding_pivot),
-                                                                          (rx, *lay.bonding_pivot)]}
+    bore_at = {}
+    for station in lay.stations:
+        bore_at["support_pin" + station.suffix] = [(lx, *station.support_pivot)]
+        bore_at["bonding_pin" + station.suffix] = [(lx, *station.bonding_pivot), (rx, *station.bonding_pivot)]
     shaft_r = r.shaft_diameter_mm / 2 + c
     seat_w = fr.bearing_width_mm
     bx_r = lay.right_cheek_inner_x_mm + seat_w + (lay.cheek_thickness_mm - seat_w) / 2
@@ -129,9 +131,14 @@ def bought_parts(design, asm) -> list[Line]:
     lines += fasteners(design, asm)
     # tape, tube, rubber, electronics
     t, tube = design.tape, design.tube
-    lines.append(Line("consumable", "tape", f"{t.width_mm:g} mm wide, {t.thickness_mm:g} mm thick single-sided "
-                      "packing tape (two strips, adhesive side up)", 2, "tape guides, both sides",
-                      {"width_mm": t.width_mm}))
+    if lay.four_tapes:
+        lines.append(Line("consumable", "tape", f"{t.width_mm:g} mm wide, {t.thickness_mm:g} mm thick single-sided "
+                          "packing tape (four strips: two adhesive side up under the tube, two adhesive side down "
+                          "over it)", 4, "tape guides, both sides, both layers", {"width_mm": t.width_mm}))
+    else:
+        lines.append(Line("consumable", "tape", f"{t.width_mm:g} mm wide, {t.thickness_mm:g} mm thick single-sided "
+                          "packing tape (two strips, adhesive side up)", 2, "tape guides, both sides",
+                          {"width_mm": t.width_mm}))
     lines.append(Line("consumable", "tube", f"{tube.material} lay-flat tube, {tube.flat_width_mm:g} mm flat width, "
                       f"{tube.wall_thickness_mm:g} mm wall", 1, "the vine body", {"flat_width_mm": tube.flat_width_mm}))
     sl = device.sleeve_dims(design)
@@ -186,6 +193,9 @@ def fasteners(design, asm) -> list[Line]:
     zp = lay.frame_z_mm[0] + lay.plate_thickness_mm / 2
     tg = [Hole((x, lay.tape_guide_y_mm + sg * g.hole_offset_y_mm, zp), "z", g.hole_radius_mm)
           for x in (-lay.tape_x_mm, lay.tape_x_mm) for sg in (-1, 1)]
+    # four tapes: the lower guides hang under the beam, screwed through it (the base plate reflected)
+    lower = [Hole((x, st.tape_guide_y_mm + sg * g.hole_offset_y_mm, -zp), "z", g.hole_radius_mm)
+             for st in lay.stations if st.mirrored for x in (-lay.tape_x_mm, lay.tape_x_mm) for sg in (-1, 1)]
     L = _stock(g.foot_thickness_mm + lay.plate_thickness_mm + nut_t + 1.0)
     out.append(Line("fastener", f"{size} x {L} socket head screw (ISO 4762)",
                     f"tape guide foot ({g.foot_thickness_mm:g} mm) through the base plate "
@@ -193,6 +203,14 @@ def fasteners(design, asm) -> list[Line]:
                     {"diameter_mm": d, "length_mm": L, "joint": "tape guide"}, tg))
     out.append(Line("fastener", f"{size} hex nut (ISO 4032, {af:g} mm across flats)", "under the base plate",
                     len(tg), "tape guides", {"diameter_mm": d, "joint": "tape guide", "nut": True}, list(tg)))
+    if lower:
+        out.append(Line("fastener", f"{size} x {L} socket head screw (ISO 4762)",
+                        f"lower tape guide foot ({g.foot_thickness_mm:g} mm) through the beam "
+                        f"({lay.plate_thickness_mm:g} mm)", len(lower), "tape_guide_lower_left, tape_guide_lower_right",
+                        {"diameter_mm": d, "length_mm": L, "joint": "lower tape guide"}, lower))
+        out.append(Line("fastener", f"{size} hex nut (ISO 4032, {af:g} mm across flats)", "on top of the beam",
+                        len(lower), "lower tape guides", {"diameter_mm": d, "joint": "lower tape guide", "nut": True},
+                        list(lower)))
     # mounting holes
     y0, y1 = lay.frame_y_mm
     mg = fr.fastener_head_diameter_mm
@@ -243,9 +261,10 @@ def printed_parts(design, meshes: dict, analyses: dict) -> list[PrintedLine]:
     """``meshes``: part -> trimesh (print pose); ``analyses``: part -> PrintAnalysis."""
     p = Printer.of(design)
     specs = device.part_specs()
+    dev = device.derive(design)
     out = []
     for name, mesh in meshes.items():
-        q = specs[name].quantity if name in specs else 1
+        q = specs[name].count(dev) if name in specs else 1
         plastic, mass, time_s = estimate(float(mesh.volume), float(mesh.area), p)
         cast = name in device.CAST_PARTS
         out.append(PrintedLine(name, q, "casting rubber" if cast else p.filament, float(mesh.volume),

@@ -78,7 +78,8 @@ def plate_files(design, posed: dict) -> tuple[list, dict[str, bytes]]:
     fit_coupon = device.fit_coupon
     printer = Printer.of(design)
     specs = device.part_specs()
-    printed = [(n, specs[n].quantity, posed[n][0]) for n in specs if n not in device.CAST_PARTS]
+    dev = device.derive(design)
+    printed = [(n, specs[n].count(dev), posed[n][0]) for n in specs if n not in device.CAST_PARTS]
     plate_list = plates.arrange((printer.bed_x_mm, printer.bed_y_mm), printed)
     out = {pl.filename: plates.plate_3mf(pl, posed, f"{design.source} plate {pl.number}") for pl in plate_list}
     for pl in plate_list:

@@ -77,6 +77,25 @@ def steps(asm) -> list[Step]:
              "each tape through its guide's eye, adhesive side up.", {"tape_guide_left": Z, "tape_guide_right": Z},
              ("tape guide",)),
     ]
+    if asm.layout.four_tapes:  # the bottom station (tape.layers = "both"): the top one reflected, upstream
+        out += [
+            Step("Lower wrinkle inducer", "The bottom station is the top one upside down, upstream of it. Hold the "
+                 "lower support arms (above the tube's path, their flat faces down), the lower support crank, the "
+                 "lower bonding arms and the lower bonding crank between the cheeks and push the lower support pin "
+                 "and the lower bonding pin through them from the left cheek (the support pin ends in the lower "
+                 "inducer servo's adapter). Fit the lower coupler link over the two crank pins and fix each arm and "
+                 "crank on its pin.",
+                 {"support_arm_lower_left": -Z, "support_arm_lower_right": -Z, "support_crank_lower": -Z,
+                  "bonding_arm_lower_left": Z, "bonding_arm_lower_right": Z, "bonding_crank_lower": Z,
+                  "support_pin_lower": -X, "bonding_pin_lower": -X, "coupler_link_lower": X}),
+            Step("Lower compensation arms", "Put each lower compensation arm (under the tube's path, pad up) on its "
+                 "pin and push the pin into its servo's horn adapter from inside the frame.",
+                 {"compensation_arm_lower_left": -Z, "compensation_arm_lower_right": -Z,
+                  "compensation_pin_lower_left": X, "compensation_pin_lower_right": -X}),
+            Step("Lower tape guides", "Screw a tape guide under the beam across the cheeks' tops on each tape's "
+                 "line, nuts on top of the beam; thread each lower tape through its guide's eye, adhesive side down.",
+                 {"tape_guide_lower_left": -Z, "tape_guide_lower_right": -Z}, ("lower tape guide",)),
+        ]
     return out
 
 
