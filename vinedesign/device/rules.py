@@ -739,4 +739,126 @@ def tape_guide_eye_above_its_foot(dev) -> list[Failure]:
                     "frame.wall_mm <= {most}", {"bottom": bottom, "most": bottom - dev.eye_wall_mm})]
 
 
+# -- the four-tape end-device (tape.layers = "both", docs/four-tape-end-device.md) ----------------
+# The bottom inducer station is the top one reflected through the nip plane and moved
+# ``layout.lower_station_offset_mm`` upstream (vinedesign.device.layout). Each rule reads that
+# station from the device and holds only where the design asks for four tapes.
+
+
+def _four(dev):
+    return np.asarray(dev.design.tape.layers) == "both"
+
+
+@rule
+def inducer_stations_do_not_overlap(dev) -> list[Failure]:
+    """The bottom station occupies the top one's y-extent moved upstream by the offset; it must end
+    ``print_fit.clearance_mm`` before the top one begins. (The derived offset is exactly the extent plus
+    the clearance, so this holds by construction; the rule is what the offset promises.)"""
+    lay, c = dev.layout, dev.design.print_fit.clearance_mm
+    lo, hi = lay.station_y_extent_mm
+    dy = _a(lay.lower_station_offset_mm)
+    gap = _a(lo) - (_a(hi) - dy)
+    return [Failure("tape.layers", _four(dev) & (gap < _a(c) - 1e-9), dev.design.tape.layers,
+                    "two tapes too close to fit two inducers: the tapes lower_left and lower_right lie under left and "
+                    "right at the same x = +/- {x} mm, so the bottom inducer station must sit upstream of the top one, "
+                    "but the stations (each {extent} mm long in y) are {dy} mm apart and overlap by {over} mm",
+                    "a lower-station offset of at least {need} mm (the top station's y-extent plus "
+                    "print_fit.clearance_mm), or tape.layers = 'top'",
+                    {"x": lay.tape_x_mm, "extent": _a(hi) - lo, "dy": dy, "over": _a(c) - gap,
+                     "need": _a(hi) - lo + c})]
+
+
+@rule
+def lower_support_arm_tips_clear_the_upper_roller(dev) -> list[Failure]:
+    """The bottom support arms, reflected, tip down towards the upper roller; by the symmetry of the
+    rollers about the nip plane their gap is the roller-clearance check of the top arms at the
+    bottom station's pivot y (with the top pivot height)."""
+    from vinedesign.model.checks import roller_clearance_check
+
+    d, lay = dev.design, dev.layout
+    wi, r = d.wrinkle_inducer, d.rollers
+    gap = roller_clearance_check(wi.support_arm_length_mm, _a(wi.pivot_y_mm) - lay.lower_station_offset_mm,
+                                 wi.pivot_z_mm, wi.rest_angle_deg, wi.rotation_deg, r.core_diameter_mm,
+                                 r.rubber_thickness_mm, r.centre_distance_mm, d.tube.wall_thickness_mm,
+                                 d.print_fit.clearance_mm)["min_gap_mm"]
+    return [Failure("wrinkle_inducer.pivot_y_mm", _four(dev) & (_a(gap) < 0.0), wi.pivot_y_mm,
+                    "the bottom station's support-arm tips (pivot at y = {py} mm, above the tube, tipping down) "
+                    "run {depth} mm into the upper roller during their stroke",
+                    "a pivot further upstream (more negative pivot_y_mm), shorter arms or a smaller rotation",
+                    {"py": _a(wi.pivot_y_mm) - lay.lower_station_offset_mm, "depth": -_a(gap)})]
+
+
+def _pocket(design, mount):
+    """(y0, y1, z0, z1) of a servo's pocket with its tabs: the body plus clearance, the tabs overhanging in y."""
+    s, c = design.servo, design.print_fit.clearance_mm
+    py, pz = mount["pivot"]
+    over = (_a(s.tab_span_mm) - s.body_length_mm) / 2.0
+    y0 = _a(py) - s.shaft_offset_mm - c
+    return (y0 - over, y0 + s.body_length_mm + 2 * c + over, _a(pz) - s.body_width_mm / 2 - c,
+            _a(pz) + s.body_width_mm / 2 + c)
+
+
+@rule
+def cheeks_hold_six_servo_pockets(dev) -> list[Failure]:
+    """With four tapes each cheek carries three servos (right: both inducers and two compensation servos'
+    halves; left: the other two compensation servos): every two pockets on a cheek (bodies with their
+    tabs) keep print_fit.min_wall_mm between them, and every pocket lies in the cheek, a wall inside
+    its edges."""
+    d, lay = dev.design, dev.layout
+    wall = d.print_fit.min_wall_mm
+    four = _four(dev)
+    mounts = list(lay.servo_mounts.items())
+    y_lo, y_hi = lay.frame_y_mm
+    z_lo, z_hi = lay.plate_top_z_mm, lay.frame_z_mm[1]
+    out = []
+    for i, (a, ma) in enumerate(mounts):
+        pa = _pocket(d, ma)
+        inside = (pa[0] >= _a(y_lo) + wall) & (pa[1] <= _a(y_hi) - wall) & (pa[2] >= _a(z_lo) + wall) & \
+                 (pa[3] <= _a(z_hi) - wall)
+        out.append(Failure("frame.wall_mm", four & ~inside, d.frame.wall_mm,
+                           f"the pocket of {a} (y {{y0}} .. {{y1}} mm, z {{z0}} .. {{z1}} mm with its tabs) does "
+                           "not lie inside its cheek (y {ylo} .. {yhi} mm, z {zlo} .. {zhi} mm) with a wall around it",
+                           "servo pivots further inside the frame",
+                           {"y0": pa[0], "y1": pa[1], "z0": pa[2], "z1": pa[3], "ylo": y_lo, "yhi": y_hi,
+                            "zlo": z_lo, "zhi": z_hi}))
+        for b, mb in mounts[i + 1:]:
+            if ma["side"] != mb["side"]:
+                continue
+            pb = _pocket(d, mb)
+            gap = np.maximum(np.maximum(pb[0] - pa[1], pa[0] - pb[1]), np.maximum(pb[2] - pa[3], pa[2] - pb[3]))
+            out.append(Failure("compensation_arm.pivot_y_mm", four & (gap < wall), d.compensation_arm.pivot_y_mm,
+                               f"the pockets of {a} and {b} in the {ma['side']} cheek come {{gap}} mm apart "
+                               "(less than print_fit.min_wall_mm = {w} mm): the cheek cannot hold six servos",
+                               "the servos' pivots (wrinkle_inducer.pivot_*, compensation_arm.pivot_*) further apart",
+                               {"gap": gap, "w": wall}))
+    return out
+
+
+@rule
+def lower_station_fits_the_frame(dev) -> list[Failure]:
+    """The bottom station's arms, reflected, must stay above the base plate, which is the same as the top
+    station's arms staying below the beam across the cheeks' tops (the base plate reflected): every arm's
+    profile at both ends of its stroke and its hub, with the fit clearance."""
+    lay, d, fit = dev.layout, dev.design, dev.design.print_fit
+    floor = _a(lay.plate_top_z_mm) + fit.clearance_mm
+    hi_z = None
+    for pivot, length, bar, side, angles in (
+            (lay.support_pivot, d.wrinkle_inducer.support_arm_length_mm, dev.support_arm, -1,
+             (lay.support_arm_angle_deg(0.0), lay.support_arm_angle_deg(1.0))),
+            (lay.bonding_pivot, d.bonding_arm.length_mm, dev.bonding_arm, +1,
+             (lay.bonding_arm_angle_deg(0.0), lay.bonding_arm_angle_deg(1.0))),
+            (lay.compensation_pivot, d.compensation_arm.length_mm, dev.compensation_arm, +1,
+             (lay.compensation_angle_deg(False), lay.compensation_angle_deg(True)))):
+        z = _a(pivot[1]) + bar.hub_radius_mm
+        for ang in angles:
+            for _, cz in _bar_corners(pivot, length, bar.thickness_mm, side, ang):
+                z = np.maximum(z, cz)
+        hi_z = z if hi_z is None else np.maximum(hi_z, z)
+    return [Failure("compensation_arm.pivot_z_mm", _four(dev) & (-hi_z < floor), d.compensation_arm.pivot_z_mm,
+                    "reflected into the bottom station, an arm reaches down to z = {lo} mm, into the base plate "
+                    "(top z = {plate} mm with the clearance)",
+                    "arms and pivots nearer the nip plane, or tape.layers = 'top'",
+                    {"lo": -hi_z, "plate": floor})]
+
+
 __all__ = ["Failure", "RULES", "check_rules", "rule_failures", "undercut_min_teeth"]
