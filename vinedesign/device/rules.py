@@ -761,10 +761,11 @@ def inducer_stations_do_not_overlap(dev) -> list[Failure]:
     return [Failure("tape.layers", _four(dev) & (gap < _a(c) - 1e-9), dev.design.tape.layers,
                     "two tapes too close to fit two inducers: the tapes lower_left and lower_right lie under left and "
                     "right at the same x = +/- {x} mm, so the bottom inducer station must sit upstream of the top one, "
-                    "but the stations (each {extent} mm long in y) are {dy} mm apart and overlap by {over} mm",
+                    "but the stations (each {extent} mm long in y) are offset by {dy} mm, {short} mm too little "
+                    "to keep print_fit.clearance_mm between them",
                     "a lower-station offset of at least {need} mm (the top station's y-extent plus "
                     "print_fit.clearance_mm), or tape.layers = 'top'",
-                    {"x": lay.tape_x_mm, "extent": _a(hi) - lo, "dy": dy, "over": _a(c) - gap,
+                    {"x": lay.tape_x_mm, "extent": _a(hi) - lo, "dy": dy, "short": _a(c) - gap,
                      "need": _a(hi) - lo + c})]
 
 
