@@ -20,6 +20,7 @@ from vinedesign.device import derive, derive_arrays, load_design
 from vinedesign.device.layout import LOWER_STATES, MX, MZ, STATES, state
 from vinedesign.device.rules import check_rules, rule_failures
 from vinedesign.errors import DesignError
+from vinedesign.kit import instructions
 from vinedesign.kit.files import kit_files
 from vinedesign.model.fold import support_arm_tip_lift_mm
 from vinedesign.parts import PARTS
@@ -192,7 +193,6 @@ def test_plates_and_instructions_include_the_bottom_set(kit, asm):
         assert sum(i.rsplit("_", 1)[0] == part for i in items) == n, part
     text = kit["instructions.md"].decode()
     assert "Lower wrinkle inducer" in text and "Lower tape guides" in text
-    from vinedesign.kit import instructions
     added = [n for s in instructions.steps(asm) for n in s.parts]
     assert sorted(added) == sorted(i.name for i in asm.instances)  # each instance in exactly one step
 

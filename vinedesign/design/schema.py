@@ -105,8 +105,8 @@ SECTIONS: dict[str, tuple[Field, ...]] = {
         _ang("angle_deg", "angle phi of the tapes around the circumference from the horizontal "
              "(paper: 45 deg, the quarter points)", 0.0, 90.0, lo_open=False),
         _str("layers", "layers of the flat tube that carry tapes at the two quarter points: 'top' = two tapes "
-             "(left, right; the paper's), 'both' = four, the two under them too (3D model and plan3d only; "
-             "the parts build the top set)", ("top", "both")),
+             "(left, right; the paper's), 'both' = four, the two under them too (a second, bottom inducer "
+             "station: six servos, four tape guides; docs/four-tape-end-device.md)", ("top", "both")),
     ),
     "rollers": (
         _len("core_diameter_mm", "diameter of the printed roller core under the rubber layer", hi=300.0),

@@ -23,6 +23,7 @@ import numpy as np
 
 from vinedesign.errors import Problem
 from vinedesign.model import linkage
+from vinedesign.model.checks import roller_clearance_check
 from vinedesign.model.fold import max_fold_length_mm
 
 #: Fractions of the inducer stroke at which the linkage is solved to check it never locks.
@@ -774,8 +775,6 @@ def lower_support_arm_tips_clear_the_upper_roller(dev) -> list[Failure]:
     """The bottom support arms, reflected, tip down towards the upper roller; by the symmetry of the
     rollers about the nip plane their gap is the roller-clearance check of the top arms at the
     bottom station's pivot y (with the top pivot height)."""
-    from vinedesign.model.checks import roller_clearance_check
-
     d, lay = dev.design, dev.layout
     wi, r = d.wrinkle_inducer, d.rollers
     gap = roller_clearance_check(wi.support_arm_length_mm, _a(wi.pivot_y_mm) - lay.lower_station_offset_mm,
