@@ -203,10 +203,15 @@ def test_loader_refuses_cheeks_that_cannot_hold_six_servos(capsys):
     with pytest.raises(DesignError) as exc:
         load_design(FOUR, [a for a in args if a != "--set"])
     text = str(exc.value)
-    assert "compensation_arm.pivot_y_mm = -125" in text and "cannot hold six servos" in text
+    assert "compensation_arm.pivot_y_mm = -125" in text and "cannot hold its servos" in text
     assert "servo_inducer_lower and servo_compensation_lower_right" in text and "valid:" in text
     assert main(["check", str(FOUR)] + args) == 2
-    assert "cannot hold six servos" in capsys.readouterr().err
+    assert "cannot hold its servos" in capsys.readouterr().err
+    # the same pivots on the two-tape device: its compensation servo's pocket runs into the
+    # inducer's (check found 7 collisions there when the rule covered four tapes only)
+    with pytest.raises(DesignError) as exc:
+        load_design(None, [a for a in args if a != "--set"])
+    assert "servo_inducer and servo_compensation" in str(exc.value) and "cannot hold its servos" in str(exc.value)
 
 
 def test_the_station_overlap_rule_names_key_value_rule_and_what_is_valid(dev):
@@ -227,7 +232,7 @@ def test_four_tape_rules_evaluate_on_arrays(four):
                          "compensation_arm.rotation_deg": np.full(3, 10.0)}, four)
     bad = np.zeros(3, dtype=bool)
     for name, f in rule_failures(arr):
-        if name == "cheeks_hold_six_servo_pockets":
+        if name == "cheeks_hold_their_servo_pockets":
             bad |= np.broadcast_to(np.asarray(f.bad), (3,))
     assert bad.tolist() == [False, True, False]
 

@@ -15,6 +15,7 @@ import shutil
 import signal
 import socket
 import subprocess
+import tempfile
 from pathlib import Path
 
 import pytest
@@ -43,18 +44,24 @@ def _workspace(tmp_path: Path) -> Path:
 
 
 def _run(script: str, cwd: Path, timeout_s: float) -> subprocess.CompletedProcess:
+    """Run a block with bash -e; when it ends, stop what it left running in the background (the
+    simulated board). Output goes to files, not pipes: a background job holds a pipe open for as
+    long as it runs (300 s for the session's board), and reading to its end would wait for it."""
     if shutil.which("vinedesign") is None:
         pytest.fail("the vinedesign command is not on PATH: install the package (pip install -e '.[dev]')")
-    proc = subprocess.Popen(["bash", "-e", "-c", script], cwd=cwd, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                            text=True, start_new_session=True, env=dict(os.environ, PYTHONUNBUFFERED="1"))
-    try:
-        out, err = proc.communicate(timeout=timeout_s)
-    finally:
+    with tempfile.TemporaryFile("w+") as out, tempfile.TemporaryFile("w+") as err:
+        proc = subprocess.Popen(["bash", "-e", "-c", script], cwd=cwd, stdout=out, stderr=err, text=True,
+                                start_new_session=True, env=dict(os.environ, PYTHONUNBUFFERED="1"))
         try:
-            os.killpg(proc.pid, signal.SIGTERM)  # the background simulator, if the block started one
-        except ProcessLookupError:
-            pass
-    return subprocess.CompletedProcess(proc.args, proc.returncode, out, err)
+            rc = proc.wait(timeout=timeout_s)
+        finally:
+            try:
+                os.killpg(proc.pid, signal.SIGTERM)  # the background simulator, if the block started one
+            except ProcessLookupError:
+                pass
+        out.seek(0)
+        err.seek(0)
+        return subprocess.CompletedProcess(proc.args, rc, out.read(), err.read())
 
 
 def test_the_readme_has_the_two_setup_commands_and_the_session():

@@ -799,14 +799,14 @@ def _pocket(design, mount):
 
 
 @rule
-def cheeks_hold_six_servo_pockets(dev) -> list[Failure]:
-    """With four tapes each cheek carries three servos (right: both inducers and two compensation servos'
-    halves; left: the other two compensation servos): every two pockets on a cheek (bodies with their
-    tabs) keep print_fit.min_wall_mm between them, and every pocket lies in the cheek, a wall inside
-    its edges."""
+def cheeks_hold_their_servo_pockets(dev) -> list[Failure]:
+    """Every two servo pockets on a cheek (bodies with their tabs) keep print_fit.min_wall_mm between
+    them, and every pocket lies in the cheek, a wall inside its edges. Two tapes: three servos (the
+    inducer and the two compensation servos); four tapes: six, three per cheek (right: both inducers
+    and two compensation servos' halves; left: the other two compensation servos)."""
     d, lay = dev.design, dev.layout
     wall = d.print_fit.min_wall_mm
-    four = _four(dev)
+    every = np.ones(np.shape(np.asarray(dev.design.tape.layers)), dtype=bool)
     mounts = list(lay.servo_mounts.items())
     y_lo, y_hi = lay.frame_y_mm
     z_lo, z_hi = lay.plate_top_z_mm, lay.frame_z_mm[1]
@@ -815,7 +815,7 @@ def cheeks_hold_six_servo_pockets(dev) -> list[Failure]:
         pa = _pocket(d, ma)
         inside = (pa[0] >= _a(y_lo) + wall) & (pa[1] <= _a(y_hi) - wall) & (pa[2] >= _a(z_lo) + wall) & \
                  (pa[3] <= _a(z_hi) - wall)
-        out.append(Failure("frame.wall_mm", four & ~inside, d.frame.wall_mm,
+        out.append(Failure("frame.wall_mm", every & ~inside, d.frame.wall_mm,
                            f"the pocket of {a} (y {{y0}} .. {{y1}} mm, z {{z0}} .. {{z1}} mm with its tabs) does "
                            "not lie inside its cheek (y {ylo} .. {yhi} mm, z {zlo} .. {zhi} mm) with a wall around it",
                            "servo pivots further inside the frame",
@@ -826,9 +826,9 @@ def cheeks_hold_six_servo_pockets(dev) -> list[Failure]:
                 continue
             pb = _pocket(d, mb)
             gap = np.maximum(np.maximum(pb[0] - pa[1], pa[0] - pb[1]), np.maximum(pb[2] - pa[3], pa[2] - pb[3]))
-            out.append(Failure("compensation_arm.pivot_y_mm", four & (gap < wall), d.compensation_arm.pivot_y_mm,
+            out.append(Failure("compensation_arm.pivot_y_mm", every & (gap < wall), d.compensation_arm.pivot_y_mm,
                                f"the pockets of {a} and {b} in the {ma['side']} cheek come {{gap}} mm apart "
-                               "(less than print_fit.min_wall_mm = {w} mm): the cheek cannot hold six servos",
+                               "(less than print_fit.min_wall_mm = {w} mm): the cheek cannot hold its servos",
                                "the servos' pivots (wrinkle_inducer.pivot_*, compensation_arm.pivot_*) further apart",
                                {"gap": gap, "w": wall}))
     return out
