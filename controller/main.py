@@ -432,11 +432,15 @@ class Device:
         return {"state": self.state()}
 
     def cmd_wrinkle(self, args, c):
-        side = args.get("side")
-        if side not in C.SIDES:
-            raise P.ProtoError(7, "side = %r: valid 'left' or 'right'" % (side,))
+        side = args.get("tape", args.get("side"))
         if self.config is None:
+            if side not in C.SIDES:
+                raise P.ProtoError(7, "side = %r: valid 'left' or 'right'" % (side,))
             raise P.ProtoError(21, "push a configuration first")
+        if not isinstance(side, str) or side not in self.config[2]["tapes"]:
+            raise P.ProtoError(7, "%s = %r: not a tape of the configuration; valid %s"
+                               % ("tape" if "tape" in args else "side", side,
+                                  " or ".join("'%s'" % t for t in self.config[2]["tapes"])))
         self._idle("wrinkle")
         since, spacing = self.robot.since_wrinkle_mm(), self.config[2]["min_wrinkle_spacing_mm"]
         if since is not None and since < spacing - self.config[2]["mm_per_count"]:

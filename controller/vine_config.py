@@ -15,9 +15,22 @@ PROGRAM_SCHEMA_VERSION = 1
 # The wrinkle cycle, in the order of the paper (section III-B): compensate, induce and bond,
 # retract, then advance the roller so the fold passes the nip.
 CYCLE_STATES = ("compensate", "induce", "bond", "retract", "advance")
-SERVO_NAMES = ("inducer", "compensation_left", "compensation_right")
+# Inducer sets: each has an inducer servo (support arms and, through the linkage, the bonding
+# arm), two compensation servos and two tapes. The top set is today's end device; its tapes
+# ``left``/``right`` are the sides of planar programs. The bottom set (tape.layers = "both") is
+# the top one mirrored through the nip plane; a configuration has it when ``servos`` has its servos.
+SETS = ("top", "bottom")
+SET_SERVOS = {"top": ("inducer", "compensation_left", "compensation_right"),
+              "bottom": ("inducer_bottom", "compensation_lower_left", "compensation_lower_right")}
+SET_TAPES = {"top": ("left", "right"), "bottom": ("lower_right", "lower_left")}
+SERVO_NAMES = SET_SERVOS["top"]  # the servos every configuration has
+ALL_SERVOS = SET_SERVOS["top"] + SET_SERVOS["bottom"]
 OTHER_PINS = ("motor_pwm", "motor_dir", "encoder_a", "encoder_b")
 SIDES = ("left", "right")
+# Without a ``tapes`` table: the top set's two tapes; a wrinkle on one side is compensated by
+# the arm over the other tape (paper, section III-B step 1).
+DEFAULT_TAPES = {"left": {"set": "top", "compensation_servo": "compensation_right"},
+                 "right": {"set": "top", "compensation_servo": "compensation_left"}}
 MAX_PROGRAM_STEPS = 1000
 ABS_PULSE_MIN_US = 200.0
 ABS_PULSE_MAX_US = 3000.0
@@ -95,19 +108,34 @@ def check_config(doc):
     if not isinstance(design_hash, str):
         _bad("provenance.design_hash", design_hash, "must be a string", "the design hash of the parts manifest")
 
+    for name in servos:
+        if name not in ALL_SERVOS:
+            _bad("servos." + name, "{...}", "unknown servo", ", ".join(ALL_SERVOS))
+    sets = ["top"]
+    bottom = [n for n in SET_SERVOS["bottom"] if n in servos]
+    if bottom:
+        if len(bottom) != len(SET_SERVOS["bottom"]):
+            missing = [n for n in SET_SERVOS["bottom"] if n not in servos]
+            _bad("servos." + missing[0], None, "the bottom inducer set needs all its servos",
+                 ", ".join(SET_SERVOS["bottom"]))
+        sets.append("bottom")
+    names = ()
+    for st in sets:
+        names += SET_SERVOS[st]
+
     servo_hz = _num(pwm, "servo_freq_hz", "pwm.servo_freq_hz", 40.0, 400.0)
     motor_hz = _num(pwm, "motor_freq_hz", "pwm.motor_freq_hz", 100.0, 100000.0)
 
     used = {}
     gpio = {}
-    for name in tuple("servo_" + s for s in SERVO_NAMES) + OTHER_PINS:
+    for name in tuple("servo_" + s for s in names) + OTHER_PINS:
         g = _int(pins, name, "pins." + name, 0, 29)
         if g in used:
             _bad("pins." + name, g, "GPIO already used by pins." + used[g], "a GPIO 0..29 not used by another output")
         used[g] = name
         gpio[name] = g
     # Both channels of an RP2040 PWM slice share one frequency; GPIOs n and n+16 share a channel.
-    outputs = [("servo_" + s, servo_hz) for s in SERVO_NAMES] + [("motor_pwm", motor_hz)]
+    outputs = [("servo_" + s, servo_hz) for s in names] + [("motor_pwm", motor_hz)]
     seen = {}
     for name, hz in outputs:
         sl, ch = pwm_slice(gpio[name])
@@ -126,16 +154,19 @@ def check_config(doc):
     lo, hi = (pmin, pmax) if pmin <= pmax else (pmax, pmin)
     if hi >= 1e6 / servo_hz:
         _bad("servo_range.pulse_max_us", hi, "longer than the PWM period %g us" % (1e6 / servo_hz), "below the period")
+    # each servo: its safe pulse, and its pulse in every cycle state of a wrinkle on each tape of its set
     duty = {}
-    for s in SERVO_NAMES:
-        sv = _obj(servos, "servos." + s)
-        d = {"safe": us_to_ns(_num(sv, "safe_us", "servos.%s.safe_us" % s, lo, hi))}
-        for side in SIDES:
-            tab = _obj(sv, "servos.%s.%s" % (s, side))
-            d[side] = {}
-            for st in CYCLE_STATES:
-                d[side][st] = us_to_ns(_num(tab, st + "_us", "servos.%s.%s.%s_us" % (s, side, st), lo, hi))
-        duty[s] = d
+    for set_name in sets:
+        for s in SET_SERVOS[set_name]:
+            sv = _obj(servos, "servos." + s)
+            d = {"safe": us_to_ns(_num(sv, "safe_us", "servos.%s.safe_us" % s, lo, hi))}
+            for side in SET_TAPES[set_name]:
+                tab = _obj(sv, "servos.%s.%s" % (s, side))
+                d[side] = {}
+                for st in CYCLE_STATES:
+                    d[side][st] = us_to_ns(_num(tab, st + "_us", "servos.%s.%s.%s_us" % (s, side, st), lo, hi))
+            duty[s] = d
+    tapes = check_tapes(doc.get("tapes", DEFAULT_TAPES), sets)
 
     cyc = doc.get("wrinkle_cycle")
     if not isinstance(cyc, list) or len(cyc) != len(CYCLE_STATES):
@@ -175,6 +206,7 @@ def check_config(doc):
         "servo_freq_hz": servo_hz,
         "motor_freq_hz": motor_hz,
         "servo_duty_ns": duty,
+        "tapes": tapes,
         "cycle": cycle,
         "mm_per_count": mm_per_count,
         "growth_speed_mm_per_s": speed,
@@ -193,6 +225,58 @@ def check_config(doc):
     }
 
 
+def check_tapes(tab, sets):
+    """The ``tapes`` table -> ``{tape: (inducer servo, compensation servo)}``.
+
+    Each entry names its inducer set (``top``/``bottom``, one the configuration has) and the
+    compensation servo that presses during its wrinkle (a compensation servo of that set); a
+    tape's name is one of its set's tapes (``left``/``right`` stay the top set's)."""
+    if not isinstance(tab, dict) or not tab:
+        _bad("tapes", tab, "must be an object naming at least one tape", "e.g. {\"left\": {\"set\": \"top\", "
+             "\"compensation_servo\": \"compensation_right\"}}")
+    out = {}
+    for name in tab:
+        e = tab[name]
+        if not isinstance(name, str):
+            _bad("tapes", name, "tape names are strings", "e.g. left")
+        f = "tapes." + str(name)
+        if not isinstance(e, dict):
+            _bad(f, e, "must be an object", "{\"set\": ..., \"compensation_servo\": ...}")
+        st = e.get("set")
+        if st not in sets:
+            _bad(f + ".set", st, "not an inducer set of this configuration", " or ".join("'%s'" % x for x in sets))
+        if name not in SET_TAPES[st]:
+            _bad(f, name, "not a tape of the %s set" % st, ", ".join(SET_TAPES[st]))
+        comp = e.get("compensation_servo")
+        arms = SET_SERVOS[st][1:]
+        if comp not in arms:
+            _bad(f + ".compensation_servo", comp, "not a compensation servo of the %s set" % st, " or ".join(arms))
+        ind = e.get("inducer_servo", SET_SERVOS[st][0])
+        if ind != SET_SERVOS[st][0]:
+            _bad(f + ".inducer_servo", ind, "not the inducer servo of the %s set" % st, SET_SERVOS[st][0])
+        arm = e.get("compensation_arm")
+        if arm is not None and (arm not in arms or arm == comp):
+            _bad(f + ".compensation_arm", arm, "not the %s set's other compensation arm" % st,
+                 "the one of %s that is not compensation_servo" % " or ".join(arms))
+        out[name] = (ind, comp)
+    return out
+
+
+def tape_of(st, f, applied):
+    """The tape of a wrinkle step or command (``tape``, or ``side`` for the top tapes); ProtoError(18) otherwise."""
+    tape, side = st.get("tape"), st.get("side")
+    if tape is None:
+        tape, key = side, "side"
+    else:
+        key = "tape"
+        if side is not None and side != tape:
+            _bad(f + ".side", side, "names another tape than %s.tape = %r" % (f, tape), "the same tape, or only one of them")
+    if not isinstance(tape, str) or tape not in applied["tapes"]:
+        _bad(f + "." + key, tape, "unknown %s: not a tape of the configuration" % key,
+             "one of %s (controller.json tapes)" % ", ".join("'%s'" % t for t in applied["tapes"]))
+    return tape
+
+
 def advance_mm(applied):
     """Feed length of the cycle's advance step, in millimetres."""
     return applied["cycle"][-1][2] * applied["mm_per_count"]
@@ -201,7 +285,8 @@ def advance_mm(applied):
 def check_program(doc, applied):
     """Validate a parsed program.json against an applied configuration.
 
-    Returns the steps as ``[("grow", counts) | ("wrinkle", "left"|"right"), ...]``. The feed
+    Returns the steps as ``[("grow", counts) | ("wrinkle", tape), ...]``; a wrinkle step names its
+    tape with ``tape`` or, for the top tapes, ``side`` (a tape of the configuration's ``tapes``). The feed
     between two wrinkles (the first one's advance plus the grow steps between them) must be
     at least the configuration's minimum wrinkle spacing. The feed before the program's first
     wrinkle depends on the tube as the program finds it: ``spacing_shortfall`` checks it when
@@ -233,9 +318,7 @@ def check_program(doc, applied):
                 since += mm
             out.append(("grow", mm_to_counts(mm, applied["mm_per_count"])))
         elif op == "wrinkle":
-            side = st.get("side")
-            if side not in SIDES:
-                _bad(f + ".side", side, "unknown side", "'left' or 'right'")
+            side = tape_of(st, f, applied)
             # within one encoder count, as the robot checks it: the advance is a whole number of counts
             if since is not None and since < spacing - applied["mm_per_count"]:
                 _bad(f, "%g mm since the previous wrinkle" % since, "closer than turn.min_wrinkle_spacing_mm = %g" % spacing,

@@ -1,10 +1,11 @@
 """The end device's outputs and the motion state machine (MicroPython, RP2040 or simulated).
 
-Outputs: three hobby servos at the servo PWM frequency (the inducer servo drives the support
-arms and, through the linkage gears, the bonding arm; one compensation arm per tape), the
+Outputs: three hobby servos per inducer set (top; bottom too with four tapes) at the servo PWM
+frequency (the inducer servo drives the support arms and, through the linkage gears, the bonding
+arm; one compensation arm per tape), the
 roller DC motor (PWM duty + direction pin) and its quadrature encoder (pin interrupts on both
 edges of both channels). A *job* is a list of steps, ``("grow", counts)`` or
-``("wrinkle", side)``, from a program or from one live command; it is advanced by
+``("wrinkle", tape)``, from a program or from one live command; it is advanced by
 ``tick()`` without blocking, so frames keep being served while the robot moves.
 """
 
@@ -86,10 +87,15 @@ class Robot:
             self.dir.value(1 if pct > 0 else 0)
             self.motor.duty_u16(int(pct * 655.35 + 0.5))
 
-    def set_servos(self, side, state):
-        """Every servo to its pulse width for ``state`` of a wrinkle on ``side``."""
+    def set_servos(self, tape, state):
+        """Every servo to its pulse width for ``state`` of a wrinkle on ``tape``: the tape's inducer
+        set's servo and its compensation servo (controller.json ``tapes``) through the tape's table,
+        every other servo (the set's other arm, the other set) in its safe state."""
+        ind, comp = self.cfg["tapes"][tape]
+        duty = self.cfg["servo_duty_ns"]
         for name, pwm in self.servos.items():
-            pwm.duty_ns(self.cfg["servo_duty_ns"][name][side][state])
+            d = duty[name]
+            pwm.duty_ns(d[tape][state] if name == ind or name == comp else d["safe"])
 
     def safe(self):
         """Safe state: motor off, every arm retracted."""

@@ -238,28 +238,38 @@ def test_cli_infeasible_goal_exits_1(capsys):
     assert "turn_limit" in capsys.readouterr().err
 
 
-def test_config_refuses_a_3d_plan_until_the_3d_chain_binds_it(tmp_path, capsys, reference_path):
-    """The chain as far as it goes today: a 3D plan carries no design hash or turn model and its
-    grows are not yet net of the wrinkle cycle's advance, so config refuses it (for two tapes and for
-    four); with --allow-mismatch a two-tape one configures (its top tapes' names are the sides) and a
-    four-tape one is refused for its bottom tapes."""
-    for layers, goal, want in (("top", "2000,0,-300", 0), ("both", "2000,0,-900", 2)):
+def test_config_takes_a_3d_plan_made_for_its_design_and_refuses_one_for_another(tmp_path, capsys, reference_path):
+    """A 3D plan carries the design hash, the turn model and the wrinkle cycle, and its grows are
+    net of the cycle's advance: config takes it for its own design (two tapes, and four with
+    tape.layers = both), refuses it for another design, and with --allow-mismatch still refuses a
+    four-tape plan's bottom tapes on a two-tape configuration, naming the field and the valid tapes."""
+    for layers, goal in (("top", "2000,0,-300"), ("both", "2000,0,-900")):
         assert main(["plan3d", "--start=0,0,0,0,-20", f"--goal={goal}", str(reference_path),
                      "--tapes", layers, "--json"]) == 0
         plan = json.loads(capsys.readouterr().out)
+        assert plan["format"] == "vinedesign-plan3d" and plan["tape_layers"] == layers
+        dev = derive(load_design(reference_path, [f"tape.layers={layers}"]))
+        assert plan["design_hash"] == dev.hash and plan["turn_model"]["id"] == dev.turn_model().id
+        assert dev.cycle.fed_mm(plan["steps"]) == pytest.approx(plan["length_mm"], abs=1e-3)
+        assert sum(plan["segments_mm"]) == pytest.approx(plan["length_mm"], abs=1e-3)
         (tmp_path / f"{layers}.json").write_text(json.dumps(plan))
         args = ["config", str(reference_path), "--plan", str(tmp_path / f"{layers}.json"), "--out", str(tmp_path / layers)]
-        assert main(args) == 2
-        assert "was made for another design or turn model" in capsys.readouterr().err
-        rc = main(args + ["--allow-mismatch"])
-        err = capsys.readouterr().err
-        assert rc == want, err
-        if want == 0:
+        if layers == "top":
+            assert main(args) == 0, capsys.readouterr().err
+            capsys.readouterr()
             program = json.loads((tmp_path / layers / "program.json").read_text())
             assert [s["side"] for s in program["steps"] if s["op"] == "wrinkle"] == plan["tapes"]
-        else:
-            assert any(t.startswith("lower_") for t in plan["tapes"])
-            assert "side" in err and "unknown side" in err
+            continue
+        assert main(args) == 2
+        assert "was made for another design or turn model" in capsys.readouterr().err
+        assert main(args + ["--allow-mismatch"]) == 2
+        err = capsys.readouterr().err
+        assert any(t.startswith("lower_") for t in plan["tapes"])
+        assert "plan.steps[" in err and ".tape = 'lower_" in err and "valid: one of left, right" in err
+        assert main(args + ["--set", "tape.layers=both"]) == 0, capsys.readouterr().err
+        capsys.readouterr()
+        program = json.loads((tmp_path / layers / "program.json").read_text())
+        assert [s.get("tape", s.get("side")) for s in program["steps"] if s["op"] == "wrinkle"] == plan["tapes"]
 
 
 def test_the_quick_clear_test_agrees_with_the_clearance(tmp_path):

@@ -98,7 +98,7 @@ def cmd_config(args) -> int:
     cal = C.load_calibration(args.calibration)
     plan = None
     if args.plan:
-        plan = read_json(args.plan, "--plan", "plan", "a JSON plan written by 'vinedesign plan --json'")
+        plan = read_json(args.plan, "--plan", "plan", "a JSON plan written by 'vinedesign plan --json' or 'vinedesign plan3d --json'")
     # controller.json and program.json are replaced together or not at all (vinedesign.output)
     with transaction(args.out, "--out", old_owned=lambda _: ("controller.json", "program.json")) as stage:
         staged = C.export(stage, device, plan, args.plan, cal, _pins(args.pin), allow_mismatch=args.allow_mismatch)

@@ -19,6 +19,7 @@ from vinedesign.commands.common import number as _number
 from vinedesign.commands.common import add_design_arguments, load_design_of, turn_calibration
 from vinedesign.device import derive
 from vinedesign.errors import InputError
+from vinedesign.plan3d.document import plan3d_document
 from vinedesign.plan3d.device import PAPER_BEND_DEG, device_from_design, make_device
 from vinedesign.plan3d.path import DEFAULT_MAX_TURNS_3D, Pose3D, Problem3D
 from vinedesign.plan3d.planner import plan3d
@@ -91,14 +92,17 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
 
 
 def build(args):
-    """Parsed arguments -> (validated Problem3D, Scene or None)."""
+    """Parsed arguments -> (validated Problem3D, Scene or None, the derived device, its turn model or None with --bend)."""
     start = _numbers("--start", args.start, _POSE, (4, 5, 6), "0,0,0,0,0")
     goal = _numbers("--goal", args.goal, ("x_mm", "y_mm", "z_mm", "yaw_deg", "pitch_deg"), (3, 5), "2000,300,400")
     if args.tapes is not None:
         args.overrides = list(args.overrides) + [f"tape.layers={args.tapes}"]  # through the loader and its rules
     dev = derive(load_design_of(args))
+    calibration = turn_calibration(args)
+    turn_model = None
     if args.bend is None:
-        device = device_from_design(dev, turn_calibration(args))
+        device = device_from_design(dev, calibration)
+        turn_model = dev.turn_model(calibration)
     else:
         if args.calibration:
             raise InputError(f"--bend = {args.bend!r}: conflicts with --calibration, which sets the bend; valid: one of them")
@@ -123,6 +127,9 @@ def build(args):
         _integer("--max-turns", args.max_turns, "an integer >= 0 (default 6)"),
         margin_mm=_number("--margin", args.margin, minimum=0.0, valid=">= 0 mm"),
         turn_weight_mm=_number("--turn-weight", args.turn_weight, minimum=0.0, valid=">= 0 mm"),
+        # the wrinkle cycle: the first fold lands fold_offset_mm ahead of the feed, and the
+        # advance after the last wrinkle must not feed past the plan's end
+        first_mm=dev.cycle.first_mm, last_mm=dev.cycle.last_mm,
     ).validate()
     scene = load_scene(args.scene) if args.scene else Scene()
     for k, text in enumerate(args.box):
@@ -132,12 +139,13 @@ def build(args):
         scene.add_box(lo, hi, f"--box {k + 1}")
     for path in args.mesh:
         scene.add_mesh_file(path)
-    return problem, (scene if scene.obstacles else None)
+    return problem, (scene if scene.obstacles else None), dev, turn_model
 
 
-def format_text(result) -> str:
-    lines = [f"planner: {result.path.planner}"]
-    for k, step in enumerate(result.path.steps(), 1):
+def format_text(result, doc: dict) -> str:
+    lines = [f"planner: {result.path.planner}", f"design hash: {doc['design_hash']}",
+             "program (grows net of the wrinkle cycle's advance):"]
+    for k, step in enumerate(doc["steps"], 1):
         lines.append(f"{k:3d}. grow {step['length_mm']:.1f} mm" if step["op"] == "grow" else
                      f"{k:3d}. wrinkle {step['tape']}")
     tip = result.path.points()[-1]
@@ -150,11 +158,12 @@ def format_text(result) -> str:
 
 def run(args) -> int:
     """Execute ``vinedesign plan3d``: 0 planned, 1 infeasible goal, 2 bad input."""
-    problem, scene = build(args)
+    problem, scene, dev, turn_model = build(args)
     expansions = (DEFAULT_MAX_EXPANSIONS if args.max_expansions is None else
                   _integer("--max-expansions", args.max_expansions, "an integer >= 1 (default 300)"))
     result = plan3d(problem, scene, max_expansions=max(1, expansions))
-    print(json.dumps(result.to_json()) if args.json else format_text(result))
+    doc = plan3d_document(result, dev, turn_model)  # refuses a body the wrinkle cycle cannot grow
+    print(json.dumps(doc) if args.json else format_text(result, doc))
     if args.plot:
         plot_result3d(result, args.plot)
     return 0

@@ -56,6 +56,21 @@ PROGRAM_SCHEMA = "vinedesign.program"
 CONFIG_SCHEMA_VERSION = 1
 PROGRAM_SCHEMA_VERSION = 1
 SERVOS = ("inducer", "compensation_left", "compensation_right")
+#: The bottom inducer set's servos (``tape.layers = "both"``): the top set mirrored through the nip plane.
+BOTTOM_SERVOS = ("inducer_bottom", "compensation_lower_left", "compensation_lower_right")
+#: Each tape: its inducer set, its set's inducer servo, the compensation arm over it and the
+#: compensation servo that presses during its wrinkle (the arm over the set's other tape, paper
+#: section III-B step 1). The bottom set mirrors the top one through the nip plane z = 0, which
+#: takes ``left`` (psi = phi) to ``lower_left`` (360 - phi) and ``right`` to ``lower_right``.
+TAPE_SERVOS: dict[str, tuple[str, str, str, str]] = {
+    "left": ("top", "inducer", "compensation_left", "compensation_right"),
+    "right": ("top", "inducer", "compensation_right", "compensation_left"),
+    "lower_right": ("bottom", "inducer_bottom", "compensation_lower_right", "compensation_lower_left"),
+    "lower_left": ("bottom", "inducer_bottom", "compensation_lower_left", "compensation_lower_right"),
+}
+#: The servo of the bottom set that mirrors each top servo (same pulse widths).
+MIRROR = {"inducer_bottom": "inducer", "compensation_lower_left": "compensation_left",
+          "compensation_lower_right": "compensation_right"}
 
 #: Default pin map (Raspberry Pi Pico GPIO numbers). Servos on PWM slices 1 and 2 (50 Hz),
 #: the motor PWM alone on slice 3, so the frequencies never collide (slice = (gpio >> 1) & 7).
@@ -67,6 +82,14 @@ DEFAULT_PINS: dict[str, int] = {
     "motor_dir": 7,
     "encoder_a": 8,
     "encoder_b": 9,
+}
+#: Pins of the bottom set's servos, added with ``tape.layers = "both"``: GPIO 3 is the free B
+#: channel of slice 1 (beside the top inducer, same 50 Hz), GPIO 10/11 both channels of slice 5;
+#: no other output uses slice 5, and none shares a channel (GPIO n and n + 16).
+BOTTOM_PINS: dict[str, int] = {
+    "servo_inducer_bottom": 3,
+    "servo_compensation_lower_left": 10,
+    "servo_compensation_lower_right": 11,
 }
 SERVO_FREQ_HZ = 50.0
 MOTOR_FREQ_HZ = 20000.0
@@ -131,8 +154,9 @@ def load_calibration(path: str | Path | None) -> dict[str, Any] | None:
         problems.append(Problem("calibration.servo_trim_us", trims, "must be an object", "{servo name: trim in us}"))
         trims = {}
     for name, t in trims.items():
-        if name not in SERVOS:
-            problems.append(Problem(f"calibration.servo_trim_us.{name}", t, "unknown servo", ", ".join(SERVOS)))
+        if name not in SERVOS + BOTTOM_SERVOS:
+            problems.append(Problem(f"calibration.servo_trim_us.{name}", t, "unknown servo",
+                                    ", ".join(SERVOS + BOTTOM_SERVOS)))
         elif isinstance(t, bool) or not isinstance(t, (int, float)) or not -300 <= t <= 300:
             problems.append(Problem(f"calibration.servo_trim_us.{name}", t, "trim out of range", "a number in [-300, 300] us"))
     mpc = cal.get("mm_per_count")
@@ -218,6 +242,23 @@ def build_config(design: Any, calibration: dict[str, Any] | None = None,
             press = pressed if (side == "right") == (arm == "compensation_left") else standby
             servos[arm][side] = {"compensate_us": press, "induce_us": standby, "bond_us": standby,
                                  "retract_us": standby, "advance_us": standby}
+    layers = design.tape.layers
+    tape_names = [t for t, row in TAPE_SERVOS.items() if row[0] == "top" or layers == "both"]
+    if layers == "both":
+        # the bottom set mirrors the top one: each servo the pulses of its mirror, with the
+        # mirrored tape in place of each top tape (left -> lower_left, right -> lower_right)
+        for name, top in MIRROR.items():
+            tab: dict[str, Any] = {}
+            for tape in ("lower_right", "lower_left"):
+                tab[tape] = {}
+                top_tape = "left" if tape == "lower_left" else "right"
+                for st in CYCLE_STATES:
+                    key = st + "_us"
+                    tab[tape][key] = round(servos[top][top_tape][key] - trims.get(top, 0.0) + trims.get(name, 0.0), 1)
+            tab["safe_us"] = round(servos[top]["safe_us"] - trims.get(top, 0.0) + trims.get(name, 0.0), 1)
+            servos[name] = {"safe_us": tab.pop("safe_us"), **tab}
+    tapes = {t: {"set": TAPE_SERVOS[t][0], "inducer_servo": TAPE_SERVOS[t][1], "compensation_arm": TAPE_SERVOS[t][2],
+                 "compensation_servo": TAPE_SERVOS[t][3]} for t in tape_names}
 
     turn_model = dev.turn_model(turn_cal)
     drive = dev.drive
@@ -234,6 +275,8 @@ def build_config(design: Any, calibration: dict[str, Any] | None = None,
     if problems:
         raise ConfigError(problems)
     pin_map = dict(DEFAULT_PINS)
+    if layers == "both":
+        pin_map.update(BOTTOM_PINS)
     for name, gpio in (pins or {}).items():
         if name not in pin_map:
             raise ConfigError([Problem(f"pins.{name}", gpio, "unknown output", ", ".join(pin_map))])
@@ -250,6 +293,7 @@ def build_config(design: Any, calibration: dict[str, Any] | None = None,
             "vinedesign_version": __version__,
             "calibration": cal_prov,
             "turn_model_id": turn_model.id,
+            "tape_layers": layers,
             "servo_model": v("servo.model"),
             "roller_motor_model": v("roller_motor.model"),
         },
@@ -257,6 +301,7 @@ def build_config(design: Any, calibration: dict[str, Any] | None = None,
         "pwm": {"servo_freq_hz": SERVO_FREQ_HZ, "motor_freq_hz": MOTOR_FREQ_HZ},
         "servo_range": {"pulse_min_us": float(lo), "pulse_max_us": float(hi), "travel_deg": float(travel)},
         "servos": servos,
+        "tapes": tapes,
         "wrinkle_cycle": [{"state": st, "duration_ms": float(ms)} for st, ms in zip(CYCLE_STATES, cycle.durations_ms)]
         + [{"state": "advance", "advance_mm": round(cycle.advance_mm, 6),
             "fold_offset_mm": round(cycle.fold_offset_mm, 6)}],
@@ -292,6 +337,7 @@ def plan_hash(plan: dict[str, Any]) -> str:
 def build_program(plan: dict[str, Any], config: dict[str, Any], source: str | None = None) -> dict[str, Any]:
     """The program.json document of a plan (``{"steps": [...], ...}``), for a configuration."""
     problems: list[Problem] = []
+    tapes = config.get("tapes") or {t: None for t in SIDES}
     steps = plan.get("steps") if isinstance(plan, dict) else None
     if not isinstance(steps, list):
         raise ConfigError([Problem("plan.steps", type(steps).__name__, "missing or not a list",
@@ -307,11 +353,23 @@ def build_program(plan: dict[str, Any], config: dict[str, Any], source: str | No
                 continue
             out.append({"op": "grow", "length_mm": float(mm)})
         elif op == "wrinkle":
-            side = st.get("side")
-            if side not in SIDES:
-                problems.append(Problem(f"plan.steps[{i}].side", side, "unknown side", "'left' or 'right'"))
+            side, tape = st.get("side"), st.get("tape")
+            if tape is None:
+                if side not in SIDES:
+                    problems.append(Problem(f"plan.steps[{i}].side", side, "unknown side", "'left' or 'right'"))
+                    continue
+                tape = side
+            elif side is not None and side != tape:
+                problems.append(Problem(f"plan.steps[{i}].side", side, f"names another tape than tape = {tape!r}",
+                                        "the same tape as 'tape', or only one of them"))
                 continue
-            out.append({"op": "wrinkle", "side": side})
+            if not isinstance(tape, str) or tape not in tapes:
+                problems.append(Problem(f"plan.steps[{i}].tape", tape, "not a tape of this configuration",
+                                        f"one of {', '.join(tapes)} (the design's tape.layers = "
+                                        f"{config['provenance'].get('tape_layers', 'top')!r}; controller.json tapes)"))
+                continue
+            # the top tapes are written as side (the sides of planar programs), the others as tape
+            out.append({"op": "wrinkle", "side": tape} if tape in SIDES else {"op": "wrinkle", "tape": tape})
         else:
             problems.append(Problem(f"plan.steps[{i}].op", op, "unknown step", "'grow' or 'wrinkle'"))
     if problems:

@@ -46,6 +46,7 @@ from typing import Iterable, Sequence
 
 import numpy as np
 
+from vinedesign.model import bend3d
 from vinedesign.model.turns import SIDE_SIGN, TurnModel, parse_side
 
 #: The cycle's steps, in the order of the paper; the last one feeds tube.
@@ -130,8 +131,28 @@ class WrinkleCycle:
         problems = self.check_segments(lengths_mm)
         if problems:
             raise ValueError("; ".join(problems))
+        return self._steps(lengths_mm, [{"op": "wrinkle", "side": parse_side(s)} for s in sides])
+
+    def program_steps_tapes(self, lengths_mm: Sequence[float], tapes: Sequence[str]) -> list[dict]:
+        """:meth:`program_steps` for wrinkles named by tape (3D plans): each wrinkle step carries
+        ``tape``, and the top tapes (``left``, ``right``) also ``side``, so a two-tape program
+        reads like a planar one. Same grows, same total feed."""
+        if len(lengths_mm) != len(tapes) + 1:
+            raise ValueError("a body of n wrinkles has n + 1 segments")
+        problems = self.check_segments(lengths_mm)
+        if problems:
+            raise ValueError("; ".join(problems))
+        wrinkles = []
+        for t in tapes:
+            step = {"op": "wrinkle", "tape": str(t)}
+            if t in SIDE_SIGN:
+                step["side"] = str(t)
+            wrinkles.append(step)
+        return self._steps(lengths_mm, wrinkles)
+
+    def _steps(self, lengths_mm: Sequence[float], wrinkles: list[dict]) -> list[dict]:
         L = [float(x) for x in lengths_mm]
-        n = len(sides)
+        n = len(wrinkles)
         if n == 0:
             return [{"op": "grow", "length_mm": L[0]}] if L[0] > MIN_GROW_MM else []
         grows = [L[0] - self.fold_offset_mm] + [L[k] - self.advance_mm for k in range(1, n)] + \
@@ -142,7 +163,7 @@ class WrinkleCycle:
             if g > MIN_GROW_MM:
                 steps.append({"op": "grow", "length_mm": round(g, 6)})
             if k < n:
-                steps.append({"op": "wrinkle", "side": parse_side(sides[k])})
+                steps.append(dict(wrinkles[k]))
         return steps
 
     def fed_mm(self, steps: Iterable[dict]) -> float:
@@ -201,3 +222,59 @@ def replay(wrinkles_at_fed_mm: Sequence[float], sides: Sequence[str], fed_mm: fl
             heading += SIDE_SIGN[side] * float(a)
     return Replay(tuple(bends), tuple(used_sides), tuple(float(a) for a in angles), float(fed_mm), np.vstack(pts),
                   float(start_heading_deg))
+
+
+@dataclass(frozen=True)
+class Replay3D:
+    """The body a board grew in 3D, from its log (mm, deg; bend3d's frames)."""
+
+    bends_mm: tuple[float, ...]  # arc length of each bend from the start
+    tapes: tuple[str, ...]
+    bends_deg: tuple[float, ...]  # bend angle of each wrinkle
+    fed_mm: float
+    centreline: np.ndarray  # (n + 2, 3): start, each bend, tip
+    frames: np.ndarray  # (n + 1, 3, 3): body frame [t, l, u] of each segment
+
+    @property
+    def tip_xyz(self) -> np.ndarray:
+        return self.centreline[-1]
+
+    @property
+    def tip_heading(self) -> np.ndarray:
+        return self.frames[-1][:, 0]
+
+    @property
+    def tip_yaw_pitch_deg(self) -> tuple[float, float]:
+        return bend3d.yaw_pitch_deg(self.tip_heading)
+
+
+def replay3d(wrinkles_at_fed_mm: Sequence[float], tapes: Sequence[str], fed_mm: float, cycle: WrinkleCycle,
+             tape_positions_deg: dict, bend_by_streak_deg: Sequence[float], start_xyz=(0.0, 0.0, 0.0),
+             start_yaw_deg: float = 0.0, start_pitch_deg: float = 0.0, start_roll_deg: float = 0.0,
+             initial_streak: tuple[str | None, int] = (None, 0)) -> Replay3D:
+    """Rebuild the 3D body from what a board did: the fed length at each wrinkle, its tape, the total fed.
+
+    As :func:`replay`, in 3D: each bend lands at ``F_k + fold_offset_mm``; wrinkle ``k`` on tape
+    ``T`` (at ``psi = tape_positions_deg[T]`` round the tube) bends the body by
+    ``bend_by_streak_deg[s]`` (``s`` the wrinkles just before it on the same tape, the last entry
+    for longer streaks) and turns the frame by :func:`vinedesign.model.bend3d.wrinkle_rotation_body`.
+    Bends the feed has not yet carried past the nip are left out. Raises ValueError for a tape
+    with no position.
+    """
+    bends, used = [], []
+    for F, tape in zip(wrinkles_at_fed_mm, tapes):
+        if tape not in tape_positions_deg:
+            raise ValueError(f"tape {tape!r} has no position; valid: {', '.join(tape_positions_deg)}")
+        s = float(F) + cycle.fold_offset_mm
+        if s <= fed_mm + 1e-9:
+            bends.append(s)
+            used.append(str(tape))
+    table = [float(b) for b in bend_by_streak_deg]
+    streaks = bend3d.same_tape_streaks(used, initial_streak)
+    angles = [table[min(k, len(table) - 1)] for k in streaks]
+    psi = [float(tape_positions_deg[t]) for t in used]
+    frames = bend3d.frames_along(bend3d.frame_from_pose(start_yaw_deg, start_pitch_deg, start_roll_deg), psi, angles)
+    edges = [0.0, *bends, float(fed_mm)]
+    lengths = np.diff(np.asarray(edges, float))
+    pts = bend3d.centreline_mm(start_xyz, frames, lengths)
+    return Replay3D(tuple(bends), tuple(used), tuple(angles), float(fed_mm), pts, frames)

@@ -1,0 +1,68 @@
+"""A 3D plan as the document ``vinedesign plan3d --json`` prints and ``config --plan`` reads,
+bound to the design it was made for and netted of the wrinkle cycle (as the planar
+:func:`vinedesign.plan.document.plan_document`).
+
+The document carries the design hash, the turn model (None when ``--bend`` replaced it, so
+``config`` refuses the plan without ``--allow-mismatch``), the wrinkle cycle, the device's tapes
+(``tape_layers``, ``tape_positions_deg``) and the bend per same-tape streak the plan used
+(``bend_by_streak_deg``); ``segments_mm`` are the body's straight segments and ``steps`` the
+board program of :meth:`vinedesign.model.cycle.WrinkleCycle.program_steps_tapes`: the grows are
+net of the advance the firmware feeds after each wrinkle, so the program feeds exactly
+``length_mm`` and the tip ends where the plan says. :func:`replay_plan3d` turns a board's log
+back into the 3D body with the document's own tapes and bends.
+"""
+
+from __future__ import annotations
+
+from typing import Sequence
+
+from vinedesign.device import Device
+from vinedesign.errors import InputError
+from vinedesign.model.cycle import Replay3D, WrinkleCycle, replay3d
+
+PLAN3D_FORMAT = "vinedesign-plan3d"
+PLAN3D_VERSION = 1
+
+
+def plan3d_document(result, dev: Device, turn_model=None) -> dict:
+    """The 3D plan as the JSON object ``plan3d --json`` prints; ``turn_model`` the design's
+    (calibrated) turn model the bends came from, or None when they did not (``--bend``).
+
+    Raises InputError when the body cannot be grown with the design's wrinkle cycle (a segment
+    shorter than the advance, e.g. with ``--spacing`` below it)."""
+    doc = result.to_json()
+    path, problem = result.path, result.problem
+    cycle = dev.cycle
+    if problem.device.spacing_mm + 1e-9 < cycle.min_spacing_mm:
+        raise InputError(f"spacing_mm = {problem.device.spacing_mm:g}: shorter than the design's wrinkle-cycle "
+                         f"advance ({cycle.min_spacing_mm:.3f} mm), which the board feeds after every wrinkle; "
+                         f"valid: --spacing >= {cycle.min_spacing_mm:.3f}")
+    try:
+        steps = cycle.program_steps_tapes(path.lengths_mm, path.tapes)
+    except ValueError as exc:
+        raise InputError(f"the planned body cannot be grown with this design's wrinkle cycle: {exc}") from None
+    doc.update({
+        "format": PLAN3D_FORMAT,
+        "version": PLAN3D_VERSION,
+        "design_hash": dev.hash,
+        "turn_model": None if turn_model is None else turn_model.as_dict(),
+        "wrinkle_cycle": cycle.as_dict(),
+        "tape_layers": dev.design.tape.layers,
+        "tape_positions_deg": {n: round(float(p), 9) for n, p in problem.device.tapes},
+        "bend_by_streak_deg": [round(float(b), 9) for b in problem.device.bend_by_streak_deg],
+        "goal_tolerance_mm": problem.goal_tolerance_mm,
+        "steps": steps,
+        "segments_mm": [round(float(v), 6) for v in path.lengths_mm],
+    })
+    return doc
+
+
+def replay_plan3d(plan: dict, wrinkles_at_fed_mm: Sequence[float], tapes: Sequence[str], fed_mm: float,
+                  cycle: WrinkleCycle) -> Replay3D:
+    """The 3D body a board grew running ``plan``'s program: its log (the fed length at each
+    wrinkle, each wrinkle's tape, the total fed) replayed from the plan's start pose with the
+    plan's tapes and bends (:func:`vinedesign.model.cycle.replay3d`)."""
+    st = plan["start"]
+    return replay3d(wrinkles_at_fed_mm, tapes, fed_mm, cycle, plan["tape_positions_deg"], plan["bend_by_streak_deg"],
+                    start_xyz=(st["x_mm"], st["y_mm"], st["z_mm"]), start_yaw_deg=st["yaw_deg"],
+                    start_pitch_deg=st.get("pitch_deg", 0.0), start_roll_deg=st.get("roll_deg", 0.0))
