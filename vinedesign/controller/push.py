@@ -75,19 +75,30 @@ def same_value(sent: Any, got: Any, path: str = "") -> str | None:
     return path
 
 
+#: Without a ``tapes`` table a configuration has the top set's two tapes (the firmware's default).
+DEFAULT_TAPES = {"left": {"set": "top", "compensation_servo": "compensation_right"},
+                 "right": {"set": "top", "compensation_servo": "compensation_left"}}
+SET_INDUCER = {"top": "inducer", "bottom": "inducer_bottom"}
+
+
 def expected_apply(doc_name: str, doc: dict[str, Any], config: dict[str, Any] | None) -> dict[str, Any]:
     """What the device must report it applies, computed here independently of the firmware."""
     if doc_name == "config":
         ns = {}
         for name, sv in doc["servos"].items():
             ns[name] = {"safe": round(sv["safe_us"] * 1000)}
-            for side in ("left", "right"):
-                ns[name][side] = {k[:-3]: round(v * 1000) for k, v in sv[side].items()}
-        return {"servo_duty_ns": ns, "gpio": dict(doc["pins"]), "design_hash": doc["provenance"]["design_hash"]}
+            for tape, tab in sv.items():  # one table per tape of the servo's inducer set
+                if tape != "safe_us":
+                    ns[name][tape] = {k[:-3]: round(v * 1000) for k, v in tab.items()}
+        tapes = doc.get("tapes") or DEFAULT_TAPES
+        applied_tapes = {t: [e.get("inducer_servo") or SET_INDUCER[e["set"]], e["compensation_servo"]]
+                         for t, e in tapes.items()}
+        return {"servo_duty_ns": ns, "gpio": dict(doc["pins"]), "design_hash": doc["provenance"]["design_hash"],
+                "tapes": applied_tapes}
     mpc = config["roller"]["mm_per_count"]
     steps = []
     for st in doc["steps"]:
-        steps.append(["grow", round(st["length_mm"] / mpc)] if st["op"] == "grow" else ["wrinkle", st["side"]])
+        steps.append(["grow", round(st["length_mm"] / mpc)] if st["op"] == "grow" else ["wrinkle", st.get("tape", st.get("side"))])
     return {"steps": steps}
 
 
