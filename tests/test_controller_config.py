@@ -206,3 +206,78 @@ def test_firmware_rules_are_the_ones_checked_on_the_host(cfg):
     bad["schema_version"] = 7
     with pytest.raises(C.ConfigError, match="supports 1"):
         C.validate(bad)
+
+
+# -- tapes and inducer sets (tape.layers = "both": the bottom set, the top one mirrored) -------------
+
+def _plan3d_for(design, segments_mm, tapes):
+    dev = derive(design)
+    return {"steps": dev.cycle.program_steps_tapes(segments_mm, tapes), "length_mm": float(sum(segments_mm)),
+            "turns": len(tapes), "design_hash": dev.hash, "turn_model": dev.turn_model().as_dict()}
+
+
+def test_four_tape_configuration_names_each_tape_with_its_set_and_servos(tmp_path):
+    design = load_design("parts/two-tape-prototype.toml", ["tape.layers=both"])
+    plan = _plan3d_for(design, [150.0, 150.0, 150.0, 100.0], ["lower_left", "left", "lower_right"])
+    paths = C.export(tmp_path, design, plan, "plan3d.json")
+    config = json.loads(paths["config"].read_text())
+    program = json.loads(paths["program"].read_text())
+    jsonschema.validate(config, json.loads((SCHEMAS / "controller.schema.json").read_text()))
+    jsonschema.validate(program, json.loads((SCHEMAS / "program.schema.json").read_text()))
+    assert config["tapes"]["lower_left"] == {"set": "bottom", "inducer_servo": "inducer_bottom",
+                                             "compensation_arm": "compensation_lower_left",
+                                             "compensation_servo": "compensation_lower_right"}
+    assert config["tapes"]["left"]["compensation_servo"] == "compensation_right"
+    assert {k: config["pins"][k] for k in C.BOTTOM_PINS} == {"servo_inducer_bottom": 3,
+                                                             "servo_compensation_lower_left": 10,
+                                                             "servo_compensation_lower_right": 11}
+    sv = config["servos"]
+    # the bottom set mirrors the top one: left <-> lower_left, right <-> lower_right
+    for bottom, top in C.MIRROR.items():
+        assert sv[bottom]["safe_us"] == sv[top]["safe_us"]
+        assert sv[bottom]["lower_left"] == sv[top]["left"] and sv[bottom]["lower_right"] == sv[top]["right"]
+    assert [s.get("tape", s.get("side")) for s in program["steps"] if s["op"] == "wrinkle"] == \
+        ["lower_left", "left", "lower_right"]
+    applied = C.validate(config, program)
+    assert applied["tapes"]["lower_right"] == ("inducer_bottom", "compensation_lower_left")
+    assert set(applied["servo_duty_ns"]) == set(C.SERVOS + C.BOTTOM_SERVOS)
+    # today's two-tape configuration is unchanged but for the tapes table naming its two tapes
+    top = C.build_config(load_design("parts/two-tape-prototype.toml"))
+    assert sorted(top["tapes"]) == ["left", "right"] and set(top["servos"]) == set(C.SERVOS)
+    assert not set(C.BOTTOM_PINS) & set(top["pins"])
+
+
+def test_a_program_naming_a_tape_the_configuration_lacks_is_refused(tmp_path, design, cfg):
+    four = load_design("parts/two-tape-prototype.toml", ["tape.layers=both"])
+    plan = _plan3d_for(four, [150.0, 150.0], ["lower_left"])
+    plan["design_hash"], plan["turn_model"] = design.hash, derive(design).turn_model().as_dict()
+    with pytest.raises(C.ConfigError) as e:  # by config, on the host
+        C.export(tmp_path, design, plan, "plan3d.json")
+    assert "plan.steps[1].tape = 'lower_left': not a tape of this configuration; valid: one of left, right" in str(e.value)
+    fw = C.firmware_checks()
+    from vine_proto import ProtoError  # noqa: E402  (the firmware's, loaded by firmware_checks)
+    applied = fw.check_config(cfg)
+    prog = {"schema": C.PROGRAM_SCHEMA, "schema_version": 1, "provenance": {"design_hash": design.hash},
+            "steps": [{"op": "grow", "length_mm": 150.0}, {"op": "wrinkle", "tape": "lower_left"}]}
+    with pytest.raises(ProtoError) as e:  # and by the firmware
+        fw.check_program(prog, applied)
+    assert "steps[1].tape = 'lower_left': unknown tape: not a tape of the configuration; valid: one of 'left', 'right'" in e.value.msg
+    prog["steps"][1] = {"op": "wrinkle", "tape": "left", "side": "right"}
+    with pytest.raises(ProtoError, match=r"steps\[1\].side = 'right': names another tape"):
+        fw.check_program(prog, applied)
+    prog["steps"][1] = {"op": "wrinkle", "tape": "left", "side": "left"}
+    assert fw.check_program(prog, applied)[1] == ("wrinkle", "left")
+    # a tapes table naming a set the configuration has no servos for, or the wrong compensation servo
+    bad = copy.deepcopy(cfg)
+    bad["tapes"]["lower_left"] = {"set": "bottom", "compensation_servo": "compensation_lower_right"}
+    with pytest.raises(ProtoError, match=r"tapes.lower_left.set = 'bottom': not an inducer set of this configuration; valid: 'top'"):
+        fw.check_config(bad)
+    bad = copy.deepcopy(cfg)
+    bad["tapes"]["left"]["compensation_servo"] = "inducer"
+    with pytest.raises(ProtoError, match=r"tapes.left.compensation_servo = 'inducer': not a compensation servo of the top set"):
+        fw.check_config(bad)
+    # a configuration without a tapes table (written before it) still has left and right
+    old = copy.deepcopy(cfg)
+    del old["tapes"]
+    assert fw.check_config(old)["tapes"] == {"left": ("inducer", "compensation_right"),
+                                             "right": ("inducer", "compensation_left")}
