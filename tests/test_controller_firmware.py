@@ -488,6 +488,25 @@ def test_live_commands_follow_the_program_rules(board, base_config):
         P.push(lk, {"config": C.dump(base_config)})
 
 
+def test_live_wrinkles_name_a_tape_of_the_configuration(board, base_config):
+    """``wrinkle {"tape": ...}`` on a four-tape configuration drives the bottom set; a tape the
+    configuration lacks is refused (error 7) naming the valid tapes."""
+    four = C.build_config(load_design("parts/two-tape-prototype.toml", ["tape.layers=both"]))
+    for key in ("wrinkle_cycle", "motion", "limits"):
+        four[key] = copy.deepcopy(base_config[key])
+    with link(board) as lk:
+        P.push(lk, {"config": C.dump(base_config)})
+        with pytest.raises(DeviceError) as e:
+            lk.request("wrinkle", {"tape": "lower_left"})
+        assert e.value.code == 7 and "tape = 'lower_left': not a tape of the configuration" in e.value.msg
+        assert "'left' or 'right'" in e.value.msg
+        P.push(lk, {"config": C.dump(four)})
+        assert live(lk, "wrinkle", {"tape": "lower_left"})["ev"] == "done"
+        assert live(lk, "wrinkle", {"side": "right"})["ev"] == "done"
+        assert live(lk, "wrinkle", {"tape": "lower_right"})["ev"] == "done"
+        P.push(lk, {"config": C.dump(base_config)})
+
+
 def test_stall_is_detected_when_the_motor_is_not_wired(tmp_path, base_config):
     with SimBoard(wiring="motor_pwm=12", counts_per_s=NO_LOAD_COUNTS_PER_S) as b:
         with Link(b.address, timeout_s=2.0) as lk:
