@@ -500,11 +500,11 @@ def test_live_wrinkles_name_a_tape_of_the_configuration(board, base_config):
             lk.request("wrinkle", {"tape": "lower_left"})
         assert e.value.code == 7 and "tape = 'lower_left': not a tape of the configuration" in e.value.msg
         assert "'left' or 'right'" in e.value.msg
-        P.push(lk, {"config": C.dump(four)})
+        P.push(lk, {"config": C.dump(four), "program": C.dump(program(four, []))})
         assert live(lk, "wrinkle", {"tape": "lower_left"})["ev"] == "done"
         assert live(lk, "wrinkle", {"side": "right"})["ev"] == "done"
         assert live(lk, "wrinkle", {"tape": "lower_right"})["ev"] == "done"
-        P.push(lk, {"config": C.dump(base_config)})
+        P.push(lk, {"config": C.dump(base_config), "program": C.dump(program(base_config, []))})
 
 
 def test_stall_is_detected_when_the_motor_is_not_wired(tmp_path, base_config):

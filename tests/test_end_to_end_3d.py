@@ -127,6 +127,9 @@ def test_a_3d_plan_run_on_the_board_lands_on_its_goal(tmp_path, name):
     miss = math.dist(body.tip_xyz, g)
     print(f"{name}: {plan['turns']} wrinkles on {plan['tapes']}, {fed:.1f} mm fed, tip misses the goal by {miss:.3f} mm")
     assert miss <= plan["goal_tolerance_mm"], miss
+    # and points where the plan's tip points (the same bends on the same tapes)
+    yaw, pitch = body.tip_yaw_pitch_deg
+    assert yaw == pytest.approx(plan["tip"]["yaw_deg"], abs=1e-3) and pitch == pytest.approx(plan["tip"]["pitch_deg"], abs=1e-3)
     # round a box: the body the board grew keeps clear of it (fcl capsules, as the planner measures)
     if boxes:
         scene = Scene()
