@@ -281,3 +281,14 @@ def test_a_program_naming_a_tape_the_configuration_lacks_is_refused(tmp_path, de
     del old["tapes"]
     assert fw.check_config(old)["tapes"] == {"left": ("inducer", "compensation_right"),
                                              "right": ("inducer", "compensation_left")}
+
+
+def test_each_bottom_servo_takes_its_own_trim(tmp_path):
+    four = load_design("parts/two-tape-prototype.toml", ["tape.layers=both"])
+    (tmp_path / "cal.json").write_text(json.dumps({"servo_trim_us": {"inducer": 5.0, "inducer_bottom": -12.5}}))
+    sv = C.build_config(four, C.load_calibration(tmp_path / "cal.json"))["servos"]
+    plain = C.build_config(four)["servos"]
+    assert sv["inducer"]["safe_us"] == plain["inducer"]["safe_us"] + 5.0
+    assert sv["inducer_bottom"]["safe_us"] == plain["inducer"]["safe_us"] - 12.5
+    assert sv["inducer_bottom"]["lower_left"]["induce_us"] == plain["inducer"]["left"]["induce_us"] - 12.5
+    assert sv["compensation_lower_left"] == plain["compensation_lower_left"]

@@ -25,6 +25,15 @@ angle, ``pulse_us = (pulse_min_us + pulse_max_us) / 2 + angle_deg / travel_deg *
   negative. For a wrinkle on one side, the arm of the *other* side presses during
   ``compensate`` (paper, section III-B step 1) and is back in standby before the fold lifts.
 
+Tapes (``tapes``): each tape the design has (``tape.layers``) with its inducer set, the set's
+inducer servo, the compensation arm over it and the compensation servo that presses during its
+wrinkle (:data:`TAPE_SERVOS`); the firmware drives those two through the tape's tables and holds
+every other servo safe. With ``tape.layers = "both"`` the bottom set's three servos
+(:data:`BOTTOM_SERVOS`, pins :data:`BOTTOM_PINS`) mirror the top set's pulses (:data:`MIRROR`;
+``left`` -> ``lower_left``, ``right`` -> ``lower_right``), each with its own trim. A program's
+wrinkle step names a tape of the configuration (``side`` for the top tapes, ``tape`` for the
+others); :func:`build_program` refuses any other.
+
 Every pulse width is rounded to 0.1 us, far below a hobby servo's dead band, so the device's
 nanosecond duty is exactly ``round(pulse_us * 1000)`` in single precision too.
 """
@@ -248,15 +257,16 @@ def build_config(design: Any, calibration: dict[str, Any] | None = None,
         # the bottom set mirrors the top one: each servo the pulses of its mirror, with the
         # mirrored tape in place of each top tape (left -> lower_left, right -> lower_right)
         for name, top in MIRROR.items():
-            tab: dict[str, Any] = {}
-            for tape in ("lower_right", "lower_left"):
-                tab[tape] = {}
-                top_tape = "left" if tape == "lower_left" else "right"
-                for st in CYCLE_STATES:
-                    key = st + "_us"
-                    tab[tape][key] = round(servos[top][top_tape][key] - trims.get(top, 0.0) + trims.get(name, 0.0), 1)
-            tab["safe_us"] = round(servos[top]["safe_us"] - trims.get(top, 0.0) + trims.get(name, 0.0), 1)
-            servos[name] = {"safe_us": tab.pop("safe_us"), **tab}
+            shift = trims.get(name, 0.0) - trims.get(top, 0.0)  # each servo its own trim
+            servos[name] = {"safe_us": round(servos[top]["safe_us"] + shift, 1)}
+            for tape, top_tape in (("lower_right", "right"), ("lower_left", "left")):
+                servos[name][tape] = {k: round(us + shift, 1) for k, us in servos[top][top_tape].items()}
+            worst = [us for tab in servos[name].values() for us in (tab.values() if isinstance(tab, dict) else [tab])
+                     if not lo <= us <= hi]
+            if worst:
+                problems.append(Problem(f"calibration.servo_trim_us.{name}", trims.get(name, 0.0),
+                                        f"servo '{name}' would need {worst[0]:g} us",
+                                        f"a trim that keeps its pulses in {lo:g}..{hi:g} us"))
     tapes = {t: {"set": TAPE_SERVOS[t][0], "inducer_servo": TAPE_SERVOS[t][1], "compensation_arm": TAPE_SERVOS[t][2],
                  "compensation_servo": TAPE_SERVOS[t][3]} for t in tape_names}
 
