@@ -30,6 +30,11 @@ from vinedesign.plan3d.scene import Scene
 FAST = ["operation.growth_speed_mm_per_s=150", "operation.compensate_ms=50", "operation.induce_ms=50",
         "operation.bond_ms=50", "operation.retract_ms=50"]
 BOX = "900,-150,-150,1200,150,150"
+#: How far the roller may run past a move's last count: it stops at a tenth of the growth speed
+#: (15 mm/s here), checked once per firmware loop, and the simulated board runs in real time, so a
+#: loaded machine lets it coast further (measured 0.04-0.21 mm for a move, 0.08 mm at the end of a
+#: program under a parallel test run; tests/test_end_to_end.py allows one count per step).
+COAST_MM = 0.5
 CASES = {
     # name: (design overrides, start, goal, boxes)
     "two tapes, free space": ([], "0,0,0,0,0", "1500,300,350", []),
@@ -105,9 +110,11 @@ def test_a_3d_plan_run_on_the_board_lands_on_its_goal(tmp_path, name):
     assert "done" in log, events[-3:]
     mpc = device.drive.mm_per_count
     n_steps = len(program["steps"])
-    # the tube fed is the plan's length, within one encoder count per step
+    # the tube fed is the plan's length, within one encoder count per step plus one move's coast
+    # past its last count (COAST_MM)
     fed = log["done"]["grown_mm"]
-    assert abs(fed - plan["length_mm"]) <= n_steps * mpc + 1e-9, (fed, plan["length_mm"])
+    print(f"{name}: fed {fed:.3f} mm, the plan says {plan['length_mm']:.3f} mm")
+    assert abs(fed - plan["length_mm"]) <= n_steps * mpc + COAST_MM, (fed, plan["length_mm"])
     # the board's log: the feed at the start of each wrinkle step and its tape, then the total
     wrinkles = [(e["grown_mm"], e["arg"]) for e in events if e["ev"] == "step" and e["op"] == "wrinkle"]
     tapes = [t for _, t in wrinkles]
@@ -115,12 +122,11 @@ def test_a_3d_plan_run_on_the_board_lands_on_its_goal(tmp_path, name):
     body = replay_plan3d(plan, [f for f, _ in wrinkles], tapes, fed, device.cycle)
     assert len(body.bends_mm) == plan["turns"]
     # where each wrinkle landed along the body: at the plan's bend, within the counts fed per step
-    # plus one move's coast past its count (a wrinkle right after another's advance, with no grow
-    # between them to take the cumulative target back: the roller stops at a tenth of the growth
-    # speed, 15 mm/s here, checked every firmware loop; measured up to 0.21 mm)
+    # plus one move's coast (a wrinkle right after another's advance has no grow between them to
+    # take the cumulative target back)
     planned_bends = np.cumsum(plan["segments_mm"])[:-1]
     print(f"{name}: bends off the plan's by at most {np.max(np.abs(np.subtract(body.bends_mm, planned_bends))):.3f} mm")
-    assert np.allclose(body.bends_mm, planned_bends, atol=n_steps * mpc + 0.5)
+    assert np.allclose(body.bends_mm, planned_bends, atol=n_steps * mpc + COAST_MM)
     assert np.allclose(body.bends_deg, plan["bends_deg"], atol=1e-6)
     # the tip lands within the plan's goal tolerance
     g = [float(v) for v in goal.split(",")]
