@@ -17,6 +17,7 @@ from vinedesign.device import derive, load_design
 from vinedesign.model import load_calibration
 from vinedesign.plan3d import Pose3D, Problem3D, Scene, device_from_design, load_scene, plan3d
 from vinedesign.plan3d.device import Device3D, make_device
+from vinedesign.plan3d.document import replay_plan3d
 from vinedesign.plan3d.freespace import _solve_bases, basis_table, plan_exhaustive, plan_free_space3d
 from vinedesign.plan3d.scene import self_clearance_mm
 
@@ -301,3 +302,28 @@ def test_a_calibration_carries_over_to_the_3d_bends(tmp_path, reference, referen
     assert dev.bend_deg(0) == pytest.approx(pred["planar_turn_angle_deg"] / c, abs=1e-9)
     assert dev.bend_deg(0) - dev.bend_deg(3) == pytest.approx(3 * tm["streak_decrement_deg"] / c, abs=1e-9)
     assert tm["streak_decrement_deg"] > 0
+
+
+@pytest.mark.parametrize("layers,goal", [("top", "1500,300,350"), ("both", "1500,-300,-400")])
+def test_the_program_replayed_exactly_grows_the_planned_body(capsys, reference_path, layers, goal):
+    """The program's grows are net of the wrinkle cycle: feeding them, and one advance after each
+    wrinkle, and replaying the wrinkles in 3D gives the plan's centreline and tip exactly; a
+    wrinkle not yet carried past the nip is not in the body."""
+    from_cycle = derive(load_design(reference_path, [f"tape.layers={layers}"])).cycle
+    assert main(["plan3d", "--start=10,20,30,15,5", f"--goal={goal}", str(reference_path), "--tapes", layers,
+                 "--json"]) == 0
+    plan = json.loads(capsys.readouterr().out)
+    fed, at, tapes = 0.0, [], []
+    for st in plan["steps"]:
+        if st["op"] == "grow":
+            fed += st["length_mm"]
+        else:
+            at.append(fed)
+            tapes.append(st["tape"])
+            fed += from_cycle.advance_mm
+    assert fed == pytest.approx(plan["length_mm"], abs=1e-3) and tapes == plan["tapes"]
+    body = replay_plan3d(plan, at, tapes, fed, from_cycle)
+    assert np.allclose(body.centreline, plan["centreline"], atol=2e-3)
+    assert np.allclose(body.bends_mm, np.cumsum(plan["segments_mm"])[:-1], atol=1e-5)
+    early = replay_plan3d(plan, at, tapes, at[-1] + 1.0, from_cycle)  # the last fold is still upstream
+    assert len(early.bends_mm) == len(at) - 1
