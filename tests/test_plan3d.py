@@ -17,6 +17,7 @@ from vinedesign.device import derive, load_design
 from vinedesign.model import load_calibration
 from vinedesign.plan3d import Pose3D, Problem3D, Scene, device_from_design, load_scene, plan3d
 from vinedesign.plan3d.device import Device3D, make_device
+from vinedesign.plan3d.document import replay_plan3d
 from vinedesign.plan3d.freespace import _solve_bases, basis_table, plan_exhaustive, plan_free_space3d
 from vinedesign.plan3d.scene import self_clearance_mm
 
@@ -238,28 +239,38 @@ def test_cli_infeasible_goal_exits_1(capsys):
     assert "turn_limit" in capsys.readouterr().err
 
 
-def test_config_refuses_a_3d_plan_until_the_3d_chain_binds_it(tmp_path, capsys, reference_path):
-    """The chain as far as it goes today: a 3D plan carries no design hash or turn model and its
-    grows are not yet net of the wrinkle cycle's advance, so config refuses it (for two tapes and for
-    four); with --allow-mismatch a two-tape one configures (its top tapes' names are the sides) and a
-    four-tape one is refused for its bottom tapes."""
-    for layers, goal, want in (("top", "2000,0,-300", 0), ("both", "2000,0,-900", 2)):
+def test_config_takes_a_3d_plan_made_for_its_design_and_refuses_one_for_another(tmp_path, capsys, reference_path):
+    """A 3D plan carries the design hash, the turn model and the wrinkle cycle, and its grows are
+    net of the cycle's advance: config takes it for its own design (two tapes, and four with
+    tape.layers = both), refuses it for another design, and with --allow-mismatch still refuses a
+    four-tape plan's bottom tapes on a two-tape configuration, naming the field and the valid tapes."""
+    for layers, goal in (("top", "2000,0,-300"), ("both", "2000,0,-900")):
         assert main(["plan3d", "--start=0,0,0,0,-20", f"--goal={goal}", str(reference_path),
                      "--tapes", layers, "--json"]) == 0
         plan = json.loads(capsys.readouterr().out)
+        assert plan["format"] == "vinedesign-plan3d" and plan["tape_layers"] == layers
+        dev = derive(load_design(reference_path, [f"tape.layers={layers}"]))
+        assert plan["design_hash"] == dev.hash and plan["turn_model"]["id"] == dev.turn_model().id
+        assert dev.cycle.fed_mm(plan["steps"]) == pytest.approx(plan["length_mm"], abs=1e-3)
+        assert sum(plan["segments_mm"]) == pytest.approx(plan["length_mm"], abs=1e-3)
         (tmp_path / f"{layers}.json").write_text(json.dumps(plan))
         args = ["config", str(reference_path), "--plan", str(tmp_path / f"{layers}.json"), "--out", str(tmp_path / layers)]
-        assert main(args) == 2
-        assert "was made for another design or turn model" in capsys.readouterr().err
-        rc = main(args + ["--allow-mismatch"])
-        err = capsys.readouterr().err
-        assert rc == want, err
-        if want == 0:
+        if layers == "top":
+            assert main(args) == 0, capsys.readouterr().err
+            capsys.readouterr()
             program = json.loads((tmp_path / layers / "program.json").read_text())
             assert [s["side"] for s in program["steps"] if s["op"] == "wrinkle"] == plan["tapes"]
-        else:
-            assert any(t.startswith("lower_") for t in plan["tapes"])
-            assert "side" in err and "unknown side" in err
+            continue
+        assert main(args) == 2
+        assert "was made for another design or turn model" in capsys.readouterr().err
+        assert main(args + ["--allow-mismatch"]) == 2
+        err = capsys.readouterr().err
+        assert any(t.startswith("lower_") for t in plan["tapes"])
+        assert "plan.steps[" in err and ".tape = 'lower_" in err and "valid: one of left, right" in err
+        assert main(args + ["--set", "tape.layers=both"]) == 0, capsys.readouterr().err
+        capsys.readouterr()
+        program = json.loads((tmp_path / layers / "program.json").read_text())
+        assert [s.get("tape", s.get("side")) for s in program["steps"] if s["op"] == "wrinkle"] == plan["tapes"]
 
 
 def test_the_quick_clear_test_agrees_with_the_clearance(tmp_path):
@@ -291,3 +302,28 @@ def test_a_calibration_carries_over_to_the_3d_bends(tmp_path, reference, referen
     assert dev.bend_deg(0) == pytest.approx(pred["planar_turn_angle_deg"] / c, abs=1e-9)
     assert dev.bend_deg(0) - dev.bend_deg(3) == pytest.approx(3 * tm["streak_decrement_deg"] / c, abs=1e-9)
     assert tm["streak_decrement_deg"] > 0
+
+
+@pytest.mark.parametrize("layers,goal", [("top", "1500,300,350"), ("both", "1500,-300,-400")])
+def test_the_program_replayed_exactly_grows_the_planned_body(capsys, reference_path, layers, goal):
+    """The program's grows are net of the wrinkle cycle: feeding them, and one advance after each
+    wrinkle, and replaying the wrinkles in 3D gives the plan's centreline and tip exactly; a
+    wrinkle not yet carried past the nip is not in the body."""
+    from_cycle = derive(load_design(reference_path, [f"tape.layers={layers}"])).cycle
+    assert main(["plan3d", "--start=10,20,30,15,5", f"--goal={goal}", str(reference_path), "--tapes", layers,
+                 "--json"]) == 0
+    plan = json.loads(capsys.readouterr().out)
+    fed, at, tapes = 0.0, [], []
+    for st in plan["steps"]:
+        if st["op"] == "grow":
+            fed += st["length_mm"]
+        else:
+            at.append(fed)
+            tapes.append(st["tape"])
+            fed += from_cycle.advance_mm
+    assert fed == pytest.approx(plan["length_mm"], abs=1e-3) and tapes == plan["tapes"]
+    body = replay_plan3d(plan, at, tapes, fed, from_cycle)
+    assert np.allclose(body.centreline, plan["centreline"], atol=2e-3)
+    assert np.allclose(body.bends_mm, np.cumsum(plan["segments_mm"])[:-1], atol=1e-5)
+    early = replay_plan3d(plan, at, tapes, at[-1] + 1.0, from_cycle)  # the last fold is still upstream
+    assert len(early.bends_mm) == len(at) - 1
