@@ -184,6 +184,16 @@ def check_config(doc):
             cycle.append([st, 0, mm_to_counts(adv, mm_per_count)])
         else:
             cycle.append([st, int(_num(step, "duration_ms", f + ".duration_ms", 0.0, 60000.0)), 0])
+    # each tape's advance (counts): its own advance_mm (a station upstream of the top one), else the cycle's
+    tab = doc.get("tapes", DEFAULT_TAPES)
+    advance = {}
+    for name in tapes:
+        e = tab[name]
+        if "advance_mm" in e:
+            advance[name] = mm_to_counts(_num(e, "advance_mm", "tapes.%s.advance_mm" % name, 0.0, 1000.0, lo_open=True),
+                                         mm_per_count)
+        else:
+            advance[name] = cycle[-1][2]
 
     speed = _num(motion, "growth_speed_mm_per_s", "motion.growth_speed_mm_per_s", 0.0, 1000.0, lo_open=True)
     ff = _num(motion, "feedforward_duty_pct", "motion.feedforward_duty_pct", 0.0, 100.0)
@@ -208,6 +218,7 @@ def check_config(doc):
         "servo_duty_ns": duty,
         "tapes": tapes,
         "cycle": cycle,
+        "advance_counts": advance,
         "mm_per_count": mm_per_count,
         "growth_speed_mm_per_s": speed,
         "feedforward_duty_pct": ff,
@@ -277,9 +288,10 @@ def tape_of(st, f, applied):
     return tape
 
 
-def advance_mm(applied):
-    """Feed length of the cycle's advance step, in millimetres."""
-    return applied["cycle"][-1][2] * applied["mm_per_count"]
+def advance_mm(applied, tape=None):
+    """Feed length of the cycle's advance step after a wrinkle on ``tape`` (the cycle's when None), mm."""
+    counts = applied["cycle"][-1][2] if tape is None else applied["advance_counts"][tape]
+    return counts * applied["mm_per_count"]
 
 
 def check_program(doc, applied):
@@ -306,7 +318,6 @@ def check_program(doc, applied):
     out = []
     total = 0.0
     since = None  # feed since the last wrinkle, mm; None before the first
-    adv = advance_mm(applied)
     spacing = applied["min_wrinkle_spacing_mm"]
     for i, st in enumerate(steps):
         f = "steps[%d]" % i
@@ -323,6 +334,7 @@ def check_program(doc, applied):
             if since is not None and since < spacing - applied["mm_per_count"]:
                 _bad(f, "%g mm since the previous wrinkle" % since, "closer than turn.min_wrinkle_spacing_mm = %g" % spacing,
                      "grow steps (plus the %g mm advance) adding up to at least %g mm between wrinkles" % (adv, spacing))
+            adv = advance_mm(applied, side)
             since = adv
             total += adv
             out.append(("wrinkle", side))
@@ -378,7 +390,7 @@ def program_info(doc, steps, applied):
             counts += arg
         else:
             wrinkles += 1
-    counts += wrinkles * applied["cycle"][-1][2]
+            counts += applied["advance_counts"][arg]
     return {"design_hash": _text(prov.get("design_hash")), "plan_hash": _text(prov.get("plan_hash")),
             "plan_source": _text(prov.get("plan_source")), "length_mm": _number(doc.get("length_mm")),
             "turns": _number(doc.get("turns")), "steps": len(steps), "wrinkles": wrinkles,

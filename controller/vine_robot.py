@@ -206,6 +206,8 @@ class Robot:
             self._next(now)
             return
         state, ms, counts = self.cfg["cycle"][j["phase"]]
+        if state == "advance":
+            counts = self.cfg["advance_counts"][j["steps"][j["i"]][1]]  # the tape's own advance
         self.set_servos(j["steps"][j["i"]][1], state)
         if state == "advance":
             self.wrinkle_count = self.count  # the fold is bonded: the wrinkle is made here

@@ -218,15 +218,22 @@ def _plan3d_for(design, segments_mm, tapes):
 
 def test_four_tape_configuration_names_each_tape_with_its_set_and_servos(tmp_path):
     design = load_design("parts/two-tape-prototype.toml", ["tape.layers=both"])
-    plan = _plan3d_for(design, [150.0, 150.0, 150.0, 100.0], ["lower_left", "left", "lower_right"])
+    # the bottom station stands dy upstream: the segment before a bottom wrinkle needs dy more
+    plan = _plan3d_for(design, [250.0, 150.0, 300.0, 100.0], ["lower_left", "left", "lower_right"])
     paths = C.export(tmp_path, design, plan, "plan3d.json")
     config = json.loads(paths["config"].read_text())
     program = json.loads(paths["program"].read_text())
     jsonschema.validate(config, json.loads((SCHEMAS / "controller.schema.json").read_text()))
     jsonschema.validate(program, json.loads((SCHEMAS / "program.schema.json").read_text()))
+    cycle = derive(design).cycle
+    dy = cycle.station_offset_of("lower_left")
+    assert dy == pytest.approx(142.92774, abs=1e-4)  # docs/four-tape-end-device.md
     assert config["tapes"]["lower_left"] == {"set": "bottom", "inducer_servo": "inducer_bottom",
                                              "compensation_arm": "compensation_lower_left",
-                                             "compensation_servo": "compensation_lower_right"}
+                                             "compensation_servo": "compensation_lower_right",
+                                             "advance_mm": round(cycle.advance_mm + dy, 6),
+                                             "station_offset_mm": round(dy, 6)}
+    assert "advance_mm" not in config["tapes"]["left"]  # the top tapes advance by the cycle's advance
     assert config["tapes"]["left"]["compensation_servo"] == "compensation_right"
     assert {k: config["pins"][k] for k in C.BOTTOM_PINS} == {"servo_inducer_bottom": 3,
                                                              "servo_compensation_lower_left": 10,
@@ -240,6 +247,13 @@ def test_four_tape_configuration_names_each_tape_with_its_set_and_servos(tmp_pat
         ["lower_left", "left", "lower_right"]
     applied = C.validate(config, program)
     assert applied["tapes"]["lower_right"] == ("inducer_bottom", "compensation_lower_left")
+    mpc = applied["mm_per_count"]
+    assert applied["advance_counts"]["left"] == applied["cycle"][-1][2]
+    assert applied["advance_counts"]["lower_left"] == round((cycle.advance_mm + dy) / mpc)
+    # the program feeds the plan's length by the board's own count, each wrinkle its tape's advance
+    fw = C.firmware_checks()
+    info = fw.program_info(program, fw.check_program(program, applied), applied)
+    assert info["feed_mm"] == pytest.approx(plan["length_mm"], abs=4 * mpc)
     assert set(applied["servo_duty_ns"]) == set(C.SERVOS + C.BOTTOM_SERVOS)
     # today's two-tape configuration is unchanged but for the tapes table naming its two tapes
     top = C.build_config(load_design("parts/two-tape-prototype.toml"))
@@ -248,9 +262,7 @@ def test_four_tape_configuration_names_each_tape_with_its_set_and_servos(tmp_pat
 
 
 def test_a_program_naming_a_tape_the_configuration_lacks_is_refused(tmp_path, design, cfg):
-    four = load_design("parts/two-tape-prototype.toml", ["tape.layers=both"])
-    plan = _plan3d_for(four, [150.0, 150.0], ["lower_left"])
-    plan["design_hash"], plan["turn_model"] = design.hash, derive(design).turn_model().as_dict()
+    plan = _plan3d_for(design, [150.0, 150.0], ["lower_left"])  # a two-tape plan naming a bottom tape
     with pytest.raises(C.ConfigError) as e:  # by config, on the host
         C.export(tmp_path, design, plan, "plan3d.json")
     assert "plan.steps[1].tape = 'lower_left': not a tape of this configuration; valid: one of left, right" in str(e.value)

@@ -37,10 +37,14 @@ def _random_query(rng, device, max_turns, heading=False, weight=0.0):
                      first_mm=float(rng.choice([0.0, 50.0])), last_mm=float(rng.choice([0.0, 80.0])))
 
 
-@pytest.mark.parametrize("layers,max_turns,n_queries", [("top", 4, 10), ("both", 3, 8)])
-def test_free_space_planner_matches_exhaustive_enumeration(layers, max_turns, n_queries):
+STAGGER = (("lower_right", 140.0), ("lower_left", 140.0))  # a bottom station 140 mm upstream
+
+
+@pytest.mark.parametrize("layers,max_turns,n_queries,stations", [("top", 4, 10, ()), ("both", 3, 8, ()),
+                                                                  ("both", 3, 8, STAGGER)])
+def test_free_space_planner_matches_exhaustive_enumeration(layers, max_turns, n_queries, stations):
     rng = np.random.default_rng(14 if layers == "top" else 41)
-    device = make_device(layers, 45.0, 30.32, spacing_mm=150.0)
+    device = make_device(layers, 45.0, 30.32, spacing_mm=150.0, station_offsets_mm=stations)
     reached = 0
     for q in range(n_queries):
         problem = _random_query(rng, device, max_turns, heading=(q % 3 == 2), weight=(25.0 if q % 4 == 1 else 0.0))
@@ -59,6 +63,7 @@ def test_free_space_planner_matches_exhaustive_enumeration(layers, max_turns, n_
             b[0], b[-1] = problem.first_mm, problem.last_mm
         else:
             b[:] = max(problem.first_mm, problem.last_mm)
+        b[:-1] += [dict(stations).get(t, 0.0) for t in path.tapes]  # the segment before a bottom wrinkle
         assert np.all(np.asarray(path.lengths_mm) >= b - 1e-9)
     assert reached >= n_queries // 2
 
@@ -320,8 +325,13 @@ def test_the_program_replayed_exactly_grows_the_planned_body(capsys, reference_p
         else:
             at.append(fed)
             tapes.append(st["tape"])
-            fed += from_cycle.advance_mm
+            fed += from_cycle.advance_of(st["tape"])  # a bottom-station tape's advance is dy longer
     assert fed == pytest.approx(plan["length_mm"], abs=1e-3) and tapes == plan["tapes"]
+    # the plan keeps each segment at least the cycle's bound for its pair of tapes
+    bounds = from_cycle.segment_bounds_mm(tapes)
+    assert all(L >= b - 1e-6 for L, b in zip(plan["segments_mm"], bounds)), (plan["segments_mm"], bounds)
+    if layers == "both":
+        assert set(tapes) & {"lower_left", "lower_right"}  # the goal below needs the bottom set
     body = replay_plan3d(plan, at, tapes, fed, from_cycle)
     assert np.allclose(body.centreline, plan["centreline"], atol=2e-3)
     assert np.allclose(body.bends_mm, np.cumsum(plan["segments_mm"])[:-1], atol=1e-5)

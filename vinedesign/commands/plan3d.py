@@ -88,7 +88,7 @@ def build(args):
             raise InputError(f"--bend = {args.bend!r}: conflicts with --calibration, which sets the bend; valid: one of them")
         device = make_device(dev.design.tape.layers, dev.design.tape.angle_deg,
                              _number("--bend", args.bend, positive=True, valid="0 < bend < 90 deg"),
-                             dev.cycle.min_spacing_mm, dev.body_width_mm)
+                             dev.cycle.min_spacing_mm, dev.body_width_mm, dev.cycle.station_offsets_mm)
     if args.spacing is not None or args.body_width is not None:
         device = replace(device,
                          spacing_mm=device.spacing_mm if args.spacing is None else

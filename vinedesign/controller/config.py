@@ -269,6 +269,12 @@ def build_config(design: Any, calibration: dict[str, Any] | None = None,
                                         f"a trim that keeps its pulses in {lo:g}..{hi:g} us"))
     tapes = {t: {"set": TAPE_SERVOS[t][0], "inducer_servo": TAPE_SERVOS[t][1], "compensation_arm": TAPE_SERVOS[t][2],
                  "compensation_servo": TAPE_SERVOS[t][3]} for t in tape_names}
+    for t in tape_names:
+        # a station upstream of the top one (the bottom set): its own advance, dy longer
+        # (WrinkleCycle.advance_of); the top tapes use the wrinkle cycle's
+        if dev.cycle.station_offset_of(t) > 0:
+            tapes[t]["advance_mm"] = round(dev.cycle.advance_of(t), 6)
+            tapes[t]["station_offset_mm"] = round(dev.cycle.station_offset_of(t), 6)
 
     turn_model = dev.turn_model(turn_cal)
     drive = dev.drive

@@ -30,6 +30,7 @@ from vinedesign.design import Design
 from vinedesign.device.layout import Layout, layout
 from vinedesign.device.predict import PREDICTION_KEYS, model_arrays
 from vinedesign.model import checks
+from vinedesign.model.bend3d import BOTTOM_TAPES
 from vinedesign.model.cycle import WrinkleCycle
 from vinedesign.model.turns import TurnModel, UNCALIBRATED_SPREAD_DEG
 from vinedesign.parts.bonding_arm import bonding_arm_dims
@@ -212,8 +213,12 @@ def _derive(design: Design | ArrayDesign, arrays: bool = False) -> Device:
                          design.compensation_arm.rotation_deg)
     drive = RollerDrive(checks.rolling_radius_mm(design.rollers.centre_distance_mm, design.tube.wall_thickness_mm),
                         motor.encoder_counts_per_motor_rev * motor.gear_ratio, motor.no_load_speed_rpm)
+    # the bottom set's tapes have their station lower_station_offset_mm upstream (a scalar design only:
+    # the sweeps' array devices read the offset from the layout)
+    stations = () if arrays or design.tape.layers != "both" else \
+        tuple((t, float(lay.lower_station_offset_mm)) for t in BOTTOM_TAPES)
     cycle = WrinkleCycle(pred["advance_mm"], pred["fold_offset_mm"],
-                         (op.compensate_ms, op.induce_ms, op.bond_ms, op.retract_ms))
+                         (op.compensate_ms, op.induce_ms, op.bond_ms, op.retract_ms), stations)
     return Device(
         design=design, eye_wall_mm=eye_wall, prediction=pred,
         roller=roller, gear=gear_dims(design), sleeve=sleeve, mould=mould_dims(design, sleeve),

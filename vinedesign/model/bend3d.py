@@ -48,6 +48,8 @@ from vinedesign.model import turn, turns
 
 #: ``tape.layers`` choices and the tape names each gives, in order.
 TAPE_LAYERS = {"top": ("left", "right"), "both": ("left", "right", "lower_right", "lower_left")}
+#: The tapes of the bottom layer: the four-tape end-device's bottom inducer set makes their wrinkles.
+BOTTOM_TAPES = ("lower_right", "lower_left")
 
 #: World up (z); the table is the plane z = const.
 WORLD_UP = np.array([0.0, 0.0, 1.0])

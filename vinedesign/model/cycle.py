@@ -36,6 +36,17 @@ the program (:func:`program_steps`) is therefore
 and feeds exactly ``L_0 + ... + L_n``, the plan's length: the segments need ``L_0 >= offset``
 (:attr:`WrinkleCycle.first_mm`), ``L_k >= advance`` between bends (:attr:`min_spacing_mm`) and
 ``L_n >= advance - offset`` after the last (:attr:`last_mm`). A body with no wrinkle is one grow.
+
+**Stations upstream** (the four-tape end-device's bottom set, ``docs/four-tape-end-device.md``):
+a tape whose inducer station stands ``dy`` further upstream runs the same cycle moved ``dy``
+upstream: its fold is bonded ``fold_offset + dy`` before the nip and its lifted span and fold
+need ``advance + dy`` of feed to pass it (:meth:`WrinkleCycle.fold_offset_of`,
+:meth:`WrinkleCycle.advance_of`). With ``off_k`` and ``adv_k`` those of wrinkle ``k``'s tape the
+program is ``grow L_0 - off_0, wrinkle, grow L_k - adv_{k-1} - off_k + off_{k-1}, ..., grow
+L_n + off_{n-1} - adv_{n-1}``, still feeding exactly the plan's length, and the segments need
+``L_0 >= first + dy_0``, ``L_k >= advance + dy_k`` and ``L_n >= advance - offset``
+(:meth:`WrinkleCycle.segment_bounds_mm`): a wrinkle on a station upstream costs ``dy`` of tube
+before it, none after it. Each completed cycle still leaves the tube ready for any next wrinkle.
 """
 
 from __future__ import annotations
@@ -74,6 +85,33 @@ class WrinkleCycle:
     advance_mm: float
     fold_offset_mm: float
     durations_ms: tuple[float, float, float, float]  # compensate, induce, bond, retract
+    #: ``(tape, dy_mm)`` for tapes whose inducer station stands ``dy_mm`` further upstream than
+    #: the top one (the four-tape end-device's bottom set); a tape not listed has 0.
+    station_offsets_mm: tuple[tuple[str, float], ...] = ()
+
+    # -- per tape (a station dy upstream: the top station's cycle moved dy upstream) ----------
+    def station_offset_of(self, tape: str | None) -> float:
+        """How far upstream of the top station the tape's station stands (mm; 0 for the top tapes)."""
+        return float(dict(self.station_offsets_mm).get(tape, 0.0))
+
+    def fold_offset_of(self, tape: str | None) -> float:
+        """``fold_offset_mm + dy``: a wrinkle on ``tape`` made at fed length F bends the body at F + this."""
+        return self.fold_offset_mm + self.station_offset_of(tape)
+
+    def advance_of(self, tape: str | None) -> float:
+        """``advance_mm + dy``: the feed after a wrinkle on ``tape`` that carries its lifted span and
+        its fold past the nip (both lie dy further upstream than the top station's)."""
+        return self.advance_mm + self.station_offset_of(tape)
+
+    def segment_bounds_mm(self, tapes: Sequence[str | None]) -> list[float]:
+        """Least length of each of the ``n + 1`` segments of a body with wrinkles on ``tapes``:
+        ``first_mm + dy_0`` before the first bend, ``min_spacing_mm + dy_k`` before bend ``k``
+        (the advance of wrinkle ``k - 1`` plus the difference of the two fold offsets) and
+        ``last_mm`` after the last (its advance and fold offset grow by the same dy)."""
+        if not tapes:
+            return [0.0]
+        dy = [self.station_offset_of(t) for t in tapes]
+        return [self.first_mm + dy[0]] + [self.min_spacing_mm + d for d in dy[1:]] + [self.last_mm]
 
     @property
     def min_spacing_mm(self) -> float:
@@ -98,26 +136,30 @@ class WrinkleCycle:
     def as_dict(self) -> dict:
         out = asdict(self)
         out["durations_ms"] = dict(zip(CYCLE_STATES[:4], self.durations_ms))
+        out["station_offsets_mm"] = {t: float(d) for t, d in self.station_offsets_mm}
         out.update(min_spacing_mm=self.min_spacing_mm, first_mm=self.first_mm, last_mm=self.last_mm)
         return out
 
     # -- plans to programs ---------------------------------------------------------------------
-    def check_segments(self, lengths_mm: Sequence[float], tol_mm: float = 1e-6) -> list[str]:
-        """What stops a body of these segments from being grown with this cycle (empty when nothing)."""
+    def check_segments(self, lengths_mm: Sequence[float], tol_mm: float = 1e-6,
+                       tapes: Sequence[str | None] | None = None) -> list[str]:
+        """What stops a body of these segments (wrinkles on ``tapes``, top tapes when None) from
+        being grown with this cycle (empty when nothing)."""
         L = [float(x) for x in lengths_mm]
         n = len(L) - 1
         if n == 0:
             return []
+        b = self.segment_bounds_mm(list(tapes) if tapes is not None else [None] * n)
         out = []
-        if L[0] < self.first_mm - tol_mm:
-            out.append(f"segment 0 is {L[0]:.3f} mm; the first wrinkle lands {self.first_mm:.3f} mm "
+        if L[0] < b[0] - tol_mm:
+            out.append(f"segment 0 is {L[0]:.3f} mm; the first wrinkle lands {b[0]:.3f} mm "
                        "(the fold offset) ahead of the feed, so it needs at least that")
         for k in range(1, n):
-            if L[k] < self.min_spacing_mm - tol_mm:
-                out.append(f"segment {k} is {L[k]:.3f} mm; wrinkles need {self.min_spacing_mm:.3f} mm between them")
-        if L[n] < self.last_mm - tol_mm:
+            if L[k] < b[k] - tol_mm:
+                out.append(f"segment {k} is {L[k]:.3f} mm; wrinkles need {b[k]:.3f} mm between them")
+        if L[n] < b[n] - tol_mm:
             out.append(f"the last segment is {L[n]:.3f} mm; the advance after the last wrinkle feeds "
-                       f"{self.last_mm:.3f} mm past it")
+                       f"{b[n]:.3f} mm past it")
         return out
 
     def program_steps(self, lengths_mm: Sequence[float], sides: Sequence[str]) -> list[dict]:
@@ -139,7 +181,7 @@ class WrinkleCycle:
         reads like a planar one. Same grows, same total feed."""
         if len(lengths_mm) != len(tapes) + 1:
             raise ValueError("a body of n wrinkles has n + 1 segments")
-        problems = self.check_segments(lengths_mm)
+        problems = self.check_segments(lengths_mm, tapes=tapes)
         if problems:
             raise ValueError("; ".join(problems))
         wrinkles = []
@@ -155,8 +197,11 @@ class WrinkleCycle:
         n = len(wrinkles)
         if n == 0:
             return [{"op": "grow", "length_mm": L[0]}] if L[0] > MIN_GROW_MM else []
-        grows = [L[0] - self.fold_offset_mm] + [L[k] - self.advance_mm for k in range(1, n)] + \
-            [L[n] + self.fold_offset_mm - self.advance_mm]
+        tapes = [w.get("tape", w.get("side")) for w in wrinkles]
+        off = [self.fold_offset_of(t) for t in tapes]
+        # wrinkle k is made at F_k = s_k - off_k; between two wrinkles the board feeds the first's advance
+        grows = [L[0] - off[0]] + [L[k] - self.advance_of(tapes[k - 1]) - off[k] + off[k - 1] for k in range(1, n)] + \
+            [L[n] + off[n - 1] - self.advance_of(tapes[n - 1])]
         steps: list[dict] = []
         for k in range(n + 1):
             g = max(0.0, grows[k])
@@ -170,7 +215,7 @@ class WrinkleCycle:
         """Tube a program feeds in total (mm): its grows plus one advance per wrinkle."""
         total = 0.0
         for st in steps:
-            total += st["length_mm"] if st["op"] == "grow" else self.advance_mm
+            total += st["length_mm"] if st["op"] == "grow" else self.advance_of(st.get("tape", st.get("side")))
         return total
 
 
@@ -254,7 +299,7 @@ def replay3d(wrinkles_at_fed_mm: Sequence[float], tapes: Sequence[str], fed_mm: 
              initial_streak: tuple[str | None, int] = (None, 0)) -> Replay3D:
     """Rebuild the 3D body from what a board did: the fed length at each wrinkle, its tape, the total fed.
 
-    As :func:`replay`, in 3D: each bend lands at ``F_k + fold_offset_mm``; wrinkle ``k`` on tape
+    As :func:`replay`, in 3D: each bend lands at ``F_k + fold_offset_of(tape)``; wrinkle ``k`` on tape
     ``T`` (at ``psi = tape_positions_deg[T]`` round the tube) bends the body by
     ``bend_by_streak_deg[s]`` (``s`` the wrinkles just before it on the same tape, the last entry
     for longer streaks) and turns the frame by :func:`vinedesign.model.bend3d.wrinkle_rotation_body`.
@@ -265,7 +310,7 @@ def replay3d(wrinkles_at_fed_mm: Sequence[float], tapes: Sequence[str], fed_mm: 
     for F, tape in zip(wrinkles_at_fed_mm, tapes):
         if tape not in tape_positions_deg:
             raise ValueError(f"tape {tape!r} has no position; valid: {', '.join(tape_positions_deg)}")
-        s = float(F) + cycle.fold_offset_mm
+        s = float(F) + cycle.fold_offset_of(tape)
         if s <= fed_mm + 1e-9:
             bends.append(s)
             used.append(str(tape))

@@ -37,6 +37,17 @@ class Device3D:
     bend_by_streak_deg: tuple[float, ...]
     spacing_mm: float = DEFAULT_SPACING_MM
     body_width_mm: float = DEFAULT_BODY_WIDTH_MM
+    #: ``(tape, dy_mm)``: tapes whose station stands dy upstream of the top one (the wrinkle cycle's
+    #: ``station_offsets_mm``): the segment before such a wrinkle needs dy more (``segment_bounds_mm``)
+    station_offsets_mm: tuple[tuple[str, float], ...] = ()
+
+    def station_offset_of(self, name: str) -> float:
+        return float(dict(self.station_offsets_mm).get(name, 0.0))
+
+    @property
+    def station_offsets(self) -> np.ndarray:
+        """dy of each tape, in the order of ``tapes`` (mm)."""
+        return np.array([self.station_offset_of(n) for n in self.names], dtype=float)
 
     @property
     def names(self) -> tuple[str, ...]:
@@ -71,12 +82,14 @@ class Device3D:
 
 
 def make_device(layers: str = "top", tape_angle_deg: float = 45.0, bend_deg: float = PAPER_BEND_DEG,
-                spacing_mm: float = DEFAULT_SPACING_MM, body_width_mm: float = DEFAULT_BODY_WIDTH_MM) -> Device3D:
+                spacing_mm: float = DEFAULT_SPACING_MM, body_width_mm: float = DEFAULT_BODY_WIDTH_MM,
+                station_offsets_mm: tuple[tuple[str, float], ...] = ()) -> Device3D:
     """A device with the tapes of ``layers`` at ``tape_angle_deg`` and one fixed bend (no streak decrement)."""
     if layers not in bend3d.TAPE_LAYERS:
         raise InputError(f"--tapes = {layers!r}: unknown tape layers; valid: {', '.join(bend3d.TAPE_LAYERS)}")
     tapes = tuple(bend3d.tape_positions_deg(tape_angle_deg, layers).items())
-    return Device3D(tapes, (float(bend_deg),), float(spacing_mm), float(body_width_mm)).validate()
+    return Device3D(tapes, (float(bend_deg),), float(spacing_mm), float(body_width_mm),
+                    tuple(station_offsets_mm)).validate()
 
 
 def device_from_design(dev: Device, calibration=None) -> Device3D:
@@ -90,4 +103,4 @@ def device_from_design(dev: Device, calibration=None) -> Device3D:
                                       phi, projection, MAX_STREAK)
     tapes = tuple(bend3d.tape_positions_deg(phi, design.tape.layers).items())
     return Device3D(tapes, tuple(float(b) for b in bends), float(dev.cycle.min_spacing_mm),
-                    float(dev.body_width_mm)).validate()
+                    float(dev.body_width_mm), dev.cycle.station_offsets_mm).validate()

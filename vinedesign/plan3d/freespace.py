@@ -45,13 +45,20 @@ MAX_SELF_CONTACT_REJECTIONS = 64
 _BATCH = 64
 
 
-def lower_bounds_mm(n: int, spacing_mm: float, first_mm: float, last_mm: float) -> np.ndarray:
-    """Lower bound of each of the ``n + 1`` segment lengths (the planar planner's rule)."""
+def lower_bounds_mm(n: int, spacing_mm: float, first_mm: float, last_mm: float, dy_mm=None) -> np.ndarray:
+    """Lower bound of each of the ``n + 1`` segment lengths (the planar planner's rule), plus, for
+    the segment before each wrinkle, the station offset ``dy`` of its tape (``dy_mm``: ``(..., n)``,
+    a bottom-station wrinkle is made dy further upstream: :meth:`WrinkleCycle.segment_bounds_mm`).
+    Shape ``(n + 1,)``, or ``(..., n + 1)`` with ``dy_mm``."""
     if n == 0:
-        return np.array([max(first_mm, last_mm)])
-    b = np.full(n + 1, float(spacing_mm))
-    b[0], b[-1] = first_mm, last_mm
-    return b
+        b = np.array([max(first_mm, last_mm)])
+    else:
+        b = np.full(n + 1, float(spacing_mm))
+        b[0], b[-1] = first_mm, last_mm
+    if dy_mm is None:
+        return b
+    dy = np.asarray(dy_mm, float)
+    return b + np.concatenate([dy, np.zeros(dy.shape[:-1] + (1,))], axis=-1)
 
 
 @lru_cache(maxsize=64)
@@ -76,9 +83,10 @@ def sequence_tables(device: Device3D, max_turns: int, initial_streak: tuple[str 
     bend_seq = np.zeros((1, 0))
     out = []
     for n in range(max_turns + 1):
-        b = lower_bounds_mm(n, device.spacing_mm, first_mm, last_mm)
+        # per sequence (M, n + 1): the segment before a bottom-station wrinkle needs its station offset more
+        b = lower_bounds_mm(n, device.spacing_mm, first_mm, last_mm, device.station_offsets[digits])
         out.append({"n": n, "digits": digits, "heads": heads, "bends": bend_seq, "lb": b,
-                    "fixed": np.einsum("i,mik->mk", b, heads), "sum_lb": float(b.sum())})
+                    "fixed": np.einsum("mi,mik->mk", b, heads), "sum_lb": b.sum(axis=1)})
         if n == max_turns:
             break
         M = digits.shape[0]
@@ -219,10 +227,10 @@ def closure_candidates(problem: Problem3D, *, start_frame: np.ndarray | None = N
                 idx = local[sel]
                 U = tab["heads"][idx] @ F0.T
                 cost, t = _solve_bases(U, r[idx])
-                cost = cost + tab["sum_lb"] + problem.turn_weight_mm * tab["n"]
-                for flat, c, tt in zip(sel.tolist(), cost.tolist(), t):
+                cost = cost + tab["sum_lb"][idx] + problem.turn_weight_mm * tab["n"]
+                for flat, i, c, tt in zip(sel.tolist(), idx.tolist(), cost.tolist(), t):
                     if math.isfinite(c):
-                        exact[flat] = (c, tab["lb"] + tt)
+                        exact[flat] = (c, tab["lb"][i] + tt)
                         solved.append((round(c, 9), tab["n"], flat))
             solved.sort()
             continue
@@ -285,8 +293,9 @@ def plan_exhaustive(problem: Problem3D) -> tuple[float, Path3D | None]:
     goal_h = None if problem.goal_heading is None else heading_of(*problem.goal_heading)
     best, best_path = math.inf, None
     for n in range(problem.max_turns + 1):
-        b = lower_bounds_mm(n, dev.spacing_mm, problem.first_mm, problem.last_mm)
         for seq in product(dev.names, repeat=n):
+            b = lower_bounds_mm(n, dev.spacing_mm, problem.first_mm, problem.last_mm,
+                                [dev.station_offset_of(t) for t in seq])
             streaks = bend3d.same_tape_streaks(seq, problem.initial_streak)
             bends = [dev.bend_deg(s) for s in streaks]
             F = bend3d.frames_along(F0, [dev.psi_of(t) for t in seq], bends)
@@ -320,7 +329,7 @@ def sequence_costs(problem: Problem3D, max_cost_mm: float = math.inf, chunk: int
         for k in range(0, todo.size, chunk):
             idx = todo[k:k + chunk]
             c, _ = _solve_bases(tab["heads"][idx] @ F0.T, r[idx])
-            out[idx] = c + tab["sum_lb"]
+            out[idx] = c + tab["sum_lb"][idx]
         costs.append(out)
         ns.append(np.full(out.size, tab["n"]))
     return np.concatenate(costs), np.concatenate(ns)

@@ -103,7 +103,7 @@ def plan_search3d(problem: Problem3D, scene: Scene, *, max_expansions: int = DEF
             U = tab["heads"] @ node.frame.T
             r = goal - node.xyz - tab["fixed"] @ node.frame.T
             cost, t = basis_table(U, r)
-            total = node.g + tab["sum_lb"] + problem.turn_weight_mm * tab["n"] + cost
+            total = node.g + tab["sum_lb"][:, None] + problem.turn_weight_mm * tab["n"] + cost
             i, k = np.nonzero(np.isfinite(total))
             corners += [(float(total[a, b]), tab, int(a), t[a, b], U[a]) for a, b in zip(i, k)]
         corners.sort(key=lambda c: c[0])
@@ -111,7 +111,7 @@ def plan_search3d(problem: Problem3D, scene: Scene, *, max_expansions: int = DEF
             if best is not None and total >= best[0] - 1e-9:
                 break
             closures_tried += 1
-            lengths = tab["lb"] + t
+            lengths = tab["lb"][i] + t
             pts = np.vstack([node.points, node.xyz + np.cumsum(lengths[:, None] * U, axis=0)])
             if _clear_new(scene, pts, len(node.tapes), radius, width, margin, caps):
                 tail = make_path(problem, tab["digits"][i], lengths, tab["bends"][i])
@@ -123,8 +123,10 @@ def plan_search3d(problem: Problem3D, scene: Scene, *, max_expansions: int = DEF
             continue
         dist = float(np.linalg.norm(goal - node.xyz))
         t = node.frame[:, 0]
+        # the run before a wrinkle on a tape whose station stands dy upstream must be dy longer
+        least = {first_lb + dy for dy in dev.station_offsets.tolist()}
         runs = sorted({max(first_lb, f_ * dev.spacing_mm) for f_ in run_factors if f_ * dev.spacing_mm <= dist + dev.spacing_mm}
-                      | ({first_lb} if first_lb < dev.spacing_mm else set()))
+                      | {r for r in least if r < dev.spacing_mm or r > first_lb})
         for run in runs:
             end = node.xyz + run * t
             pts = np.vstack([node.points, end])
@@ -135,6 +137,8 @@ def plan_search3d(problem: Problem3D, scene: Scene, *, max_expansions: int = DEF
             if best is not None and g + h >= best[0] - 1e-9:
                 continue
             for j, name in enumerate(dev.names):
+                if run < first_lb + dev.station_offset_of(name) - 1e-9:
+                    continue
                 s = node.streak[1] if node.streak[0] == name else 0
                 bend = dev.bend_deg(s)
                 frame = node.frame @ table[j, min(s, table.shape[1] - 1)]
