@@ -8,7 +8,9 @@ at the origin heading +x, level, the exact free-space planner's LP is solved for
 sequence of at most ``N`` wrinkles (:func:`vinedesign.plan3d.freespace.sequence_costs`); a goal
 is reached with ``k`` wrinkles when some sequence of at most ``k`` has a body no longer than
 ``L``. Self-contact is not checked (bodies this short with few wrinkles do not loop); no
-gravity, no twist (docs/model.md, section 8). What it shows (under ``--out``):
+gravity, no twist (docs/model.md, section 8). The four-tape device is the built one: its bottom
+station stands Δy upstream, so the segment before each bottom-tape wrinkle is Δy longer
+(``bottom_station_offset_mm`` in ``workspace.csv``). What it shows (under ``--out``):
 
 * ``workspace.csv``: per device and wrinkle limit k, the share of the ball's goals reached and
   the reached volume (m^3, grid cells);
@@ -82,12 +84,13 @@ def main(argv=None) -> int:
         results[name] = (dev, *reach(dev, goals, length, max_turns))
     with open(out / "workspace.csv", "w", newline="") as f:
         w = csv.writer(f)
-        w.writerow(["device", "tapes", "bend_deg", "spacing_mm", "tube_length_mm", "max_wrinkles", "goals_in_ball",
-                    "goals_reached", "share_reached", "volume_reached_m3"])
+        w.writerow(["device", "tapes", "bend_deg", "spacing_mm", "bottom_station_offset_mm", "tube_length_mm",
+                    "max_wrinkles", "goals_in_ball", "goals_reached", "share_reached", "volume_reached_m3"])
         for name, (dev, need, _) in results.items():
             for k in range(max_turns + 1):
                 hit = int(np.count_nonzero((need >= 0) & (need <= k)))
-                w.writerow([name, " ".join(dev.names), round(dev.bend_deg(0), 4), round(dev.spacing_mm, 3), length, k,
+                w.writerow([name, " ".join(dev.names), round(dev.bend_deg(0), 4), round(dev.spacing_mm, 3),
+                            round(float(dev.station_offsets.max()), 3), length, k,
                             len(goals), hit, round(hit / len(goals), 4), round(hit * cell_m3, 4)])
     with open(out / "wrinkles_needed.csv", "w", newline="") as f:
         w = csv.writer(f)

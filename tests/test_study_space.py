@@ -42,6 +42,9 @@ def test_workspace_grows_with_wrinkles_and_four_tapes_reach_more(study_out):
         # one wrinkle reaches only a surface (two headings span a plane): no grid volume beyond straight ahead
         assert share[(dev, 1)] == share[(dev, 0)]
     assert share[("four-tape", 3)] > share[("two-tape", 3)]
+    # the built four-tape device: its bottom station stands dy upstream, the two-tape one has none
+    dy = {r["device"]: float(r["bottom_station_offset_mm"]) for r in rows}
+    assert dy["two-tape"] == 0.0 and dy["four-tape"] == pytest.approx(142.928, abs=1e-3)
     assert (study_out / "workspace.png").read_bytes().startswith(PNG_MAGIC)
 
 
