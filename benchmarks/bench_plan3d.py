@@ -22,7 +22,8 @@ from vinedesign.errors import InputError
 from vinedesign.plan import PlanInfeasible, PlanProblem, Pose, TurnModel, load_map, plan
 from vinedesign.plan.maps import shipped_maps
 from vinedesign.plan3d import Pose3D, Problem3D, Scene, plan3d
-from vinedesign.plan3d.device import make_device
+from vinedesign.device import derive, load_design
+from vinedesign.plan3d.device import device_from_design, make_device
 
 
 def timed(fn):
@@ -70,7 +71,10 @@ def main(argv=None) -> int:
     n_free, n_scene = (30, 8) if args.quick else (200, 30)
     rng = np.random.default_rng(2026)
     print(f"python {platform.python_version()} on {platform.machine()} ({platform.processor() or 'cpu'})")
-    devices = {"two-tape": make_device("top"), "four-tape": make_device("both")}
+    built = device_from_design(derive(load_design(None, {"tape.layers": "both"})))
+    devices = {"two-tape": make_device("top"), "four-tape": make_device("both"),
+               # the built four-tape end-device: its bottom station dy upstream (per-sequence bounds)
+               "four-tape, staggered stations": make_device("both", station_offsets_mm=built.station_offsets_mm)}
     start = Pose3D(0.0, 0.0, 0.0, 0.0, 0.0)
     for dev in devices.values():   # build the sequence tables once
         try:
