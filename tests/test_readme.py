@@ -105,8 +105,25 @@ def test_the_whole_session_runs_verbatim(tmp_path):
     assert "matches the device" in r.stdout
 
 
+def test_the_four_tape_block_plans_what_the_readme_says(tmp_path):
+    block = next(b for b in BLOCKS if "four-tape.toml" in b and "plan3d" in b)
+    ws = _workspace(tmp_path)
+    r = _run(_runnable(block), ws, 300)
+    assert r.returncode == 0, r.stderr
+    plan = json.loads((ws / "out" / "four" / "plan3d.json").read_text())
+    config = json.loads((ws / "out" / "four" / "controller" / "controller.json").read_text())
+    text = README[README.index("Off the table, with tapes on both layers"):]
+    said = re.search(r"\(`(\w+)`, `(\w+)`\), (\d+) mm of tube", text)
+    assert plan["tapes"] == [said.group(1), said.group(2)]
+    assert round(plan["length_mm"]) == int(said.group(3))
+    assert sorted(config["tapes"]) == ["left", "lower_left", "lower_right", "right"]
+    dy = float(re.search(r"station stands ([0-9.]+) mm upstream", text).group(1))
+    assert config["tapes"]["lower_left"]["station_offset_mm"] == pytest.approx(dy, abs=0.05)
+    assert (ws / "out" / "four" / "plan3d.png").read_bytes().startswith(b"\x89PNG")
+
+
 def test_every_other_block_runs(tmp_path):
-    rest = [b for b in BLOCKS[1:] if "controller-sim" not in b]
+    rest = [b for b in BLOCKS[1:] if "controller-sim" not in b and "four-tape.toml" not in b]
     for k, block in enumerate(rest):
         ws = _workspace(tmp_path / f"block{k}")
         r = _run(_runnable(block), ws, 300)
