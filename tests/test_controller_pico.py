@@ -11,6 +11,7 @@ skip, saying why.
 from __future__ import annotations
 
 import copy
+import dataclasses
 import json
 import os
 import signal
@@ -27,7 +28,7 @@ from vinedesign.controller import push as P
 from vinedesign.controller.link import PROTOCOL_VERSION, DeviceError, Link, LinkError, crc32
 from vinedesign.controller.pico import PicoBoard, fs_files, node_command, pico_dir
 from vinedesign.controller.sim import SimError
-from vinedesign.device import load_design
+from vinedesign.device import derive, load_design
 
 try:
     node_command()
@@ -360,6 +361,131 @@ def test_spacing_and_stall_faults(user_board, fast_config):
         assert fault["ev"] == "fault" and fault["code"] == 24, fault
         st = lk.request("status")
         assert st["state"] == "idle" and st["last_fault"]["code"] == 24
+
+
+
+#: The fast four-tape cycle: the top tapes' advance and the bottom station's stagger, shortened
+#: like ``fast_config``'s (the real ones, 118 mm and 143 mm, would take minutes of emulated feed).
+FAST_ADVANCE_MM, FAST_FOLD_OFFSET_MM, FAST_DY_MM = 8.0, 4.0, 6.0
+
+
+@pytest.fixture(scope="module")
+def four_tape_fast():
+    """The four-tape design's configuration with ``fast_config``'s timings, and the device's wrinkle
+    cycle with the same shortened advance, fold offset and stagger (the program is built from it)."""
+    design = load_design("vinedesign/designs/four-tape.toml")
+    cfg = C.build_config(design)
+    for st in cfg["wrinkle_cycle"][:4]:
+        st["duration_ms"] = 30.0
+    cfg["wrinkle_cycle"][4].update(advance_mm=FAST_ADVANCE_MM, fold_offset_mm=FAST_FOLD_OFFSET_MM)
+    cycle = dataclasses.replace(derive(design).cycle, advance_mm=FAST_ADVANCE_MM, fold_offset_mm=FAST_FOLD_OFFSET_MM,
+                                durations_ms=(30.0,) * 4,
+                                station_offsets_mm=tuple((t, FAST_DY_MM) for t, _ in derive(design).cycle.station_offsets_mm))
+    for tape, row in cfg["tapes"].items():
+        if "advance_mm" in row:
+            row.update(advance_mm=cycle.advance_of(tape), station_offset_mm=cycle.station_offset_of(tape))
+    cfg["turn"]["min_wrinkle_spacing_mm"] = cycle.min_spacing_mm  # as vinedesign writes it
+    cfg["motion"]["growth_speed_mm_per_s"] = 60.0
+    cfg["motion"]["feedforward_duty_pct"] = 60.0 / (COUNTS_PER_S * cfg["roller"]["mm_per_count"]) * 100
+    cfg["limits"]["stall_timeout_ms"] = 150
+    cfg["limits"]["link_timeout_ms"] = 2000
+    return cfg, cycle
+
+
+def servo_episodes(rows, cfg, tapes):
+    """The trace's servo states in time, each one of ``{state}-{tape}`` or ``safe`` (``other`` when
+    the six pulse widths match no configured state of a wrinkle on one of ``tapes``), and the states
+    the motor ran in. The two tapes of a set share their inducer pulse: induce and bond of a wrinkle
+    on either read as the first of ``tapes`` on that set; compensate tells them apart.
+
+    A state of a wrinkle on a tape: the tape's inducer servo and compensation servo (controller.json
+    ``tapes``) at their pulse for that state, every other servo of both sets at its safe pulse."""
+    pins = cfg["pins"]
+    names = tuple(cfg["servos"])
+    pin_name = {pins["servo_" + n]: n for n in names}
+    safe = tuple(round(cfg["servos"][n]["safe_us"] * 1000) for n in names)
+    states = {}
+    for tape in tapes:
+        moving = (cfg["tapes"][tape]["inducer_servo"], cfg["tapes"][tape]["compensation_servo"])
+        for st in ("compensate", "induce", "bond", "retract"):
+            key = tuple(round(cfg["servos"][n][tape][st + "_us"] * 1000) if n in moving else s for n, s in zip(names, safe))
+            states.setdefault(key, f"{st}-{tape}")
+    states[safe] = "safe"
+    cur = dict(zip(names, safe))
+    seq, motor_in = ["safe"], set()
+    by_t = {}
+    for r in rows:
+        by_t.setdefault(r["t_ms"], []).append(r)
+    for t in sorted(by_t):
+        for r in by_t[t]:
+            if r["what"] == "duty_ns" and r["pin"] in pin_name:
+                cur[pin_name[r["pin"]]] = r["v"]
+            if r["pin"] == pins["motor_pwm"] and r["what"] == "duty_u16" and r["v"] > 0:
+                motor_in.add(seq[-1])
+        # PWM resolution: 8 ns steps at 125 MHz times the divider MicroPython picks at 50 Hz (~38)
+        near = [k for k in states if all(abs(a - b) <= 1000 / 125 * 40 for a, b in zip(k, (cur[n] for n in names)))]
+        state = states[near[0]] if near else "other"
+        if state != seq[-1]:
+            seq.append(state)
+    return seq, motor_in
+
+
+def test_four_tape_program_drives_each_inducer_set_only_for_its_own_tapes(user_board, four_tape_fast):
+    cfg, cycle = four_tape_fast
+    tapes = ["lower_left", "left"]
+    bounds = cycle.segment_bounds_mm(tapes)
+    segments = [b + 4.0 for b in bounds]
+    steps = cycle.program_steps_tapes(segments, tapes)
+    assert [st["op"] for st in steps] == ["grow", "wrinkle", "grow", "wrinkle", "grow"], steps
+    data = C.dump(C.build_program({"steps": steps}, cfg))
+    t0 = time.monotonic()
+    hello(user_board)
+    events = []
+    with link(user_board, on_event=events.append) as lk:
+        P.push(lk, {"config": C.dump(cfg), "program": data})
+        t_push = time.monotonic()
+        # from here: the run (applying the configuration re-creates the outputs, through no pulse)
+        mark = len(user_board.trace.read_text().splitlines())
+        c0 = user_board.info()["count"]
+        lk.request("run", {"crc": crc32(data)})
+        done = follow(lk, events)
+        t_run = time.monotonic()
+        st = lk.request("status")
+    assert done["ev"] == "done", done
+    assert done["wrinkles"] == 2
+    # The feed: the grows plus each wrinkle's own advance (the bottom tape's is dy longer).
+    mpc = cfg["roller"]["mm_per_count"]
+    planned = sum(s["length_mm"] for s in steps if s["op"] == "grow") + sum(cycle.advance_of(t) for t in tapes)
+    assert planned == pytest.approx(cycle.fed_mm(steps))
+    true_mm = (user_board.info()["count"] - c0) * mpc
+    assert -1e-5 <= true_mm - done["grown_mm"] <= 0.06 + 2 * mpc
+    assert true_mm == pytest.approx(planned, abs=0.3)
+    assert abs(true_mm - (planned - FAST_DY_MM)) > 5.0  # not the top tapes' advance for the bottom wrinkle
+    # The servos: each set moves through the cycle only for its own tape's wrinkle, in the
+    # program's order, at the configured pulse widths; the rollers turn with every arm retracted.
+    seq, motor_in = servo_episodes(rows_since(user_board, mark), cfg, tapes)
+    assert "other" not in seq, seq
+    moved = [s for s in seq if s != "safe"]
+    assert [s.split("-")[0] for s in moved if s.endswith("-lower_left")] == ["compensate", "induce"], seq
+    assert [s.split("-")[0] for s in moved if s.endswith("-left")] == ["compensate", "induce"], seq
+    order = [s.split("-", 1)[1] for s in moved]
+    assert order == sorted(order, key=tapes.index) and set(order) == set(tapes), seq
+    assert motor_in <= {"safe"}, motor_in
+    # The pins that left their safe pulse: each wrinkle's inducer and compensation servo, the
+    # bottom set's on GP3 and GP11 (compensation_lower_right presses during a lower_left wrinkle).
+    pins = cfg["pins"]
+    safe_ns = {pins["servo_" + n]: round(sv["safe_us"] * 1000) for n, sv in cfg["servos"].items()}
+    left_safe = {r["pin"] for r in rows_since(user_board, mark) if r["what"] == "duty_ns" and r["pin"] in safe_ns
+                 and abs(r["v"] - safe_ns[r["pin"]]) > 1000 / 125 * 40}
+    want = {pins["servo_" + cfg["tapes"][t][k]] for t in tapes for k in ("inducer_servo", "compensation_servo")}
+    assert left_safe == want == {3, 11, pins["servo_inducer"], pins["servo_compensation_right"]}, (left_safe, want)
+    # Memory: with the six servos and the four-tape tables (the lowest figure is garbage not yet
+    # collected, printed only: MicroPython collects when an allocation would fail).
+    info = hello(user_board)
+    print(f"four-tape run: {true_mm:.2f} mm fed (planned {planned:.2f}), {time.monotonic() - t0:.1f} s wall "
+          f"(push {t_push - t0:.1f} s, run {t_run - t_push:.1f} s); "
+          f"free heap {info['mem_free']} B collected, lowest {st['mem_free_low']} B")
+    assert info["mem_free"] > 100_000
 
 
 # -- cuts --------------------------------------------------------------------------------

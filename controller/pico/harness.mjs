@@ -11,7 +11,8 @@
 //     OUT endpoint (rp2040js's own 512-byte FIFO drops what overflows it);
 //   * the roller: the encoder pins turn in quadrature at --counts-per-s counts per second at
 //     full motor PWM duty, in the sense of the direction pin, unless stalled;
-//   * a trace (JSON lines, as controller/sim/machine.py writes): servo pulse widths in ns,
+//   * a trace (JSON lines, as controller/sim/machine.py writes): servo pulse widths in ns (both
+//     inducer sets' six servos),
 //     motor duty, direction level, encoder count, with the emulated time in ms since the
 //     chip's last boot (a {"what":"boot"} row marks each boot);
 //   * a power cut at the N-th flash write (page program or erase) from when it is armed:
@@ -49,6 +50,7 @@ function parseArgs(argv) {
     picoDir: process.env.VINE_PICO_DIR || path.resolve(here, '..', '..', '..', 'shared', 'pico'),
     fs: null, fsInit: null, listen: 0, trace: null, countsPerS: 13906,
     wiring: { servo_inducer: 2, servo_compensation_left: 4, servo_compensation_right: 5,
+      servo_inducer_bottom: 3, servo_compensation_lower_left: 10, servo_compensation_lower_right: 11,
       motor_pwm: 6, motor_dir: 7, encoder_a: 8, encoder_b: 9 },
   };
   for (let i = 0; i < argv.length; i++) {
@@ -262,7 +264,9 @@ function pwmOf(gpio) {
   return { highNs, duty };
 }
 
-const SERVOS = ['servo_inducer', 'servo_compensation_left', 'servo_compensation_right'];
+// The top inducer set, then the bottom one (four tapes; its pins carry no PWM on a two-tape board).
+const SERVOS = ['servo_inducer', 'servo_compensation_left', 'servo_compensation_right',
+  'servo_inducer_bottom', 'servo_compensation_lower_left', 'servo_compensation_lower_right'];
 
 function sample() {
   // Every emulated millisecond: record output changes, and turn the roller.
