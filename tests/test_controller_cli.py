@@ -127,11 +127,13 @@ def test_drive_with_scripted_keys(tmp_path, board):
     cfg["turn"]["min_wrinkle_spacing_mm"] = cfg["wrinkle_cycle"][4]["advance_mm"] + 50.0
     (out / "controller.json").write_bytes(C.dump(cfg))
     assert cli(["push", str(out), "--port", board.address])[0] == 0
-    keys = io.StringIO("g 100\nw 20\nr\nw 20\nl\ns\nq\n")
+    keys = io.StringIO("g 100\nw 20\nr\nw 20\nl\ns\nwrinkle lower_left\nq\n")
     code, text = cli(["drive", "--port", board.address], stdin=keys)
     assert code == 0
     assert "grow 100 mm" in text and "wrinkle right" in text
     assert "error 29 E_SPACING" in text  # the left wrinkle came too soon after the right one
+    assert "this board's tapes: left, right" in text and "z wrinkle" not in text
+    assert "unknown tape 'lower_left': this board's configuration has the tapes left, right" in text
 
 
 def test_bad_input_gives_a_message_and_an_exit_code(tmp_path, board):
@@ -263,3 +265,27 @@ def test_run_after_a_drive_wrinkle(tmp_path, board):
     assert code == 0 and "1 wrinkles" in text and "E_SPACING" not in text, text
     code, text = cli(["status", "--port", board.address])
     assert code == 0 and "state idle" in text and "tube fed since the last wrinkle" in text
+
+def test_drive_wrinkles_every_tape_of_a_four_tape_board(tmp_path, board):
+    """``drive`` offers the board's own tapes: on a four-tape configuration ``wrinkle lower_left``
+    drives the bottom set and feeds that tape's longer advance; a tape the board lacks, or none,
+    gets a message naming the valid tapes, and the session goes on."""
+    out = tmp_path / "ctl4"
+    design = fast(["vinedesign/designs/four-tape.toml"])
+    assert cli(["config"] + design + ["--out", str(out)])[0] == 0
+    assert cli(["push", str(out), "--port", board.address])[0] == 0
+    cycle = device_of(design).cycle
+    keys = io.StringIO("g 20\nw 20\nwrinkle lower_left\nw 30\nwrinkle up\nwrinkle\nhelp\nq\n")
+    code, text = cli(["drive", "--port", board.address], stdin=keys)
+    assert code == 0 and "Traceback" not in text, text
+    assert text.count("this board's tapes: left, right, lower_right, lower_left") == 2  # at the start and for help
+    assert "z wrinkle lower_left, c wrinkle lower_right" in text
+    assert "wrinkle lower_left" in text and "done:" in text and "wrinkles 1" in text, text
+    valid = "left, right, lower_right, lower_left"
+    assert f"unknown tape 'up': this board's configuration has the tapes {valid}" in text
+    assert f"wrinkle needs a tape: wrinkle TAPE, TAPE one of {valid}" in text
+    # The bottom tape's own advance was fed after its wrinkle (dy longer than the top tapes').
+    code, st = cli(["status", "--port", board.address, "--json"])
+    since = json.loads(st)["since_wrinkle_mm"]
+    assert since == pytest.approx(cycle.advance_of("lower_left"), abs=0.5)
+    assert cycle.advance_of("lower_left") - cycle.advance_mm > 100.0

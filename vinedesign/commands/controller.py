@@ -263,11 +263,38 @@ def cmd_run(args) -> int:
     return 0
 
 
-DRIVE_HELP = "keys: a/left wrinkle left, d/right wrinkle right, w/up grow, s/space stop, q quit"
+DRIVE_HELP = ("keys: a/left wrinkle left, d/right wrinkle right, z wrinkle lower_left, c wrinkle lower_right "
+              "(four tapes), w/up grow, s/space stop, q quit; scripted lines: l, r, wrinkle TAPE, g [MM], w [S], s, q")
+#: Terminal keys of the wrinkles: the top tapes' on the home row, the bottom set's under them.
+WRINKLE_KEYS = {"a": "left", "d": "right", "z": "lower_left", "c": "lower_right"}
+#: How the help names each wrinkle key (the top tapes have an arrow key too).
+KEY_LABELS = {"a": "a/left", "d": "d/right", "z": "z", "c": "c"}
+#: The tapes a board without a configuration is offered (the firmware answers that it needs one).
+TOP_TAPES = ("left", "right")
+
+
+def _board_tapes(lk) -> list[str] | None:
+    """The tapes of the configuration the board applies (controller.json ``tapes``), top set first,
+    or None when it has none."""
+    try:
+        applied = lk.request("values", {"doc": "config"})["apply"]
+    except DeviceError:
+        return None
+    order = list(C.TAPE_SERVOS)
+    return sorted(applied["tapes"], key=lambda t: (order.index(t) if t in order else len(order), t))
+
+
+def _drive_help(tapes: list[str] | None) -> str:
+    """DRIVE_HELP narrowed to the board: the wrinkle keys of its tapes and its tapes by name."""
+    if tapes is None:
+        return DRIVE_HELP + "; the board has no configuration yet: push one"
+    keys = ", ".join(f"{KEY_LABELS[k]} wrinkle {t}" for k, t in WRINKLE_KEYS.items() if t in tapes)
+    return (f"keys: {keys}, w/up grow, s/space stop, q quit; scripted lines: l, r, wrinkle TAPE, g [MM], w [S], s, q; "
+            f"this board's tapes: {', '.join(tapes)}")
 
 
 def _keys(stream):
-    """Commands from a terminal (single keys, raw mode) or from lines (l, r, g [mm], s, q)."""
+    """Commands from a terminal (single keys, raw mode) or from lines (l, r, wrinkle TAPE, g [mm], w [s], s, q)."""
     if stream.isatty():
         import termios
         import tty
@@ -287,8 +314,11 @@ def _keys(stream):
                 if c == "\x1b":
                     seq = stream.read(2)
                     c = {"[D": "a", "[C": "d", "[A": "w"}.get(seq, "")
-                yield {"a": ("wrinkle", "left"), "d": ("wrinkle", "right"), "w": ("grow", None), "s": ("stop", None),
-                       " ": ("stop", None), "q": ("quit", None)}.get(c, ("help", None))
+                if c in WRINKLE_KEYS:
+                    yield ("wrinkle", WRINKLE_KEYS[c])
+                    continue
+                yield {"w": ("grow", None), "s": ("stop", None), " ": ("stop", None),
+                       "q": ("quit", None)}.get(c, ("help", None))
         finally:
             termios.tcsetattr(fd, termios.TCSADRAIN, old)
     else:
@@ -298,8 +328,8 @@ def _keys(stream):
                 continue
             w = words[0].lower()
             arg = words[1] if len(words) > 1 else None
-            yield {"l": ("wrinkle", "left"), "r": ("wrinkle", "right"), "g": ("grow", arg), "s": ("stop", None),
-                   "q": ("quit", None), "w": ("wait", arg)}.get(w, ("help", None))
+            yield {"l": ("wrinkle", "left"), "r": ("wrinkle", "right"), "wrinkle": ("wrinkle", arg), "g": ("grow", arg),
+                   "s": ("stop", None), "q": ("quit", None), "w": ("wait", arg)}.get(w, ("help", None))
 
 
 def cmd_drive(args, stream=None) -> int:
@@ -310,8 +340,10 @@ def cmd_drive(args, stream=None) -> int:
     say = log.append if getattr(args, "json", False) else print
     with _link(args, on_event=events.append) as lk:
         lk.hello()
+        tapes = _board_tapes(lk)
+        help_text = _drive_help(tapes)
         if not getattr(args, "json", False):
-            print(DRIVE_HELP)
+            print(help_text)
         try:
             for key in _keys(stream):
                 while events:
@@ -325,13 +357,20 @@ def cmd_drive(args, stream=None) -> int:
                     if cmd == "quit":
                         break
                     if cmd == "help":
-                        say(DRIVE_HELP)
+                        say(help_text)
                     elif cmd == "stop":
                         lk.request("stop")
                         say("stopped")
                     elif cmd == "wrinkle":
-                        lk.request("wrinkle", {"side": arg})
-                        say(f"wrinkle {arg}")
+                        valid = ", ".join(tapes or TOP_TAPES)
+                        if arg is None:
+                            say(f"wrinkle needs a tape: wrinkle TAPE, TAPE one of {valid}")
+                        elif tapes is not None and arg not in tapes:
+                            say(f"unknown tape {arg!r}: this board's configuration has the tapes {valid}")
+                        else:
+                            # the top tapes by side, as planar programs name them; the others by tape
+                            lk.request("wrinkle", {"side" if arg in TOP_TAPES else "tape": arg})
+                            say(f"wrinkle {arg}")
                     elif cmd == "grow":
                         mm = float(arg) if arg else args.step
                         if not math.isfinite(mm):
@@ -402,7 +441,7 @@ def add_parser(sub) -> None:
     p.add_argument("--json", action="store_true", help="print the board's log (every event) and the end as one JSON object")
     p.set_defaults(func=cmd_run)
 
-    p = sub.add_parser("drive", help="steer live: keys for left, right, grow and stop", description=DRIVE_HELP)
+    p = sub.add_parser("drive", help="steer live: keys for a wrinkle on each tape, grow and stop", description=DRIVE_HELP)
     _port_args(p)
     p.add_argument("--step", type=_number(float, 0, 100_000, "a length in mm", lo_open=True), default=20.0, metavar="MM",
                    help="length of one grow key press (default 20)")
