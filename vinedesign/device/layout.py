@@ -413,10 +413,12 @@ def layout(design: Design, d: RollerDims, tape_x_mm: float, bonding_pressed_psi_
         bonding_crank_mm=c_b, bonding_pressed_psi_deg=psi_pressed,
         tape_guide_y_mm=guide_y, tape_level_z_mm=tape_level, servo_mounts=servos,
     )
-    lo, hi = station_y_extent(top, bars)
     if not _four_tapes(design):
+        # one station: its y-extent sizes nothing (it would only make the frame, which reads the layout,
+        # depend on the arms' stroke), so it stays (0, 0)
         top_station = Station("top", "", 0.0, False, support_pivot, bonding_pivot, comp_pivot, guide_y)
-        return replace(top, stations=(top_station,), station_y_extent_mm=(lo, hi))
+        return replace(top, stations=(top_station,))
+    lo, hi = station_y_extent(top, bars)
     # the bottom station: the top one reflected z -> -z and staggered upstream by its own y-extent plus
     # the fit clearance, so that no part of one station ever reaches into the other (docs/four-tape-end-device.md)
     dy = hi - lo + fit.clearance_mm
