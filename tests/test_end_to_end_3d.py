@@ -30,11 +30,11 @@ from vinedesign.plan3d.scene import Scene
 FAST = ["operation.growth_speed_mm_per_s=150", "operation.compensate_ms=50", "operation.induce_ms=50",
         "operation.bond_ms=50", "operation.retract_ms=50"]
 BOX = "900,-150,-150,1200,150,150"
-#: How far the roller may run past a move's last count: it stops at a tenth of the growth speed
-#: (15 mm/s here), checked once per firmware loop, and the simulated board runs in real time, so a
-#: loaded machine lets it coast further (measured 0.04-0.21 mm for a move, 0.08 mm at the end of a
-#: program under a parallel test run; tests/test_end_to_end.py allows one count per step).
-COAST_MM = 0.5
+#: How far the roller may run past a move's last count: the firmware's encoder interrupt cuts the
+#: motor at the edge that reaches the target (controller/README.md), and the simulated roller has
+#: no inertia, so nothing beyond the one count per step of rounding (as tests/test_end_to_end.py).
+#: Before that stop, a loaded machine let it coast 0.04-0.21 mm past a move.
+COAST_MM = 0.0
 CASES = {
     # name: (design overrides, start, goal, boxes)
     "two tapes, free space": ([], "0,0,0,0,0", "1500,300,350", []),

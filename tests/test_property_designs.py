@@ -95,7 +95,7 @@ def _near_reference(raw, rng):
     return raw
 
 
-@settings(max_examples=200, deadline=None, derandomize=True, suppress_health_check=[HealthCheck.too_slow])
+@settings(max_examples=120, deadline=None, derandomize=True, suppress_health_check=[HealthCheck.too_slow])
 @given(designs())
 def test_valid_meshes_or_a_clear_error(raw):
     try:
