@@ -410,13 +410,14 @@ class Device:
         if crc != self.program[0]:
             raise P.ProtoError(23, "asked %08x, active program %08x" % (crc, self.program[0]))
         self._idle("run")
-        short = C.spacing_shortfall(self.program[2], self.robot.since_wrinkle_mm(), self.config[2])
+        last = self.robot.wrinkle_tape
+        short = C.spacing_shortfall(self.program[2], self.robot.since_wrinkle_mm(), self.config[2], last)
         if short is not None:
             i, fed, need = short
             raise P.ProtoError(29, "the program's first wrinkle (steps[%d]) would come %.1f mm after the last "
                                "wrinkle (the tube fed since then counts, whatever fed it); "
-                               "turn.min_wrinkle_spacing_mm = %g: grow at least %.1f mm first"
-                               % (i, fed, self.config[2]["min_wrinkle_spacing_mm"], need))
+                               "%s: grow at least %.1f mm first"
+                               % (i, fed, C.spacing_rule(self.config[2], last), need))
         self.robot.start("program", self.program[2], crc)
         return {"state": self.state(), "steps": len(self.program[2])}
 
@@ -442,10 +443,11 @@ class Device:
                                % ("tape" if "tape" in args else "side", side,
                                   " or ".join("'%s'" % t for t in self.config[2]["tapes"])))
         self._idle("wrinkle")
-        since, spacing = self.robot.since_wrinkle_mm(), self.config[2]["min_wrinkle_spacing_mm"]
+        since = self.robot.since_wrinkle_mm()
+        spacing = C.spacing_after(self.config[2], self.robot.wrinkle_tape)
         if since is not None and since < spacing - self.config[2]["mm_per_count"]:
-            raise P.ProtoError(29, "%.1f mm fed since the last wrinkle; grow at least %.1f mm more"
-                               % (since, spacing - since))
+            raise P.ProtoError(29, "%.1f mm fed since the last wrinkle, %s; grow at least %.1f mm more"
+                               % (since, C.spacing_rule(self.config[2], self.robot.wrinkle_tape), spacing - since))
         self.robot.start("live", [("wrinkle", side)])
         return {"state": self.state()}
 

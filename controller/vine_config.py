@@ -318,7 +318,7 @@ def check_program(doc, applied):
     out = []
     total = 0.0
     since = None  # feed since the last wrinkle, mm; None before the first
-    spacing = applied["min_wrinkle_spacing_mm"]
+    last = None  # the last wrinkle's tape
     for i, st in enumerate(steps):
         f = "steps[%d]" % i
         op = st.get("op") if isinstance(st, dict) else None
@@ -331,9 +331,11 @@ def check_program(doc, applied):
         elif op == "wrinkle":
             side = tape_of(st, f, applied)
             # within one encoder count, as the robot checks it: the advance is a whole number of counts
+            spacing = spacing_after(applied, last)
             if since is not None and since < spacing - applied["mm_per_count"]:
-                _bad(f, "%g mm since the previous wrinkle" % since, "closer than turn.min_wrinkle_spacing_mm = %g" % spacing,
+                _bad(f, "%g mm since the previous wrinkle" % since, "closer than " + spacing_rule(applied, last),
                      "grow steps (plus the %g mm advance) adding up to at least %g mm between wrinkles" % (adv, spacing))
+            last = side
             adv = advance_mm(applied, side)
             since = adv
             total += adv
@@ -346,18 +348,38 @@ def check_program(doc, applied):
     return out
 
 
-def spacing_shortfall(steps, since_mm, applied):
+def spacing_after(applied, tape):
+    """Least feed after a wrinkle on ``tape`` before the next one may be made (mm): the spacing,
+    plus what the tape's own advance exceeds the cycle's (its station stands upstream, so its
+    lifted span and fold need that much more to pass the nip). ``tape`` None or unknown: the spacing."""
+    adv = applied["advance_counts"]
+    extra = (adv[tape] - applied["cycle"][-1][2]) * applied["mm_per_count"] if tape in adv else 0.0
+    return applied["min_wrinkle_spacing_mm"] + (extra if extra > 0 else 0.0)
+
+
+def spacing_rule(applied, tape):
+    """The spacing rule after a wrinkle on ``tape``, as messages name it."""
+    need = spacing_after(applied, tape)
+    base = applied["min_wrinkle_spacing_mm"]
+    if need > base:
+        return "turn.min_wrinkle_spacing_mm = %g + %g mm after a wrinkle on %s (its station stands upstream)" % (
+            base, need - base, tape)
+    return "turn.min_wrinkle_spacing_mm = %g" % base
+
+
+def spacing_shortfall(steps, since_mm, applied, after_tape=None):
     """Whether a program started now keeps the wrinkle spacing at its first wrinkle.
 
     ``since_mm`` is the tube fed since the last wrinkle, whatever fed it (live grow, a program,
     a cycle's advance), or None when no wrinkle was made since boot. Returns None when the
     first wrinkle is far enough (or there is none, or ``since_mm`` is None), else
     ``(step_index, fed_mm, short_mm)``: the feed that will precede it and how much is missing.
+    ``after_tape``: the tape of that last wrinkle (:func:`spacing_after`).
     """
     if since_mm is None:
         return None
     mpc = applied["mm_per_count"]
-    spacing = applied["min_wrinkle_spacing_mm"]
+    spacing = spacing_after(applied, after_tape)
     fed = since_mm
     for i, st in enumerate(steps):
         if st[0] == "grow":

@@ -13,6 +13,7 @@ import time
 
 import machine
 
+import vine_config
 from vine_proto import ProtoError
 
 # Quadrature decoding: index (previous AB << 2 | new AB) -> count change.
@@ -41,6 +42,7 @@ class Robot:
         # Encoder count at the last wrinkle (when its bond ended and its advance began); None
         # until the first wrinkle after boot. Feed since then is counted, whatever made it.
         self.wrinkle_count = None
+        self.wrinkle_tape = None  # the tape of that wrinkle: a station upstream needs more feed after it
         self.last_fault = None
         self.duty_pct = 0.0
 
@@ -188,12 +190,12 @@ class Robot:
             j["phase"] = None
             self._move(now, arg)
         else:
-            spacing = self.cfg["min_wrinkle_spacing_mm"]
+            spacing = vine_config.spacing_after(self.cfg, self.wrinkle_tape)
             since = self.since_wrinkle_mm()
             # Within one encoder count: a grow of exactly the spacing may round half a count down.
             if since is not None and since < spacing - self.cfg["mm_per_count"]:
-                self.fault(29, "%.1f mm fed since the last wrinkle, turn.min_wrinkle_spacing_mm = %g; grow at least %.1f mm more"
-                           % (since, spacing, spacing - since))
+                self.fault(29, "%.1f mm fed since the last wrinkle, %s; grow at least %.1f mm more"
+                           % (since, vine_config.spacing_rule(self.cfg, self.wrinkle_tape), spacing - since))
                 return
             j["phase"] = -1
             self._phase(now)
@@ -211,6 +213,7 @@ class Robot:
         self.set_servos(j["steps"][j["i"]][1], state)
         if state == "advance":
             self.wrinkle_count = self.count  # the fold is bonded: the wrinkle is made here
+            self.wrinkle_tape = j["steps"][j["i"]][1]
             self._move(now, counts)
         else:
             j["moving"] = False

@@ -504,6 +504,28 @@ def test_live_wrinkles_name_a_tape_of_the_configuration(board, base_config):
         assert live(lk, "wrinkle", {"tape": "lower_left"})["ev"] == "done"
         assert live(lk, "wrinkle", {"side": "right"})["ev"] == "done"
         assert live(lk, "wrinkle", {"tape": "lower_right"})["ev"] == "done"
+        # a bottom wrinkle whose advance is cut short: its fold has not passed the nip, so the next
+        # wrinkle needs the spacing plus the bottom station's offset, whatever its tape
+        applied = C.firmware_checks().check_config(four)
+        need = C.firmware_checks().spacing_after(applied, "lower_left")
+        assert need == pytest.approx(four["turn"]["min_wrinkle_spacing_mm"]
+                                     + four["tapes"]["lower_left"]["station_offset_mm"], abs=applied["mm_per_count"])
+        lk.request("wrinkle", {"tape": "lower_left"})
+        deadline = time.monotonic() + 10
+        while True:  # until the advance has begun (the wrinkle is made) and fed a little
+            since = lk.request("status").get("since_wrinkle_mm")
+            if since is not None and 10.0 < since < 0.5 * need:
+                break
+            assert time.monotonic() < deadline
+            time.sleep(0.02)
+        lk.request("stop")
+        since = lk.request("status")["since_wrinkle_mm"]
+        assert since < need - 1.0
+        with pytest.raises(DeviceError) as e:
+            lk.request("wrinkle", {"side": "left"})
+        assert e.value.code == 29 and "after a wrinkle on lower_left (its station stands upstream)" in e.value.msg
+        assert live(lk, "grow", {"mm": need - since + 0.5})["ev"] == "done"
+        assert live(lk, "wrinkle", {"side": "left"})["ev"] == "done"
         P.push(lk, {"config": C.dump(base_config), "program": C.dump(program(base_config, []))})
 
 
