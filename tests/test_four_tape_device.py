@@ -197,6 +197,26 @@ def test_plates_and_instructions_include_the_bottom_set(kit, asm):
     assert sorted(added) == sorted(i.name for i in asm.instances)  # each instance in exactly one step
 
 
+def test_wiring_table_and_supply_cover_the_six_servos(four, kit, asm):
+    """The instructions' wiring table is the pin map controller.json gets (GP3, GP10, GP11 for the
+    bottom set), one row per servo of the assembly; the supply is rated for all six at once."""
+    from vinedesign.controller.config import build_config
+
+    pins = build_config(derive(four))["pins"]
+    text = kit["instructions.md"].decode()
+    for name, gp in pins.items():
+        assert f"| `{name}` | GP{gp} | {instructions.PICO_PIN[gp]} |" in text, name
+    for name, gp in (("servo_inducer_bottom", 3), ("servo_compensation_lower_left", 10),
+                     ("servo_compensation_lower_right", 11)):
+        assert pins[name] == gp
+    servos = sorted(i.name for i in asm.instances if i.part is None and i.name.startswith("servo_"))
+    assert len(servos) == len([n for n in pins if n.startswith("servo_")]) == 6
+    rows = list(csv.DictReader(io.StringIO(kit["bom.csv"].decode())))
+    supply = next(r for r in rows if r["item"] == "power supply")
+    assert "at least 4 A" in supply["specification"] and "all 6 servos" in supply["specification"]
+    assert "at least 4 A" in kit["bom.md"].decode()
+
+
 def test_loader_refuses_cheeks_that_cannot_hold_six_servos(capsys):
     args = ["--set", "compensation_arm.pivot_z_mm=12", "--set", "compensation_arm.pivot_y_mm=-125",
             "--set", "compensation_arm.rotation_deg=10"]

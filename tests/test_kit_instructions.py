@@ -57,3 +57,9 @@ def test_pictures_show_each_steps_parts_and_the_page_lists_fasteners(reference, 
         if b.key.get("joint") in {j for s in steps for j in s.joints}:
             assert f"| {b.item} | {b.quantity} |" in md
     assert "| `motor_pwm` | GP6 | 9 |" in md
+    # two tapes: the three top servos only, and the supply as before
+    wired = [line.split("`")[1] for line in md.splitlines() if line.startswith("| `servo_")]
+    assert wired == ["servo_inducer", "servo_compensation_left", "servo_compensation_right"]
+    assert "GP3 " not in md and "GP10 " not in md and "GP11 " not in md
+    supply = next(b for b in bought if b.item == "power supply")
+    assert supply.key == {"current_a": 2.0, "servos": 3} and "at least 2 A" in supply.spec

@@ -100,6 +100,17 @@ BOTTOM_PINS: dict[str, int] = {
     "servo_compensation_lower_left": 10,
     "servo_compensation_lower_right": 11,
 }
+
+
+def default_pin_map(layers: str) -> dict[str, int]:
+    """The pin map ``controller.json`` gets for a design's ``tape.layers`` before any ``--pin``:
+    :data:`DEFAULT_PINS`, plus :data:`BOTTOM_PINS` with ``"both"`` (the kit's wiring table reads it too)."""
+    pins = dict(DEFAULT_PINS)
+    if layers == "both":
+        pins.update(BOTTOM_PINS)
+    return pins
+
+
 SERVO_FREQ_HZ = 50.0
 MOTOR_FREQ_HZ = 20000.0
 DEFAULT_LIMITS: dict[str, Any] = {
@@ -290,9 +301,7 @@ def build_config(design: Any, calibration: dict[str, Any] | None = None,
     fold = dev.fold_length_mm
     if problems:
         raise ConfigError(problems)
-    pin_map = dict(DEFAULT_PINS)
-    if layers == "both":
-        pin_map.update(BOTTOM_PINS)
+    pin_map = default_pin_map(layers)
     for name, gpio in (pins or {}).items():
         if name not in pin_map:
             raise ConfigError([Problem(f"pins.{name}", gpio, "unknown output", ", ".join(pin_map))])

@@ -44,6 +44,18 @@ BEARINGS = {(5.0, 11.0, 5.0): "685ZZ", (5.0, 14.0, 5.0): "605ZZ", (5.0, 16.0, 5.
 SCREW_LENGTHS_MM = (4, 5, 6, 8, 10, 12, 14, 16, 20, 25, 30, 35, 40)
 MOTOR_DRIVER = "DRV8838 brushed DC motor driver carrier (phase/enable: DIR + PWM), or any driver with a DIR and a PWM input"
 BOARD = "Raspberry Pi Pico (RP2040), MicroPython"
+#: Current one micro servo draws while it starts a move (A): vinedesign's figure, the 2 A the BOM
+#: has always given the two-tape device's three SG90s; not from a datasheet (the design has no
+#: servo current), so check your servo's stall current.
+SERVO_PEAK_A = 2.0 / 3.0
+
+
+def supply_current_a(servos: int) -> float:
+    """The supply's current rating (A): every servo starting at once (the firmware's ``configure``
+    sets all of them to their safe pulse together; in a wrinkle it moves at most the tape's inducer
+    and compensation servos, and only while the roller motor is stopped), so ``servos *
+    SERVO_PEAK_A``, rounded up to 0.5 A."""
+    return math.ceil(servos * SERVO_PEAK_A * 2.0 - 1e-9) / 2.0
 
 
 @dataclass(frozen=True)
@@ -150,8 +162,12 @@ def bought_parts(design, asm) -> list[Line]:
                       {"model": "Raspberry Pi Pico"}))
     lines.append(Line("electronics", "motor driver", MOTOR_DRIVER, 1, "between the Pico and the gear motor",
                       {"model": "DRV8838"}))
-    lines.append(Line("electronics", "power supply", "5-6 V DC, 2 A (servos and gear motor), common ground with the "
-                      "Pico", 1, "servos, motor driver", {}))
+    amps = supply_current_a(len(servos))
+    lines.append(Line("electronics", "power supply", f"5-6 V DC, at least {amps:g} A (servos and gear motor), common "
+                      f"ground with the Pico; sized for all {len(servos)} servos starting at once at "
+                      f"{SERVO_PEAK_A:.2f} A each: every servo takes its safe pulse together when the board is "
+                      "configured (power-up); in a wrinkle at most two move, never while the gear motor runs", 1,
+                      "servos, motor driver", {"current_a": amps, "servos": len(servos)}))
     return lines
 
 

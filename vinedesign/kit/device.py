@@ -10,7 +10,7 @@ from vinedesign.assembly import STATES, assemble, check_assembly, state  # noqa:
 from vinedesign.assembly.assemble import Assembly, Instance  # noqa: F401
 from vinedesign.assembly.export import colour_of  # noqa: F401
 from vinedesign.build import build_parts
-from vinedesign.controller.config import DEFAULT_PINS  # noqa: F401
+from vinedesign.controller.config import DEFAULT_PINS, default_pin_map  # noqa: F401
 from vinedesign.design import Design  # noqa: F401
 from vinedesign.device import derive, load_design  # noqa: F401
 from vinedesign.parts import PARTS, PartSpec, fit_coupon  # noqa: F401

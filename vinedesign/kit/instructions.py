@@ -7,7 +7,8 @@ along its insertion direction; twice as far for a part that goes on after anothe
 side), with an arrow home, and the parts of earlier steps in grey (the frame as a
 backdrop: the inner sides of its walls, drawn under everything).
 The fasteners a step uses are the BOM lines of its joints. The last section is the wiring
-table from the controller's pin map (``vinedesign.controller.config.DEFAULT_PINS``).
+table from the pin map the controller's configuration gets for the design
+(``vinedesign.controller.config.default_pin_map``: six servos with ``tape.layers = "both"``).
 """
 
 from __future__ import annotations
@@ -136,17 +137,28 @@ def step_pictures(asm, step_list: list[Step]) -> list[bytes]:
     return out
 
 
-def wiring_rows() -> list[tuple[str, str, str, str]]:
-    """(signal, Pico GPIO, Pico pin, goes to) from the controller's default pin map."""
-    to = {"servo_inducer": "inducer servo signal (support arms + bonding arm)",
-          "servo_compensation_left": "left compensation servo signal",
-          "servo_compensation_right": "right compensation servo signal",
-          "motor_pwm": "motor driver PWM / enable input (DRV8838 EN)",
-          "motor_dir": "motor driver direction input (DRV8838 PH; 1 = grow)",
-          "encoder_a": "motor encoder channel A (3.3 V)", "encoder_b": "motor encoder channel B (3.3 V)"}
+#: What each output of the controller's pin map goes to.
+WIRED_TO = {
+    "servo_inducer": "inducer servo signal (support arms + bonding arm)",
+    "servo_compensation_left": "left compensation servo signal",
+    "servo_compensation_right": "right compensation servo signal",
+    "servo_inducer_bottom": "lower inducer servo signal (lower support arms + lower bonding arm)",
+    "servo_compensation_lower_left": "lower left compensation servo signal",
+    "servo_compensation_lower_right": "lower right compensation servo signal",
+    "motor_pwm": "motor driver PWM / enable input (DRV8838 EN)",
+    "motor_dir": "motor driver direction input (DRV8838 PH; 1 = grow)",
+    "encoder_a": "motor encoder channel A (3.3 V)",
+    "encoder_b": "motor encoder channel B (3.3 V)",
+}
+
+
+def wiring_rows(layers: str = "top") -> list[tuple[str, str, str, str]]:
+    """(signal, Pico GPIO, Pico pin, goes to) from the pin map ``vinedesign config`` writes for a
+    design with this ``tape.layers`` (:func:`vinedesign.controller.config.default_pin_map`): with
+    ``"both"`` the bottom set's three servos too."""
     rows = []
-    for name, gp in device.DEFAULT_PINS.items():
-        rows.append((name, f"GP{gp}", str(PICO_PIN[gp]), to.get(name, name)))
+    for name, gp in device.default_pin_map(layers).items():
+        rows.append((name, f"GP{gp}", str(PICO_PIN[gp]), WIRED_TO.get(name, name)))
     rows.append(("GND", "-", "3, 8, 13, 18, 23, 28, 33, 38", "common ground of servos, driver, encoder and supply"))
     rows.append(("3V3", "-", "36", "encoder supply"))
     return rows
@@ -174,5 +186,5 @@ def instructions_md(asm, step_list: list[Step], bought: list, picture_names: lis
               "From the controller's pin map (`vinedesign config --pin NAME=GPIO` changes it; `controller/README.md`). "
               "Power the servos and the motor driver from the 5-6 V supply, never from the Pico, and join the grounds.",
               "", "| signal | GPIO | Pico pin | goes to |", "| --- | --- | ---: | --- |"]
-    lines += [f"| `{a}` | {b} | {c} | {e} |" for a, b, c, e in wiring_rows()]
+    lines += [f"| `{a}` | {b} | {c} | {e} |" for a, b, c, e in wiring_rows(d.tape.layers)]
     return "\n".join(lines) + "\n"
