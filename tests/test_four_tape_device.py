@@ -87,6 +87,24 @@ def test_check_is_clean_over_both_cycles(report):
     assert {s["station"] for s in report.as_dict()["states"]} == {"top", "bottom"}
 
 
+def test_check_text_columns_align_over_both_cycles(report):
+    """Every state line of ``check``'s text puts its status and its tip lift in the same columns,
+    the longer bottom state names (``lower_compensation_right``) and a collision count included."""
+    from vinedesign.assembly.check import AssemblyReport, Collision, StateReport, format_report
+
+    fake = AssemblyReport("0" * 16, [StateReport(st, tip_lift_mm=1.0) for st in STATES + LOWER_STATES], True)
+    fake.states[-1].collisions = [Collision("lower_retracted", "a", "b", 1.0)] * 12
+    for rep in (report, fake):
+        lines = [line for line in format_report(rep).splitlines() if "tip lift" in line and "fold lift" not in line]
+        assert len(lines) == len(rep.states) == 13
+        names = [st.state.name for st in rep.states]
+        # where each line's status starts: past its name and at least one space
+        status_at = {len(line) - len(line[len(name):].lstrip()) for line, name in zip(lines, names)}
+        assert len(status_at) == 1 and min(status_at) > max(map(len, names)), lines
+        assert len({line.index("tip lift") for line in lines}) == 1, lines
+        assert len({line.index(" mm   (") for line in lines}) == 1, lines
+
+
 def test_never_both_stations_at_once(asm):
     """In every state the station that does not cycle stands exactly as in standby."""
     rest = {i.name: i.placement(state("standby")) for i in asm.instances}

@@ -182,9 +182,12 @@ def check_assembly(design: Design | Device, assembly: Assembly | None = None, ke
 
 def format_report(report: AssemblyReport, predicted_lift_mm: float | None = None) -> str:
     lines = []
+    status_of = {id(s): "ok" if not s.collisions else f"{len(s.collisions)} COLLISION(S)" for s in report.states}
+    # columns as wide as their longest entry (the bottom states' names are longer than the top ones')
+    name_w = max([20] + [len(s.state.name) + 1 for s in report.states])
+    status_w = max([16] + [len(v) + 1 for v in status_of.values()])
     for s in report.states:
-        status = "ok" if not s.collisions else f"{len(s.collisions)} COLLISION(S)"
-        lines.append(f"{s.state.name:<20} {status:<16} tip lift {s.tip_lift_mm:7.3f} mm"
+        lines.append(f"{s.state.name:<{name_w}} {status_of[id(s)]:<{status_w}} tip lift {s.tip_lift_mm:7.3f} mm"
                      f"   ({s.state.description})")
         for c in s.collisions:
             keys = sorted(set(instance_keys(c.a)) | set(instance_keys(c.b)))
