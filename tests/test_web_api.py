@@ -213,6 +213,23 @@ def test_part_cache_rebuilds_only_the_parts_a_change_reads(reference):
     assert cache.build(reference)[1] == []  # back to the reference: all from the cache
 
 
+def test_part_cache_rebuilds_both_frame_pieces_after_a_frame_change(reference):
+    """The two frame pieces come from one split of the frame (vinedesign.parts.frame_split): the
+    rear piece must record what it reads too, or the cache keeps its first size (it did: a
+    four-tape page's check found the stale rear piece 204 cm^3 into the front one)."""
+    from vinedesign.build import build_part
+    from vinedesign.parts import PARTS
+
+    cache = engine.PartCache()
+    cache.build(reference)
+    four = reference.with_values({"tape.layers": "both"})
+    got, built = cache.build(four)
+    assert {"frame_front", "frame_rear"} <= set(built)
+    assert got["frame_rear"].inputs == got["frame_front"].inputs != ()
+    spec = next(p for p in PARTS if p.name == "frame_rear")
+    assert got["frame_rear"].mesh.volume == pytest.approx(build_part(spec, four).mesh.volume, rel=1e-12)
+
+
 def test_check_is_the_check_commands(client, reference):
     from vinedesign.assembly import check_assembly
 

@@ -279,10 +279,15 @@ _last: dict = {}
 
 
 def _pieces_cached(dev: "Device") -> dict[str, Solid]:
-    """Both pieces of the last design asked for (the build asks for each piece in turn)."""
-    if _last.get("hash") != dev.hash:
+    """Both pieces of the last device asked for (the build asks for each piece in turn).
+
+    Kept for the same device object only, not for any object with the same hash: the design
+    page builds each part through a view of the device that records what the part reads
+    (vinedesign.web.engine), and a piece served from here would read nothing, so the page's
+    cache would never build it again (the rear piece kept its first size whatever the frame)."""
+    if _last.get("dev") is not dev or _last.get("hash") != dev.hash:
         _last.clear()
-        _last.update(hash=dev.hash, pieces=build_pieces(dev))
+        _last.update(dev=dev, hash=dev.hash, pieces=build_pieces(dev))
     return _last["pieces"]
 
 

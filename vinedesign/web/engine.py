@@ -132,6 +132,24 @@ class _SectionReads:
         return getattr(self._section, key)
 
 
+class _LayoutReads:
+    """A device's layout, recording each of its fields (or derived sizes) read into ``seen`` as
+    ``layout.<name>``: a part is keyed on the layout values it reads, not on the whole layout
+    (the frame reads the stations' y extent only through the frame's length, which with two
+    tapes the rotation does not change)."""
+
+    __slots__ = ("_layout", "_seen")
+
+    def __init__(self, layout, seen: dict):
+        self._layout, self._seen = layout, seen
+
+    def __getattr__(self, name: str):
+        if name == "design":
+            return _DesignReads(self._layout.design, self._seen)
+        self._seen["layout." + name] = None
+        return getattr(self._layout, name)
+
+
 class _DeviceTrace:
     """A read-only view of a derived device that records which of its fields (and which design keys)
     a part's build reads: the part's inputs are those, so the cache rebuilds a part only when one
@@ -144,6 +162,8 @@ class _DeviceTrace:
     def __getattr__(self, name: str):
         if name == "design":
             return _DesignReads(self._dev.design, self.seen)
+        if name == "layout":
+            return _LayoutReads(self._dev.layout, self.seen)
         if name != "hash":  # a part keys its own memo on the hash; its inputs are what it reads besides
             self.seen[name] = None
         return getattr(self._dev, name)
@@ -153,6 +173,11 @@ def _field_text(dev: Device, name: str) -> str:
     """A canonical text of one input of a part: a device field (the layout without its design) or a design key."""
     if name.startswith("design:"):
         return repr(dev.design.value(name[7:]))
+    if name.startswith("layout."):
+        value = getattr(dev.layout, name[7:])
+        if not callable(value):
+            return repr(value)
+        name = "layout"  # a method of the layout: keyed on the whole layout
     value = getattr(dev, name)
     if name == "layout":
         return repr({f.name: getattr(value, f.name) for f in dataclass_fields(value) if f.name != "design"})
