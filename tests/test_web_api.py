@@ -239,6 +239,41 @@ def test_check_is_the_check_commands(client, reference):
     assert [s["smallest_gaps"] for s in got["states"]] == [s["smallest_gaps"] for s in want["states"]]
 
 
+def test_four_tapes_offer_both_cycles_with_their_check(client, reference):
+    """With tape.layers = "both" the scene is posed in every state ``check`` poses (the bottom
+    station's cycle after the top one's), its quantities are the four-tape device's, and the
+    check answers collisions and gaps for each of those states; two tapes keep the seven."""
+    from vinedesign.assembly import STATES, assemble, check_assembly
+    from vinedesign.device.layout import LOWER_STATES
+
+    four = reference.with_values({"tape.layers": "both"})
+    header, _ = read_scene(client.post("/api/scene", json={"values": {"tape.layers": "both"}}).content)
+    names = [s.name for s in STATES + LOWER_STATES]
+    assert [s["name"] for s in header["states"]] == names
+    assert {s["station"] for s in header["states"][len(STATES):]} == {"bottom"}
+    asm = assemble(four)
+    by_name = {i["name"]: i for i in header["instances"]}
+    assert sorted(by_name) == sorted(i.name for i in asm.instances)
+    for inst in asm.instances:
+        assert list(by_name[inst.name]["placements"]) == names
+        for st in (LOWER_STATES[0], LOWER_STATES[-2]):  # a lower compensation arm pressed; the lower arms raised
+            m = np.array(by_name[inst.name]["placements"][st.name]).reshape(4, 4).T
+            assert np.allclose(m, inst.placement(st), atol=1e-6), (inst.name, st.name)
+    assert by_name["support_arm_lower_left"]["quantity"] == by_name["support_arm_left"]["quantity"] == 4
+    assert by_name["frame_front"]["quantity"] == 1
+    got = client.post("/api/check", json={"values": {"tape.layers": "both"}}).json()
+    want = check_assembly(four, asm).as_dict()
+    assert got["design_hash"] == header["design_hash"] == four.hash
+    assert [s["state"] for s in got["states"]] == names
+    assert [(s["collisions"], s["smallest_gaps"]) for s in got["states"]] == \
+        [(s["collisions"], s["smallest_gaps"]) for s in want["states"]]
+    # two tapes: the seven states, in the scene, the schema and the check
+    two, _ = read_scene(client.post("/api/scene", json={}).content)
+    assert [s["name"] for s in two["states"]] == [s["name"] for s in client.get("/api/schema").json()["states"]] \
+        == [s.name for s in STATES]
+    assert {i["name"]: i["quantity"] for i in two["instances"]}["support_arm_left"] == 2
+
+
 def test_inverse_proposes_the_rotation(client, reference):
     from vinedesign.model import inverse_design
 

@@ -232,6 +232,41 @@ def test_cycle_selector_moves_the_arms(fresh, reference):
     page.click("#animate")
 
 
+def test_four_tapes_offer_the_bottom_stations_cycle(fresh, reference):
+    """tape.layers = "both" on the page: the selector and the animation offer the bottom station's
+    states too (those check poses), the 3D is posed in them and the check bar reports them; back
+    to two tapes, the seven states."""
+    import numpy as np
+
+    from vinedesign.assembly import STATES, assemble, check_assembly
+    from vinedesign.device.layout import LOWER_STATES
+
+    page = fresh
+    four = reference.with_values({"tape.layers": "both"})
+    page.select_option('select[data-key="tape.layers"]', "both")
+    wait_for(page, four.hash, scene=True, check=True)
+    names = [s.name for s in STATES + LOWER_STATES]
+    assert page.eval_on_selector_all("#state option", "o => o.map(x => x.value)") == names
+    assert page.eval_on_selector_all("#state optgroup", "g => g.map(x => x.label)") == ["top station", "bottom station"]
+    asm = assemble(four)
+    rep = next(s for s in check_assembly(four, asm).states if s.state.name == "lower_induced_right")
+    page.select_option("#state", "lower_induced_right")
+    for name in ("support_arm_lower_left", "compensation_arm_lower_left", "support_arm_left"):
+        m = np.array(page.evaluate(f"vd.matrixOf('{name}')")).reshape(4, 4).T
+        assert np.allclose(m, asm.instance(name).placement(LOWER_STATES[-3]), atol=1e-5), name
+    assert "bottom station" in page.inner_text("#state-desc")
+    assert f"{rep.gaps[0].a} – {rep.gaps[0].b} {rep.gaps[0].gap_mm:.2f} mm" in page.inner_text("#check-bar")
+    page.select_option("#state", "retracted")
+    page.click("#animate")  # from the top cycle's last state on to the bottom station's
+    page.wait_for_function("vd.state === 'lower_compensation_left'", timeout=10000)
+    page.click("#reset-all")  # two tapes again, while the animation runs
+    wait_for(page, reference.hash, scene=True)
+    page.click("#animate")
+    assert page.eval_on_selector_all("#state option", "o => o.map(x => x.value)") == [s.name for s in STATES]
+    assert page.evaluate("vd.state") in [s.name for s in STATES]
+    assert not page.errors
+
+
 def test_clicking_a_part_shows_its_name_size_volume_and_quantity(fresh, reference):
     page = fresh
     xy = page.evaluate("vd.screenPointOf('support_arm_left')")

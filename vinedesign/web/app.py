@@ -266,7 +266,7 @@ def create_app(design_path: str | Path | None = None, root: str | Path | None = 
     async def schema(request: Request):
         return JSONResponse({
             "design_source": srv.base.source, "design_hash": srv.base.hash,
-            "sections": controls(srv.base), "states": E.states(), "maps": E.map_names(),
+            "sections": controls(srv.base), "states": E.states(srv.base), "maps": E.map_names(),
             "plan_defaults": {"map": "clutter5", "start": [300, 400, 10], "goal": [3700, 1600]},
             "max_body_bytes": MAX_BODY_BYTES, "root": str(srv.root),
         })

@@ -258,9 +258,12 @@ class PartCache:
         return out, built
 
 
-def states() -> list[dict]:
-    """The states of the wrinkle cycle, in order."""
-    return [{"name": s.name, "description": s.description, "stroke": s.stroke} for s in STATES]
+def states(design: Design | None = None) -> list[dict]:
+    """The states the design's assembly is posed and checked in, in order (``check``'s): the
+    wrinkle cycle, and with ``tape.layers = "both"`` the bottom station's cycle after it (each
+    state naming its station). Without a design, the two-tape cycle."""
+    sts = derive(design).layout.states if design is not None else STATES
+    return [{"name": s.name, "description": s.description, "stroke": s.stroke, "station": s.station} for s in sts]
 
 
 def _kind(name: str, part: str | None) -> str:
@@ -276,12 +279,16 @@ def _kind(name: str, part: str | None) -> str:
 
 def scene(design: Design, cache: PartCache) -> dict:
     """Every instance of the assembly with its mesh (own frame), colour and size, and its
-    placement in every state of the wrinkle cycle (4x4, column-major for three.js)."""
+    placement in every state the check poses (:func:`states`: both stations' cycles with four
+    tapes; 4x4, column-major for three.js)."""
     parts, built = cache.build(design)
+    dev = derive(design)
     asm = assemble(design, {n: p.solid for n, p in parts.items()})
     meshes: dict[str, tuple[np.ndarray, np.ndarray]] = {}
     instances = []
-    names = [st.name for st in STATES]
+    posed_in = asm.layout.states  # the states check poses: both cycles with four tapes
+    names = [st.name for st in posed_in]
+    counts = {spec.name: spec.count(dev) for spec in PARTS}
     for inst in asm.instances:
         verts, faces = inst.solid.arrays()
         verts = np.ascontiguousarray(verts, dtype=np.float32)
@@ -295,14 +302,14 @@ def scene(design: Design, cache: PartCache) -> dict:
             "kind": _kind(inst.name, inst.part), "group": inst.group,
             "size_mm": [round(float(v), 3) for v in (np.asarray(hi) - np.asarray(lo))],
             "volume_mm3": round(float(inst.solid.volume), 3),
-            "quantity": spec.quantity if spec else 1,
+            "quantity": counts[inst.part] if spec else 1,  # the design's count (a station's part twice with four tapes)
             "description": spec.description if spec else "bought part (not printed)",
             # column-major 4x4 per state, as three.js's Matrix4.fromArray reads it
-            "placements": dict(zip(names, np.round(np.stack([inst.placement(st).T.reshape(-1) for st in STATES]),
+            "placements": dict(zip(names, np.round(np.stack([inst.placement(st).T.reshape(-1) for st in posed_in]),
                                                    6).tolist())),
         })
     return {"design_hash": design.hash, "instances": instances, "meshes": meshes,
-            "built": built, "states": states()}
+            "built": built, "states": states(design)}
 
 
 def check(design: Design, cache: PartCache) -> dict:

@@ -36,6 +36,7 @@ const S = {
   schema: null, file: {}, values: {}, controls: {}, kinds: {},
   seq: 0, valid: null, // {values, hash, prediction}
   scene: null, plan: null, planReq: null, mapSpec: null, mapGeo: null,
+  states: [],  // the states the 3D is posed in (the scene's: both stations' cycles with four tapes)
 };
 
 async function post(url, body) {
@@ -354,6 +355,13 @@ function applyScene(header) {
     m.userData = inst;
   }
   for (const id of Object.keys(V.geo)) if (!used.has(id)) { V.geo[id].dispose(); delete V.geo[id]; }
+  // the design's states (both stations' cycles with four tapes): a change of tape.layers changes them
+  const same = S.states.length === header.states.length && header.states.every((st, i) => st.name === S.states[i].name);
+  if (!same) {
+    const running = !!V.anim;
+    setStates(header.states);
+    if (running) { stopAnimation(); startAnimation(); }
+  }
   pose(vd.state);
   showLegend(header.instances);
   if (!V.fitted) fitCamera();
@@ -454,15 +462,32 @@ function paintHighlights() {
 function setState(name) {
   vd.state = name;
   $("#state").value = name;
-  const st = S.schema.states.find((s) => s.name === name);
+  const st = S.states.find((s) => s.name === name);
   $("#state-desc").textContent = st ? st.description : "";
   pose(name);
   showCheck();
 }
 
+// The selector lists the states the check poses; with four tapes the bottom station's cycle
+// follows the top one's, in a group of its own.
+function setStates(states) {
+  S.states = states;
+  const sel = $("#state");
+  const option = (s) => el("option", { value: s.name, text: s.name });
+  const top = states.filter((s) => s.station !== "bottom"), bottom = states.filter((s) => s.station === "bottom");
+  if (bottom.length) {
+    const group = (label, list) => el("optgroup", { label }, ...list.map(option));
+    sel.replaceChildren(group("top station", top), group("bottom station", bottom));
+  } else sel.replaceChildren(...states.map(option));
+  if (!states.some((s) => s.name === vd.state)) vd.state = states[0].name;
+  sel.value = vd.state;
+  const st = states.find((s) => s.name === vd.state);
+  $("#state-desc").textContent = st ? st.description : "";
+}
+
 function initStates(states) {
   const sel = $("#state");
-  for (const s of states) sel.append(el("option", { value: s.name, text: s.name }));
+  setStates(states);
   sel.addEventListener("change", () => { stopAnimation(); setState(sel.value); });
   $("#animate").addEventListener("click", () => (V.anim ? stopAnimation() : startAnimation()));
   setState(states[0].name);
@@ -474,7 +499,7 @@ function initStates(states) {
 // next animation callback (the frame's real cost, which is long with software WebGL), and the
 // next frame waits twice that, so the page keeps answering input.
 function startAnimation() {
-  const names = S.schema.states.map((s) => s.name);
+  const names = S.states.map((s) => s.name);
   const seg = 900;
   let k = Math.max(0, names.indexOf(vd.state)), t0 = performance.now(), drawnAt = -1, wait = 50;
   $("#animate").textContent = "■ Stop";
