@@ -87,6 +87,24 @@ def test_check_is_clean_over_both_cycles(report):
     assert {s["station"] for s in report.as_dict()["states"]} == {"top", "bottom"}
 
 
+def test_check_text_columns_align_over_both_cycles(report):
+    """Every state line of ``check``'s text puts its status and its tip lift in the same columns,
+    the longer bottom state names (``lower_compensation_right``) and a collision count included."""
+    from vinedesign.assembly.check import AssemblyReport, Collision, StateReport, format_report
+
+    fake = AssemblyReport("0" * 16, [StateReport(st, tip_lift_mm=1.0) for st in STATES + LOWER_STATES], True)
+    fake.states[-1].collisions = [Collision("lower_retracted", "a", "b", 1.0)] * 12
+    for rep in (report, fake):
+        lines = [line for line in format_report(rep).splitlines() if "tip lift" in line and "fold lift" not in line]
+        assert len(lines) == len(rep.states) == 13
+        names = [st.state.name for st in rep.states]
+        # where each line's status starts: past its name and at least one space
+        status_at = {len(line) - len(line[len(name):].lstrip()) for line, name in zip(lines, names)}
+        assert len(status_at) == 1 and min(status_at) > max(map(len, names)), lines
+        assert len({line.index("tip lift") for line in lines}) == 1, lines
+        assert len({line.index(" mm   (") for line in lines}) == 1, lines
+
+
 def test_never_both_stations_at_once(asm):
     """In every state the station that does not cycle stands exactly as in standby."""
     rest = {i.name: i.placement(state("standby")) for i in asm.instances}
@@ -195,6 +213,26 @@ def test_plates_and_instructions_include_the_bottom_set(kit, asm):
     assert "Lower wrinkle inducer" in text and "Lower tape guides" in text
     added = [n for s in instructions.steps(asm) for n in s.parts]
     assert sorted(added) == sorted(i.name for i in asm.instances)  # each instance in exactly one step
+
+
+def test_wiring_table_and_supply_cover_the_six_servos(four, kit, asm):
+    """The instructions' wiring table is the pin map controller.json gets (GP3, GP10, GP11 for the
+    bottom set), one row per servo of the assembly; the supply is rated for all six at once."""
+    from vinedesign.controller.config import build_config
+
+    pins = build_config(derive(four))["pins"]
+    text = kit["instructions.md"].decode()
+    for name, gp in pins.items():
+        assert f"| `{name}` | GP{gp} | {instructions.PICO_PIN[gp]} |" in text, name
+    for name, gp in (("servo_inducer_bottom", 3), ("servo_compensation_lower_left", 10),
+                     ("servo_compensation_lower_right", 11)):
+        assert pins[name] == gp
+    servos = sorted(i.name for i in asm.instances if i.part is None and i.name.startswith("servo_"))
+    assert len(servos) == len([n for n in pins if n.startswith("servo_")]) == 6
+    rows = list(csv.DictReader(io.StringIO(kit["bom.csv"].decode())))
+    supply = next(r for r in rows if r["item"] == "power supply")
+    assert "at least 4 A" in supply["specification"] and "all 6 servos" in supply["specification"]
+    assert "at least 4 A" in kit["bom.md"].decode()
 
 
 def test_loader_refuses_cheeks_that_cannot_hold_six_servos(capsys):
