@@ -129,7 +129,12 @@ def number(page, name: str) -> float:
 
 
 def shot(page, name: str, **kw) -> None:
-    page.screenshot(path=str(DOCS / name), **kw)
+    """A screenshot of the page, checked to be a PNG; written into docs/ (the pictures docs/web.md
+    shows) only with VINE_UPDATE_DOC_PICTURES=1, so that a test run leaves the checkout clean."""
+    png = page.screenshot(**kw)
+    assert png.startswith(b"\x89PNG\r\n\x1a\n") and len(png) > 10_000
+    if os.environ.get("VINE_UPDATE_DOC_PICTURES") == "1":
+        (DOCS / name).write_bytes(png)
 
 
 def predict_cli(capsys, *sets: str) -> dict:
