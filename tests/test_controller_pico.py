@@ -545,22 +545,40 @@ def test_connection_cut_after_each_kind_of_frame_leaves_old_or_new_config(image_
     assert f0 > 0
 
 
+FS_BASE = 0xA0000
+
+
+def _write(buf: np.ndarray, w: dict, size: int) -> None:
+    """One flash operation on the filesystem region ``buf``, its first ``size`` bytes only: an erase
+    sets bytes to 0xFF, a page program can only clear bits (NOR flash) and wraps inside its 256-byte page."""
+    a = w["addr"] - FS_BASE
+    if w["kind"] == "erase":
+        buf[a:a + size] = 0xFF
+    else:
+        data = np.frombuffer(bytes.fromhex(w["data"])[:size], dtype=np.uint8)
+        buf[(a & ~0xFF) + ((a + np.arange(data.size)) & 0xFF)] &= data
+
+
 def apply_writes(image: bytes, writes: list[dict], torn: int) -> bytes:
     """The filesystem region after the first ``torn`` - 1 writes and half of write ``torn``."""
-    fs_base = 0xA0000
-    buf = bytearray(image)
-    for w in writes[:torn]:
-        size = w["size"] if w is not writes[torn - 1] else w["size"] // 2
-        a = w["addr"] - fs_base
-        if w["kind"] == "erase":
-            buf[a:a + size] = b"\xff" * size
-        else:
-            data = bytes.fromhex(w["data"])[:size]
-            base = a & ~0xFF
-            for i, v in enumerate(data):
-                p = base + ((a + i) & 0xFF)
-                buf[p] &= v
-    return bytes(buf)
+    buf = np.frombuffer(image, dtype=np.uint8).copy()
+    for w in writes[:torn - 1]:
+        _write(buf, w, w["size"])
+    if torn >= 1:
+        _write(buf, writes[torn - 1], writes[torn - 1]["size"] // 2)
+    return buf.tobytes()
+
+
+def cut_points(image: bytes, writes: list[dict]):
+    """Every power cut of a run of writes, incrementally: ``(n, image)`` with write ``n`` torn in half
+    for n = 1 .. len(writes), then ``(len(writes) + 1, image)`` with every write whole."""
+    buf = np.frombuffer(image, dtype=np.uint8).copy()
+    for n, w in enumerate(writes, 1):
+        torn = buf.copy()
+        _write(torn, w, w["size"] // 2)
+        yield n, torn.tobytes()
+        _write(buf, w, w["size"])
+    yield len(writes) + 1, buf.tobytes()
 
 
 def test_power_cut_at_every_flash_write_of_a_commit(image_board, real_config, tmp_path):
@@ -575,15 +593,15 @@ def test_power_cut_at_every_flash_write_of_a_commit(image_board, real_config, tm
         lk.request("commit", {"docs": {"config": crc32(b)}})
         image_board.record_writes(None)
     writes = [json.loads(x) for x in log.read_text().splitlines()]
-    assert writes and all(w["addr"] >= 0xA0000 for w in writes)
-    # Every cut point, mounted on the host as the board's littlefs would: active old or new, whole.
+    assert writes and all(w["addr"] >= FS_BASE for w in writes)
+    # Every cut point, mounted on the host as the board's littlefs would: active old or new, whole;
+    # the last "cut" is none (every write whole), which must be the new pair.
     outcome = []
-    for n in range(1, len(writes) + 1):
-        files = fs_files(apply_writes(image, writes, n))
-        active = active_pair(files).get("config")
+    for n, cut in cut_points(image, writes):
+        active = active_pair(fs_files(cut)).get("config")
         assert active in (a, b), n
         outcome.append("new" if active == b else "old")
-    assert outcome[0] == "old" and outcome[-1] == "new"
+    assert outcome[0] == "old" and outcome[-1] == "new", outcome
     flip = outcome.index("new") + 1
     # The real firmware booted from the last cut point before the flip, and a live power cut
     # during the flip's own write (torn), on the running board.
@@ -592,13 +610,14 @@ def test_power_cut_at_every_flash_write_of_a_commit(image_board, real_config, tm
     assert info["config_crc"] == crc32(a) and info["config_source"] == "active"
     with link(image_board) as lk:
         P.stage(lk, "config", b)
-        image_board.power_cut_after(flip)
+        image_board.power_cut_after(min(flip, len(writes)))  # the flip's write, or the last when it flips whole
         with pytest.raises(LinkError):
             lk.request("commit", {"docs": {"config": crc32(b)}})
     image_board.wait_event("powercut")
     info = hello(image_board)
     assert info["config_crc"] in (crc32(a), crc32(b)) and info["config_source"] == "active"
-    print(f"commit of {len(b)} bytes: {len(writes)} flash writes; active flips to new at write {flip}")
+    print(f"commit of {len(b)} bytes: {len(writes)} flash writes; active flips to new at write {flip}"
+          f"{' (every write whole)' if flip > len(writes) else ''}")
 
 
 # -- command line ------------------------------------------------------------------------
