@@ -27,7 +27,12 @@ from vinedesign.device import derive, load_design
 from vinedesign.plan3d.document import replay_plan3d
 from vinedesign.plan3d.scene import Scene
 
-FAST = ["operation.growth_speed_mm_per_s=150", "operation.compensate_ms=50", "operation.induce_ms=50",
+#: Short servo moves, and a motor three times as fast (300 rpm at the gearbox) with a quarter of
+#: the reference encoder's counts (7 per motor revolution, 0.056 mm a count): the simulated board
+#: runs in real time, so this grows the metres of a 3D plan in a third of the time while its encoder
+#: stays below the reference's edge rate. The planar end-to-end test keeps the reference drive.
+FAST = ["operation.growth_speed_mm_per_s=450", "roller_motor.no_load_speed_rpm=300",
+        "roller_motor.encoder_counts_per_motor_rev=7", "operation.compensate_ms=50", "operation.induce_ms=50",
         "operation.bond_ms=50", "operation.retract_ms=50"]
 BOX = "900,-150,-150,1200,150,150"
 #: How far the roller may run past a move's last count: the firmware's encoder interrupt cuts the
@@ -102,7 +107,8 @@ def test_a_3d_plan_run_on_the_board_lands_on_its_goal(tmp_path, name):
     config = json.loads((tmp_path / "ctl" / "controller.json").read_text())
     program = json.loads((tmp_path / "ctl" / "program.json").read_text())
     trace = tmp_path / "trace.jsonl"
-    with SimBoard(counts_per_s=14000, trace=trace) as board:
+    full_duty = device.drive.no_load_feed_mm_per_s / device.drive.mm_per_count  # counts/s at 100 % duty
+    with SimBoard(counts_per_s=round(full_duty), trace=trace) as board:
         port = board.address
         assert main(["push", str(tmp_path / "ctl"), "--port", port]) == 0
         log = cli_json(["run", "--port", port, "--json", "--max-seconds", "120"])
