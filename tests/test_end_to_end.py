@@ -32,11 +32,15 @@ from vinedesign.plan.maps import load_map
 MAP = Path("vinedesign/plan/maps/clutter5.json")
 FAST = ["operation.growth_speed_mm_per_s=150", "operation.compensate_ms=50", "operation.induce_ms=50",
         "operation.bond_ms=50", "operation.retract_ms=50"]
+#: A motor three times as fast with a quarter of the encoder's counts (as tests/test_end_to_end_3d.py):
+#: the variants grow their metres in real time in a third of the time; the reference keeps its drive.
+QUICK_DRIVE = ["operation.growth_speed_mm_per_s=450", "roller_motor.no_load_speed_rpm=300",
+               "roller_motor.encoder_counts_per_motor_rev=7"]
 DESIGNS = {
     "reference": [],
-    "shallow turn": ["wrinkle_inducer.rotation_deg=11"],
+    "shallow turn": ["wrinkle_inducer.rotation_deg=11"] + QUICK_DRIVE,
     "long arms, pivots further upstream": ["wrinkle_inducer.support_arm_length_mm=80",
-                                          "wrinkle_inducer.pivot_y_mm=-110"],
+                                          "wrinkle_inducer.pivot_y_mm=-110"] + QUICK_DRIVE,
 }
 START, GOAL = "700,250,0", "1900,850"
 
@@ -55,15 +59,16 @@ def sets(items: list[str]) -> list[str]:
 
 @pytest.mark.parametrize("name", list(DESIGNS))
 def test_a_plan_run_on_the_board_lands_on_its_goal(tmp_path, name):
-    over = sets(DESIGNS[name] + FAST)
-    design = load_design(None, DESIGNS[name] + FAST)
+    over = sets(FAST + DESIGNS[name])
+    design = load_design(None, FAST + DESIGNS[name])
     device = derive(design)
     plan = cli_json(["plan", *over, "--map", str(MAP), "--start", START, "--goal", GOAL, "--json"])
     assert plan["design_hash"] == design.hash and plan["turns"] >= 1
     (tmp_path / "plan.json").write_text(json.dumps(plan))
     cfg = cli_json(["config", *over, "--plan", str(tmp_path / "plan.json"), "--out", str(tmp_path / "ctl"), "--json"])
     assert cfg["design_hash"] == design.hash
-    with SimBoard(counts_per_s=14000) as board:
+    full_duty = device.drive.no_load_feed_mm_per_s / device.drive.mm_per_count  # counts/s at 100 % duty
+    with SimBoard(counts_per_s=round(full_duty)) as board:
         port = board.address
         assert main(["push", str(tmp_path / "ctl"), "--port", port]) == 0
         log = cli_json(["run", "--port", port, "--json", "--max-seconds", "120"])
