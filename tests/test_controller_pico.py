@@ -292,33 +292,7 @@ def test_whole_program_run_matches_program_and_configuration(user_board, fast_co
     assert true_mm == pytest.approx(planned, abs=0.3)
     assert done["wrinkles"] == 2
     # The servo pulse widths, as the PWM hardware made them, step through the configured cycle.
-    pins = cfg["pins"]
-    names = ("inducer", "compensation_left", "compensation_right")
-    pin_name = {pins["servo_" + n]: n for n in names}
-    states = {}
-    for side in ("left", "right"):
-        for st in ("compensate", "induce", "bond", "retract"):
-            key = tuple(round(cfg["servos"][n][side][st + "_us"] * 1000) for n in names)
-            states.setdefault(key, f"{st}-{side}")
-    safe = tuple(round(cfg["servos"][n]["safe_us"] * 1000) for n in names)
-    states[safe] = "safe"
-    cur = dict(zip(names, safe))
-    seq, motor_in = ["safe"], set()
-    rows = rows_since(user_board, mark)
-    by_t = {}
-    for r in rows:
-        by_t.setdefault(r["t_ms"], []).append(r)
-    for t in sorted(by_t):
-        for r in by_t[t]:
-            if r["what"] == "duty_ns" and r["pin"] in pin_name:
-                # PWM resolution: 8 ns steps at 125 MHz with the divider MicroPython picks at 50 Hz
-                cur[pin_name[r["pin"]]] = r["v"]
-            if r["pin"] == pins["motor_pwm"] and r["what"] == "duty_u16" and r["v"] > 0:
-                motor_in.add(seq[-1])
-        near = [k for k in states if all(abs(a - b) <= 1000 / 125 * 40 for a, b in zip(k, (cur[n] for n in names)))]
-        state = states[near[0]] if near else "other"
-        if state != seq[-1]:
-            seq.append(state)
+    seq, motor_in = servo_episodes(rows_since(user_board, mark), cfg, ["left", "right"])
     assert "other" not in seq, seq
     assert seq[0] == "safe" and seq.count("safe") >= 3, seq
     assert [s for s in seq if s.startswith("compensate")] == ["compensate-left", "compensate-right"], seq
@@ -412,7 +386,7 @@ def servo_episodes(rows, cfg, tapes):
             states.setdefault(key, f"{st}-{tape}")
     states[safe] = "safe"
     cur = dict(zip(names, safe))
-    seq, motor_in = ["safe"], set()
+    timeline, motor_at = [], []  # (t_ms, state) after each emulated millisecond's changes; motor starts
     by_t = {}
     for r in rows:
         by_t.setdefault(r["t_ms"], []).append(r)
@@ -421,12 +395,22 @@ def servo_episodes(rows, cfg, tapes):
             if r["what"] == "duty_ns" and r["pin"] in pin_name:
                 cur[pin_name[r["pin"]]] = r["v"]
             if r["pin"] == pins["motor_pwm"] and r["what"] == "duty_u16" and r["v"] > 0:
-                motor_in.add(seq[-1])
+                motor_at.append(t)
         # PWM resolution: 8 ns steps at 125 MHz times the divider MicroPython picks at 50 Hz (~38)
         near = [k for k in states if all(abs(a - b) <= 1000 / 125 * 40 for a, b in zip(k, (cur[n] for n in names)))]
-        state = states[near[0]] if near else "other"
-        if state != seq[-1]:
-            seq.append(state)
+        timeline.append((t, states[near[0]] if near else "other"))
+    # The firmware sets the six servos one after another (about half a millisecond of emulated
+    # time): a mixed pose that lasts no more than the next millisecond's sample is that update
+    # straddling a sample, not a state.
+    kept = [(t, st) for i, (t, st) in enumerate(timeline)
+            if not (st == "other" and i + 1 < len(timeline) and timeline[i + 1][0] - t <= 1)]
+    seq, motor_in = ["safe"], set()
+    for _, st in kept:
+        if st != seq[-1]:
+            seq.append(st)
+    for tm in motor_at:  # the state the motor started in: the last kept one before its millisecond
+        before = [st for t, st in kept if t < tm]
+        motor_in.add(before[-1] if before else "safe")
     return seq, motor_in
 
 
