@@ -11,15 +11,15 @@ one encoder count per step. The board runs the firmware under the MicroPython un
 
 from __future__ import annotations
 
-import io
 import json
 import math
-from contextlib import redirect_stdout
 from pathlib import Path
 
 import numpy as np
 import pytest
 import shapely.geometry as sg
+
+from conftest import QUICK_DRIVE, cli_json, sets
 
 from vinedesign.cli import main
 from vinedesign.controller.sim import SimBoard
@@ -32,10 +32,6 @@ from vinedesign.plan.maps import load_map
 MAP = Path("vinedesign/plan/maps/clutter5.json")
 FAST = ["operation.growth_speed_mm_per_s=150", "operation.compensate_ms=50", "operation.induce_ms=50",
         "operation.bond_ms=50", "operation.retract_ms=50"]
-#: A motor three times as fast with a quarter of the encoder's counts (as tests/test_end_to_end_3d.py):
-#: the variants grow their metres in real time in a third of the time; the reference keeps its drive.
-QUICK_DRIVE = ["operation.growth_speed_mm_per_s=450", "roller_motor.no_load_speed_rpm=300",
-               "roller_motor.encoder_counts_per_motor_rev=7"]
 DESIGNS = {
     "reference": [],
     "shallow turn": ["wrinkle_inducer.rotation_deg=11"] + QUICK_DRIVE,
@@ -43,18 +39,6 @@ DESIGNS = {
                                           "wrinkle_inducer.pivot_y_mm=-110"] + QUICK_DRIVE,
 }
 START, GOAL = "700,250,0", "1900,850"
-
-
-def cli_json(args: list[str]) -> dict:
-    buf = io.StringIO()
-    with redirect_stdout(buf):
-        code = main(args)
-    assert code == 0, f"vinedesign {' '.join(args)} exited {code}"
-    return json.loads(buf.getvalue())
-
-
-def sets(items: list[str]) -> list[str]:
-    return [a for item in items for a in ("--set", item)]
 
 
 @pytest.mark.parametrize("name", list(DESIGNS))

@@ -13,13 +13,13 @@ run fast (``--set``; no geometry changes), as in tests/test_end_to_end.py.
 
 from __future__ import annotations
 
-import io
 import json
 import math
-from contextlib import redirect_stdout
 
 import numpy as np
 import pytest
+
+from conftest import QUICK_DRIVE, cli_json, sets
 
 from vinedesign.cli import main
 from vinedesign.controller.sim import SimBoard
@@ -27,13 +27,10 @@ from vinedesign.device import derive, load_design
 from vinedesign.plan3d.document import replay_plan3d
 from vinedesign.plan3d.scene import Scene
 
-#: Short servo moves, and a motor three times as fast (300 rpm at the gearbox) with a quarter of
-#: the reference encoder's counts (7 per motor revolution, 0.056 mm a count): the simulated board
-#: runs in real time, so this grows the metres of a 3D plan in a third of the time while its encoder
-#: stays below the reference's edge rate. The planar end-to-end test keeps the reference drive.
-FAST = ["operation.growth_speed_mm_per_s=450", "roller_motor.no_load_speed_rpm=300",
-        "roller_motor.encoder_counts_per_motor_rev=7", "operation.compensate_ms=50", "operation.induce_ms=50",
-        "operation.bond_ms=50", "operation.retract_ms=50"]
+#: Short servo moves, and the quick drive (conftest.QUICK_DRIVE): the planar end-to-end test keeps
+#: the reference drive for its reference design.
+FAST = QUICK_DRIVE + ["operation.compensate_ms=50", "operation.induce_ms=50", "operation.bond_ms=50",
+                      "operation.retract_ms=50"]
 BOX = "900,-150,-150,1200,150,150"
 #: How far the roller may run past a move's last count: the firmware's encoder interrupt cuts the
 #: motor at the edge that reaches the target (controller/README.md), and the simulated roller has
@@ -50,18 +47,6 @@ CASES = {
 EXPECTED_SERVOS = {"left": {"inducer", "compensation_right"}, "right": {"inducer", "compensation_left"},
                    "lower_right": {"inducer_bottom", "compensation_lower_left"},
                    "lower_left": {"inducer_bottom", "compensation_lower_right"}}
-
-
-def cli_json(args: list[str]) -> dict:
-    buf = io.StringIO()
-    with redirect_stdout(buf):
-        code = main(args)
-    assert code == 0, f"vinedesign {' '.join(args)} exited {code}"
-    return json.loads(buf.getvalue())
-
-
-def sets(items: list[str]) -> list[str]:
-    return [a for item in items for a in ("--set", item)]
 
 
 def servo_episodes(trace_path, config: dict) -> list[set[str]]:

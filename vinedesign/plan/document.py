@@ -30,6 +30,21 @@ def problem_from_device(device: Device, start: Pose, goal_xy, goal_heading_deg=N
     return PlanProblem(start=start, goal_xy=tuple(goal_xy), goal_heading_deg=goal_heading_deg, **defaults).validate()
 
 
+
+def netted_program(cycle, spacing_mm: float, steps_of) -> list[dict]:
+    """The board program of a planned body (``steps_of()``, a ``WrinkleCycle.program_steps*`` call),
+    or InputError when the design's wrinkle cycle cannot grow it: a planning spacing below the
+    cycle's advance, or a segment shorter than the cycle needs. Shared by the planar and 3D documents."""
+    if spacing_mm + 1e-9 < cycle.min_spacing_mm:
+        raise InputError(f"spacing_mm = {spacing_mm:g}: shorter than the design's wrinkle-cycle advance "
+                         f"({cycle.min_spacing_mm:.3f} mm), which the board feeds after every wrinkle; "
+                         f"valid: --spacing >= {cycle.min_spacing_mm:.3f}")
+    try:
+        return steps_of()
+    except ValueError as exc:
+        raise InputError(f"the planned body cannot be grown with this design's wrinkle cycle: {exc}") from None
+
+
 def plan_document(result, device: Device) -> dict:
     """The plan as the JSON object ``plan --json`` prints and ``config --plan`` reads.
 
@@ -38,16 +53,8 @@ def plan_document(result, device: Device) -> dict:
     """
     doc = result.to_json()
     path = result.path
-    spacing = result.problem.spacing_mm
     cycle = device.cycle
-    if spacing + 1e-9 < cycle.min_spacing_mm:
-        raise InputError(f"spacing_mm = {spacing:g}: shorter than the design's wrinkle-cycle advance "
-                         f"({cycle.min_spacing_mm:.3f} mm), which the board feeds after every wrinkle; "
-                         f"valid: --spacing >= {cycle.min_spacing_mm:.3f}")
-    try:
-        steps = cycle.program_steps(path.lengths_mm, path.sides)
-    except ValueError as exc:
-        raise InputError(f"the planned body cannot be grown with this design's wrinkle cycle: {exc}") from None
+    steps = netted_program(cycle, result.problem.spacing_mm, lambda: cycle.program_steps(path.lengths_mm, path.sides))
     doc.update({
         "format": PLAN_FORMAT,
         "version": PLAN_VERSION,

@@ -17,8 +17,8 @@ from __future__ import annotations
 from typing import Sequence
 
 from vinedesign.device import Device
-from vinedesign.errors import InputError
 from vinedesign.model.cycle import Replay3D, WrinkleCycle, replay3d
+from vinedesign.plan.document import netted_program
 
 PLAN3D_FORMAT = "vinedesign-plan3d"
 PLAN3D_VERSION = 1
@@ -33,14 +33,8 @@ def plan3d_document(result, dev: Device, turn_model=None) -> dict:
     doc = result.to_json()
     path, problem = result.path, result.problem
     cycle = dev.cycle
-    if problem.device.spacing_mm + 1e-9 < cycle.min_spacing_mm:
-        raise InputError(f"spacing_mm = {problem.device.spacing_mm:g}: shorter than the design's wrinkle-cycle "
-                         f"advance ({cycle.min_spacing_mm:.3f} mm), which the board feeds after every wrinkle; "
-                         f"valid: --spacing >= {cycle.min_spacing_mm:.3f}")
-    try:
-        steps = cycle.program_steps_tapes(path.lengths_mm, path.tapes)
-    except ValueError as exc:
-        raise InputError(f"the planned body cannot be grown with this design's wrinkle cycle: {exc}") from None
+    steps = netted_program(cycle, problem.device.spacing_mm,
+                           lambda: cycle.program_steps_tapes(path.lengths_mm, path.tapes))
     doc.update({
         "format": PLAN3D_FORMAT,
         "version": PLAN3D_VERSION,
