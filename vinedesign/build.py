@@ -106,6 +106,8 @@ def manifest(design: Design, built: list[BuiltPart]) -> dict:
     return {
         "design_hash": design.hash,
         "turn_model": derive(design).turn_model().as_dict(),
+        # issue 19: where the tracking marker sits, for the tracker (vinedesign/parts/marker_mount.py)
+        "marker_mount": dev.marker_mount.stated(),
         "design_source": design.source,
         "design": design.as_dict(),
         "units": {"length": "mm", "volume": "mm^3"},

@@ -227,6 +227,9 @@ def assemble(design: Design | Device, built: dict[str, Solid] | None = None) -> 
         frame_from_columns((0, 1, 0), (0, 0, 1), (1, 0, 0), (lay.left_cheek_inner_x_mm, 0.0, zu)))
     add("motor_clamp", "motor_clamp", built["motor_clamp"], STATIC,
         frame_from_columns((0, 1, 0), (0, 0, 1), (1, 0, 0), (lay.left_cheek_outer_x_mm, 0.0, zu)))
+    # the tracking marker's mount on the cheeks' top edges (issue 19): its build frame's origin is the marker's
+    # centre on the plate's underside
+    add("marker_mount", "marker_mount", built["marker_mount"], STATIC, dev.marker_mount.frames()["underside"])
     # the tape guides on the base plate; the lower ones, reflected, hang under the beam across the cheeks' tops
     for station in lay.stations:
         for side, sgn in station.sides:

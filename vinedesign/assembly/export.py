@@ -18,14 +18,15 @@ from vinedesign.kit.threemf import Item, write_3mf
 COLOURS = {
     "frame": "#c9c9c9", "roller": "#4f81bd", "rubber": "#333333", "gear": "#9bbb59",
     "support_arm": "#f79646", "bonding_arm": "#c0504d", "compensation_arm": "#8064a2",
-    "crank": "#f2c314", "coupler": "#f2c314", "tape_guide": "#4bacc6", "vitamin": "#7f7f7f",
+    "crank": "#f2c314", "coupler": "#f2c314", "tape_guide": "#4bacc6",
+    "marker_mount": "#1f3864", "vitamin": "#7f7f7f",
 }
 
 
 def colour_of(name: str, part: str | None) -> str:
     if part is None:
         return COLOURS["vitamin"]
-    for key in ("support_arm", "bonding_arm", "compensation_arm", "tape_guide", "frame"):
+    for key in ("support_arm", "bonding_arm", "compensation_arm", "tape_guide", "marker_mount", "frame"):
         if key in name:
             return COLOURS[key]
     if "sleeve" in name:

@@ -85,6 +85,10 @@ def format_prediction(r: dict, design) -> str:
         f"at most {tm['max_same_side_turns']} same-side turns in a row (paper)",
         f"min wrinkle spacing    {r['min_wrinkle_spacing_mm']:8.1f} mm   = the cycle's advance after each "
         f"wrinkle; a wrinkle lands {r['wrinkle_cycle']['fold_offset_mm']:.1f} mm ahead of the fed length",
+        f"tracking marker        {r['marker_mount']['marker_height_mm']:8.2f} mm   above the table "
+        f"(marker_height_mm), {r['marker_mount']['marker_offset_mm']:.2f} mm from the nip line along the growth "
+        f"direction (marker_offset_mm; negative: behind); ArUco {r['marker_mount']['marker_id']}, "
+        f"{r['marker_mount']['marker_size_mm']:g} mm",
         "checks:",
     ]
     for name, c in r["checks"].items():

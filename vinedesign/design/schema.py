@@ -230,6 +230,16 @@ SECTIONS: dict[str, tuple[Field, ...]] = {
         _str("planar_projection", "how the 3D bend projects onto the table: 'paper' uses "
              "theta*cos(phi), 'exact' uses atan(tan(theta)*cos(phi))", ("paper", "exact")),
     ),
+    # issue 19 (camera tracker): the ArUco marker on the end-device and its printed mount (parts/marker_mount.py)
+    "tracking": (
+        _len("marker_size_mm", "printed side of the tip marker's square, white border included (the sheet "
+             "`vinedesign track --sheet` prints it at this size; the mount's pocket is this plus the fit clearance "
+             "on each side)", lo=20.0, hi=500.0),
+        _int("marker_id", "ArUco id of the tip marker (0 .. 49: every ArUco dictionary holds at least 50 markers)",
+             0, 49),
+        _len("pocket_depth_mm", "depth of the mount's square pocket the printed marker is glued into (paper, or "
+             "card up to this thick)", lo=0.2, hi=5.0),
+    ),
     "operation": (
         _num("growth_speed_mm_per_s", "speed of straight growth", 0.0, 1000.0),
         _num("compensate_ms", "time for the compensation arm to press the tape", 0.0, 60000.0),

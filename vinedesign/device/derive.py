@@ -8,7 +8,7 @@ The order of derivation is the order of dependence:
    three pivoted arms);
 3. the layout (:mod:`vinedesign.device.layout`): axes, pivots, cheeks, servo mounts;
 4. the sizes of the parts placed against the layout (linkage, horn adapters, tape guides,
-   motor clamp);
+   motor clamp, the tracking marker's mount with the marker height and offset it states);
 5. what the controller needs: the servos' angles in each pose and the roller drive's feed per
    encoder count; and the wrinkle cycle.
 
@@ -38,6 +38,7 @@ from vinedesign.parts.compensation_arm import compensation_arm_dims
 from vinedesign.parts.gear import GearDims, gear_dims
 from vinedesign.parts.horn_adapter import HornAdapterDims, horn_adapter_dims
 from vinedesign.parts.linkage import LinkDims, link_dims
+from vinedesign.parts.marker_mount import MarkerMountDims, marker_mount_dims
 from vinedesign.parts.motor_clamp import MotorClampDims, motor_clamp_dims
 from vinedesign.parts.mould import MouldDims, mould_dims
 from vinedesign.parts.pivot_bar import PivotBarDims
@@ -123,6 +124,7 @@ class Device:
     horn_adapter: HornAdapterDims
     tape_guide: TapeGuideDims
     motor_clamp: MotorClampDims
+    marker_mount: MarkerMountDims
     servos: ServoAngles
     drive: RollerDrive
     cycle: WrinkleCycle
@@ -225,6 +227,7 @@ def _derive(design: Design | ArrayDesign, arrays: bool = False) -> Device:
         support_arm=bars["support_arm"], bonding_arm=bars["bonding_arm"], compensation_arm=bars["compensation_arm"],
         layout=lay, link=link_dims(design, lay, eye_wall), horn_adapter=horn_adapter_dims(design, lay, eye_wall),
         tape_guide=tape_guide_dims(design, lay, eye_wall), motor_clamp=motor_clamp_dims(design, lay),
+        marker_mount=marker_mount_dims(design, lay),
         servos=servos, drive=drive, cycle=cycle,
     )
 

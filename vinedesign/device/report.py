@@ -41,7 +41,9 @@ def predict_design(design: Design | Device, calibration=None) -> dict:
     ``planar_turn_angle_deg`` (nominal x factor), ``planar_turn_spread_deg``,
     ``min_wrinkle_spacing_mm``, ``wrinkle_cycle`` (advance, fold offset, first/last growth),
     ``planar_projection``, ``design_hash``, ``checks`` (each ``{"status": "pass" | "warn" |
-    "fail", "summary": str, ...numbers}``), ``turn_model`` (:meth:`TurnModel.as_dict`) and
+    "fail", "summary": str, ...numbers}``), ``turn_model`` (:meth:`TurnModel.as_dict`),
+    ``marker_mount`` (the tracking marker's ``marker_height_mm`` above the table, ``marker_offset_mm``
+    from the nip line, size, id, centre and the table plane: :meth:`MarkerMountDims.stated`) and
     ``calibration`` (where it came from, or None).
     """
     dev = derive(design)
@@ -65,6 +67,7 @@ def predict_design(design: Design | Device, calibration=None) -> dict:
         design_hash=dev.hash,
         checks=checks,
         turn_model=tm.as_dict(),
+        marker_mount=dev.marker_mount.stated(),
         calibration=None if calibration is None else {
             "source": calibration.source, "design_hash": calibration.design_hash,
             "same_design": calibration.design_hash == dev.hash, "n_turns": calibration.n_turns,

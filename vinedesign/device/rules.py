@@ -861,4 +861,101 @@ def lower_station_fits_the_frame(dev) -> list[Failure]:
                     {"lo": -hi_z, "plate": floor})]
 
 
+# -- the tracking marker's mount (issue 19) ------------------------------------------------------
+
+
+@rule
+def marker_pocket_fits_the_mount(dev) -> list[Failure]:
+    """The marker's pocket, with a wall on each side, fits between the mount's screw heads across the tube
+    (the screws stand in the cheeks' middles) and the mount fits along the frame."""
+    m, c = dev.marker_mount, dev.design.print_fit.clearance_mm
+    room = np.minimum(-_a(m.screw_x_mm[0]), _a(m.screw_x_mm[1])) - m.head_radius_mm - c
+    need = _a(m.pocket_side_mm) / 2 + m.wall_mm
+    largest = 2 * (room - m.wall_mm - c)
+    y0, y1 = dev.layout.frame_y_mm
+    length = _a(m.plate_y_mm[1]) - m.plate_y_mm[0]
+    size = dev.design.tracking.marker_size_mm
+    return [Failure("tracking.marker_size_mm", need > room, size,
+                    "the marker's pocket ({pocket} mm, the marker plus the clearance each side) with a {wall} mm wall "
+                    "each side must fit between the mount's screw heads over the cheeks ({width} mm across)",
+                    "tracking.marker_size_mm <= {largest}, or wider frame cheeks apart (a longer roller)",
+                    {"pocket": m.pocket_side_mm, "wall": m.wall_mm, "width": 2 * room, "largest": largest}),
+            Failure("tracking.marker_size_mm", length > _a(y1) - y0, size,
+                    "the marker mount ({length} mm along the tube) must fit on the frame ({frame} mm long)",
+                    "tracking.marker_size_mm <= {largest}",
+                    {"length": length, "frame": _a(y1) - y0, "largest": _a(y1) - y0 - 2 * m.wall_mm - 2 * c})]
+
+
+def _highest_moving_z(dev):
+    """[(design key, highest z (mm) it reaches over the cycle)] of the top station's moving parts: each pivoted
+    arm's profile at both ends of its stroke (a turn of less than 90 deg has its extremes there) and its hub,
+    the crank tips with their eyes over the stroke, and the side gears' tips. The bottom station (four tapes)
+    is the top one reflected below the nip plane, so its highest point is lower than the top one's lowest."""
+    lay, d = dev.layout, dev.design
+    out = []
+    for key, pivot, length, bar, side, angles in (
+            ("wrinkle_inducer.support_arm_length_mm", lay.support_pivot, d.wrinkle_inducer.support_arm_length_mm,
+             dev.support_arm, -1, (lay.support_arm_angle_deg(0.0), lay.support_arm_angle_deg(1.0))),
+            ("bonding_arm.length_mm", lay.bonding_pivot, d.bonding_arm.length_mm, dev.bonding_arm, +1,
+             (lay.bonding_arm_angle_deg(0.0), lay.bonding_arm_angle_deg(1.0))),
+            ("compensation_arm.length_mm", lay.compensation_pivot, d.compensation_arm.length_mm,
+             dev.compensation_arm, +1, (lay.compensation_angle_deg(False), lay.compensation_angle_deg(True)))):
+        z = _a(pivot[1]) + bar.hub_radius_mm
+        for ang in angles:
+            for _, cz in _bar_corners(pivot, length, bar.thickness_mm, side, ang):
+                z = np.maximum(z, cz)
+        out.append((key, z))
+    eye = dev.link.hub_radius_mm
+    steps = [k / LINKAGE_STEPS for k in range(LINKAGE_STEPS + 1)]
+    for key, pivot, crank, turn in (
+            ("bonding_arm.support_crank_mm", lay.support_pivot, lay.support_crank_mm,
+             lambda k: -90.0 + lay.support_rotation_deg(k)),
+            ("bonding_arm.bonding_crank_mm", lay.bonding_pivot, lay.bonding_crank_mm,
+             lambda k: 90.0 - lay.bonding_rotation_deg(k))):
+        z = None
+        for k in steps:
+            zk = _a(pivot[1]) + _a(crank) * np.sin(np.radians(turn(k))) + eye
+            z = zk if z is None else np.maximum(z, zk)
+        out.append((key, z))
+    out.append(("rollers.gear_module_mm", _a(lay.driven_axis_z_mm) + dev.gear.tip_radius_mm))
+    return out
+
+
+@rule
+def marker_mount_clears_the_moving_parts(dev) -> list[Failure]:
+    """The marker mount lies on the cheeks' top edges; every moving part under it (arms, crank tips, the
+    side gears' tips) stays below its underside by the fit clearance in every pose of the cycle."""
+    m, c = dev.marker_mount, dev.design.print_fit.clearance_mm
+    under = _a(m.underside_z_mm) - c
+    return [Failure(key, z > under, dev.design.value(key),
+                    "over the wrinkle cycle this part reaches z = {z} mm, into the marker mount on the cheeks' tops "
+                    "(its underside at z = {under} mm with the clearance)",
+                    "a part that stays lower (shorter, a smaller stroke or a lower pivot)",
+                    {"z": z, "under": under}) for key, z in _highest_moving_z(dev)]
+
+
+@rule
+def marker_mount_pilots_clear_the_cheek_bores(dev) -> list[Failure]:
+    """The mount's pilot holes, down from the cheeks' top edges, end a wall above every bore and pocket in
+    the cheeks: the bearing seats, the motor pocket, the pin bores and the servo pockets."""
+    lay, d, m = dev.layout, dev.design, dev.marker_mount
+    c, wall = d.print_fit.clearance_mm, dev.eye_wall_mm
+    tops = [_a(lay.driven_axis_z_mm) + d.frame.bearing_outer_diameter_mm / 2 + c,
+            _a(lay.driven_axis_z_mm) + d.roller_motor.body_height_mm / 2 + c]
+    pin_r = lay.pin_diameter_mm / 2 + c
+    for station in lay.stations:
+        tops += [_a(station.support_pivot[1]) + pin_r, _a(station.bonding_pivot[1]) + pin_r]
+    for mount in lay.servo_mounts.values():
+        tops.append(_a(mount["pivot"][1]) + d.servo.body_width_mm / 2 + c)
+    highest = tops[0]
+    for t in tops[1:]:
+        highest = np.maximum(highest, t)
+    bottom = _a(m.underside_z_mm) - m.pilot_depth_mm
+    return [Failure("frame.fastener_diameter_mm", bottom - wall < highest, d.frame.fastener_diameter_mm,
+                    "the marker mount's {L} mm screws need pilot holes down to z = {bottom} mm in the cheeks' top "
+                    "edges, less than a wall ({wall} mm) above the cheeks' highest bore or pocket (z = {top} mm)",
+                    "a smaller frame.fastener_diameter_mm, or the roller axes, pivots and servos lower",
+                    {"L": m.screw_length_mm, "bottom": bottom, "wall": wall, "top": highest})]
+
+
 __all__ = ["Failure", "RULES", "check_rules", "rule_failures", "undercut_min_teeth"]

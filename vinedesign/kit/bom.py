@@ -158,6 +158,11 @@ def bought_parts(design, asm) -> list[Line]:
     lines.append(Line("consumable", "casting rubber", f"two-part silicone or urethane, Shore 20-40 A, "
                       f"{2 * vol / 1000:.0f} cm^3 for the two sleeves (cast in sleeve_mould_cup/lid)", 2,
                       "rubber_sleeve_upper, rubber_sleeve_lower", {"volume_cm3": round(vol / 1000, 2)}))
+    mm = asm.device.marker_mount
+    lines.append(Line("tracking", "printed marker sheet, `vinedesign track --sheet markers.pdf`",
+                      f"ArUco marker {mm.marker_id}, {mm.marker_size_mm:g} mm square with its white border, printed at "
+                      "100 % (check the sheet's scale bar), cut out and glued into the mount's pocket", 1,
+                      "marker_mount", {"marker_id": int(mm.marker_id), "marker_size_mm": float(mm.marker_size_mm)}))
     lines.append(Line("electronics", "controller board", BOARD, 1, "controller (wiring table in instructions.md)",
                       {"model": "Raspberry Pi Pico"}))
     lines.append(Line("electronics", "motor driver", MOTOR_DRIVER, 1, "between the Pico and the gear motor",
@@ -227,6 +232,18 @@ def fasteners(design, asm) -> list[Line]:
         out.append(Line("fastener", f"{size} hex nut (ISO 4032, {af:g} mm across flats)", "on top of the beam",
                         len(lower), "lower tape guides", {"diameter_mm": d, "joint": "lower tape guide", "nut": True},
                         list(lower)))
+    # the tracking marker's mount (issue 19): through the plate's clearance holes into pilot holes in the cheeks' tops
+    mm = device.marker_mount_dims(design)
+    zh = mm.underside_z_mm + mm.plate_thickness_mm / 2
+    zp_mm = mm.underside_z_mm - mm.pilot_depth_mm / 2
+    pts = device.marker_mount_screws(mm)
+    plate_holes = [Hole((x, y, zh), "z", mm.hole_radius_mm) for x, y in pts]
+    pilots = [Hole((x, y, zp_mm), "z", mm.pilot_radius_mm) for x, y in pts]
+    out.append(Line("fastener", f"{size} x {mm.screw_length_mm:g} socket head screw (ISO 4762)",
+                    f"marker mount ({mm.plate_thickness_mm:g} mm plate) into the {2 * mm.pilot_radius_mm:g} mm pilot "
+                    "holes in the cheeks' top edges (the screw cuts its own thread)", len(pts), "marker_mount",
+                    {"diameter_mm": d, "length_mm": mm.screw_length_mm, "joint": "marker mount",
+                     "pilot_diameter_mm": 2 * mm.pilot_radius_mm}, plate_holes + pilots))
     # mounting holes
     y0, y1 = lay.frame_y_mm
     mg = fr.fastener_head_diameter_mm

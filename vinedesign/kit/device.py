@@ -13,7 +13,7 @@ from vinedesign.build import build_parts
 from vinedesign.controller.config import DEFAULT_PINS, default_pin_map  # noqa: F401
 from vinedesign.design import Design  # noqa: F401
 from vinedesign.device import derive, load_design  # noqa: F401
-from vinedesign.parts import PARTS, PartSpec, fit_coupon  # noqa: F401
+from vinedesign.parts import PARTS, PartSpec, fit_coupon, marker_mount  # noqa: F401
 from vinedesign.parts import frame_split
 from vinedesign.parts.frame import servo_pocket_bounds  # noqa: F401
 from vinedesign.parts.frame_split import PIECES as FRAME_PIECES  # noqa: F401
@@ -38,6 +38,14 @@ def joint_hardware(design):
 
 def motor_clamp_dims(design):
     return derive(design).motor_clamp
+
+
+def marker_mount_dims(design):
+    return derive(design).marker_mount
+
+
+def marker_mount_screws(dims):
+    return marker_mount.screw_points(dims)
 
 
 def sleeve_dims(design):

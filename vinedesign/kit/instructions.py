@@ -78,6 +78,15 @@ def steps(asm) -> list[Step]:
              "each tape through its guide's eye, adhesive side up.", {"tape_guide_left": Z, "tape_guide_right": Z},
              ("tape guide",)),
     ]
+    mm = asm.device.marker_mount
+    out.append(Step("Tracking marker", f"Print the marker sheet (`vinedesign track --sheet markers.pdf`) at 100 % "
+                    "(no fit-to-page) and check its scale bar with a ruler. Cut out the tip marker (ArUco "
+                    f"{mm.marker_id}, {mm.marker_size_mm:g} mm with its white border) and glue it flat into the pocket "
+                    "of `marker_mount`, its +x toward the nip (the rollers' end). Lay the mount on the cheeks' top "
+                    "edges, flush with the frame's roller end, and screw it down with the four screws. The tracker "
+                    f"reads the marker {mm.marker_height_mm:.2f} mm above the table and {mm.marker_offset_mm:.2f} mm "
+                    "from the nip line along the growth direction (`vinedesign predict`).",
+                    {"marker_mount": Z}, ("marker mount",), ("tracking",)))
     if asm.layout.four_tapes:  # the bottom station (tape.layers = "both"): the top one reflected, upstream
         out += [
             Step("Lower wrinkle inducer", "The bottom station is the top one upside down, upstream of it. Hold the "

@@ -11,8 +11,8 @@ allows, then the largest flat face down -- and ``tests/test_kit_orient.py`` chec
 axis-aligned pose of the part needs no supports where the declared one needs them, or needs them
 as little and has more bed contact. Why each part stands as it does:
 
-* rollers, gears, mould cup and lid, tape guides, frame pieces, the fit coupon: as built (on
-  their flat end, floor, foot or base plate); the rollers (the far shoulder's ledge) and the frame
+* rollers, gears, mould cup and lid, tape guides, frame pieces, the marker mount, the fit coupon:
+  as built (on their flat end, floor, foot, base plate or underside); the rollers (the far shoulder's ledge) and the frame
   pieces (the tops of the horizontal bores) need supports in every pose, so they stand on their
   largest face;
 * the pivoted arms (support, bonding, compensation) lie on their *side* (build -x down): bar and
@@ -55,6 +55,7 @@ PRINT_DOWN: dict[str, tuple[float, float, float]] = {
     "servo_horn_adapter": (0, 0, 1),
     "tape_guide": (0, 0, -1),
     "motor_clamp": (0, 0, 1),
+    "marker_mount": (0, 0, -1),
     "frame_front": (0, 0, -1),
     "frame_rear": (0, 0, -1),
     "fit_coupon": (0, 0, -1),

@@ -22,6 +22,7 @@ from vinedesign.parts import (
     gear,
     horn_adapter,
     linkage,
+    marker_mount,
     motor_clamp,
     mould,
     roller,
@@ -67,6 +68,7 @@ PART_KEYS: dict[str, tuple[str, ...]] = {
     "servo_horn_adapter": ("servo.spline_*", "servo.body_height_mm", "servo.tab_*", "frame.wall_mm"),
     "tape_guide": ("tape.*", "frame.wall_mm", "wrinkle_inducer.pivot_z_mm", "wrinkle_inducer.support_arm_thickness_mm"),
     "motor_clamp": ("roller_motor.body_*", "roller_motor.encoder_length_mm", "frame.*"),
+    "marker_mount": ("tracking.*", "frame.*", "print_fit.clearance_mm", "print_fit.min_wall_mm"),
     "frame": ("frame.*", "servo.*", "roller_motor.*", "rollers.centre_distance_mm", "*.pivot_*"),
     "frame_front": ("frame.*", "servo.*", "roller_motor.*", "rollers.centre_distance_mm", "*.pivot_*"),
     "frame_rear": ("frame.*", "servo.*", "roller_motor.*", "rollers.centre_distance_mm", "*.pivot_*"),
@@ -101,6 +103,9 @@ PARTS: list[PartSpec] = [
              per_station=True),
     PartSpec(tape_guide.PART, tape_guide.build, 2, "tape", "tape guide at each quarter point", per_station=True),
     PartSpec(motor_clamp.PART, motor_clamp.build, 1, "frame", "clamp for the roller gear motor"),
+    # issue 19: the camera tracker's ArUco marker rides on this plate on the cheeks' tops
+    PartSpec(marker_mount.PART, marker_mount.build, 1, "tracking",
+             "plate on the cheeks' tops with a pocket for the printed tracking marker"),
     # issue 11: the frame (parts/frame.py) is printed as two pieces that fit a 220 mm bed (parts/frame_split.py)
     PartSpec(frame_split.FRONT, frame_split.build_front, 1, "frame",
              "front piece of the frame (rollers' end): cheeks and base plate, screwed to the rear piece"),

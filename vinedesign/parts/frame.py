@@ -13,7 +13,9 @@ by the layout, with the fit clearance:
 * a servo pocket through the cheek for each servo (body plus clearance; the tabs rest on the
   cheek's outer face) with two pilot holes for the tab screws: the inducer servo (right cheek,
   on the support-arm pivot) and one compensation servo per cheek (on the compensation pivot);
-* four fastener holes for each pair of tape guides and four mounting holes in the base plate.
+* four fastener holes for each pair of tape guides and four mounting holes in the base plate;
+* four tap-drill pilot holes in the cheeks' top edges for the tracking marker's mount
+  (:mod:`vinedesign.parts.marker_mount`: two per cheek, in the middle of its thickness).
 
 With ``tape.layers = "both"`` the bottom inducer station adds its pin bores and three more servo
 pockets (all on the station's own axes, from the device's layout), and a *beam* across the cheeks'
@@ -29,6 +31,7 @@ from typing import TYPE_CHECKING
 
 from vinedesign.design import Design
 from vinedesign.kernel import Kernel, Solid
+from vinedesign.parts import marker_mount
 
 if TYPE_CHECKING:
     from vinedesign.device import Device
@@ -116,6 +119,11 @@ def build(device: "Device") -> Solid:
             for sgn in (-1, 1):
                 cuts.append(k.hole(g.hole_radius_mm, lay.plate_thickness_mm + 2.0, step="tape guide hole").translate(
                     (x, station.tape_guide_y_mm + sgn * g.hole_offset_y_mm, hole_z)))
+    # issue 19: tap-drill pilot holes in the cheeks' top edges for the marker mount's four screws
+    mm = device.marker_mount
+    for x, y in marker_mount.screw_points(mm):
+        cuts.append(k.hole(mm.pilot_radius_mm, mm.pilot_depth_mm + 1.0, step="marker mount pilot hole").translate(
+            (x, y, z1 - mm.pilot_depth_mm)))
     margin = fr.fastener_head_diameter_mm
     for x in (lo + margin, ro - margin):
         for y in (y0 + margin, y1 - margin):

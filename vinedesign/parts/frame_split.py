@@ -98,7 +98,8 @@ class FrameJoint:
 
 def _keep_clear(dev: "Device") -> list[tuple[float, float, float, float, frozenset]]:
     """Boxes the joint must keep clear of, as (y0, y1, z0, z1, cheeks): the frame's bores, pockets and
-    holes and the bought parts on a cheek's outer face (servo tabs, the motor clamp), each grown by a wall."""
+    holes (the marker mount's pilot holes too) and the bought parts on a cheek's outer face (servo tabs, the
+    motor clamp), each grown by a wall."""
     design, lay = dev.design, dev.layout
     fr, s, fit = design.frame, design.servo, design.print_fit
     c, wall = fit.clearance_mm, dev.eye_wall_mm
@@ -119,6 +120,10 @@ def _keep_clear(dev: "Device") -> list[tuple[float, float, float, float, frozens
         y0, y1, z0, z1 = servo_pocket_bounds(design, mount["pivot"])
         over = (s.tab_span_mm - s.body_length_mm) / 2
         out.append((y0 - over - wall, y1 + over + wall, z0 - wall, z1 + wall, frozenset({mount["side"]})))
+    mm = dev.marker_mount  # the marker mount's pilot holes in the cheeks' top edges (issue 19)
+    for y in mm.screw_y_mm:
+        r = mm.pilot_radius_mm + wall
+        out.append((y - r, y + r, mm.underside_z_mm - mm.pilot_depth_mm - wall, mm.underside_z_mm, both))
     m = fr.fastener_head_diameter_mm
     y0, y1 = lay.frame_y_mm
     for y in (y0 + m, y1 - m):  # mounting holes in the base plate, under the cheeks
