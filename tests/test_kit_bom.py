@@ -87,12 +87,18 @@ def test_every_hole_in_the_frame_clamp_and_tape_guides_has_a_bom_line(reference,
     found |= {("xL", h) for h in round_holes(posed["motor_clamp"], "x", lay.left_cheek_outer_x_mm - clamp.wall_mm / 2)}
     for side in ("left", "right"):
         found |= {("z", h) for h in round_holes(posed[f"tape_guide_{side}"], "z", lay.plate_top_z_mm + 1.0)}
+    # issue 19: the marker mount's clearance holes and the pilot holes under them in the cheeks' top edges
+    mm = derive(reference).marker_mount
+    found |= {("z", h) for h in round_holes(posed["marker_mount"], "z", mm.underside_z_mm + mm.plate_thickness_mm / 2)}
+    for piece in ("frame_front", "frame_rear"):
+        found |= {("z", h) for h in round_holes(posed[piece], "z", mm.underside_z_mm - mm.pilot_depth_mm / 2)}
     listed = {}
     for b in bought:
         for h in b.holes:
             listed.setdefault(_key(h), []).append(b)
     assert found == set(listed), (sorted(found - set(listed)), sorted(set(listed) - found))
-    # by kind: 3 bearing seats, 3 pin bores and 3 shaft bores, 4 + 2 + 4 + 4 M3 holes, 6 servo pilot holes
+    # by kind: 3 bearing seats, 3 pin bores and 3 shaft bores, 4 + 2 + 4 + 4 + 4 M3 holes (the last four the
+    # marker mount's, over its four pilot holes), 6 servo pilot holes
     c = reference.print_fit.clearance_mm
     by_r = {}
     for axis, (_, _, r) in found:
@@ -107,11 +113,13 @@ def test_every_hole_in_the_frame_clamp_and_tape_guides_has_a_bom_line(reference,
     assert by_r[m3] == m3_screws + pins_in_bores
     pilots = sum(b.quantity for b in bought if "self-tapping" in b.item)
     assert by_r[round(reference.servo.mount_hole_diameter_mm / 2, 3)] == pilots == 6
+    assert by_r[round(mm.pilot_radius_mm, 3)] == 4 == sum(b.quantity for b in bought if b.key.get("joint") == "marker mount")
     for key, lines in listed.items():  # every hole's line has the hole's size
         for b in lines:
             if "diameter_mm" in b.key and b.category == "fastener" and "insert" not in b.key:
                 assert b.key["diameter_mm"] / 2 + c == pytest.approx(key[1][2], abs=1e-3) or \
-                    b.key["diameter_mm"] / 2 == pytest.approx(key[1][2], abs=1e-3)
+                    b.key["diameter_mm"] / 2 == pytest.approx(key[1][2], abs=1e-3) or \
+                    b.key.get("pilot_diameter_mm", 0) / 2 == pytest.approx(key[1][2], abs=1e-3)
 
 
 def test_every_bought_part_in_the_3mf_has_a_line_of_its_size(reference, asm, bought):

@@ -78,7 +78,7 @@ def test_the_setup_block_builds_the_reference_design(tmp_path):
     r = _run(_runnable(BLOCKS[0]), ws, 120)
     assert r.returncode == 0, r.stderr
     manifest = json.loads((ws / "out" / "manifest.json").read_text())
-    assert len(manifest["files"]) == 17 and all((ws / "out" / f["file"]).stat().st_size > 84 for f in manifest["files"])
+    assert len(manifest["files"]) == 18 and all((ws / "out" / f["file"]).stat().st_size > 84 for f in manifest["files"])
 
 
 def _free_port() -> int:

@@ -936,26 +936,40 @@ def marker_mount_clears_the_moving_parts(dev) -> list[Failure]:
 
 @rule
 def marker_mount_pilots_clear_the_cheek_bores(dev) -> list[Failure]:
-    """The mount's pilot holes, down from the cheeks' top edges, end a wall above every bore and pocket in
-    the cheeks: the bearing seats, the motor pocket, the pin bores and the servo pockets."""
+    """The mount's pilot holes, down from the cheeks' top edges, end a wall above every bore and pocket of
+    the cheeks they pass over (within a pilot radius and a wall along y): the bearing seats, the motor pocket,
+    the pin bores and the servo pockets."""
     lay, d, m = dev.layout, dev.design, dev.marker_mount
     c, wall = d.print_fit.clearance_mm, dev.eye_wall_mm
-    tops = [_a(lay.driven_axis_z_mm) + d.frame.bearing_outer_diameter_mm / 2 + c,
-            _a(lay.driven_axis_z_mm) + d.roller_motor.body_height_mm / 2 + c]
+    zd = _a(lay.driven_axis_z_mm)
+    seat_r = d.frame.bearing_outer_diameter_mm / 2 + c
+    half_w = d.roller_motor.body_width_mm / 2 + c
     pin_r = lay.pin_diameter_mm / 2 + c
+    boxes = [(-seat_r, seat_r, zd + seat_r), (-half_w, half_w, zd + d.roller_motor.body_height_mm / 2 + c)]
     for station in lay.stations:
-        tops += [_a(station.support_pivot[1]) + pin_r, _a(station.bonding_pivot[1]) + pin_r]
+        for y, z in (station.support_pivot, station.bonding_pivot):
+            boxes.append((_a(y) - pin_r, _a(y) + pin_r, _a(z) + pin_r))
     for mount in lay.servo_mounts.values():
-        tops.append(_a(mount["pivot"][1]) + d.servo.body_width_mm / 2 + c)
-    highest = tops[0]
-    for t in tops[1:]:
-        highest = np.maximum(highest, t)
+        y0, y1 = _servo_pocket_y(d, mount["pivot"])
+        boxes.append((y0, y1, _a(mount["pivot"][1]) + d.servo.body_width_mm / 2 + c))
     bottom = _a(m.underside_z_mm) - m.pilot_depth_mm
-    return [Failure("frame.fastener_diameter_mm", bottom - wall < highest, d.frame.fastener_diameter_mm,
+    reach = m.pilot_radius_mm + wall
+    top = _a(-np.inf)
+    for y in m.screw_y_mm:
+        for b0, b1, zt in boxes:
+            over = (_a(y) + reach > b0) & (_a(y) - reach < b1)
+            top = np.maximum(top, np.where(over, zt, -np.inf))
+    return [Failure("frame.fastener_diameter_mm", bottom - wall < top, d.frame.fastener_diameter_mm,
                     "the marker mount's {L} mm screws need pilot holes down to z = {bottom} mm in the cheeks' top "
-                    "edges, less than a wall ({wall} mm) above the cheeks' highest bore or pocket (z = {top} mm)",
-                    "a smaller frame.fastener_diameter_mm, or the roller axes, pivots and servos lower",
-                    {"L": m.screw_length_mm, "bottom": bottom, "wall": wall, "top": highest})]
+                    "edges, less than a wall ({wall} mm) above a bore or pocket under them (its top at z = {top} mm)",
+                    "a smaller frame.fastener_diameter_mm, or the bores and pockets under the mount lower",
+                    {"L": m.screw_length_mm, "bottom": bottom, "wall": wall, "top": top})]
+
+
+def _servo_pocket_y(design, pivot):
+    """(y0, y1) of a servo pocket in a cheek: the body plus the clearance (as the frame cuts it)."""
+    s, c = design.servo, design.print_fit.clearance_mm
+    return _a(pivot[0]) - s.shaft_offset_mm - c, _a(pivot[0]) - s.shaft_offset_mm + s.body_length_mm + c
 
 
 __all__ = ["Failure", "RULES", "check_rules", "rule_failures", "undercut_min_teeth"]
