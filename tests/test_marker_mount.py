@@ -240,3 +240,12 @@ def test_pilot_holes_over_a_servo_pocket_are_refused(reference):
     assert "pilot holes down to z = 33.75 mm" in str(err.value) and "z = 36.3 mm" in str(err.value)
     (f,) = marker_mount_pilots_clear_the_cheek_bores(derive(read_design(None, ov)))
     assert bool(f.bad)
+
+
+def test_the_mount_has_its_own_colour_and_page_kind():
+    from vinedesign.assembly.export import COLOURS, colour_of
+    from vinedesign.web.engine import _kind
+
+    assert colour_of("marker_mount", "marker_mount") == COLOURS["marker_mount"]
+    assert list(COLOURS.values()).count(COLOURS["marker_mount"]) == 1
+    assert _kind("marker_mount", "marker_mount") == "marker mount"

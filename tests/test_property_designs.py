@@ -72,6 +72,10 @@ def designs(draw):
     ca["pad_width_mm"] = f(10, 40)
     raw["frame"]["wall_mm"] = f(1, 6)
     raw["frame"]["bearing_outer_diameter_mm"] = r["shaft_diameter_mm"] + 2 * wall + f(-0.2, 10)
+    # the tracking marker's mount (issue 19): its pocket must fit between the screws on the cheeks, about the
+    # tube's width plus 16 mm apart; the draw goes a little past that
+    raw["tracking"]["marker_size_mm"] = f(20, tube["flat_width_mm"] + 25)
+    raw["tracking"]["pocket_depth_mm"] = f(0.2, 5.0)
     return raw
 
 
@@ -82,7 +86,7 @@ NEAR_KEYS = [("tube", "flat_width_mm"), ("tube", "wall_thickness_mm"), ("tape", 
              ("wrinkle_inducer", "rotation_deg"), ("wrinkle_inducer", "pivot_y_mm"),
              ("wrinkle_inducer", "support_arm_width_mm"), ("bonding_arm", "length_mm"),
              ("bonding_arm", "support_crank_mm"), ("compensation_arm", "rotation_deg"),
-             ("compensation_arm", "pad_width_mm"), ("frame", "wall_mm")]
+             ("compensation_arm", "pad_width_mm"), ("frame", "wall_mm"), ("tracking", "marker_size_mm")]
 
 
 def _near_reference(raw, rng):
