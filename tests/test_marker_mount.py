@@ -249,3 +249,11 @@ def test_the_mount_has_its_own_colour_and_page_kind():
     assert colour_of("marker_mount", "marker_mount") == COLOURS["marker_mount"]
     assert list(COLOURS.values()).count(COLOURS["marker_mount"]) == 1
     assert _kind("marker_mount", "marker_mount") == "marker mount"
+
+
+def test_the_build_manifest_states_the_two_numbers(reference, dev):
+    from vinedesign.build import manifest
+
+    record = manifest(reference, [])
+    assert record["marker_mount"] == dev.marker_mount.stated()
+    assert set(record["marker_mount"]) >= {"marker_height_mm", "marker_offset_mm", "marker_size_mm", "marker_id"}
