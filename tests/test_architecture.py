@@ -34,6 +34,7 @@ LAYERS = [
     ("vinedesign.assembly", "vinedesign.build"),
     ("vinedesign.sweep", "vinedesign.plan", "vinedesign.plan3d"),
     ("vinedesign.controller",),
+    ("vinedesign.loop",),
     ("vinedesign.web", "vinedesign.kit"),
     ("vinedesign.commands", "vinedesign.cli", "vinedesign.__main__"),
 ]
