@@ -38,7 +38,7 @@ def test_text_and_plot_with_map(tmp_path, capsys):
                                "--plot", str(png), "--max-ms", "none"], capsys)
     assert code == 0, err
     assert "min clearance" in out and "wrinkle" in out
-    shown = float(re.search(r"clear probability: ([0-9.]+) \(target 0.95, spread 1.5 deg\)", out).group(1))
+    shown = float(re.search(r"clear probability: ([0-9.]+) \(target 0.95, spread 1.5 deg; closed loop", out).group(1))
     assert shown >= 0.95
     assert "cost:" in out and "optimality gap:" in out
     assert png.stat().st_size > 10_000

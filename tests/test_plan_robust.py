@@ -80,7 +80,7 @@ def _queries(wmap, n, seed, start_x=(150, 700), goal_x=(3300, 3850), y=(150, 185
 def _plans(wmap, queries, **kw):
     found = []
     for start, goal in queries:
-        p = PlanProblem(start, goal, turn_model=SPREAD, max_ms=None, **kw)
+        p = PlanProblem(start, goal, turn_model=SPREAD, max_ms=None, risk_model="open_loop", **kw)
         try:
             found.append(plan(p, wmap, search_options={"time_limit_s": 6.0, "max_expansions": 600}))
         except PlanInfeasible:
@@ -122,7 +122,7 @@ def test_nominal_plan_near_a_corner_is_refused():
     rate_nominal = monte_carlo_clear_rate(nominal.path, SPREAD, wmap, r, runs=10_000)
     assert 0.0 < nominal.min_clearance_mm < 10.0
     assert nominal.clear_probability < 0.95 and rate_nominal < 0.8
-    robust = plan(PlanProblem(start, goal, turn_model=SPREAD, max_ms=None), wmap)
+    robust = plan(PlanProblem(start, goal, turn_model=SPREAD, max_ms=None, risk_model="open_loop"), wmap)
     rate = monte_carlo_clear_rate(robust.path, SPREAD, wmap, r, runs=10_000, seed=1)
     assert nominal.path.turns == 1 and robust.path.turns == 2
     assert brute_force_min_wrinkles(robust.problem, wmap)[0] == 2
@@ -168,7 +168,7 @@ def brute_force_min_wrinkles(problem: PlanProblem, wmap, max_turns: int = 3, gri
             for c, p in zip(cand[free], pts[free]):
                 if not body_clear_of_itself(p, problem.body_width_mm, problem.spacing_mm):
                     continue
-                if path_segment_risks(pieces, p, problem.spread_rad).sum() <= problem.risk_budget:
+                if path_segment_risks(pieces, p, problem.spread_rad, **problem.risk_options()).sum() <= problem.risk_budget:
                     return n, sides, c
     return None
 
@@ -212,7 +212,7 @@ def test_shipped_maps_min_wrinkles(name, start, goal):
     """Shipped maps: the default plan has no more wrinkles than the brute force's; where the
     planner finds no body keeping 95 % (clutter15 across the table), neither does the brute force."""
     wmap = load_map(shipped_maps()[name])
-    problem = PlanProblem(Pose(*start), goal, turn_model=SPREAD, max_ms=None, max_turns=8)
+    problem = PlanProblem(Pose(*start), goal, turn_model=SPREAD, max_ms=None, max_turns=8, risk_model="open_loop")
     try:
         res = plan(problem, wmap, search_options={"time_limit_s": 5.0, "max_expansions": 400})
     except PlanInfeasible:
@@ -232,6 +232,6 @@ def test_non_convex_obstacle_is_bounded_through_its_edges():
     wmap = WorkspaceMap((ell,), box(0, 0, 3000, 1500))
     assert len(ObstaclePieces(wmap, 33.4).geoms) == 6 + 4   # six edges of the L, four walls
     for goal in [(2600.0, 1100.0), (2700.0, 300.0)]:
-        res = plan(PlanProblem(Pose(200.0, 600.0, 0.0), goal, turn_model=SPREAD, max_ms=None), wmap)
+        res = plan(PlanProblem(Pose(200.0, 600.0, 0.0), goal, turn_model=SPREAD, max_ms=None, risk_model="open_loop"), wmap)
         rate = monte_carlo_clear_rate(res.path, SPREAD, wmap, res.problem.body_radius_mm, runs=10_000, seed=5)
         assert rate >= res.clear_probability >= 0.95

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import sys
 
 from vinedesign.commands.common import number as _number
 from vinedesign.commands.common import add_design_arguments, comma_numbers, load_device, turn_calibration
@@ -27,6 +28,8 @@ from vinedesign.plan.problem import (
     DEFAULT_CLEAR_PROBABILITY,
     DEFAULT_CLEARANCE_WEIGHT_MM,
     DEFAULT_MAX_MS,
+    DEFAULT_MEASUREMENT_STD_DEG,
+    DEFAULT_MEASUREMENT_STD_MM,
     DEFAULT_TURN_WEIGHT_MM,
     PlanProblem,
 )
@@ -73,6 +76,12 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
     p.add_argument("--spread", type=str, default=None, metavar="DEG",
                    help="turn-to-turn spread of the wrinkle angle (default: the design's turn model: 1.5 deg, the "
                         "paper's, uncalibrated, or the calibration's)")
+    p.add_argument("--open-loop", action="store_true",
+                   help="bound the risk of the whole body executed blind (no replanning); default: closed loop, the "
+                        "tip measured and the rest replanned after every wrinkle")
+    p.add_argument("--measurement-std", type=str, default=None, metavar="MM,DEG",
+                   help=f"closed loop: std of the measured tip position (mm) and heading (deg) "
+                        f"(default {DEFAULT_MEASUREMENT_STD_MM:g},{DEFAULT_MEASUREMENT_STD_DEG:g})")
     p.add_argument("--max-ms", type=str, default=None, metavar="MS",
                    help=f"search time budget: the best plan so far is returned with its optimality gap "
                         f"(default {DEFAULT_MAX_MS:g}; 'none' for no budget)")
@@ -156,6 +165,15 @@ def _robust_options(args) -> dict:
             raise InputError(f"--clear-probability = {args.clear_probability!r}: must be below 1 (no body is certain "
                              f"to miss an obstacle under a spread); valid: 0 <= P < 1 (default 0.95)")
         out["clear_probability"] = p
+    if getattr(args, "open_loop", False):
+        out["risk_model"] = "open_loop"
+    if getattr(args, "measurement_std", None) is not None:
+        std_mm, std_deg = comma_numbers("--measurement-std", args.measurement_std, ("mm", "deg"), (2,), "2,0.5")
+        for name, v in (("mm", std_mm), ("deg", std_deg)):
+            if v < 0:
+                raise InputError(f"--measurement-std = {args.measurement_std!r}: the {name} std {v:g} is negative; "
+                                 f"valid: two numbers >= 0, e.g. 2,0.5")
+        out["measurement_std_mm"], out["measurement_std_deg"] = std_mm, std_deg
     if getattr(args, "max_ms", None) is not None:
         if str(args.max_ms).strip().lower() == "none":
             out["max_ms"] = None
@@ -169,6 +187,10 @@ def _with_spread(model: TurnModel, args) -> TurnModel:
     if getattr(args, "spread", None) is None:
         return model
     return model.with_spread(_number("--spread", args.spread, minimum=0.0, valid=">= 0 deg (paper: 1.5)"))
+
+
+_RISK_TEXT = {"closed_loop": "closed loop: tip measured and the rest replanned after every wrinkle",
+              "open_loop": "open loop: the whole body grown without replanning"}
 
 
 def format_text(doc: dict) -> str:
@@ -187,7 +209,8 @@ def format_text(doc: dict) -> str:
               f"tip: ({tip['x_mm']:.1f}, {tip['y_mm']:.1f}) heading {tip['heading_deg']:.2f} deg",
               f"min clearance: {clear}",
               f"clear probability: {doc['clear_probability']:.4f} (target {doc['clear_probability_target']:g}, "
-              f"spread {doc['spread_deg']:g} deg)"]
+              f"spread {doc['spread_deg']:g} deg; {_RISK_TEXT[doc['risk_model']]})",
+              f"open-loop clear probability: {doc['open_loop_clear_probability']:.4f} (the whole body grown blind)"]
     cost, gap = doc["cost"], doc["optimality_gap"]
     lines += [f"cost: {cost['total_mm']:.1f} mm = length {cost['length_mm']:.1f} + wrinkles {cost['wrinkles_mm']:.1f} "
               f"+ streaks {cost['streak_mm']:.1f} + clearance {cost['clearance_mm']:.1f}",
@@ -204,7 +227,8 @@ def run(args) -> int:
         if args.plot:
             check_plot_path(args.plot)
         wmap = load_map(args.map) if args.map else None
-        result = plan(problem, wmap, planner=args.planner, search_options={"progress": True})
+        # the bar is for a person watching: on a pipe or a log, tqdm would write a line per refresh
+        result = plan(problem, wmap, planner=args.planner, search_options={"progress": sys.stderr.isatty()})
         doc = plan_document(result, device)
     except VineDesignError as exc:
         if args.json:

@@ -314,7 +314,7 @@ def plan_free_space(problem, *, accept: Callable[[GrowthPath], bool] | None = No
         return closure_paths(
             problem.start, problem.goal_xy, turn_model=problem.turn_model, nominals=problem.nominal_angles_deg,
             spacing_mm=problem.spacing_mm, first_lb_mm=problem.first_mm,
-            single_lb_mm=max(problem.first_mm, problem.last_mm), last_mm=problem.last_mm,
+            single_lb_mm=problem.single_mm, last_mm=problem.last_mm,
             max_turns=max_turns, goal_heading_deg=problem.goal_heading_deg,
             heading_tol_deg=problem.heading_tolerance_deg, initial_streak=problem.initial_streak,
             turn_weight_mm=problem.turn_weight_mm, streak_weight_mm=problem.streak_weight_mm,
@@ -335,6 +335,20 @@ def explain_failure(problem, info: dict, attempt) -> PlanInfeasible:
             return PlanInfeasible("turn_limit", f"the goal needs {wider.turns} wrinkles but the limit is {cap}")
     if info["heading_ok"] == 0 and problem.goal_heading_deg is not None:
         return PlanInfeasible("heading_unreachable", unreachable_heading_message(problem))
+    gx, gy = problem.goal_xy[0] - problem.start.x_mm, problem.goal_xy[1] - problem.start.y_mm
+    dist = math.hypot(gx, gy)
+    bearing = abs(float(wrap_deg(math.degrees(math.atan2(gy, gx)) - problem.start.heading_deg))) if dist > 0 else 0.0
+    needs = (f"the goal is {dist:.1f} mm from the start, {bearing:.1f} deg off its heading, so the body must wrinkle; "
+             f"a body that wrinkles grows at least {problem.first_mm:.1f} mm before its first wrinkle, "
+             f"{problem.spacing_mm:.1f} mm between wrinkles and {problem.last_mm:.1f} mm after its last (the wrinkle cycle)")
+    if "free_cost" not in info:
+        return PlanInfeasible("no_path", f"no body of at most {cap} wrinkles ends within "
+                                         f"{problem.goal_tolerance_mm:g} mm of the goal: {needs}; valid: a goal farther "
+                                         f"away, or a larger --goal-tolerance")
+    if dist < problem.first_mm + problem.last_mm + problem.body_width_mm:
+        return PlanInfeasible("no_path", f"no path of at most {cap} wrinkles reaches the goal without the body touching "
+                                         f"itself: {needs}, and every such body that comes back to a goal this close "
+                                         f"loops onto itself; valid: a goal farther away, or a larger --goal-tolerance")
     return PlanInfeasible("no_path", f"no path of at most {cap} wrinkles reaches the goal without the body touching itself")
 
 

@@ -163,15 +163,18 @@ class GrowthPath:
                           planner or self.planner, dict(self.stats))
 
 
-def segment_lower_bounds(n_turns: int, spacing_mm: float, first_mm: float = 0.0, last_mm: float = 0.0) -> np.ndarray:
+def segment_lower_bounds(n_turns: int, spacing_mm: float, first_mm: float = 0.0, last_mm: float = 0.0,
+                         single_mm: float = 0.0) -> np.ndarray:
     """Lower bound of each of the ``n_turns + 1`` segment lengths.
 
     Between two wrinkles the body must grow at least ``spacing_mm``; before the first wrinkle at
-    least ``first_mm`` and after the last at least ``last_mm``; with no wrinkle the single segment
-    is bounded by ``max(first_mm, last_mm)``.
+    least ``first_mm`` and after the last at least ``last_mm``. A body without wrinkles has no
+    wrinkle cycle: its single segment is bounded by ``single_mm`` only (0 from a fresh start,
+    so a straight grow of any length is a body; it was ``max(first_mm, last_mm)``, which refused
+    straight goals closer than 62.7 mm).
     """
     if n_turns == 0:
-        return np.array([max(first_mm, last_mm)])
+        return np.array([float(single_mm)])
     b = np.full(n_turns + 1, float(spacing_mm))
     b[0] = first_mm
     b[-1] = last_mm

@@ -46,10 +46,22 @@ class PlanResult:
         spread (:mod:`vinedesign.plan.robust`); 0 without a map or without spread."""
         if "risk" in self.path.stats:
             return float(self.path.stats["risk"])
+        return self.risk_of(None)
+
+    def risk_of(self, risk_model: str | None) -> float:
+        """The same bound under ``risk_model`` (``closed_loop`` or ``open_loop``; None: the query's)."""
         if self.inflated is None or self.problem.spread_rad <= 0.0:
             return 0.0
-        return float(path_segment_risks(self.inflated.obstacle_pieces(), self.path.points(),
-                                        self.problem.spread_rad).sum())
+        return float(path_segment_risks(self.inflated.obstacle_pieces(), self.path.points(), self.problem.spread_rad,
+                                        **self.problem.risk_options(risk_model)).sum())
+
+    @cached_property
+    def open_loop_clear_probability(self) -> float:
+        """Lower bound of the probability that the body, executed open loop (no replanning), keeps
+        clear of every obstacle and wall (always computed, whatever the query's risk model)."""
+        if not self.problem.closed_loop:
+            return self.clear_probability
+        return max(0.0, 1.0 - self.risk_of("open_loop"))
 
     @property
     def clear_probability(self) -> float:
@@ -104,7 +116,11 @@ class PlanResult:
             "cost_weights": {"turn_weight_mm": self.problem.turn_weight_mm,
                              "streak_weight_mm": self.problem.streak_weight_mm,
                              "clearance_weight_mm": self.problem.clearance_weight_mm},
+            "risk_model": self.problem.risk_model,
             "clear_probability": round(self.clear_probability, 6),
+            "open_loop_clear_probability": round(self.open_loop_clear_probability, 6),
+            "measurement_std_mm": self.problem.measurement_std_mm,
+            "measurement_std_deg": self.problem.measurement_std_deg,
             "clear_probability_target": self.problem.clear_probability,
             "spread_deg": self.problem.turn_model.spread_deg,
             "optimality_gap": None if self.optimality_gap is None else round(self.optimality_gap, 6),

@@ -36,6 +36,16 @@ DEFAULT_CLEAR_PROBABILITY = 0.95
 #: most cluttered queries; 2 s still bounds every query and solves them (benchmarks/bench_plan.py
 #: reports both budgets).
 DEFAULT_MAX_MS = 2000.0
+#: How the chance constraint reads the turn spread (docs/planning.md, "Closed-loop chance
+#: constraint"): ``closed_loop`` (the tip is measured after every wrinkle and the rest replanned:
+#: a segment carries the error of the wrinkle at its start and the measurement's) or
+#: ``open_loop`` (the whole body executed blind: every segment carries all wrinkles before it).
+RISK_MODELS = ("closed_loop", "open_loop")
+#: Default tip-measurement error of the closed loop: position std (mm, isotropic) and heading std
+#: (deg). Assumed figures for a camera tracking a marker on the tip (issue 19 aims at <= 2 mm and
+#: <= 0.5 deg median tracking error); a tracker's own figures should replace them.
+DEFAULT_MEASUREMENT_STD_MM = 2.0
+DEFAULT_MEASUREMENT_STD_DEG = 0.5
 #: At most this many distinct nominal angles (the word table grows with their cube).
 MAX_ANGLE_OPTIONS = 4
 #: At most this many free-space words per table (about 300 bytes each at 24 wrinkles).
@@ -83,6 +93,15 @@ class PlanProblem:
     * ``clear_probability``: the body must miss every obstacle with at least this probability
       under the turn model's ``spread_deg`` (:mod:`vinedesign.plan.robust`); 0 turns it off.
       ``margin_mm`` is extra clearance beyond the body radius.
+    * The goal is a region: the tip must end within ``goal_tolerance_mm`` of ``goal_xy`` (a disc)
+      and, with a goal heading, within the heading tolerance; the planners return the cheapest
+      body ending inside it (docs/planning.md, "Goal region").
+    * ``single_mm`` bounds the only segment of a body without wrinkles (0 from a fresh start: a
+      straight grow needs no wrinkle cycle; when replanning right after a wrinkle, the cycle's
+      last advance net of what was grown since).
+    * ``risk_model``: ``closed_loop`` (default) or ``open_loop``, the reading of the chance
+      constraint (:mod:`vinedesign.plan.robust`); ``measurement_std_mm`` / ``measurement_std_deg``
+      are the tip measurement's errors the closed loop replans from.
     * ``max_ms``: search time budget (ms) after which the best body so far is returned with its
       optimality gap; ``None`` for no budget (the search still stops at its hard limits).
     """
@@ -100,6 +119,7 @@ class PlanProblem:
     max_turns: int | None = None
     first_mm: float = 0.0
     last_mm: float = 0.0
+    single_mm: float = 0.0
     initial_streak: tuple[str | None, int] = (None, 0)
     turn_weight_mm: float = DEFAULT_TURN_WEIGHT_MM
     streak_weight_mm: float = 0.0
@@ -107,6 +127,20 @@ class PlanProblem:
     clearance_weight_mm: float = DEFAULT_CLEARANCE_WEIGHT_MM
     clear_probability: float = DEFAULT_CLEAR_PROBABILITY
     max_ms: float | None = DEFAULT_MAX_MS
+    risk_model: str = "closed_loop"
+    measurement_std_mm: float = DEFAULT_MEASUREMENT_STD_MM
+    measurement_std_deg: float = DEFAULT_MEASUREMENT_STD_DEG
+
+    @property
+    def closed_loop(self) -> bool:
+        return self.risk_model == "closed_loop"
+
+    def risk_options(self, risk_model: str | None = None) -> dict:
+        """Keyword arguments of :func:`vinedesign.plan.robust.path_segment_risks` for this query's
+        risk model (or the one named)."""
+        model = self.risk_model if risk_model is None else risk_model
+        return {"closed_loop": model == "closed_loop", "measurement_std_mm": float(self.measurement_std_mm),
+                "measurement_std_rad": math.radians(self.measurement_std_deg)}
 
     @property
     def body_radius_mm(self) -> float:
@@ -143,10 +177,11 @@ class PlanProblem:
         return DEFAULT_MAX_TURNS if self.max_turns is None else self.max_turns
 
     def with_start(self, start: Pose, *, first_mm: float | None = None, initial_streak=None,
-                   max_turns: int | None = None) -> "PlanProblem":
+                   max_turns: int | None = None, single_mm: float | None = None) -> "PlanProblem":
         """The same query from another start (used for replanning after a wrinkle)."""
         return replace(self, start=start,
                        first_mm=self.first_mm if first_mm is None else first_mm,
+                       single_mm=self.single_mm if single_mm is None else single_mm,
                        initial_streak=self.initial_streak if initial_streak is None else initial_streak,
                        max_turns=self.max_turns if max_turns is None else max_turns)
 
@@ -175,7 +210,11 @@ class PlanProblem:
             raise _bad("spacing_mm", self.spacing_mm, "wrinkles need positive straight growth between them", "> 0 mm")
         if _finite("body_width_mm", self.body_width_mm) <= 0:
             raise _bad("body_width_mm", self.body_width_mm, "must be positive", "> 0 mm (paper: 66.8)")
+        if self.risk_model not in RISK_MODELS:
+            raise _bad("risk_model", self.risk_model, "unknown risk model", ", ".join(RISK_MODELS))
         for name, v in (("first_mm", self.first_mm), ("last_mm", self.last_mm), ("margin_mm", self.margin_mm),
+                        ("single_mm", self.single_mm), ("measurement_std_mm", self.measurement_std_mm),
+                        ("measurement_std_deg", self.measurement_std_deg),
                         ("turn_weight_mm", self.turn_weight_mm), ("streak_weight_mm", self.streak_weight_mm),
                         ("clearance_weight_mm", self.clearance_weight_mm)):
             if _finite(name, v) < 0:

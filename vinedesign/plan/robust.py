@@ -29,6 +29,22 @@ Pieces are the convex obstacles themselves, the edges of non-convex ones and the
 workspace bounds (a body point that comes within ``r`` of an obstacle or of the wall comes within
 ``r`` of one of its boundary edges). Pairs further than ``Z_CUT`` standard deviations are left out
 (their terms are below 1e-9 each).
+
+Closed loop (``closed_loop=True``, docs/planning.md, "Closed-loop chance constraint"). When the
+tip pose is measured after every wrinkle and the rest is replanned from it, segment ``i`` is
+grown on the heading its wrinkle gave it, which no replan can change before the next wrinkle,
+from a pose known up to the measurement error. Assuming each replan keeps the rest's nominal
+path (the receding-horizon reading of a chance constraint: each replan bounds the risk of what
+is grown before the next measurement; Ono, "Closed-loop chance-constrained MPC with
+probabilistic resolvability", IEEE CDC 2012), a point ``x`` of segment ``i >= 1`` moves by
+
+    delta(x) = (e_i + m_h) J (x - w_i) + m_p,
+
+``e_i ~ N(0, sigma^2)`` the error of the wrinkle at its start, ``m_h ~ N(0, sigma_m^2)`` the
+heading and ``m_p ~ N(0, sigma_p^2 I)`` the position error of the measurement the replan
+started from; segment 0 carries the measurement error only (lever arm from the start). The
+moment matrix is ``(sigma^2 + sigma_m^2) v v^T + sigma_p^2 I`` with ``v = x - w_i``, and the
+same per-segment bound and Boole sum follow.
 """
 
 from __future__ import annotations
@@ -139,28 +155,70 @@ def _pair_risk(pieces: ObstaclePieces, a: np.ndarray, b: np.ndarray, ma: np.ndar
     return out
 
 
+def _closed_moments(points: np.ndarray, pivot: np.ndarray, turn_var: float, meas_std_mm: float) -> np.ndarray:
+    """Moments (per unit variance, ``(xx, yy, xy)``) of the closed-loop displacement of ``points``
+    about the one ``pivot``: ``turn_var v v^T + sigma_p^2 I`` with ``v = x - pivot`` (variances in
+    rad^2 and mm^2; the caller passes sigma = 1)."""
+    v = np.atleast_2d(points) - np.asarray(pivot, dtype=float)[None, :]
+    p2 = float(meas_std_mm) ** 2
+    return np.stack([turn_var * v[:, 0] ** 2 + p2, turn_var * v[:, 1] ** 2 + p2, turn_var * v[:, 0] * v[:, 1]], axis=1)
+
+
 def runs_risk(pieces: ObstaclePieces | None, wrinkles: np.ndarray, start: np.ndarray, ends: np.ndarray,
-              sigma_rad: float) -> np.ndarray:
+              sigma_rad: float, *, closed_loop: bool = False, measurement_std_mm: float = 0.0,
+              measurement_std_rad: float = 0.0) -> np.ndarray:
     """Risk bound of each straight run ``start -> ends[i]`` grown after the wrinkle points
-    ``wrinkles`` (the runs of one search expansion)."""
+    ``wrinkles`` (the runs of one search expansion). Open loop: every wrinkle so far moves the
+    run; closed loop: only the last one (at ``start``, or none at the start of the body) plus
+    the measurement error (module docstring)."""
     ends = np.atleast_2d(ends)
-    if pieces is None or sigma_rad <= 0.0 or wrinkles.shape[0] == 0:
+    if pieces is None or sigma_rad <= 0.0:
         return np.zeros(ends.shape[0])
-    mom = _moments(np.vstack([start[None, :], ends]), wrinkles)
+    if closed_loop:
+        turn_var = (sigma_rad ** 2 if wrinkles.shape[0] else 0.0) + measurement_std_rad ** 2
+        if turn_var <= 0.0 and measurement_std_mm <= 0.0:
+            return np.zeros(ends.shape[0])
+        pivot = wrinkles[-1] if wrinkles.shape[0] else start
+        mom = _closed_moments(np.vstack([start[None, :], ends]), pivot, turn_var, measurement_std_mm)
+        sigma = 1.0
+    else:
+        if wrinkles.shape[0] == 0:
+            return np.zeros(ends.shape[0])
+        mom = _moments(np.vstack([start[None, :], ends]), wrinkles)
+        sigma = sigma_rad
     a = np.ascontiguousarray(np.broadcast_to(start, ends.shape))
-    return _pair_risk(pieces, a, ends, np.broadcast_to(mom[0], (ends.shape[0], 3)), mom[1:], sigma_rad)
+    return _pair_risk(pieces, a, ends, np.broadcast_to(mom[0], (ends.shape[0], 3)), mom[1:], sigma)
 
 
 def path_segment_risks(pieces: ObstaclePieces | None, points: np.ndarray, sigma_rad: float,
-                       first_segment: int = 0) -> np.ndarray:
+                       first_segment: int = 0, *, closed_loop: bool = False, measurement_std_mm: float = 0.0,
+                       measurement_std_rad: float = 0.0) -> np.ndarray:
     """Risk bound of every segment of a centreline ``points`` (start, wrinkle points, tip; a
     wrinkle at the start or at the tip repeats a vertex), from ``first_segment`` on.
 
-    Segment ``i`` (from ``points[i]`` to ``points[i + 1]``) is moved by the wrinkles at
-    ``points[1..i]``; the first segment is exact (no wrinkle before it).
+    Open loop: segment ``i`` (from ``points[i]`` to ``points[i + 1]``) is moved by the wrinkles
+    at ``points[1..i]``; the first segment is exact (no wrinkle before it). Closed loop: segment
+    ``i >= 1`` by the wrinkle at ``points[i]`` and the measurement, segment 0 by the measurement
+    only (module docstring).
     """
     pts = np.asarray(points, dtype=float)
     n = pts.shape[0] - 1
+    if closed_loop:
+        count = max(n - int(first_segment), 0)
+        if pieces is None or sigma_rad <= 0.0 or count == 0:
+            return np.zeros(count)
+        seg = np.arange(int(first_segment), n)
+        var = np.where(seg >= 1, sigma_rad ** 2, 0.0) + measurement_std_rad ** 2
+        p2 = float(measurement_std_mm) ** 2
+        piv = pts[seg]
+        va, vb = pts[seg] - piv, pts[seg + 1] - piv
+        ma = np.stack([var * va[:, 0] ** 2 + p2, var * va[:, 1] ** 2 + p2, var * va[:, 0] * va[:, 1]], axis=1)
+        mb = np.stack([var * vb[:, 0] ** 2 + p2, var * vb[:, 1] ** 2 + p2, var * vb[:, 0] * vb[:, 1]], axis=1)
+        live = (var > 0) | (p2 > 0)
+        out = np.zeros(count)
+        if live.any():
+            out[live] = _pair_risk(pieces, pts[seg][live], pts[seg + 1][live], ma[live], mb[live], 1.0)
+        return out
     first = max(int(first_segment), 1)
     if pieces is None or sigma_rad <= 0.0 or n <= first:
         return np.zeros(max(n - first_segment, 0))

@@ -141,7 +141,8 @@ def _first_run_bound(node: _Node, heur: GeodesicBound, imap: InflatedMap, goal: 
     gx, gy = goal[0] - node.xy[0], goal[1] - node.xy[1]
     straight = math.hypot(gx, gy)
     # goal on the heading ray (1e-6 deg, looser than the closure's own test) and far enough
-    ahead = straight >= problem.last_mm - EPS_MM and abs(ux * gy - uy * gx) <= straight * 1e-8 and ux * gx + uy * gy >= 0
+    lb_single = problem.single_mm if node.parent is None else problem.last_mm
+    ahead = straight >= lb_single - EPS_MM and abs(ux * gy - uy * gx) <= straight * 1e-8 and ux * gx + uy * gy >= 0
     tw = problem.turn_weight_mm
     bound = math.inf
     sees_goal = None
@@ -169,12 +170,13 @@ class _Robust:
         self.budget = problem.risk_budget if self.on else math.inf
         self.weight = problem.clearance_weight_mm
         self.rejected = 0   # bodies or runs refused by the chance constraint
+        self.options = problem.risk_options()   # closed or open loop, measurement errors
 
     def body_risk(self, points: np.ndarray, first_segment: int = 0) -> float:
         """Risk bound of the segments of ``points`` from ``first_segment`` on (0 when off)."""
         if self.pieces is None:
             return 0.0
-        return float(path_segment_risks(self.pieces, points, self.sigma, first_segment).sum())
+        return float(path_segment_risks(self.pieces, points, self.sigma, first_segment, **self.options).sum())
 
 
 def _shoot(node: _Node, problem, imap: InflatedMap, goal, lb_run: float, is_root: bool, shot_tries: int,
@@ -204,7 +206,7 @@ def _shoot(node: _Node, problem, imap: InflatedMap, goal, lb_run: float, is_root
     shot, info = closure_paths(
         Pose(float(node.xy[0]), float(node.xy[1]), float(node.heading)), goal,
         turn_model=problem.turn_model, nominals=problem.nominal_angles_deg, spacing_mm=s, first_lb_mm=lb_run,
-        single_lb_mm=max(problem.first_mm, problem.last_mm) if is_root else problem.last_mm,
+        single_lb_mm=problem.single_mm if is_root else problem.last_mm,
         last_mm=problem.last_mm, max_turns=problem.turn_cap - node.turns, goal_heading_deg=problem.goal_heading_deg,
         heading_tol_deg=problem.heading_tolerance_deg, initial_streak=node.streak,
         turn_weight_mm=problem.turn_weight_mm, streak_weight_mm=problem.streak_weight_mm,
@@ -225,7 +227,7 @@ def check_incumbent(path: GrowthPath, problem, imap: InflatedMap, robust: _Robus
     if problem.goal_heading_deg is not None and \
             abs(float(wrap_deg(tip.heading_deg - problem.goal_heading_deg))) > problem.heading_tolerance_deg + 1e-9:
         return None
-    lb = segment_lower_bounds(path.turns, problem.spacing_mm, problem.first_mm, problem.last_mm)
+    lb = segment_lower_bounds(path.turns, problem.spacing_mm, problem.first_mm, problem.last_mm, problem.single_mm)
     if np.any(np.asarray(path.lengths_mm) < lb - 1e-6):
         return None
     pts = path.points()
@@ -444,7 +446,8 @@ def plan_search(problem, imap: InflatedMap, *, max_expansions: int = 4000, shot_
                 touching = gaps <= EPS_MM
                 k_self = int(np.argmax(touching)) if touching.any() else k_map
                 if robust.on and k_self:
-                    rr = runs_risk(robust.pieces, node.wpts, node.xy, ends[:k_self], robust.sigma)
+                    rr = runs_risk(robust.pieces, node.wpts, node.xy, ends[:k_self], robust.sigma,
+                                   **robust.options)
                     run_risk[n_clear:n_clear + k_self] = rr.tolist()
                 n_clear += k_self
         for ri, run in enumerate(runs[:n_clear]):
@@ -545,7 +548,7 @@ def polish_lengths(path: GrowthPath, problem, imap: InflatedMap, robust: _Robust
     plus the clearance term) is kept, so the result never costs more than the input.
     """
     robust = robust if robust is not None else _Robust(problem, imap)
-    lb = segment_lower_bounds(path.turns, problem.spacing_mm, problem.first_mm, problem.last_mm)
+    lb = segment_lower_bounds(path.turns, problem.spacing_mm, problem.first_mm, problem.last_mm, problem.single_mm)
     l0 = np.asarray(path.lengths_mm, dtype=float)
     target = np.asarray(problem.goal_xy, dtype=float) - path.start.xy
     l_star = solve_closure(target, path.headings_deg(), lb)

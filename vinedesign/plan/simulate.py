@@ -126,7 +126,7 @@ def reclose_rest(pose: Pose, sides, angles_deg, problem) -> GrowthPath | None:
     """The rest of the previous plan from the measured ``pose``: same wrinkles, lengths re-solved
     by the closure LP so that it reaches the goal again (``None`` if it no longer can)."""
     heads = headings_from_turns(pose.heading_deg, sides, angles_deg)
-    lb = segment_lower_bounds(len(sides), problem.spacing_mm, problem.first_mm, problem.last_mm)
+    lb = segment_lower_bounds(len(sides), problem.spacing_mm, problem.first_mm, problem.last_mm, problem.single_mm)
     lengths = solve_closure(np.asarray(problem.goal_xy, dtype=float) - pose.xy, heads, lb)
     if lengths is None:
         return None

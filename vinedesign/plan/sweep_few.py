@@ -55,7 +55,7 @@ def sweep_few_wrinkles(problem, imap, robust, k_max: int = 3, deadline: float = 
             break   # no body with n or more wrinkles can be cheaper
         if time.perf_counter() > deadline:
             break
-        lb = segment_lower_bounds(n, problem.spacing_mm, problem.first_mm, problem.last_mm)
+        lb = segment_lower_bounds(n, problem.spacing_mm, problem.first_mm, problem.last_mm, problem.single_mm)
         for sides in itertools.product((LEFT, RIGHT), repeat=n):
             if n >= 2 and time.perf_counter() > deadline:
                 break
