@@ -1,6 +1,7 @@
 """`vinedesign plan`: program output, JSON keys, plot, and a table of bad inputs with their messages."""
 
 import json
+import math
 import re
 
 import pytest
@@ -27,7 +28,8 @@ def test_json_program(capsys):
     assert sum(data["segments_mm"]) == pytest.approx(data["length_mm"], abs=0.01)
     assert sum(s["op"] == "wrinkle" for s in data["steps"]) == data["turns"]
     assert all(s["side"] in ("left", "right") for s in data["steps"] if s["op"] == "wrinkle")
-    assert data["centreline"][-1] == pytest.approx([1500.0, 800.0], abs=1e-3)
+    # the tip ends inside the goal region (the 1 mm default disc), at its cheapest point
+    assert math.dist(data["centreline"][-1], [1500.0, 800.0]) <= 1.0 + 1e-3
     assert data["min_clearance_mm"] is None   # no map
 
 
@@ -97,7 +99,7 @@ def test_negative_coordinates(capsys):
     assert code == 0, err
     data = json.loads(out)
     assert data["centreline"][0] == pytest.approx([-100.0, 0.0], abs=1e-6)
-    assert data["centreline"][-1] == pytest.approx([-100.0, 1200.0], abs=1e-3)
+    assert data["centreline"][-1] == pytest.approx([-100.0, 1199.0], abs=1e-3)   # straight, 1 mm goal region
 
 
 def test_json_reports_cost_terms_probability_and_gap(capsys):

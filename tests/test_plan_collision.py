@@ -109,5 +109,6 @@ def test_body_keeps_radius_where_geos_buffer_simplifies():
 
 
 def test_goal_a_rounding_error_off_the_heading_is_one_straight_run():
-    p = PlanProblem(Pose(0, 0, 0), (50.0, 5.960464477539063e-08), None, goal_heading_tolerance_deg=15.0, max_turns=7)
+    p = PlanProblem(Pose(0, 0, 0), (50.0, 5.960464477539063e-08), None, goal_heading_tolerance_deg=15.0, max_turns=7,
+                    goal_tolerance_mm=1e-6)   # the exact closure (a point goal)
     assert plan_free_space(p).lengths_mm == pytest.approx((50.0,))

@@ -106,14 +106,16 @@ def test_bracketing_penalty_is_at_most_sec_half_alpha():
 
 
 def test_straight_goal_and_single_bracket():
-    p = PlanProblem(Pose(0, 0, 0), (2000.0, 0.0))
+    p = PlanProblem(Pose(0, 0, 0), (2000.0, 0.0), goal_tolerance_mm=1e-6)   # a point goal: the exact closure
     path = plan_free_space(p)
     assert path.turns == 0 and path.length_mm == pytest.approx(2000.0)
     # a goal 10.72 deg off the heading: two segments on headings 0 and alpha, closed form
     phi = math.radians(ALPHA / 2)
     p = PlanProblem(Pose(0, 0, 0), (2000 * math.cos(phi), 2000 * math.sin(phi)))
     path = plan_free_space(p)
-    assert path.length_mm == pytest.approx(2000 / math.cos(phi), rel=1e-9)
+    # with the default 1 mm goal disc the cheapest target is 1 mm short along the bisector: the
+    # gauge c.r with |c| = 1 / cos(phi) drops by rho |c| (docs/planning.md, "Goal region")
+    assert path.length_mm == pytest.approx((2000 - (1.0 - 1e-7)) / math.cos(phi), rel=1e-9)
     assert path.sides == (LEFT,)
 
 
@@ -137,7 +139,8 @@ def test_optimal_matches_brute_force_enumeration(q):
     gx, gy, h0, gh, dec, streak_side = q
     if math.hypot(gx, gy) < 50:
         return
-    p = PlanProblem(Pose(0, 0, h0), (gx, gy), gh, goal_heading_tolerance_deg=15.0, max_turns=7,
+    # a point goal (tolerance 1 um: the exact closure); the goal region has its own brute force
+    p = PlanProblem(Pose(0, 0, h0), (gx, gy), gh, goal_heading_tolerance_deg=15.0, max_turns=7, goal_tolerance_mm=1e-6,
                     turn_model=TurnModel(ALPHA, streak_decrement_deg=dec),
                     initial_streak=(streak_side, 2 if streak_side else 0))
     exact, _, _ = brute_force_optimum(p, 7)
@@ -238,7 +241,7 @@ def test_weighted_cost_matches_brute_force(q, weight):
     gx, gy, h0, gh, dec, streak_side = q
     if math.hypot(gx, gy) < 50:
         return
-    p = PlanProblem(Pose(0, 0, h0), (gx, gy), gh, goal_heading_tolerance_deg=15.0, max_turns=6,
+    p = PlanProblem(Pose(0, 0, h0), (gx, gy), gh, goal_heading_tolerance_deg=15.0, max_turns=6, goal_tolerance_mm=1e-6,
                     turn_model=TurnModel(ALPHA, streak_decrement_deg=dec), turn_weight_mm=weight)
     best = brute_force_weighted(p, 6, weight)
     try:

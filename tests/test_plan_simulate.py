@@ -25,7 +25,8 @@ def test_program_round_trip_and_deterministic_execution():
     assert sides == path.sides
     assert lengths == pytest.approx(path.lengths_mm, abs=1e-6)
     tip = execute(problem.start, sides, lengths, problem.turn_model)[-1]
-    assert tip == pytest.approx([2500.0, 1500.0], abs=1e-6)
+    assert tip == pytest.approx(path.points()[-1], abs=1e-6)
+    assert math.dist(tip, [2500.0, 1500.0]) <= problem.goal_tolerance_mm   # inside the goal region
 
 
 def test_monte_carlo_error_grows_with_spread_and_matches_linearisation():
@@ -86,7 +87,7 @@ def test_closed_loop_reports_replanning_per_wrinkle_and_reuses_the_previous_plan
     assert all(t > 0 for t in warm.replan_ms)
     assert any(warm.warm_start) and not any(cold.warm_start)
     assert warm.tip_error_mm <= max(cold.tip_error_mm, 10.0)
-    # the re-closed rest reaches the goal exactly from a perturbed pose
+    # the re-closed rest ends inside the goal region from a perturbed pose
     path = plan(problem, wmap).path
     rest = reclose_rest(Pose(320.0, 410.0, 11.0), path.sides, path.turn_angles_deg, problem)
-    assert rest.tip().x_mm == pytest.approx(3700.0, abs=1e-6) and rest.tip().y_mm == pytest.approx(1600.0, abs=1e-6)
+    assert math.hypot(rest.tip().x_mm - 3700.0, rest.tip().y_mm - 1600.0) <= problem.goal_tolerance_mm

@@ -61,7 +61,8 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
     p.add_argument("--body-width", type=str, default=None, metavar="MM",
                    help="inflated tube diameter (default: the design's, 2 x flat width / pi)")
     p.add_argument("--max-turns", type=str, default=None, metavar="N", help="limit on the number of wrinkles")
-    p.add_argument("--goal-tolerance", type=str, default="1.0", metavar="MM", help="position tolerance (default 1 mm)")
+    p.add_argument("--goal-tolerance", type=str, default="1.0", metavar="MM",
+                   help="radius of the goal region: the plan is the cheapest body whose tip ends within it (default 1 mm)")
     p.add_argument("--heading-tolerance", type=str, default=None, metavar="DEG",
                    help="goal heading tolerance (default: half the turn angle)")
     p.add_argument("--margin", type=str, default="0", metavar="MM", help="extra clearance beyond the body radius")

@@ -33,6 +33,8 @@ from vinedesign.plan.geometry import (
     Pose,
     TurnModel,
     body_clear_of_itself,
+    planning_radius_mm,
+    region_closure_batch,
     wrap_deg,
 )
 
@@ -161,8 +163,11 @@ def closure_paths(start: Pose, goal_xy, *, turn_model: TurnModel, nominals: tupl
                   max_turns: int, goal_heading_deg: float | None, heading_tol_deg: float,
                   initial_streak=(None, 0), turn_weight_mm: float = 0.0, streak_weight_mm: float = 0.0,
                   accept: Callable[[GrowthPath], bool] | None = None, max_accept_calls: int | None = None,
-                  planner: str = "optimal") -> tuple[GrowthPath | None, dict]:
+                  planner: str = "optimal", goal_radius_mm: float = 0.0) -> tuple[GrowthPath | None, dict]:
     """Cheapest word path from ``start`` to ``goal_xy`` that ``accept`` (if given) approves.
+
+    With ``goal_radius_mm > 0`` the goal is the disc of that radius: each word's lengths are the
+    exact optimum of the closure LP to the disc (:func:`~vinedesign.plan.geometry.region_closure_batch`).
 
     ``first_lb_mm`` bounds the first segment when a wrinkle follows it, ``single_lb_mm`` the only
     segment of a path without wrinkles, ``last_mm`` the segment after the last wrinkle. The cost
@@ -183,7 +188,8 @@ def closure_paths(start: Pose, goal_xy, *, turn_model: TurnModel, nominals: tupl
     h0 = float(start.heading_deg)
     d = complex(goal_xy[0] - start.x_mm, goal_xy[1] - start.y_mm)
     r_all = d - np.exp(1j * math.radians(h0)) * W["F"]
-    lower = W["fixed"] + np.abs(r_all)
+    rho = float(goal_radius_mm)
+    lower = W["fixed"] + np.maximum(np.abs(r_all) - rho, 0.0)   # the gauge is at least the norm
     if goal_heading_deg is not None:
         ok = np.abs(wrap_deg(W["H3"] + (h0 - goal_heading_deg))) <= heading_tol_deg + 1e-12
         cand = np.flatnonzero(ok)
@@ -219,7 +225,7 @@ def closure_paths(start: Pose, goal_xy, *, turn_model: TurnModel, nominals: tupl
                 batch = np.argpartition(np.where(pending, lower, np.inf), _BATCH - 1)[:_BATCH]
         if batch.size:
             pending[batch] = False
-            costs, lengths = _solve_batch(batch, h0, W, r_all, spacing_mm, first_lb_mm, single_lb_mm, last_mm)
+            costs, lengths = _solve_batch(batch, h0, W, r_all, spacing_mm, first_lb_mm, single_lb_mm, last_mm, rho)
             info["solved"] += int(batch.size)
             ok = np.flatnonzero(np.isfinite(costs))
             if ok.size:
@@ -241,8 +247,9 @@ def closure_paths(start: Pose, goal_xy, *, turn_model: TurnModel, nominals: tupl
             return None, info
 
 
-def _solve_batch(batch, h0, W, r_all, s, first_lb, single_lb, last_mm):
-    """Exact closure LP (bracketing headings) for the words ``batch``; returns costs and lengths."""
+def _solve_batch(batch, h0, W, r_all, s, first_lb, single_lb, last_mm, rho=0.0):
+    """Exact closure LP (bracketing headings; to the goal disc of radius ``rho`` when positive)
+    for the words ``batch``; returns costs and lengths."""
     nn = W["n"][batch]
     m = int(nn.max()) + 1
     k = np.arange(m)[None, :]
@@ -250,6 +257,17 @@ def _solve_batch(batch, h0, W, r_all, s, first_lb, single_lb, last_mm):
     heads = h0 + W["heads"][batch, :m]
     valid = k <= nn[:, None]
     rr = r_all[batch]
+    if rho > 0.0:
+        extra, i_a, t_a, i_b, t_b = region_closure_batch(rr, heads, valid, rho)
+        feasible = np.isfinite(extra)
+        costs = np.where(feasible, W["fixed"][batch] + extra, np.inf)
+        lengths = np.full((batch.size, m), s)
+        lengths[:, 0] = np.where(nn > 0, first_lb, single_lb)
+        lengths[rows, nn] = np.where(nn > 0, last_mm, single_lb)
+        lengths = np.where(valid, lengths, 0.0)
+        np.add.at(lengths, (rows, i_a), np.where(feasible, t_a, 0.0))
+        np.add.at(lengths, (rows, i_b), np.where(feasible, t_b, 0.0))
+        return costs, lengths
     theta = np.degrees(np.angle(rr))[:, None]
     delta = np.where(valid, wrap_deg(heads - theta), np.nan)
     # a heading counts on both sides of r when growing along it misses r's end by <= EPS_MM
@@ -318,7 +336,8 @@ def plan_free_space(problem, *, accept: Callable[[GrowthPath], bool] | None = No
             max_turns=max_turns, goal_heading_deg=problem.goal_heading_deg,
             heading_tol_deg=problem.heading_tolerance_deg, initial_streak=problem.initial_streak,
             turn_weight_mm=problem.turn_weight_mm, streak_weight_mm=problem.streak_weight_mm,
-            accept=no_self_contact, max_accept_calls=MAX_SELF_CONTACT_REJECTIONS)
+            accept=no_self_contact, max_accept_calls=MAX_SELF_CONTACT_REJECTIONS,
+            goal_radius_mm=planning_radius_mm(problem.goal_tolerance_mm))
 
     path, info = attempt(problem.turn_cap)
     if path is not None:

@@ -221,6 +221,97 @@ def solve_closure(displacement_mm: Sequence[float], headings_deg: Sequence[float
     return lengths
 
 
+def region_closure_batch(r0: np.ndarray, headings_deg: np.ndarray, valid: np.ndarray, radius_mm: float):
+    """Closure LP to a goal *disc*, vectorised over rows: ``min sum t`` s.t. ``|sum t_i u_i - r0| <=
+    radius``, ``t >= 0`` (docs/planning.md, "Goal region"), exact.
+
+    ``r0`` (complex, one per row) is the residual with every segment at its lower bound,
+    ``headings_deg`` the segments' headings (``valid`` marks the used columns). The optimum of a
+    linear objective over the disc lies either inside the cone of two headings ``u_j, u_k``, where
+    ``sum t = c.r`` with ``c.u_j = c.u_k = 1`` and the cheapest target is ``r0 - radius c/|c|`` (``c``
+    along their bisector, ``|c| = 1 / cos(gap/2)``), or on one heading's ray, where the length is
+    ``projection - sqrt(radius^2 - d^2)`` (``d`` the ray's distance from ``r0``). Every pair and
+    every ray is a candidate and the cheapest wins, so the result is the LP's optimum. Returns
+    ``(cost, i_a, t_a, i_b, t_b)``: the extra length ``t_a`` goes on column ``i_a`` and ``t_b`` on
+    ``i_b`` (the first column among equal headings); ``cost`` is ``inf`` where the disc is out of
+    reach.
+    """
+    r0 = np.asarray(r0, dtype=complex)
+    h = np.asarray(headings_deg, dtype=float)
+    nb, m = h.shape
+    rows = np.arange(nb)
+    th = np.radians(np.where(valid, h, 0.0))
+    ux, uy = np.cos(th), np.sin(th)
+    rx, ry = r0.real[:, None], r0.imag[:, None]
+    rho = float(radius_mm)
+    # rays: all the extra length on one heading
+    proj = rx * ux + ry * uy
+    dist = np.abs(ux * ry - uy * rx)
+    half = np.sqrt(np.maximum(rho * rho - dist * dist, 0.0))
+    ray_ok = valid & (dist <= rho + EPS_MM) & (proj + half >= -EPS_MM)
+    ray_t = np.where(ray_ok, np.maximum(proj - half, 0.0), np.inf)
+    # pairs: the cheapest target of the disc inside the cone of u_j, u_k
+    jj, kk = np.triu_indices(m, 1)
+    sin_g = ux[:, jj] * uy[:, kk] - uy[:, jj] * ux[:, kk]
+    cos_g = ux[:, jj] * ux[:, kk] + uy[:, jj] * uy[:, kk]
+    pair_ok = valid[:, jj] & valid[:, kk] & (np.abs(sin_g) > 1e-12) & (cos_g > -1.0 + 1e-12)
+    bx, by = ux[:, jj] + ux[:, kk], uy[:, jj] + uy[:, kk]
+    bn = np.maximum(np.hypot(bx, by), 1e-300)
+    tx, ty = rx - rho * bx / bn, ry - rho * by / bn
+    safe = np.where(pair_ok, sin_g, 1.0)
+    tj = (tx * uy[:, kk] - ty * ux[:, kk]) / safe
+    tk = (ux[:, jj] * ty - uy[:, jj] * tx) / safe
+    pair_ok &= (tj >= -1e-9) & (tk >= -1e-9)
+    tj, tk = np.maximum(tj, 0.0), np.maximum(tk, 0.0)
+    pair_t = np.where(pair_ok, tj + tk, np.inf)
+    allc = np.concatenate([ray_t, pair_t], axis=1)
+    best = np.argmin(allc, axis=1)
+    cost = allc[rows, best]
+    is_ray = best < m
+    pi = np.where(is_ray, 0, best - m)
+    i_a = np.where(is_ray, best, jj[pi] if jj.size else 0)
+    t_a = np.where(is_ray, ray_t[rows, np.minimum(best, m - 1)], tj[rows, pi] if jj.size else 0.0)
+    i_b = np.where(is_ray, best, kk[pi] if kk.size else 0)
+    t_b = np.where(is_ray, 0.0, tk[rows, pi] if kk.size else 0.0)
+    inside = np.abs(r0) <= rho
+    cost = np.where(inside, 0.0, cost)
+    t_a = np.where(inside | ~np.isfinite(cost), 0.0, t_a)
+    t_b = np.where(inside | ~np.isfinite(cost), 0.0, t_b)
+    # the first column among equal headings carries the length (the tip does not depend on which)
+    first = np.argmax(np.abs(wrap_deg(h[:, :, None] - h[:, None, :])) < 1e-9, axis=2)
+    i_a = first[rows, np.clip(i_a, 0, m - 1)]
+    i_b = first[rows, np.clip(i_b, 0, m - 1)]
+    return cost, i_a, t_a, i_b, t_b
+
+
+def planning_radius_mm(goal_tolerance_mm: float) -> float:
+    """Radius of the goal disc the planners aim at: the tolerance less 1e-7 mm, so that rounding
+    keeps the tip inside it; 0 (the exact closure) for tolerances of 1 um or less."""
+    tol = float(goal_tolerance_mm)
+    return tol - 1e-7 if tol > 1e-6 else 0.0
+
+
+def solve_closure_region(displacement_mm: Sequence[float], headings_deg: Sequence[float],
+                         lower_mm: Sequence[float], radius_mm: float) -> np.ndarray | None:
+    """Shortest segment lengths with the given headings whose tip ends within ``radius_mm`` of
+    ``displacement_mm`` (:func:`region_closure_batch` for one body; :func:`solve_closure` when the
+    radius is 0). ``None`` when the disc is out of the headings' reach."""
+    if radius_mm <= 0.0:
+        return solve_closure(displacement_mm, headings_deg, lower_mm)
+    h = np.asarray(headings_deg, dtype=float)
+    b = np.asarray(lower_mm, dtype=float)
+    hr = np.radians(h)
+    r = np.asarray(displacement_mm, dtype=float) - b @ np.column_stack([np.cos(hr), np.sin(hr)])
+    cost, i_a, t_a, i_b, t_b = region_closure_batch(np.array([complex(r[0], r[1])]), h[None, :],
+                                                    np.ones((1, h.size), dtype=bool), radius_mm)
+    if not np.isfinite(cost[0]):
+        return None
+    lengths = b.copy()
+    lengths[int(i_a[0])] += float(t_a[0])
+    lengths[int(i_b[0])] += float(t_b[0])
+    return lengths
+
+
 # ---------------------------------------------------------------------------------------------
 # Distances between segments (vectorised), used for the body's self-clearance.
 

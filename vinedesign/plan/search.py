@@ -26,6 +26,7 @@ import sys
 import time
 
 import numpy as np
+import shapely
 
 from vinedesign.plan.freespace import closure_paths
 from vinedesign.plan.geometry import (
@@ -38,6 +39,8 @@ from vinedesign.plan.geometry import (
     Pose,
     body_clear_of_itself,
     new_runs_self_clearance_mm,
+    planning_radius_mm,
+    solve_closure_region,
     segment_lower_bounds,
     solve_closure,
     wrap_deg,
@@ -100,15 +103,20 @@ def turns_needed(xy, heading_deg: float, problem, ahead: bool) -> int:
     def reach(angle: float) -> int:
         return max(0, math.ceil(angle / alpha - 1e-9))
 
+    # the goal is a disc of radius rho: its bearing is known up to asin(rho / distance)
+    rho = planning_radius_mm(problem.goal_tolerance_mm)
+    dist = math.hypot(problem.goal_xy[0] - xy[0], problem.goal_xy[1] - xy[1])
+    slack = 180.0 if dist <= rho else math.degrees(math.asin(rho / dist)) if rho > 0 else 0.0
     if ahead:
         bear = 0.0
     else:
         bear = (math.degrees(math.atan2(problem.goal_xy[1] - xy[1], problem.goal_xy[0] - xy[0]))
                 - heading_deg + 180.0) % 360.0 - 180.0
-        if abs(bear) < 1e-6:
-            ahead, bear = True, 0.0   # on the ray (to rounding): no wrinkle needed, stay admissible
+        if abs(bear) < 1e-6 or abs(bear) <= slack:
+            ahead, bear = True, 0.0   # on the ray (to rounding, or within the disc): no wrinkle needed
     side = 1.0 if bear >= 0.0 else -1.0
-    routes = [(abs(bear), side), (360.0 - abs(bear), -side)] if not ahead else [(0.0, 1.0)]
+    routes = ([(max(0.0, abs(bear) - slack), side), (max(0.0, 360.0 - abs(bear) - slack), -side)]
+              if not ahead else [(0.0, 1.0)])
     if problem.goal_heading_deg is None:
         return max(0 if ahead else 1, min(reach(e) for e, _ in routes))
     tol = problem.heading_tolerance_deg
@@ -142,7 +150,13 @@ def _first_run_bound(node: _Node, heur: GeodesicBound, imap: InflatedMap, goal: 
     straight = math.hypot(gx, gy)
     # goal on the heading ray (1e-6 deg, looser than the closure's own test) and far enough
     lb_single = problem.single_mm if node.parent is None else problem.last_mm
-    ahead = straight >= lb_single - EPS_MM and abs(ux * gy - uy * gx) <= straight * 1e-8 and ux * gx + uy * gy >= 0
+    rho = planning_radius_mm(problem.goal_tolerance_mm)
+    if rho > 0.0:
+        # the ray passes within rho of the goal, and its part inside the disc is not all before lb_single
+        along, off = ux * gx + uy * gy, abs(ux * gy - uy * gx)
+        ahead = off <= rho and along + math.sqrt(max(rho * rho - off * off, 0.0)) >= lb_single - EPS_MM
+    else:
+        ahead = straight >= lb_single - EPS_MM and abs(ux * gy - uy * gx) <= straight * 1e-8 and ux * gx + uy * gy >= 0
     tw = problem.turn_weight_mm
     bound = math.inf
     sees_goal = None
@@ -152,11 +166,11 @@ def _first_run_bound(node: _Node, heur: GeodesicBound, imap: InflatedMap, goal: 
             end = np.array([node.xy[0] + lb_run * ux, node.xy[1] + lb_run * uy])
             run_free, d_end, sees_goal = heur.look_ahead(node.xy, end, imap.blocked_region)
             if run_free:
-                bound = lb_run + d_end + tw * k_turn
+                bound = lb_run + max(d_end - rho, 0.0) + tw * k_turn
         else:
-            bound = heur(node.xy) + tw * k_turn
+            bound = max(heur(node.xy) - rho, 0.0) + tw * k_turn
     if ahead:
-        bound = min(bound, straight + tw * turns_needed(node.xy, node.heading, problem, True))
+        bound = min(bound, max(straight - rho, 0.0) + tw * turns_needed(node.xy, node.heading, problem, True))
     return bound, sees_goal
 
 
@@ -210,7 +224,7 @@ def _shoot(node: _Node, problem, imap: InflatedMap, goal, lb_run: float, is_root
         last_mm=problem.last_mm, max_turns=problem.turn_cap - node.turns, goal_heading_deg=problem.goal_heading_deg,
         heading_tol_deg=problem.heading_tolerance_deg, initial_streak=node.streak,
         turn_weight_mm=problem.turn_weight_mm, streak_weight_mm=problem.streak_weight_mm,
-        accept=accept, max_accept_calls=shot_tries)
+        accept=accept, max_accept_calls=shot_tries, goal_radius_mm=planning_radius_mm(problem.goal_tolerance_mm))
     if "free_cost" not in info:
         return None
     return info["free_cost"], shot, accepted_risk[0]
@@ -266,7 +280,14 @@ def plan_search(problem, imap: InflatedMap, *, max_expansions: int = 4000, shot_
     """
     # the map's preparation (visibility graph, obstacle pieces) and the goal's Dijkstra are kept on
     # the map and are not part of the search budget
-    heur = imap.goal_bound(np.asarray(problem.goal_xy, dtype=float), use_geodesic)
+    rho = planning_radius_mm(problem.goal_tolerance_mm)
+    goal = np.asarray(problem.goal_xy, dtype=float)
+    if rho > 0.0 and imap.blocked_region is not None and \
+            imap.blocked_region.intersects(shapely.Point(goal[0], goal[1]).buffer(rho)):
+        # geodesic distance minus rho bounds the rest only when the goal disc is free (the last
+        # straight piece to the centre must not cross an obstacle): fall back to the straight line
+        use_geodesic = False
+    heur = imap.goal_bound(goal, use_geodesic)
     robust = _Robust(problem, imap)
     t_start = time.perf_counter()
     tm = problem.turn_model
@@ -324,7 +345,7 @@ def plan_search(problem, imap: InflatedMap, *, max_expansions: int = 4000, shot_
             heapq.heappop(by_f)
         return by_f[0][0] if by_f else math.inf
 
-    push(root, heur(start.xy))
+    push(root, max(heur(start.xy) - rho, 0.0))
     best_g: dict = {}
     best_cost = math.inf
     best_path: GrowthPath | None = None
@@ -471,7 +492,8 @@ def plan_search(problem, imap: InflatedMap, *, max_expansions: int = 4000, shot_
                     if best_g.get(key, math.inf) <= g + 1e-9:
                         continue
                     best_g[key] = g
-                    h = math.hypot(q[0] - goal[0], q[1] - goal[1]) + tw * turns_needed(q, heading, problem, False)
+                    h = max(math.hypot(q[0] - goal[0], q[1] - goal[1]) - rho, 0.0) + \
+                        tw * turns_needed(q, heading, problem, False)
                     if g + h >= best_cost * keep - 1e-9:
                         pruned_f = min(pruned_f, g + h)
                         continue
@@ -551,7 +573,7 @@ def polish_lengths(path: GrowthPath, problem, imap: InflatedMap, robust: _Robust
     lb = segment_lower_bounds(path.turns, problem.spacing_mm, problem.first_mm, problem.last_mm, problem.single_mm)
     l0 = np.asarray(path.lengths_mm, dtype=float)
     target = np.asarray(problem.goal_xy, dtype=float) - path.start.xy
-    l_star = solve_closure(target, path.headings_deg(), lb)
+    l_star = solve_closure_region(target, path.headings_deg(), lb, planning_radius_mm(problem.goal_tolerance_mm))
     if l_star is None or l_star.sum() >= l0.sum() - 1e-6:
         return path, risk
     best = [path, risk, float(l0.sum()) + robust.weight * risk]

@@ -11,25 +11,23 @@ replanned from it (docs/planning.md, "Simulation and replanning").
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
-from vinedesign.errors import InputError
 from vinedesign.plan.geometry import (
     LEFT,
     RIGHT,
     SIDE_SIGN,
     GrowthPath,
-    PlanInfeasible,
     Pose,
     TurnModel,
     final_streak,
     headings_from_turns,
     polyline,
 )
-from vinedesign.plan.geometry import segment_lower_bounds, solve_closure
 from vinedesign.plan.planner import plan
+from vinedesign.plan.replan import Replanner, reclose_rest  # noqa: F401 (reclose_rest: part of this module's API)
 
 #: The paper's experiment sequences (section EXPERIMENTS): single turn, three right, mixed,
 #: ten consecutive same-side turns and ten alternating turns.
@@ -112,94 +110,75 @@ def monte_carlo(path: GrowthPath, turn_model: TurnModel, goal_xy, runs: int = 10
 @dataclass
 class ClosedLoopRun:
     """One closed-loop run: the grown centreline (mm), the final tip error (mm), and per replan
-    (one after each wrinkle) its time in ms, its search expansions (0 in free space) and whether
-    the rest of the previous plan, re-closed from the measured pose, was a valid warm start."""
+    (one after each wrinkle) its time in ms, its search expansions (0 in free space, -1 when no
+    search body was found), whether the rest of the previous plan, re-closed from the measured
+    pose, was a valid warm start, and where the body came from (:class:`~vinedesign.plan.replan.ReplanResult`
+    ``source``)."""
 
     points: np.ndarray
     tip_error_mm: float
     replan_ms: list[float]
     replan_expansions: list[int]
     warm_start: list[bool]
-
-
-def reclose_rest(pose: Pose, sides, angles_deg, problem) -> GrowthPath | None:
-    """The rest of the previous plan from the measured ``pose``: same wrinkles, lengths re-solved
-    by the closure LP so that it reaches the goal again (``None`` if it no longer can)."""
-    heads = headings_from_turns(pose.heading_deg, sides, angles_deg)
-    lb = segment_lower_bounds(len(sides), problem.spacing_mm, problem.first_mm, problem.last_mm, problem.single_mm)
-    lengths = solve_closure(np.asarray(problem.goal_xy, dtype=float) - pose.xy, heads, lb)
-    if lengths is None:
-        return None
-    return GrowthPath(pose, tuple(sides), tuple(float(a) for a in angles_deg), tuple(float(v) for v in lengths))
+    sources: list[str] = field(default_factory=list)
+    planned_clear_probability: float = 1.0
 
 
 def closed_loop_run(problem, turn_model: TurnModel, *, seed: int = 0, measurement_std_mm: float = 0.0,
-                    measurement_std_deg: float = 0.0, wmap=None, reuse: bool = True) -> ClosedLoopRun:
-    """One closed-loop run: grow to the next wrinkle, wrinkle, measure the tip, replan the rest.
+                    measurement_std_deg: float = 0.0, wmap=None, reuse: bool = True,
+                    replan_ms: float | None = None, max_wrinkles: int = 60) -> ClosedLoopRun:
+    """One closed-loop run: grow to the next wrinkle, wrinkle, measure the tip, replan the rest
+    (:class:`~vinedesign.plan.replan.Replanner`), until the plan has no wrinkle left; then grow
+    its last run.
 
     ``problem`` is planned with its own (deterministic) turn model; the robot turns by
-    ``turn_model`` with spread. When a replan is infeasible (e.g. the goal is now closer than the
-    turning allows) the rest of the previous plan is executed unchanged.
-
-    Replanning reuses the previous search (``reuse``): the goal's geodesic distances (one
-    Dijkstra per goal) stay on the map, and the rest of the previous plan, re-closed from the
-    measured pose (:func:`reclose_rest`), is the new search's incumbent, so the search starts
-    with a bound and prunes everything that cannot beat it by the tolerance. ``reuse=False``
-    replans from scratch (the map's one-off preparation is still kept).
+    ``turn_model`` with spread. The tip is measured with Gaussian errors of
+    ``measurement_std_mm`` / ``measurement_std_deg``. When a replan finds nothing, the re-closed
+    rest of the previous plan is run if it keeps the chance constraint, else the previous plan's
+    rest unchanged. ``reuse=False`` replans from scratch (no incumbent, the goal's Dijkstra
+    recomputed). ``replan_ms`` is the replanning budget (default: the problem's ``max_ms``, so
+    that a test's result does not depend on the machine's load unless it asks for a budget).
     """
-    import time  # noqa: PLC0415
-
-
     rng = np.random.default_rng(seed)
+    budget = replan_ms if replan_ms is not None else (problem.max_ms if problem.max_ms is not None else 1e9)
+    planner = Replanner(problem, wmap, replan_ms=budget, warm=reuse)
+    first = planner.first()
     pose = problem.start
     streak = problem.initial_streak
     points = [pose.xy]
-    current = plan(problem, wmap).path
-    sides, lengths = list(current.sides), list(current.lengths_mm)
-    angles = list(current.turn_angles_deg)
     times: list[float] = []
     expansions: list[int] = []
     warm: list[bool] = []
-    while sides:
+    sources: list[str] = []
+    done = 0
+    while planner.current.turns and done < max_wrinkles:
+        current = planner.current
         # grow the run before the next wrinkle, then wrinkle with a random angle
-        run, side = lengths[0], sides[0]
+        run, side = current.lengths_mm[0], current.sides[0]
         hr = math.radians(pose.heading_deg)
         xy = pose.xy + run * np.array([math.cos(hr), math.sin(hr)])
         angle = turn_model.sample_angles_deg((side,), rng, streak)[0]
         pose = Pose(float(xy[0]), float(xy[1]), pose.heading_deg + SIDE_SIGN[side] * angle)
         streak = final_streak((side,), streak)
         points.append(xy)
-        sides, lengths, angles = sides[1:], lengths[1:], angles[1:]
+        done += 1
         measured = Pose(pose.x_mm + rng.normal(0, measurement_std_mm) if measurement_std_mm else pose.x_mm,
                         pose.y_mm + rng.normal(0, measurement_std_mm) if measurement_std_mm else pose.y_mm,
                         pose.heading_deg + rng.normal(0, measurement_std_deg) if measurement_std_deg else pose.heading_deg)
-        remaining = problem.max_turns - (len(points) - 1) if problem.max_turns is not None else None
-        sub = problem.with_start(measured, first_mm=problem.spacing_mm, initial_streak=streak, max_turns=remaining)
-        options = {}
-        if wmap is not None and reuse:
-            rest = reclose_rest(measured, sides, angles, sub)
-            if rest is not None:
-                options["incumbent"] = rest
-        elif wmap is not None:
-            # from scratch: forget the goal's geodesic distances too (the map's preparation stays)
-            for imap in wmap._inflated.values():
-                imap._goal_bounds.clear()
-        t0 = time.perf_counter()
-        try:
-            re = plan(sub, wmap, search_options=options or None).path
-            sides, lengths, angles = list(re.sides), list(re.lengths_mm), list(re.turn_angles_deg)
-            expansions.append(int(re.stats.get("expansions", 0)))
-            warm.append(bool(re.stats.get("warm_start", False)))
-        except (PlanInfeasible, InputError):
-            # no plan from here (or the tip has left the free workspace): run the rest as planned
-            expansions.append(-1)
-            warm.append(False)
-        times.append((time.perf_counter() - t0) * 1e3)
+        re = planner.after_wrinkle(measured, streak=streak, turn_model=problem.turn_model, wrinkles_done=done)
+        times.append(re.ms)
+        expansions.append(re.expansions)
+        warm.append(re.warm_start)
+        sources.append(re.source)
+        if re.in_goal:
+            break
+    rest = planner.current
+    # the last run from the true pose, with the length planned from the measured one
     hr = math.radians(pose.heading_deg)
-    tip = pose.xy + lengths[0] * np.array([math.cos(hr), math.sin(hr)])
+    tip = pose.xy + (rest.lengths_mm[0] if rest.lengths_mm else 0.0) * np.array([math.cos(hr), math.sin(hr)])
     points.append(tip)
     return ClosedLoopRun(np.array(points), float(np.hypot(*(tip - np.asarray(problem.goal_xy, dtype=float)))),
-                         times, expansions, warm)
+                         times, expansions, warm, sources, first.clear_probability)
 
 
 def closed_loop(problem, turn_model: TurnModel, *, seed: int = 0, measurement_std_mm: float = 0.0,

@@ -25,6 +25,8 @@ from vinedesign.plan.geometry import (
     GrowthPath,
     body_clear_of_itself,
     headings_from_turns,
+    planning_radius_mm,
+    solve_closure_region,
     segment_lower_bounds,
     wrap_deg,
 )
@@ -50,8 +52,9 @@ def sweep_few_wrinkles(problem, imap, robust, k_max: int = 3, deadline: float = 
     dist = float(np.hypot(*d))
     span = 2.0 * dist + 2.0 * problem.spacing_mm
     tw = problem.turn_weight_mm
+    rho = planning_radius_mm(problem.goal_tolerance_mm)
     for n in range(k_min, min(k_max, problem.turn_cap) + 1):
-        if best is not None and best[2] <= dist + tw * n:
+        if best is not None and best[2] <= max(dist - rho, 0.0) + tw * n:
             break   # no body with n or more wrinkles can be cheaper
         if time.perf_counter() > deadline:
             break
@@ -65,8 +68,16 @@ def sweep_few_wrinkles(problem, imap, robust, k_max: int = 3, deadline: float = 
                     abs(float(wrap_deg(h[-1] - problem.goal_heading_deg))) > problem.heading_tolerance_deg + 1e-9:
                 continue
             U = np.vstack([np.cos(np.radians(h)), np.sin(np.radians(h))])
-            base, *_ = np.linalg.lstsq(U, d, rcond=None)
-            if np.hypot(*(U @ base - d)) > 1e-6:
+            # the grid aims at the tip of the closure optimum to the goal disc (the cheapest point of
+            # the region for this sequence; the goal itself when rho = 0)
+            target = d
+            if rho > 0.0:
+                opt = solve_closure_region(d, h, lb, rho)
+                if opt is None:
+                    continue
+                target = U @ opt
+            base, *_ = np.linalg.lstsq(U, target, rcond=None)
+            if np.hypot(*(U @ base - target)) > 1e-6:
                 continue
             dim = max(n - 1, 0)
             if dim == 0:
