@@ -14,6 +14,7 @@ import math
 from dataclasses import dataclass, field
 
 import numpy as np
+import shapely
 
 from vinedesign.plan.geometry import (
     LEFT,
@@ -229,3 +230,54 @@ def plot_paper_sequences(turn_model: TurnModel, filename: str, *, runs: int = 20
     fig.tight_layout()
     fig.savefig(filename, dpi=110)
     plt.close(fig)
+
+
+def body_clear_of_map(points: np.ndarray, wmap, radius_mm: float) -> bool:
+    """Whether a grown centreline keeps ``radius_mm`` (the body radius) from every obstacle of
+    ``wmap`` and stays inside its bounds with that radius: shapely distances to the raw polygons,
+    not the planner's inflated ones (the success test of a simulated run)."""
+    if wmap is None:
+        return True
+    pts = np.asarray(points, dtype=float)
+    keep = np.concatenate([[True], np.hypot(*(pts[1:] - pts[:-1]).T) > 1e-9])
+    pts = pts[keep]
+    line = shapely.linestrings(pts) if pts.shape[0] > 1 else shapely.points(pts[0])
+    for poly in wmap.obstacles:
+        if shapely.distance(line, poly) < radius_mm:
+            return False
+    if wmap.bounds is not None:
+        if not shapely.within(line, wmap.bounds) or shapely.distance(line, wmap.bounds.exterior) < radius_mm:
+            return False
+    return True
+
+
+def closed_loop_success(problem, turn_model: TurnModel, runs: int, *, wmap=None, seed: int = 0,
+                        goal_radius_mm: float = 30.0, measurement_std_mm: float = 0.0,
+                        measurement_std_deg: float = 0.0, replan_ms: float | None = None,
+                        open_loop: bool = False) -> dict:
+    """Share of ``runs`` simulated runs (turns with ``turn_model``'s spread and streak decrement)
+    whose tip ends within ``goal_radius_mm`` of the goal and whose body never comes within the
+    body radius of an obstacle or the wall (:func:`body_clear_of_map`), closed loop (replanning
+    after every wrinkle, :func:`closed_loop_run`) or, with ``open_loop``, the first plan run blind
+    with the same seeds. Also the replanning times (ms) of all closed-loop replans."""
+    r = problem.body_radius_mm
+    goal = np.asarray(problem.goal_xy, dtype=float)
+    ok_goal = ok_clear = ok_both = 0
+    times: list[float] = []
+    path = plan(problem, wmap).path if open_loop else None
+    for k in range(runs):
+        if open_loop:
+            rng = np.random.default_rng(seed + k)
+            pts = execute(path.start, path.sides, path.lengths_mm, turn_model, rng, problem.initial_streak)
+        else:
+            run = closed_loop_run(problem, turn_model, seed=seed + k, measurement_std_mm=measurement_std_mm,
+                                  measurement_std_deg=measurement_std_deg, wmap=wmap, replan_ms=replan_ms)
+            pts = run.points
+            times += run.replan_ms
+        in_goal = float(np.hypot(*(pts[-1] - goal))) <= goal_radius_mm
+        clear = body_clear_of_map(pts, wmap, r)
+        ok_goal += in_goal
+        ok_clear += clear
+        ok_both += in_goal and clear
+    return {"runs": runs, "success": ok_both / runs, "in_goal": ok_goal / runs, "clear": ok_clear / runs,
+            "replan_ms": times}
