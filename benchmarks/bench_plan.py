@@ -14,7 +14,9 @@ Each map query is planned with the default budget (timed), without a budget (whi
 feasible) and by the paper's planner (solved only if its body keeps the same probability target),
 in the default setting (95 % clear under the 1.5 deg spread) and the nominal one (chance
 constraint and clearance term off). The closed loop's replanning time per wrinkle is printed
-with and without reuse of the previous plan. A load gauge (one small numpy call) is printed first:
+with and without reuse of the previous plan. The planner-only closed-loop Monte Carlo on
+clutter15/clutter50 reports success in a 30 mm goal region beside the open-loop success of the
+same queries, and the replanning time per wrinkle. A load gauge (one small numpy call) is printed first:
 the machine is shared and every time scales with it.
 """
 
@@ -95,7 +97,8 @@ def free_space(n: int, seed: int) -> list[dict]:
     return rows
 
 
-def cluttered(name: str, n: int, seed: int, time_limit_s: float, clear_probability: float) -> list[dict]:
+def cluttered(name: str, n: int, seed: int, time_limit_s: float, clear_probability: float,
+              risk_model: str = "closed_loop") -> list[dict]:
     """Queries across a shipped map, each planned three ways: with the default budget (the timed
     figure), without a budget (``max_ms=None``, up to ``time_limit_s``: decides which queries are
     feasible for the search), and by the paper's planner (same chance constraint for "solved")."""
@@ -115,7 +118,7 @@ def cluttered(name: str, n: int, seed: int, time_limit_s: float, clear_probabili
     # warm the word tables of the search's shots (cached per turn count, as a running planner keeps them)
     for warm in ((Pose(300.0, 1000.0, 0.0), (3700.0, 1200.0)), (Pose(300.0, 500.0, 20.0), (3700.0, 1500.0))):
         if imap.point_free(warm[0].xy) and imap.point_free(warm[1]):
-            timed(PlanProblem(*warm, turn_model=SPREAD, clear_probability=clear_probability,
+            timed(PlanProblem(*warm, turn_model=SPREAD, clear_probability=clear_probability, risk_model=risk_model,
                               clearance_weight_mm=4000.0 if clear_probability else 0.0, max_ms=500.0), wmap, "optimal")
     rng = np.random.default_rng(seed)
     rows = []
@@ -126,7 +129,7 @@ def cluttered(name: str, n: int, seed: int, time_limit_s: float, clear_probabili
             continue
         p = PlanProblem(Pose(float(s[0]), float(s[1]), float(rng.uniform(-45, 45))), (float(g[0]), float(g[1])),
                         turn_model=SPREAD, clear_probability=clear_probability,
-                        clearance_weight_mm=4000.0 if clear_probability else 0.0)
+                        clearance_weight_mm=4000.0 if clear_probability else 0.0, risk_model=risk_model)
         row = {"straight": float(np.hypot(*(g - s)))}
         imap.goal_bound(p.goal_xy)   # the goal's Dijkstra, as a running planner keeps it per goal
         row["optimal"], row["optimal_ms"] = timed(p, wmap, "optimal")
@@ -184,6 +187,53 @@ def replanning(seed: int, runs: int) -> None:
               f"(the rest of the plan is run), median {np.median(failed) if failed else 0:.1f} ms")
 
 
+def closed_loop_success_figures(seed: int, n_queries: int, runs: int) -> None:
+    """Planner-only closed-loop Monte Carlo on clutter15 and clutter50: success (tip within 30 mm of
+    the goal, no contact of the body, radius included, with any raw obstacle or the wall) at
+    sigma = 1.5 deg with a streak decrement of 0.3 deg per preceding same-side turn, the tip
+    measured with 2 mm / 0.5 deg errors, replanning within 150 ms after every wrinkle; beside the
+    open-loop success of the same queries (the first plan grown blind, 200 runs each), and the
+    replanning time per wrinkle (median, p95)."""
+    from vinedesign.plan.simulate import closed_loop_success  # noqa: PLC0415
+    robot = TurnModel(21.44, streak_decrement_deg=0.3, spread_deg=1.5)
+    print(f"\n== Closed-loop success (planner only), 30 mm goal region, spread 1.5 deg, streak decrement 0.3 deg, "
+          f"measurement 2 mm / 0.5 deg, replanning budget 150 ms, {runs} runs per query (plans aim at a 10 mm region)")
+    for name in ("clutter15", "clutter50"):
+        wmap = load_map(shipped_maps()[name])
+        imap = wmap.inflate(PlanProblem(Pose(0, 0, 0), (1, 1)).body_radius_mm)
+        rng = np.random.default_rng(seed + 7)
+        closed, opened, times, infeasible, tried = [], [], [], 0, 0
+        queries = [(Pose(200.0, 1000.0, 0.0), (3800.0, 1000.0))] if name == "clutter15" else []
+        while len(queries) < n_queries:
+            s = np.array([rng.uniform(150, 700), rng.uniform(150, 1850)])
+            g = np.array([rng.uniform(3300, 3850), rng.uniform(150, 1850)])
+            if imap.point_free(s) and imap.point_free(g):
+                queries.append((Pose(float(s[0]), float(s[1]), float(rng.uniform(-45, 45))), (float(g[0]), float(g[1]))))
+        for start, goal in queries:
+            tried += 1
+            p = PlanProblem(start, goal, turn_model=robot, goal_tolerance_mm=10.0, max_ms=2000.0)
+            try:
+                cl = closed_loop_success(p, robot, runs, wmap=wmap, seed=seed, goal_radius_mm=30.0,
+                                         measurement_std_mm=2.0, measurement_std_deg=0.5, replan_ms=150.0)
+            except PlanInfeasible:
+                infeasible += 1
+                continue
+            ol = closed_loop_success(p, robot, 200, wmap=wmap, seed=seed, goal_radius_mm=30.0, open_loop=True)
+            closed.append(cl["success"])
+            opened.append(ol["success"])
+            times += cl["replan_ms"]
+            print(f"  {name} ({start.x_mm:.0f}, {start.y_mm:.0f}, {start.heading_deg:.0f} deg) -> ({goal[0]:.0f}, "
+                  f"{goal[1]:.0f}): closed loop {100 * cl['success']:.0f} % (in goal {100 * cl['in_goal']:.0f} %, "
+                  f"clear {100 * cl['clear']:.0f} %), open loop {100 * ol['success']:.0f} % (clear "
+                  f"{100 * ol['clear']:.0f} %); first plan {cl['first_plan'].path.turns} wrinkles, bound "
+                  f"{cl['first_plan'].clear_probability:.3f} closed / {cl['first_plan'].open_loop_clear_probability:.3f} open")
+        if closed:
+            print(f"  {name}: {len(closed)}/{tried} queries planned ({infeasible} without a first plan at 95 %): "
+                  f"closed-loop success mean {100 * np.mean(closed):.1f} %, open-loop {100 * np.mean(opened):.1f} %; "
+                  f"replanning per wrinkle ({len(times)} replans) median {np.median(times):.1f} ms, p95 "
+                  f"{np.percentile(times, 95):.1f} ms, max {max(times):.1f} ms")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="fewer queries")
@@ -201,14 +251,17 @@ def main() -> None:
     print(f"load gauge: one small numpy call takes {(time.perf_counter() - t0) / 20000 * 1e6:.2f} us "
           f"(about 0.5 us on an idle core); the per-query figures scale with it")
     report("free space, random start/goal/heading (500..4000 mm)", free_space(n_free, args.seed))
-    for probability, label in ((0.95, "default: 95 % clear under the 1.5 deg spread"),
-                               (0.0, "nominal: chance constraint off (the problem of the paper's baseline)")):
+    for probability, model, label in (
+            (0.95, "closed_loop", "default: 95 % clear under the 1.5 deg spread, closed loop (replanned after every wrinkle)"),
+            (0.95, "open_loop", "95 % clear under the 1.5 deg spread, open loop (--open-loop: the whole body grown blind)"),
+            (0.0, "closed_loop", "nominal: chance constraint off (the problem of the paper's baseline)")):
         for name in ("clutter5", "clutter15", "clutter50"):
             n_obs = len(load_map(shipped_maps()[name]).obstacles)
-            rows = cluttered(name, n_map, args.seed, args.time_limit, probability)
+            rows = cluttered(name, n_map, args.seed, args.time_limit, probability, model)
             report(f"map {name} ({n_obs} obstacles, 4 m x 2 m), {label}, default budget", rows)
             report_feasible(rows)
     replanning(args.seed, 2 if args.quick else 6)
+    closed_loop_success_figures(args.seed, 3 if args.quick else 8, 10 if args.quick else 40)
     print("\n== Monte Carlo tip error, goal (2500, 1500) from the origin, open loop vs replanning after each wrinkle")
     problem = PlanProblem(Pose(0, 0, 0), (2500.0, 1500.0))
     for spread in (1.5, 2.0):

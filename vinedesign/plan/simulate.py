@@ -127,7 +127,7 @@ class ClosedLoopRun:
 
 def closed_loop_run(problem, turn_model: TurnModel, *, seed: int = 0, measurement_std_mm: float = 0.0,
                     measurement_std_deg: float = 0.0, wmap=None, reuse: bool = True,
-                    replan_ms: float | None = None, max_wrinkles: int = 60) -> ClosedLoopRun:
+                    replan_ms: float | None = None, max_wrinkles: int = 60, first_plan=None) -> ClosedLoopRun:
     """One closed-loop run: grow to the next wrinkle, wrinkle, measure the tip, replan the rest
     (:class:`~vinedesign.plan.replan.Replanner`), until the plan has no wrinkle left; then grow
     its last run.
@@ -139,11 +139,17 @@ def closed_loop_run(problem, turn_model: TurnModel, *, seed: int = 0, measuremen
     rest unchanged. ``reuse=False`` replans from scratch (no incumbent, the goal's Dijkstra
     recomputed). ``replan_ms`` is the replanning budget (default: the problem's ``max_ms``, so
     that a test's result does not depend on the machine's load unless it asks for a budget).
+    ``first_plan`` (a :class:`~vinedesign.plan.planner.PlanResult` of ``problem``) saves planning
+    the same first plan again for every run of a Monte Carlo.
     """
     rng = np.random.default_rng(seed)
     budget = replan_ms if replan_ms is not None else (problem.max_ms if problem.max_ms is not None else 1e9)
     planner = Replanner(problem, wmap, replan_ms=budget, warm=reuse)
-    first = planner.first()
+    if first_plan is not None:
+        first = first_plan
+        planner.current = first.path
+    else:
+        first = planner.first()
     pose = problem.start
     streak = problem.initial_streak
     points = [pose.xy]
@@ -264,14 +270,16 @@ def closed_loop_success(problem, turn_model: TurnModel, runs: int, *, wmap=None,
     goal = np.asarray(problem.goal_xy, dtype=float)
     ok_goal = ok_clear = ok_both = 0
     times: list[float] = []
-    path = plan(problem, wmap).path if open_loop else None
+    first = plan(problem, wmap)
+    path = first.path
     for k in range(runs):
         if open_loop:
             rng = np.random.default_rng(seed + k)
             pts = execute(path.start, path.sides, path.lengths_mm, turn_model, rng, problem.initial_streak)
         else:
             run = closed_loop_run(problem, turn_model, seed=seed + k, measurement_std_mm=measurement_std_mm,
-                                  measurement_std_deg=measurement_std_deg, wmap=wmap, replan_ms=replan_ms)
+                                  measurement_std_deg=measurement_std_deg, wmap=wmap, replan_ms=replan_ms,
+                                  first_plan=first)
             pts = run.points
             times += run.replan_ms
         in_goal = float(np.hypot(*(pts[-1] - goal))) <= goal_radius_mm
@@ -280,4 +288,4 @@ def closed_loop_success(problem, turn_model: TurnModel, runs: int, *, wmap=None,
         ok_clear += clear
         ok_both += in_goal and clear
     return {"runs": runs, "success": ok_both / runs, "in_goal": ok_goal / runs, "clear": ok_clear / runs,
-            "replan_ms": times}
+            "replan_ms": times, "first_plan": first}
