@@ -250,18 +250,28 @@ def region_closure_batch(r0: np.ndarray, headings_deg: np.ndarray, valid: np.nda
     half = np.sqrt(np.maximum(rho * rho - dist * dist, 0.0))
     ray_ok = valid & (dist <= rho + EPS_MM) & (proj + half >= -EPS_MM)
     ray_t = np.where(ray_ok, np.maximum(proj - half, 0.0), np.inf)
-    # pairs: the cheapest target of the disc inside the cone of u_j, u_k
-    jj, kk = np.triu_indices(m, 1)
-    sin_g = ux[:, jj] * uy[:, kk] - uy[:, jj] * ux[:, kk]
-    cos_g = ux[:, jj] * ux[:, kk] + uy[:, jj] * uy[:, kk]
-    pair_ok = valid[:, jj] & valid[:, kk] & (np.abs(sin_g) > 1e-12) & (cos_g > -1.0 + 1e-12)
-    bx, by = ux[:, jj] + ux[:, kk], uy[:, jj] + uy[:, kk]
+    # pairs: the cheapest target of the disc inside the cone of u_j, u_k. The gauge is the minimum
+    # of the pieces of angularly adjacent headings (the hull's facets), so only those pairs are
+    # needed: sort the headings by angle and pair each with the next (the last with the first)
+    ang = np.where(valid, np.mod(h, 360.0), np.inf)
+    order = np.argsort(ang, axis=1, kind="stable")
+    count = valid.sum(axis=1)
+    pos = np.arange(m)[None, :]
+    nxt = np.where(pos + 1 < count[:, None], pos + 1, 0)
+    jj = order
+    kk = np.take_along_axis(order, nxt, axis=1)
+    take = lambda a, idx: np.take_along_axis(a, idx, axis=1)   # noqa: E731
+    uxj, uyj, uxk, uyk = take(ux, jj), take(uy, jj), take(ux, kk), take(uy, kk)
+    sin_g = uxj * uyk - uyj * uxk
+    cos_g = uxj * uxk + uyj * uyk
+    pair_ok = (pos < count[:, None]) & (count[:, None] >= 2) & (sin_g > 1e-12)   # counter-clockwise, < 180 deg
+    bx, by = uxj + uxk, uyj + uyk
     bn = np.maximum(np.hypot(bx, by), 1e-300)
     tx, ty = rx - rho * bx / bn, ry - rho * by / bn
     safe = np.where(pair_ok, sin_g, 1.0)
-    tj = (tx * uy[:, kk] - ty * ux[:, kk]) / safe
-    tk = (ux[:, jj] * ty - uy[:, jj] * tx) / safe
-    pair_ok &= (tj >= -1e-9) & (tk >= -1e-9)
+    tj = (tx * uyk - ty * uxk) / safe
+    tk = (uxj * ty - uyj * tx) / safe
+    pair_ok &= (tj >= -1e-9) & (tk >= -1e-9) & (cos_g > -1.0 + 1e-12)
     tj, tk = np.maximum(tj, 0.0), np.maximum(tk, 0.0)
     pair_t = np.where(pair_ok, tj + tk, np.inf)
     allc = np.concatenate([ray_t, pair_t], axis=1)
@@ -269,18 +279,17 @@ def region_closure_batch(r0: np.ndarray, headings_deg: np.ndarray, valid: np.nda
     cost = allc[rows, best]
     is_ray = best < m
     pi = np.where(is_ray, 0, best - m)
-    i_a = np.where(is_ray, best, jj[pi] if jj.size else 0)
-    t_a = np.where(is_ray, ray_t[rows, np.minimum(best, m - 1)], tj[rows, pi] if jj.size else 0.0)
-    i_b = np.where(is_ray, best, kk[pi] if kk.size else 0)
-    t_b = np.where(is_ray, 0.0, tk[rows, pi] if kk.size else 0.0)
+    i_a = np.where(is_ray, best, jj[rows, pi])
+    t_a = np.where(is_ray, ray_t[rows, np.minimum(best, m - 1)], tj[rows, pi])
+    i_b = np.where(is_ray, best, kk[rows, pi])
+    t_b = np.where(is_ray, 0.0, tk[rows, pi])
     inside = np.abs(r0) <= rho
     cost = np.where(inside, 0.0, cost)
     t_a = np.where(inside | ~np.isfinite(cost), 0.0, t_a)
     t_b = np.where(inside | ~np.isfinite(cost), 0.0, t_b)
     # the first column among equal headings carries the length (the tip does not depend on which)
-    first = np.argmax(np.abs(wrap_deg(h[:, :, None] - h[:, None, :])) < 1e-9, axis=2)
-    i_a = first[rows, np.clip(i_a, 0, m - 1)]
-    i_b = first[rows, np.clip(i_b, 0, m - 1)]
+    i_a = np.argmax(valid & (np.abs(wrap_deg(h - h[rows, i_a][:, None])) < 1e-9), axis=1)
+    i_b = np.argmax(valid & (np.abs(wrap_deg(h - h[rows, i_b][:, None])) < 1e-9), axis=1)
     return cost, i_a, t_a, i_b, t_b
 
 

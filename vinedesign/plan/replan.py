@@ -29,6 +29,7 @@ from vinedesign.errors import InputError
 from vinedesign.plan.geometry import (
     GrowthPath,
     PlanInfeasible,
+    body_clear_of_itself,
     Pose,
     TurnModel,
     headings_from_turns,
@@ -68,6 +69,10 @@ class ReplanResult:
     in_goal: bool
     warm_start: bool = False
     reason: str | None = None
+    #: with ``source == "previous"``: the previous plan re-closed from the measured pose, clear of
+    #: the map and itself nominally but over the risk budget (or ``None``); a caller may prefer it
+    #: to the unchanged previous rest, which no longer reaches the goal
+    over_budget_rest: GrowthPath | None = None
 
     @property
     def steps(self) -> list[dict]:
@@ -78,7 +83,7 @@ class ReplanResult:
 def reclose_rest(pose: Pose, sides, angles_deg, problem) -> GrowthPath | None:
     """The rest of the previous plan from the measured ``pose``: same wrinkles, lengths re-solved
     by the closure LP to the goal region so that its tip ends inside it again (``None`` if it no
-    longer can)."""
+    longer can). The LP moves the extra length onto the two bracketing headings."""
     heads = headings_from_turns(pose.heading_deg, sides, angles_deg)
     lb = segment_lower_bounds(len(sides), problem.spacing_mm, problem.first_mm, problem.last_mm, problem.single_mm)
     lengths = solve_closure_region(np.asarray(problem.goal_xy, dtype=float) - pose.xy, heads, lb,
@@ -86,6 +91,39 @@ def reclose_rest(pose: Pose, sides, angles_deg, problem) -> GrowthPath | None:
     if lengths is None:
         return None
     return GrowthPath(pose, tuple(sides), tuple(float(a) for a in angles_deg), tuple(float(v) for v in lengths))
+
+
+def reclose_nearest(pose: Pose, sides, angles_deg, lengths_mm, problem) -> GrowthPath | None:
+    """The rest of the previous plan from the measured ``pose`` with a *small change* of its
+    lengths that brings its tip back onto the goal: the minimum-norm correction ``l_prev + U^T
+    (U U^T)^-1 residual`` of ``U l = goal - pose`` (the least ``|l - l_prev|``); a segment pushed
+    below its bound is held there and the others re-solved (an active-set heuristic: not the
+    exact least-change QP when bounds bind). It keeps the body near the previous nominal path, which is what the
+    closed-loop chance constraint assumes a replan does. ``None`` when the free segments' headings
+    cannot absorb the residual."""
+    heads = headings_from_turns(pose.heading_deg, sides, angles_deg)
+    lb = segment_lower_bounds(len(sides), problem.spacing_mm, problem.first_mm, problem.last_mm, problem.single_mm)
+    hr = np.radians(heads)
+    U = np.vstack([np.cos(hr), np.sin(hr)])
+    target = np.asarray(problem.goal_xy, dtype=float) - pose.xy
+    l0 = np.maximum(np.asarray(lengths_mm, dtype=float), lb)
+    held = np.zeros(l0.size, dtype=bool)
+    for _ in range(l0.size + 1):
+        l = np.where(held, lb, l0)
+        Uf = U[:, ~held]
+        gram = Uf @ Uf.T
+        if Uf.shape[1] < 2 or np.linalg.cond(gram) > 1e10:
+            return None
+        l[~held] += Uf.T @ np.linalg.solve(gram, target - U @ l)
+        low = ~held & (l < lb - 1e-9)
+        if not low.any():
+            break
+        held |= low
+    else:
+        return None
+    if np.hypot(*(U @ l - target)) > planning_radius_mm(problem.goal_tolerance_mm) + 1e-6 or np.any(l < lb - 1e-9):
+        return None
+    return GrowthPath(pose, tuple(sides), tuple(float(a) for a in angles_deg), tuple(float(v) for v in np.maximum(l, lb)))
 
 
 def in_goal_region(pose: Pose, problem: PlanProblem) -> bool:
@@ -196,37 +234,26 @@ class Replanner:
             imap = self.wmap.inflate(sub.body_radius_mm, sub.margin_mm)
             if not self.warm:
                 imap._goal_bounds.clear()   # from scratch: the goal's geodesic distances too
-        rest = None
-        if prev is not None and self.warm:
-            angles = turn_model.angles_deg(rest_sides, tuple(streak)) if rest_sides else ()
-            rest = reclose_rest(measured, rest_sides, angles, sub)
-        options = {"incumbent": rest} if (rest is not None and imap is not None) else None
+        valid, over_budget = self._reclosed(measured, prev, rest_sides, streak, turn_model, sub, imap)
+        options = {"incumbent": valid} if (valid is not None and imap is not None) else None
         try:
             result = plan(sub, self.wmap, search_options=options)
         except (PlanInfeasible, InputError) as exc:
-            fallback = None
-            if rest is not None:
-                if imap is None:
-                    fallback = rest   # free space: the re-closed rest only has to keep clear of itself
-                else:
-                    risk = check_incumbent(rest, sub, imap, _Robust(sub, imap))
-                    fallback = rest if risk is not None else None
-                    if fallback is not None:
-                        fallback.stats["risk"] = risk
             ms = (time.perf_counter() - t0) * 1e3
-            if fallback is not None:
-                self.current = fallback
-                out = ReplanResult(PlanResult(sub, fallback, ms, imap), "reclosed", ms, -1, False, True,
+            if valid is not None:
+                self.current = valid
+                out = ReplanResult(PlanResult(sub, valid, ms, imap), "reclosed", ms, -1, False, True,
                                    f"the search found no body within {self.replan_ms:g} ms ({exc}); the previous "
                                    f"plan's rest, re-closed from the measured pose, keeps the constraints")
             else:
-                # the caller keeps the previous plan's rest (self.current is not replaced)
+                # the caller keeps the previous plan's rest (or takes over_budget_rest)
                 if prev is not None:
                     self.current = GrowthPath(measured, rest_sides, tuple(prev.turn_angles_deg[1:]),
                                               tuple(prev.lengths_mm[1:]), prev.planner)
-                out = ReplanResult(None, "previous", ms, -1, False, False, str(exc))
+                out = ReplanResult(None, "previous", ms, -1, False, False, str(exc), over_budget)
             self.history.append(out)
             return out
+        rest = valid
         path = result.path
         warm = bool(path.stats.get("warm_start", False))
         source = "reclosed" if (rest is not None and warm and path.sides == rest.sides
@@ -236,6 +263,30 @@ class Replanner:
                            False, warm)
         self.history.append(out)
         return out
+
+    def _reclosed(self, measured, prev, rest_sides, streak, turn_model, sub, imap):
+        """The previous plan's rest re-closed from ``measured``, least change first
+        (:func:`reclose_nearest`), then the closure LP (:func:`reclose_rest`): ``(the first that
+        is a valid plan of sub, the first that is only over the risk budget)``."""
+        if prev is None or not self.warm:
+            return None, None
+        angles = turn_model.angles_deg(rest_sides, tuple(streak)) if rest_sides else ()
+        cands = [c for c in (reclose_nearest(measured, rest_sides, angles, prev.lengths_mm[1:], sub),
+                             reclose_rest(measured, rest_sides, angles, sub)) if c is not None]
+        if imap is None:
+            clear = [c for c in cands if body_clear_of_itself(c.points(), sub.body_width_mm, sub.spacing_mm)]
+            return (clear[0] if clear else None), None
+        robust = _Robust(sub, imap)
+        for c in cands:
+            risk = check_incumbent(c, sub, imap, robust)
+            if risk is not None:
+                c.stats["risk"] = risk
+                return c, None
+        robust.budget = math.inf
+        for c in cands:
+            if check_incumbent(c, sub, imap, robust) is not None:
+                return None, c
+        return None, None
 
     def straight_finish(self, measured: Pose, *, grown_since_wrinkle_mm: float = 0.0) -> float | None:
         """Length of a straight grow from ``measured`` that ends in the goal region and keeps clear

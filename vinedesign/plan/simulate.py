@@ -179,6 +179,9 @@ def closed_loop_run(problem, turn_model: TurnModel, *, seed: int = 0, measuremen
         sources.append(re.source)
         if re.in_goal:
             break
+        if re.source == "previous" and re.over_budget_rest is not None:
+            # the re-closed rest still reaches the goal; the unchanged previous rest does not
+            planner.current = re.over_budget_rest
     rest = planner.current
     # the last run from the true pose, with the length planned from the measured one
     hr = math.radians(pose.heading_deg)
