@@ -56,7 +56,8 @@ class ReplanResult:
     ``result`` is the new plan from the measured pose, or ``None`` (tip already in the goal
     region, or no plan: then ``reason`` says why and the caller keeps the previous plan's rest).
     ``source``: ``search`` (the search's body), ``reclosed`` (the previous plan's rest re-closed
-    from the measured pose: the search found nothing better or nothing in its budget),
+    from the measured pose, its lengths possibly polished: the search found nothing with other
+    wrinkles, or nothing in its budget),
     ``previous`` (no new plan) or ``in_goal`` (the tip is inside the goal region: no steps).
     ``ms`` is the wall time of the replan, ``expansions`` the search's, ``warm_start`` whether the
     re-closed rest was a valid incumbent.
@@ -73,6 +74,9 @@ class ReplanResult:
     #: the map and itself nominally but over the risk budget (or ``None``); a caller may prefer it
     #: to the unchanged previous rest, which no longer reaches the goal
     over_budget_rest: GrowthPath | None = None
+    #: with ``source == "previous"`` and ``Replanner(relax=True)``: the search's body with the chance
+    #: constraint off (the clearance term still charges its risk bound), or ``None``
+    relaxed: PlanResult | None = None
 
     @property
     def steps(self) -> list[dict]:
@@ -173,11 +177,16 @@ class Replanner:
     (:meth:`after_wrinkle`), warm-started from the previous plan, within ``replan_ms``.
 
     ``warm=False`` replans from scratch (no incumbent, the goal's Dijkstra recomputed; the map's
-    one-off preparation is still kept): the comparison the benchmark prints.
+    one-off preparation is still kept): the comparison the benchmark prints. ``relax=True`` adds,
+    when no body keeps the chance constraint from the measured pose, a second search (a third of
+    the budget) with the constraint off (its risk still charged by the clearance term), offered as
+    ``ReplanResult.relaxed``: the receding-horizon constraint can become unresolvable after a large
+    turn error (the rest's risk is re-evaluated from where the tip is), and a loop has to grow
+    something.
     """
 
     def __init__(self, problem: PlanProblem, wmap: WorkspaceMap | None, *, replan_ms: float = DEFAULT_REPLAN_MS,
-                 warm: bool = True):
+                 warm: bool = True, relax: bool = False):
         if not (isinstance(replan_ms, (int, float)) and math.isfinite(replan_ms) and replan_ms > 0):
             raise InputError(f"replan_ms = {replan_ms!r}: the replanning budget must be a positive number of ms; "
                              f"valid: > 0 (default {DEFAULT_REPLAN_MS:g})")
@@ -185,6 +194,7 @@ class Replanner:
         self.wmap = wmap
         self.replan_ms = float(replan_ms)
         self.warm = bool(warm)
+        self.relax = bool(relax)
         self.current: GrowthPath | None = None   # the plan whose next wrinkle the board makes
         self.history: list[ReplanResult] = []
 
@@ -250,14 +260,25 @@ class Replanner:
                 if prev is not None:
                     self.current = GrowthPath(measured, rest_sides, tuple(prev.turn_angles_deg[1:]),
                                               tuple(prev.lengths_mm[1:]), prev.planner)
-                out = ReplanResult(None, "previous", ms, -1, False, False, str(exc), over_budget)
+                relaxed = None
+                if self.relax and imap is not None and not isinstance(exc, InputError):
+                    # no body keeps the risk budget from here: the least costly one with the risk
+                    # bound charged (clearance weight) but not capped, in a second budget
+                    opts = {"incumbent": over_budget} if over_budget is not None else None
+                    try:
+                        relaxed = plan(replace(sub, clear_probability=0.0, max_ms=self.replan_ms / 3.0), self.wmap,
+                                       search_options=opts)
+                    except (PlanInfeasible, InputError):
+                        relaxed = None
+                    ms = (time.perf_counter() - t0) * 1e3
+                out = ReplanResult(None, "previous", ms, -1, False, False, str(exc), over_budget, relaxed)
             self.history.append(out)
             return out
         rest = valid
         path = result.path
         warm = bool(path.stats.get("warm_start", False))
-        source = "reclosed" if (rest is not None and warm and path.sides == rest.sides
-                                and np.allclose(path.lengths_mm, rest.lengths_mm, atol=1e-9)) else "search"
+        # the search kept the re-closed rest's wrinkles (its lengths possibly polished)
+        source = "reclosed" if (rest is not None and warm and path.sides == rest.sides) else "search"
         self.current = path
         out = ReplanResult(result, source, (time.perf_counter() - t0) * 1e3, int(path.stats.get("expansions", 0)),
                            False, warm)

@@ -127,7 +127,8 @@ class ClosedLoopRun:
 
 def closed_loop_run(problem, turn_model: TurnModel, *, seed: int = 0, measurement_std_mm: float = 0.0,
                     measurement_std_deg: float = 0.0, wmap=None, reuse: bool = True,
-                    replan_ms: float | None = None, max_wrinkles: int = 60, first_plan=None) -> ClosedLoopRun:
+                    replan_ms: float | None = None, max_wrinkles: int = 60, first_plan=None,
+                    relax: bool = True) -> ClosedLoopRun:
     """One closed-loop run: grow to the next wrinkle, wrinkle, measure the tip, replan the rest
     (:class:`~vinedesign.plan.replan.Replanner`), until the plan has no wrinkle left; then grow
     its last run.
@@ -140,11 +141,13 @@ def closed_loop_run(problem, turn_model: TurnModel, *, seed: int = 0, measuremen
     recomputed). ``replan_ms`` is the replanning budget (default: the problem's ``max_ms``, so
     that a test's result does not depend on the machine's load unless it asks for a budget).
     ``first_plan`` (a :class:`~vinedesign.plan.planner.PlanResult` of ``problem``) saves planning
-    the same first plan again for every run of a Monte Carlo.
+    the same first plan again for every run of a Monte Carlo. ``relax`` (default on): when no
+    body keeps the chance constraint from a measured pose, run the Replanner's relaxed body
+    (constraint off, risk charged by the clearance term), else the over-budget re-closed rest.
     """
     rng = np.random.default_rng(seed)
     budget = replan_ms if replan_ms is not None else (problem.max_ms if problem.max_ms is not None else 1e9)
-    planner = Replanner(problem, wmap, replan_ms=budget, warm=reuse)
+    planner = Replanner(problem, wmap, replan_ms=budget, warm=reuse, relax=relax)
     if first_plan is not None:
         first = first_plan
         planner.current = first.path
@@ -179,9 +182,13 @@ def closed_loop_run(problem, turn_model: TurnModel, *, seed: int = 0, measuremen
         sources.append(re.source)
         if re.in_goal:
             break
-        if re.source == "previous" and re.over_budget_rest is not None:
-            # the re-closed rest still reaches the goal; the unchanged previous rest does not
-            planner.current = re.over_budget_rest
+        if re.source == "previous":
+            # no body keeps the risk budget from here: the least costly one with its risk charged,
+            # else the re-closed rest (it still reaches the goal; the unchanged rest does not)
+            if re.relaxed is not None:
+                planner.current = re.relaxed.path
+            elif re.over_budget_rest is not None:
+                planner.current = re.over_budget_rest
     rest = planner.current
     # the last run from the true pose, with the length planned from the measured one
     hr = math.radians(pose.heading_deg)
