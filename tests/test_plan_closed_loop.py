@@ -173,3 +173,48 @@ def test_replanner_in_goal_region_and_straight_finish():
     # from x = 3000 the same aim runs through the obstacle at (3036..3282, 1418..1690)
     assert straight_finish_mm(Pose(3000.0, 1602.0, 0.0), p, None) is not None
     assert straight_finish_mm(Pose(3000.0, 1602.0, 0.0), p, wmap) is None
+
+
+def test_least_change_re_closure_is_the_minimum_norm_correction():
+    """Without binding bounds the re-closed lengths are l_prev + the minimum-norm solution of
+    U dl = residual (numpy's lstsq), end on the goal, and change less than the closure LP's."""
+    from vinedesign.plan.geometry import headings_from_turns
+    from vinedesign.plan.replan import reclose_nearest, reclose_rest
+    _, tm, p = _clutter5()
+    path = plan(p).path   # free space
+    pose = Pose(path.start.x_mm + 4.0, path.start.y_mm - 3.0, path.start.heading_deg + 1.0)
+    near = reclose_nearest(pose, path.sides, path.turn_angles_deg, path.lengths_mm, p)
+    h = np.radians(headings_from_turns(pose.heading_deg, path.sides, path.turn_angles_deg))
+    U = np.vstack([np.cos(h), np.sin(h)])
+    res = np.asarray(p.goal_xy) - pose.xy - U @ np.asarray(path.lengths_mm)
+    dl, *_ = np.linalg.lstsq(U, res, rcond=None)
+    assert np.asarray(near.lengths_mm) == pytest.approx(np.asarray(path.lengths_mm) + dl, abs=1e-6)
+    assert near.tip().x_mm == pytest.approx(p.goal_xy[0], abs=1e-6)
+    lp = reclose_rest(pose, path.sides, path.turn_angles_deg, p)
+    change = lambda c: np.linalg.norm(np.asarray(c.lengths_mm) - np.asarray(path.lengths_mm))   # noqa: E731
+    assert change(near) <= change(lp) + 1e-9
+
+
+def test_relaxed_replan_when_no_body_keeps_the_constraint():
+    """clutter15: after a 1.5 deg error at the first wrinkle of a nominal plan, neither re-closed
+    rest keeps 95 % and a zero budget leaves the search nothing: 'previous' with the reason and
+    the over-budget re-closed rest; relax=True adds a body with the constraint off (here the
+    over-budget rest as its incumbent), its risk reported."""
+    wmap = load_map(shipped_maps()["clutter15"])
+    tm = TurnModel(21.44, spread_deg=1.5)
+    nominal = plan(PlanProblem(Pose(200, 1000, 0), (3800, 1000), turn_model=tm, clear_probability=0.0, max_ms=None,
+                               goal_tolerance_mm=10.0), wmap).path
+    strict = PlanProblem(Pose(200, 1000, 0), (3800, 1000), turn_model=tm, max_ms=None, goal_tolerance_mm=10.0)
+    w, h = nominal.points()[1], nominal.headings_deg()[1]
+    out = []
+    for relax in (False, True):
+        rp = Replanner(strict, wmap, replan_ms=1e-6, relax=relax)
+        rp.current = nominal
+        out.append(rp.after_wrinkle(Pose(float(w[0]), float(w[1]), float(h) + 1.5), streak=(nominal.sides[0], 1),
+                                    turn_model=tm, wrinkles_done=1))
+    for o in out:
+        assert o.source == "previous" and o.result is None and o.reason and o.over_budget_rest is not None
+        assert o.over_budget_rest.sides == nominal.sides[1:]
+    assert out[0].relaxed is None
+    assert out[1].relaxed is not None and out[1].relaxed.clear_probability < 0.95
+    assert math.dist(out[1].relaxed.path.points()[-1], strict.goal_xy) <= strict.goal_tolerance_mm
