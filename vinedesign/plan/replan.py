@@ -178,8 +178,8 @@ class Replanner:
 
     ``warm=False`` replans from scratch (no incumbent, the goal's Dijkstra recomputed; the map's
     one-off preparation is still kept): the comparison the benchmark prints. ``relax=True`` adds,
-    when no body keeps the chance constraint from the measured pose, a second search (a third of
-    the budget) with the constraint off (its risk still charged by the clearance term), offered as
+    when no body keeps the chance constraint from the measured pose, a second search (in the
+    last third of the budget, which the first search then leaves) with the constraint off (its risk still charged by the clearance term), offered as
     ``ReplanResult.relaxed``: the receding-horizon constraint can become unresolvable after a large
     turn error (the rest's risk is re-evaluated from where the tip is), and a loop has to grow
     something.
@@ -217,7 +217,9 @@ class Replanner:
         cap = None if p.max_turns is None else max(0, p.max_turns - int(wrinkles_done))
         sub = p.with_start(measured, first_mm=max(0.0, p.spacing_mm - grown), initial_streak=tuple(streak),
                            max_turns=cap, single_mm=max(0.0, p.last_mm - grown))
-        return replace(sub, turn_model=turn_model, max_ms=self.replan_ms,
+        # with relax the search keeps a third of the budget for the relaxed search, so that a
+        # replan stays within replan_ms either way (up to one search step past it)
+        return replace(sub, turn_model=turn_model, max_ms=self.replan_ms * (2.0 / 3.0 if self.relax else 1.0),
                        measurement_std_mm=p.measurement_std_mm if measurement_std_mm is None else measurement_std_mm,
                        measurement_std_deg=(p.measurement_std_deg if measurement_std_deg is None
                                             else measurement_std_deg)).validate()
@@ -266,7 +268,8 @@ class Replanner:
                     # bound charged (clearance weight) but not capped, in a second budget
                     opts = {"incumbent": over_budget} if over_budget is not None else None
                     try:
-                        relaxed = plan(replace(sub, clear_probability=0.0, max_ms=self.replan_ms / 3.0), self.wmap,
+                        left = max(self.replan_ms - (time.perf_counter() - t0) * 1e3, 0.1 * self.replan_ms)
+                        relaxed = plan(replace(sub, clear_probability=0.0, max_ms=left), self.wmap,
                                        search_options=opts)
                     except (PlanInfeasible, InputError):
                         relaxed = None
