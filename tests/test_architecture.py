@@ -32,7 +32,7 @@ LAYERS = [
     ("vinedesign.parts",),
     ("vinedesign.device",),
     ("vinedesign.assembly", "vinedesign.build"),
-    ("vinedesign.sweep", "vinedesign.plan", "vinedesign.plan3d"),
+    ("vinedesign.sweep", "vinedesign.plan", "vinedesign.plan3d", "vinedesign.track"),
     ("vinedesign.controller",),
     ("vinedesign.web", "vinedesign.kit"),
     ("vinedesign.commands", "vinedesign.cli", "vinedesign.__main__"),

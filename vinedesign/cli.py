@@ -25,6 +25,7 @@ COMMAND_MODULES = [
     "vinedesign.commands.sweep",
     "vinedesign.commands.plan",
     "vinedesign.commands.plan3d",
+    "vinedesign.commands.track",
     "vinedesign.commands.controller",
     "vinedesign.commands.serve",
 ]
