@@ -49,6 +49,11 @@ def rotation_to_rvec(R: np.ndarray) -> np.ndarray:
     a = math.acos(max(-1.0, min(1.0, (np.trace(R) - 1) / 2)))
     if a < 1e-12:
         return np.zeros(3)
+    if a > math.pi - 1e-6:
+        # near a half turn sin(a) vanishes: the axis is the column of R + I of largest norm
+        B = (R + np.eye(3)) / 2
+        k = B[:, int(np.argmax(np.diag(B)))]
+        return k / np.linalg.norm(k) * a
     v = np.array([R[2, 1] - R[1, 2], R[0, 2] - R[2, 0], R[1, 0] - R[0, 1]]) / (2 * math.sin(a))
     return v * a
 
