@@ -20,7 +20,8 @@ the camera sees it:
    undistorted position (the camera's distortion equations inverted, camera.py).
 4. Lighting: a global gain, a linear gradient in a random direction and a vignette (1 - v r^2),
    all drawn from ``rng``; then a Gaussian blur of ``blur_px`` (sigma in px) and Gaussian noise of
-   ``noise_std`` grey levels.
+   ``noise_std`` grey levels (independent per pixel and channel; each frame takes a window at a
+   random offset into one bank of noise drawn per camera, for speed).
 
 Nothing here is measured from a real camera: the frames test the tracker against known truth.
 """
@@ -114,9 +115,30 @@ class _Frame:
         self.xn, self.yn = xn.astype(np.float32), yn.astype(np.float32)
         self.r2 = (xn ** 2 + yn ** 2).astype(np.float32)
         self.foot = camera.centre_mm[:2]
+        # the pinhole projection onto the canvas as one 3 x 4 matrix: K' [R | t], K' = K moved by the offset
+        Kc = camera.K_array.copy()
+        Kc[0, 2] -= lo[0]
+        Kc[1, 2] -= lo[1]
+        self.P = Kc @ np.column_stack([camera.R, camera.t])
+        self._noise = None
 
     def to_canvas(self, points_mm) -> np.ndarray:
-        return self.camera.project(points_mm, distort=False) - self.offset
+        P = np.asarray(points_mm, float).reshape(-1, 3)
+        h = P @ self.P[:, :3].T + self.P[:, 3]
+        return h[:, :2] / h[:, 2:3]
+
+    def noise(self, rng: np.random.Generator, channels: int = 3) -> np.ndarray:
+        """Unit Gaussian noise of the frame's size: a window at a random offset into a bank drawn
+        once (128 px larger each way), so frames get different noise without drawing 2.8 M numbers each."""
+        import cv2
+
+        h, w = self.camera.height, self.camera.width
+        if self._noise is None:
+            self._noise = np.empty((h + 128, w + 128, channels), np.float32)
+            cv2.setRNGSeed(12345)
+            cv2.randn(self._noise, 0.0, 1.0)
+        dy, dx = (int(v) for v in rng.integers(0, 128, 2))
+        return self._noise[dy:dy + h, dx:dx + w]
 
 
 @lru_cache(maxsize=8)
@@ -260,14 +282,12 @@ def render_frame(scene: TableScene, camera: CameraModel, rng: np.random.Generato
     angle = rng.uniform(0, 2 * math.pi)
     grad = rng.uniform(0, 0.25 * light)
     vig = 0.4 * light * rng.uniform(0.5, 1.0)
-    lighting = gain * (1 + grad * (math.cos(angle) * frame.xn + math.sin(angle) * frame.yn)) * (1 - vig * frame.r2 / frame.r2.max())
-    out = img.astype(np.float32)
-    out *= lighting[..., None]
-    if blur_px > 0:
-        out = cv2.GaussianBlur(out, (0, 0), float(blur_px))
+    lighting = (frame.xn * (gain * grad * math.cos(angle)) + frame.yn * (gain * grad * math.sin(angle)) + gain)
+    lighting *= 1 - (vig / float(frame.r2.max())) * frame.r2
+    if blur_px > 0:  # the optics blur before the sensor; the lighting is smooth, so the order hardly matters
+        img = cv2.GaussianBlur(img, (0, 0), float(blur_px))
+    out = cv2.multiply(img, cv2.merge([lighting, lighting, lighting]), dtype=cv2.CV_32F)
     if noise_std > 0:
-        noise = np.empty_like(out)
-        cv2.setRNGSeed(int(rng.integers(0, 2 ** 31 - 1)))
-        cv2.randn(noise, 0.0, float(noise_std))
-        out += noise
-    return np.clip(out, 0, 255).astype(np.uint8)
+        out = cv2.scaleAdd(frame.noise(rng), float(noise_std), out)
+    np.clip(out, 0, 255, out=out)
+    return out.astype(np.uint8)

@@ -115,6 +115,11 @@ class Tracker:
                                              "contour": cv2.aruco.CORNER_REFINE_CONTOUR,
                                              "apriltag": cv2.aruco.CORNER_REFINE_APRILTAG,
                                              "none": cv2.aruco.CORNER_REFINE_NONE}[self.refinement]
+            # read each cell's bit from 8 x 8 samples and ignore a fifth of the cell at its edges
+            # (defaults 4 and 0.13): with a 1.8 px blur the default misread one corner marker in
+            # every frame of benchmarks/bench_track.py, these read all of them
+            params.perspectiveRemovePixelPerCell = 8
+            params.perspectiveRemoveIgnoredMarginPerCell = 0.2
             dictionary = cv2.aruco.getPredefinedDictionary(getattr(cv2.aruco, self.layout.dictionary))
             self._detector = cv2.aruco.ArucoDetector(dictionary, params)
         corners, ids, _ = self._detector.detectMarkers(gray)
