@@ -56,6 +56,8 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
     p.add_argument("--map", default=None, metavar="FILE", help="map of --camera sim (default: the shipped clutter15)")
     p.add_argument("--uncalibrated", action="store_true",
                    help="with --camera sim: track without the simulated camera's model (focal length estimated)")
+    p.add_argument("--refinement", default="contour", choices=("contour", "apriltag", "subpix", "none"),
+                   help="ArUco corner refinement (default contour: docs/tracking.md compares them)")
     p.add_argument("--json", action="store_true", help="print one JSON object instead of text")
     p.set_defaults(func=run)
     return p
@@ -87,11 +89,11 @@ def run(args) -> int:
         if model is not None and (model.width, model.height) != (camera.width, camera.height):
             raise InputError(f"--camera-model: {model.width} x {model.height} px, the simulated camera is "
                              f"{camera.width} x {camera.height}; valid: a model of a {camera.width} x {camera.height} camera")
-        tracker = Tracker(layout, None if args.uncalibrated else (model or camera))
+        tracker = Tracker(layout, None if args.uncalibrated else (model or camera), refinement=args.refinement)
         wmap = load_map(args.map or shipped_maps()["clutter15"])
         stream = sim_frames(wmap, camera, layout, frames_n or SIM_FRAMES, seed, Effects())
     else:
-        tracker = Tracker(layout, model)
+        tracker = Tracker(layout, model, refinement=args.refinement)
         live = args.camera.isdigit() or "://" in args.camera
         stream = ((f, None) for f in open_source(args.camera, frames_n or (LIVE_FRAMES if live else None)))
     poses, refused, errors = [], [], []
