@@ -325,3 +325,36 @@ def test_dictionaries_name_opencv_constants():
     for name, (n, cells) in DICTIONARIES.items():
         d = cv2.aruco.getPredefinedDictionary(getattr(cv2.aruco, name))
         assert d.bytesList.shape[0] == n and d.markerSize + 2 == cells
+
+
+def test_pdf_pages_draw_the_markers_at_true_scale(tmp_path, monkeypatch):
+    # the PDF's page drawing, saved as PNG at a known dpi instead: the marker and the bar measure their mm
+    import matplotlib.backends.backend_pdf as backend
+
+    pages = []
+
+    class Pages:
+        def __init__(self, path):
+            open(path, "wb").close()
+
+        def __enter__(self):
+            return self
+
+        def __exit__(self, *exc):
+            return False
+
+        def savefig(self, fig):
+            fig.savefig(tmp_path / f"p{len(pages)}.png", dpi=100)
+            pages.append(tmp_path / f"p{len(pages)}.png")
+
+    monkeypatch.setattr(backend, "PdfPages", Pages)
+    write_marker_sheet(LAYOUT, tmp_path / "s.pdf")
+    detector = cv2.aruco.ArucoDetector(cv2.aruco.getPredefinedDictionary(cv2.aruco.DICT_4X4_50))
+    sizes = [m.size_mm for m in LAYOUT.table_markers] + [LAYOUT.tip_marker_size_mm]
+    assert len(pages) == 5
+    for path, size in zip(pages, sizes):
+        img = cv2.imread(str(path), cv2.IMREAD_GRAYSCALE)
+        assert img.shape == (round(297 / 25.4 * 100), round(210 / 25.4 * 100))
+        corners, ids, _ = detector.detectMarkers(img)
+        side_px = np.linalg.norm(np.diff(np.vstack([corners[0][0], corners[0][0][:1]]), axis=0), axis=1).mean()
+        assert side_px == pytest.approx(size * 100 / 25.4, abs=1.5)

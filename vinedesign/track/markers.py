@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import json
 import math
+import os
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
@@ -225,10 +226,18 @@ def write_marker_sheet(layout: MarkerLayout, path: str | Path, *, dpi: int = 300
     pages = [page_size_mm(size) for _, size, _ in rows]
     if not path.parent.is_dir():
         raise InputError(f"--sheet = {str(path)!r}: the folder {str(path.parent)!r} does not exist; valid: a file in an existing folder")
-    if suffix == ".pdf":
-        _write_pdf(layout, rows, pages, path)
-    else:
-        _write_png(layout, rows, pages, path, dpi)
+    if path.exists() and not path.is_file():
+        raise InputError(f"--sheet = {str(path)!r}: exists and is not a regular file; valid: a new file or one to replace")
+    # written beside the target and renamed over it: a failed write leaves an old sheet whole
+    staging = path.with_name(f".{path.name}.vinedesign-staging{suffix}")
+    try:
+        if suffix == ".pdf":
+            _write_pdf(layout, rows, pages, staging)
+        else:
+            _write_png(layout, rows, pages, staging, dpi)
+        os.replace(staging, path)
+    finally:
+        staging.unlink(missing_ok=True)
     return {"path": str(path), "pages": len(rows), "page_mm": [list(p) for p in pages], "dpi": dpi if suffix == ".png" else None}
 
 
