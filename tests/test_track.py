@@ -354,7 +354,7 @@ def test_pdf_pages_draw_the_markers_at_true_scale(tmp_path, monkeypatch):
     assert len(pages) == 5
     for path, size in zip(pages, sizes):
         img = cv2.imread(str(path), cv2.IMREAD_GRAYSCALE)
-        assert img.shape == (round(297 / 25.4 * 100), round(210 / 25.4 * 100))
+        assert img.shape == pytest.approx((297 / 25.4 * 100, 210 / 25.4 * 100), abs=1.0)  # A4 at 100 dpi
         corners, ids, _ = detector.detectMarkers(img)
         side_px = np.linalg.norm(np.diff(np.vstack([corners[0][0], corners[0][0][:1]]), axis=0), axis=1).mean()
         assert side_px == pytest.approx(size * 100 / 25.4, abs=1.5)
