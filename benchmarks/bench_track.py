@@ -40,7 +40,7 @@ EFFECTS = {
 
 
 def measure(wmap, camera, layout, tracker, n, seed, effects=Effects()):
-    errors, refused, ratio, reasons = [], 0, [], {}
+    errors, refused, ratio, reasons, bias = [], 0, [], {}, []
     for frame, scene in sim_frames(wmap, camera, layout, n, seed, effects):
         try:
             obs = tracker.track(frame)
@@ -51,11 +51,14 @@ def measure(wmap, camera, layout, tracker, n, seed, effects=Effects()):
             continue
         err = pose_error(obs, scene)
         errors.append(err)
+        bias.append((obs.x_mm - scene.tip_x_mm, obs.y_mm - scene.tip_y_mm))
         ratio.append((err[0] / (obs.std_xy_mm * math.sqrt(2)), err[1] / obs.std_heading_deg))
     s = summarise(errors, refused)
     if ratio:
         r = np.array(ratio)
         s["error_over_std"] = (float(np.median(r[:, 0])), float(np.median(r[:, 1])))
+    if bias:
+        s["mean_error_mm"] = tuple(float(v) for v in np.mean(bias, axis=0))
     s["reasons"] = reasons
     return s
 
@@ -66,6 +69,8 @@ def line(label, s) -> str:
     text = (f"  {label:58s} position median {s['position_median_mm']:6.2f} mm p95 {s['position_p95_mm']:6.2f}  "
             f"heading median {s['heading_median_deg']:5.3f} deg p95 {s['heading_p95_deg']:5.3f}  "
             f"refused {s['refused_share']:5.1%}")
+    if "mean_error_mm" in s:
+        text += f"  mean error x {s['mean_error_mm'][0]:+.2f} y {s['mean_error_mm'][1]:+.2f}"
     if "error_over_std" in s:
         text += f"  error/std {s['error_over_std'][0]:.2f}, {s['error_over_std'][1]:.2f}"
     if s["reasons"]:
@@ -114,6 +119,8 @@ def main() -> None:
                 pass
         ms = (time.perf_counter() - t0) / len(frames) * 1e3
         print(line(f"{method} ({ms:.1f} ms per frame)", measure(wmap, camera, layout, tracker, n, args.seed)))
+    raw = Tracker(layout, camera, undistort_frame=False)
+    print(line("contour on the raw frame, corners undistorted", measure(wmap, camera, layout, raw, n, args.seed)))
 
     print("\n== tip marker size (camera model, default effects)")
     for size in (60.0, 80.0, 100.0, 120.0):

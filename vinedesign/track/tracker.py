@@ -2,8 +2,13 @@
 
 Steps of :meth:`Tracker.track` (docs/tracking.md has the equations with their sources):
 
-1. Detect the markers (``cv2.aruco.ArucoDetector``, sub-pixel corner refinement).
-2. Undistort their corners with the camera model (``cv2.undistortPoints``, P = K: ideal pixels).
+1. With a camera model, remap the frame to the ideal pinhole image first (``cv2.remap`` with
+   ``cv2.initUndistortRectifyMap``, built once; the principal point moved so the whole frame fits):
+   a barrel lens bends a marker's edges near the frame's corners, and the corner refinement fits
+   straight lines to them (``undistort_frame=False`` detects on the raw frame and undistorts
+   the corners with ``cv2.undistortPoints`` instead: 0.76 instead of 0.60 mm median error,
+   benchmarks/bench_track.py).
+2. Detect the markers (``cv2.aruco.ArucoDetector``, sub-pixel corner refinement by contour).
 3. The camera pose (R, t: world -> camera) from the corners of the table markers, whose table
    positions the layout gives: ``cv2.solvePnP`` (IPPE for the planar points, then Levenberg-
    Marquardt refinement). Without a camera model the focal length f is estimated first from the
@@ -92,7 +97,7 @@ class Tracker:
     """
 
     def __init__(self, layout: MarkerLayout, camera: CameraModel | None = None, *, max_reprojection_px: float = 2.0,
-                 size_tolerance: float = 0.1, refinement: str = "contour"):
+                 size_tolerance: float = 0.1, refinement: str = "contour", undistort_frame: bool = True):
         if not (isinstance(max_reprojection_px, (int, float)) and 0 < max_reprojection_px < 1000):
             raise InputError(f"max_reprojection_px = {max_reprojection_px!r}: must be positive; valid: e.g. 2 px")
         if refinement not in ("subpix", "contour", "apriltag", "none"):
@@ -102,6 +107,8 @@ class Tracker:
         self.size_tolerance = float(size_tolerance)
         self.refinement = refinement
         self._detector = None
+        self.undistort_frame = bool(undistort_frame)
+        self._undistort_maps = None
         self.note = ("" if camera is not None else
                      "no camera model: the focal length is estimated from the table homography of each frame, "
                      "assuming square pixels, the principal point at the frame centre and no lens distortion")
@@ -153,6 +160,9 @@ class Tracker:
         if cam is not None and (cam.width, cam.height) != (w_px, h_px):
             raise InputError(f"frame of {w_px} x {h_px} px: the camera model is for {cam.width} x {cam.height} px; "
                              f"valid: frames of the calibrated camera at its calibrated resolution")
+        ideal_K = None
+        if cam is not None and self.undistort_frame:
+            ideal_K, gray = self._undistorted(gray)
         found = self._detect(gray)
         layout = self.layout
         if not found:
@@ -171,7 +181,9 @@ class Tracker:
         obj = np.concatenate([np.c_[marker_corners_mm(m.x_mm, m.y_mm, m.size_mm), np.zeros(4)] for m in table])
         raw = np.concatenate([found[m.id] for m in table])
         tip_raw = found[layout.tip_marker_id]
-        if cam is not None:
+        if ideal_K is not None:  # detected on the undistorted frame: the corners are ideal pixels already
+            K, img, tip_img = ideal_K, raw, tip_raw
+        elif cam is not None:
             K = cam.K_array
             img = cv2.undistortPoints(raw.reshape(-1, 1, 2), K, cam.dist_array, P=K).reshape(-1, 2)
             tip_img = cv2.undistortPoints(tip_raw.reshape(-1, 1, 2), K, cam.dist_array, P=K).reshape(-1, 2)
@@ -183,7 +195,10 @@ class Tracker:
             raise TrackingError("the camera pose could not be found from the table markers (solvePnP failed)")
         rvec, tvec = cv2.solvePnPRefineLM(obj, img, K, None, rvec, tvec)
         proj, _ = cv2.projectPoints(obj, rvec, tvec, K, None)
-        rms = float(np.sqrt(np.mean(np.sum((proj.reshape(-1, 2) - img) ** 2, axis=1))))
+        residual = proj.reshape(-1, 2) - img
+        rms = float(np.sqrt(np.mean(np.sum(residual ** 2, axis=1))))
+        # the markers' centres: a uniform shrink of an outline (contour refinement) moves none of them
+        rms_centres = float(np.sqrt(np.mean(np.sum(residual.reshape(-1, 4, 2).mean(axis=1) ** 2, axis=1))))
         if rms > self.max_reprojection_px:
             raise TrackingError(f"reprojection error {rms:.1f} px above {self.max_reprojection_px:g} px (a table marker "
                                 f"moved or misread, or a wrong camera model)")
@@ -212,12 +227,33 @@ class Tracker:
         tip_res_px = float(np.sqrt(np.sum((ideal - world) ** 2) / 4.0)) / mm_per_px  # 8 coordinates, 4 fitted
         sigma_c = max(tip_res_px, MIN_CORNER_NOISE_PX)
         sigma_heading = sigma_c / side_px
-        sigma_pose = rms * mm_per_px * math.sqrt(6.0 / len(obj))
+        sigma_pose = max(rms_centres, MIN_CORNER_NOISE_PX) * mm_per_px * math.sqrt(6.0 / (2 * len(table)))
         std_xy = math.sqrt((sigma_c / 2 * mm_per_px) ** 2 + (layout.tip_marker_offset_mm * sigma_heading) ** 2 + sigma_pose ** 2)
         h = math.radians(heading)
         tip = centre - layout.tip_marker_offset_mm * np.array([math.cos(h), math.sin(h)])
         return TipObservation(float(tip[0]), float(tip[1]), float(heading), std_xy, math.degrees(sigma_heading),
                               len(table), rms, side_px, float(K[0, 0]), cam is not None)
+
+    def _undistorted(self, gray):
+        """The frame remapped to the ideal pinhole image (the camera's K, its principal point moved
+        so that the whole frame fits: a barrel lens sees more than its pinhole), and that K."""
+        import cv2
+
+        if self._undistort_maps is None:
+            cam = self.camera
+            w, h = cam.width, cam.height
+            edge = np.concatenate([np.c_[np.linspace(0, w - 1, 32), np.zeros(32)], np.c_[np.linspace(0, w - 1, 32), np.full(32, h - 1)],
+                                   np.c_[np.zeros(32), np.linspace(0, h - 1, 32)], np.c_[np.full(32, w - 1), np.linspace(0, h - 1, 32)]])
+            ideal = cam.undistort_pixels(edge)
+            lo, hi = np.floor(ideal.min(axis=0)) - 1, np.ceil(ideal.max(axis=0)) + 1
+            K = cam.K_array.copy()
+            K[0, 2] -= lo[0]
+            K[1, 2] -= lo[1]
+            size = (int(hi[0] - lo[0]), int(hi[1] - lo[1]))
+            m1, m2 = cv2.initUndistortRectifyMap(cam.K_array, cam.dist_array, None, K, size, cv2.CV_16SC2)
+            self._undistort_maps = (K, m1, m2)
+        K, m1, m2 = self._undistort_maps
+        return K, cv2.remap(gray, m1, m2, cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT, borderValue=0)
 
     def _estimate_K(self, world_xy: np.ndarray, uv: np.ndarray, w_px: int, h_px: int) -> np.ndarray:
         """K = [[f, 0, cx], [0, f, cy], [0, 0, 1]] with f from the table homography (module docstring)."""
