@@ -358,3 +358,10 @@ def test_pdf_pages_draw_the_markers_at_true_scale(tmp_path, monkeypatch):
         corners, ids, _ = detector.detectMarkers(img)
         side_px = np.linalg.norm(np.diff(np.vstack([corners[0][0], corners[0][0][:1]]), axis=0), axis=1).mean()
         assert side_px == pytest.approx(size * 100 / 25.4, abs=1.5)
+
+
+def test_scene_obstacles_take_a_default_height():
+    square = [[0, 0], [100, 0], [100, 100], [0, 100]]
+    scene = TableScene(500.0, 500.0, 0.0, (np.array(square), (square, 40.0)))
+    assert [h for _, h in scene.obstacles] == [150.0, 40.0]
+    assert scene.obstacles[1][0].shape == (4, 2)

@@ -48,6 +48,8 @@ OBSTACLE_BGR = ((92, 110, 140), (70, 96, 120), (110, 104, 96), (84, 84, 98))
 LIGHT_DIR = np.array([0.6, 0.8])
 #: The end-device box around the tip marker: its footprint is the marker plus this much on every side.
 DEVICE_MARGIN_MM = 30.0
+#: Height of an obstacle given without one (mm).
+DEFAULT_OBSTACLE_HEIGHT_MM = 150.0
 #: Sub-pixel bits of cv2.fillPoly (1/16 px corners).
 SHIFT = 4
 
@@ -66,15 +68,25 @@ class TableScene:
     table_size_mm: tuple[float, float] = (4000.0, 2000.0)
     layout: MarkerLayout = field(default_factory=default_layout)
 
+    def __post_init__(self):
+        # an obstacle is (footprint, height_mm) or a bare footprint of the default height
+        obstacles = []
+        for item in self.obstacles:
+            if isinstance(item, tuple) and len(item) == 2 and np.ndim(item[1]) == 0:
+                obstacles.append(TableScene.obstacle(*item))
+            else:
+                obstacles.append(TableScene.obstacle(item))
+        object.__setattr__(self, "obstacles", tuple(obstacles))
+
     @staticmethod
-    def obstacle(polygon, height_mm: float = 150.0) -> tuple[np.ndarray, float]:
+    def obstacle(polygon, height_mm: float = DEFAULT_OBSTACLE_HEIGHT_MM) -> tuple[np.ndarray, float]:
         return np.asarray(polygon, float).reshape(-1, 2), float(height_mm)
 
     def tip_marker_centre(self) -> tuple[float, float]:
         return self.layout.tip_marker_centre(self.tip_x_mm, self.tip_y_mm, self.tip_heading_deg)
 
 
-def scene_from_map(wmap, tip_xy_heading, body_centreline=None, *, height_mm: float = 150.0,
+def scene_from_map(wmap, tip_xy_heading, body_centreline=None, *, height_mm: float = DEFAULT_OBSTACLE_HEIGHT_MM,
                    layout: MarkerLayout | None = None, body_width_mm: float = 66.8) -> TableScene:
     """A scene of a planner map (vinedesign.plan.maps.WorkspaceMap): its obstacles' exteriors as
     prisms of ``height_mm``, the table the map's bounds (4000 x 2000 mm without bounds)."""
