@@ -28,12 +28,13 @@ Uncertainty (one standard deviation per axis; a first-order model, checked again
 rendered frames by benchmarks/bench_track.py): the tip marker's corner noise sigma_c (px) is the
 residual of its four back-projected corners from the best-fitting square (centre, angle and size
 free: 8 coordinates, 4 fitted, so RMS = sqrt(sum of squares / 4)), converted to px, with a floor of
-0.05 px; rms_table is the table markers' reprojection RMS. With s_px the tip marker's side in
+0.05 px. With s_px the tip marker's side in
 pixels and m = size_mm / s_px (mm per px on the marker's plane):
 
     sigma_centre = (sigma_c / 2) m                 (mean of 4 corners)
     sigma_heading = sigma_c / s_px   (rad)         (two edges of length s_px, endpoint noise sigma_c)
-    sigma_pose = rms_table m sqrt(6 / N)           (6 pose parameters from N table corner points)
+    sigma_pose = rms_centres m sqrt(6 / 2M)        (6 pose parameters; rms_centres the RMS reprojection
+                                                    residual of the M table markers' centres)
     std_xy = sqrt(sigma_centre^2 + (offset sigma_heading)^2 + sigma_pose^2)
 
 A frame is refused with :class:`TrackingError` (exit code 1) saying why: no marker at all, the tip
