@@ -38,6 +38,7 @@ from hypothesis import HealthCheck, event, given, settings
 from hypothesis import strategies as st
 
 from vinedesign.cli import main
+from vinedesign.track import default_camera, default_layout
 
 ROOT = Path(__file__).resolve().parents[1]
 REFERENCE = (ROOT / "parts" / "two-tape-prototype.toml").read_text()
@@ -53,7 +54,7 @@ PLAN = {"steps": [{"op": "grow", "length_mm": 150.0}, {"op": "wrinkle", "side": 
 #: Longest a case may take (s): far above any refused input (milliseconds) and above a build and
 #: a check of a valid design on a loaded 2-core machine.
 CASE_LIMIT_S = 60
-COMMANDS = ["predict", "check", "build", "calibrate", "sweep", "plan", "config", "push", "status", "run"]
+COMMANDS = ["predict", "check", "build", "calibrate", "sweep", "plan", "config", "push", "status", "run", "track"]
 EXAMPLES = int(os.environ.get("VINEDESIGN_FUZZ_EXAMPLES", "150"))
 
 NUMBER_TOKENS = ["0", "-0.0", "1e-308", "5e-324", "1e308", "1e400", "-1e400", "nan", "inf", "-inf", "9" * 400,
@@ -172,6 +173,20 @@ plan_bytes = st.one_of(
               st.one_of(raw_number, json_value.map(json.dumps))).map(lambda t: _json_with(PLAN, t[0], t[1])),
     _whole(json.dumps(PLAN).encode()),
 )
+LAYOUT = default_layout().as_dict()
+CAMERA = default_camera().as_dict()
+layout_bytes = st.one_of(
+    st.tuples(st.sampled_from([[k] for k in sorted(LAYOUT)] + [["table_markers", 0, "x_mm"], ["table_markers", 1, "id"],
+                                                                ["table_markers", 2]]),
+              st.one_of(raw_number, json_value.map(json.dumps))).map(lambda t: _json_with(LAYOUT, t[0], t[1])),
+    _whole(json.dumps(LAYOUT).encode()),
+)
+camera_bytes = st.one_of(
+    st.tuples(st.sampled_from([[k] for k in sorted(CAMERA)] + [["camera_matrix", 0, 0], ["camera_matrix", 2],
+                                                                ["dist_coeffs", 0]]),
+              st.one_of(raw_number, json_value.map(json.dumps))).map(lambda t: _json_with(CAMERA, t[0], t[1])),
+    _whole(json.dumps(CAMERA).encode()),
+)
 
 #: Where a file argument points: the generated file, or something that is not one.
 where = st.sampled_from(["file"] * 6 + ["fifo", "/dev/zero", "folder", "missing"])
@@ -259,6 +274,23 @@ def cases(draw):
                  "--timeout", draw(st.sampled_from(["0.2", "0.01"]))]
         if command != "push" and draw(st.booleans()):
             argv += ["--dir", draw(st.sampled_from(["{ws}/out", "{ws}/missing", "/dev/zero"]))]
+    elif command == "track":
+        mode = draw(st.sampled_from(["sim", "sheet", "folder", "source"]))
+        if mode == "sim":  # a few frames: rendering and tracking take tens of ms each
+            argv = ["track", "--camera", "sim", "--frames", draw(st.sampled_from(["1", "2", "0", "-1", "x", "1e3", ""])),
+                    "--seed", draw(token)]
+        elif mode == "sheet":
+            argv = ["track", "--sheet", draw(st.sampled_from([out + "/m.pdf", out + "/m.png", out, "{ws}/m.svg", "{fifo}"])),
+                    "--dpi", draw(st.one_of(st.sampled_from(["50", "72"]), token))]
+        elif mode == "folder":
+            argv = ["track", "--camera", draw(st.sampled_from(["{ws}", "{ws}/out", "{ws}/missing", "{fifo}", "/dev/zero"]))]
+        else:
+            argv = ["track", "--camera", draw(token)]
+        if draw(st.booleans()):
+            argv += ["--layout", file_arg("l.json", layout_bytes)]
+        if draw(st.booleans()):
+            argv += ["--camera-model", file_arg("c.json", camera_bytes)]
+        argv += draw(st.sampled_from([[], ["--json"]]))
     else:
         argv = draw(st.lists(token, max_size=3))
     return argv, files

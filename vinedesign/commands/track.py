@@ -16,7 +16,7 @@ import json
 from vinedesign.errors import InputError
 from vinedesign.plan.maps import load_map, shipped_maps
 from vinedesign.track.camera import default_camera, load_camera
-from vinedesign.track.markers import default_layout, load_layout, write_marker_sheet
+from vinedesign.track.markers import MAX_SHEET_DPI, default_layout, load_layout, write_marker_sheet
 from vinedesign.track.sim import Effects, pose_error, sim_frames, summarise
 from vinedesign.track.sources import open_source
 from vinedesign.track.tracker import Tracker, TrackingError
@@ -46,7 +46,7 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
                     "--camera sim renders SYNTHETIC frames of the simulated table and reports the error against their truth.")
     p.add_argument("--camera", metavar="SOURCE", help="camera index (0), video file, stream URL, folder of images, or sim")
     p.add_argument("--sheet", metavar="FILE.pdf|png", help="write the printable marker sheet at true scale and stop")
-    p.add_argument("--dpi", default="300", metavar="N", help="resolution of a PNG sheet (default 300)")
+    p.add_argument("--dpi", default="300", metavar="N", help=f"resolution of a PNG sheet (default 300, at most {MAX_SHEET_DPI})")
     p.add_argument("--layout", metavar="L.json", help="marker layout (default: four 120 mm corner markers, 100 mm tip marker id 10)")
     p.add_argument("--camera-model", metavar="C.json", help="calibrated camera (camera_matrix, dist_coeffs); "
                    "without it the focal length is estimated per frame and distortion is ignored")
@@ -69,7 +69,7 @@ def run(args) -> int:
                          "--camera frames/, --camera sim, --sheet markers.pdf")
     layout = load_layout(args.layout) if args.layout else default_layout()
     if args.sheet is not None:
-        info = write_marker_sheet(layout, args.sheet, dpi=_count("--dpi", args.dpi, 50, 1200))
+        info = write_marker_sheet(layout, args.sheet, dpi=_count("--dpi", args.dpi, 50, MAX_SHEET_DPI))
         if args.json:
             print(json.dumps({"sheet": info, "layout": layout.as_dict()}))
         else:
@@ -94,7 +94,7 @@ def run(args) -> int:
         stream = sim_frames(wmap, camera, layout, frames_n or SIM_FRAMES, seed, Effects())
     else:
         tracker = Tracker(layout, model, refinement=args.refinement)
-        live = args.camera.isdigit() or "://" in args.camera
+        live = (args.camera.isascii() and args.camera.isdigit()) or "://" in args.camera
         stream = ((f, None) for f in open_source(args.camera, frames_n or (LIVE_FRAMES if live else None)))
     poses, refused, errors = [], [], []
     for i, (frame, scene) in enumerate(stream):

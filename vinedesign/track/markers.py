@@ -180,6 +180,8 @@ def save_layout(layout: MarkerLayout, path: str | Path) -> None:
 A4_MM = (210.0, 297.0)
 SHEET_MARGIN_MM = 15.0
 SCALE_BAR_MM = 100.0
+#: Finest PNG sheet: five A4 pages side by side at 400 dpi are 77 MB of pixels in memory.
+MAX_SHEET_DPI = 400
 
 
 def marker_image(layout: MarkerLayout, marker_id: int, px_per_cell: int = 10):
@@ -220,8 +222,8 @@ def write_marker_sheet(layout: MarkerLayout, path: str | Path, *, dpi: int = 300
     suffix = path.suffix.lower()
     if suffix not in (".pdf", ".png"):
         raise InputError(f"--sheet = {str(path)!r}: the sheet is written as PDF or PNG; valid: a file name ending .pdf or .png")
-    if not isinstance(dpi, int) or not 50 <= dpi <= 1200:
-        raise InputError(f"sheet dpi = {dpi!r}: is outside [50, 1200]; valid: a whole number of dots per inch, e.g. 300")
+    if not isinstance(dpi, int) or isinstance(dpi, bool) or not 50 <= dpi <= MAX_SHEET_DPI:
+        raise InputError(f"sheet dpi = {dpi!r}: is outside [50, {MAX_SHEET_DPI}]; valid: a whole number of dots per inch, e.g. 300")
     rows = sheet_markers(layout)
     pages = [page_size_mm(size) for _, size, _ in rows]
     if not path.parent.is_dir():

@@ -18,6 +18,8 @@ from vinedesign.errors import InputError
 
 #: Image files a folder source reads (by suffix, case-insensitive), in name order.
 IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg", ".bmp", ".tif", ".tiff", ".webp")
+#: Largest camera index accepted (V4L2 numbers devices from 0; a machine has a handful).
+MAX_CAMERA_INDEX = 63
 VALID = "a camera index (0), a video file, a stream URL (rtsp://, http://), or a folder of images (.png, .jpg)"
 
 
@@ -51,7 +53,9 @@ def open_source(spec: str, max_frames: int | None = None) -> Iterator[np.ndarray
     spec = str(spec)
     if not spec or "\x00" in spec:
         raise InputError(f"--camera = {spec!r}: is empty; valid: {VALID}")
-    if spec.isdigit():
+    if spec.isascii() and spec.isdigit():
+        if int(spec) > MAX_CAMERA_INDEX:
+            raise InputError(f"--camera = {spec[:20]!r}: camera index above {MAX_CAMERA_INDEX}; valid: {VALID}")
         cap = cv2.VideoCapture(int(spec))
         if not cap.isOpened():
             raise InputError(f"--camera = {spec!r}: camera {spec} could not be opened (none attached, or in use); valid: {VALID}")
