@@ -37,8 +37,15 @@ pixels and m = size_mm / s_px (mm per px on the marker's plane):
                                                     residual of the M table markers' centres)
     std_xy = sqrt(sigma_centre^2 + (offset sigma_heading)^2 + sigma_pose^2)
 
-A frame is refused with :class:`TrackingError` (exit code 1) saying why: no marker at all, the tip
-marker not seen, too few table markers, a reprojection error above the limit, a tip marker whose
+The pose is checked by its residuals: the RMS over the corners (``max_reprojection_px``, 2 px) and
+over the markers' centres (``max_centre_residual_px``, 0.5 px: a table marker 5 mm from where the
+layout says gives about 0.45 px, good frames 0.1 px or less). Only four or more markers check each
+other: three markers' centres are 6 numbers for the pose's 6 unknowns, so a moved one of three
+bends the pose unseen (100 mm moved gave 1.4 px corner RMS and 53 mm of tip error in the
+simulation). A refused frame of four or more markers names the one the others agree without,
+when leaving it out clearly fits best (a marker moved 100 mm, not one moved 10 mm).
+A frame is refused with :class:`TrackingError` (exit code 1) saying why: no marker at all, the
+tip marker not seen, too few table markers, a residual above its limit, a tip marker whose
 measured size is off by more than ``size_tolerance`` (wrong height, or a misdetection).
 """
 
@@ -98,13 +105,15 @@ class Tracker:
     """
 
     def __init__(self, layout: MarkerLayout, camera: CameraModel | None = None, *, max_reprojection_px: float = 2.0,
-                 size_tolerance: float = 0.1, refinement: str = "contour", undistort_frame: bool = True):
+                 size_tolerance: float = 0.1, refinement: str = "contour", undistort_frame: bool = True,
+                 max_centre_residual_px: float = 0.5):
         if not (isinstance(max_reprojection_px, (int, float)) and 0 < max_reprojection_px < 1000):
             raise InputError(f"max_reprojection_px = {max_reprojection_px!r}: must be positive; valid: e.g. 2 px")
         if refinement not in ("subpix", "contour", "apriltag", "none"):
             raise InputError(f"refinement = {refinement!r}: unknown; valid: subpix, contour, apriltag, none")
         self.layout, self.camera = layout, camera
         self.max_reprojection_px = float(max_reprojection_px)
+        self.max_centre_residual_px = float(max_centre_residual_px)
         self.size_tolerance = float(size_tolerance)
         self.refinement = refinement
         self._detector = None
@@ -179,30 +188,30 @@ class Tracker:
                            f"(need {layout.min_table_markers})")
         if reasons:
             raise TrackingError("; ".join(reasons))
-        obj = np.concatenate([np.c_[marker_corners_mm(m.x_mm, m.y_mm, m.size_mm), np.zeros(4)] for m in table])
-        raw = np.concatenate([found[m.id] for m in table])
         tip_raw = found[layout.tip_marker_id]
         if ideal_K is not None:  # detected on the undistorted frame: the corners are ideal pixels already
-            K, img, tip_img = ideal_K, raw, tip_raw
+            tip_img = tip_raw
         elif cam is not None:
-            K = cam.K_array
-            img = cv2.undistortPoints(raw.reshape(-1, 1, 2), K, cam.dist_array, P=K).reshape(-1, 2)
-            tip_img = cv2.undistortPoints(tip_raw.reshape(-1, 1, 2), K, cam.dist_array, P=K).reshape(-1, 2)
+            tip_img = cv2.undistortPoints(tip_raw.reshape(-1, 1, 2), cam.K_array, cam.dist_array, P=cam.K_array).reshape(-1, 2)
         else:
-            K = self._estimate_K(obj[:, :2], raw, w_px, h_px)
-            img, tip_img = raw, tip_raw
-        ok, rvec, tvec = cv2.solvePnP(obj, img, K, None, flags=cv2.SOLVEPNP_IPPE)
-        if not ok:
-            raise TrackingError("the camera pose could not be found from the table markers (solvePnP failed)")
-        rvec, tvec = cv2.solvePnPRefineLM(obj, img, K, None, rvec, tvec)
-        proj, _ = cv2.projectPoints(obj, rvec, tvec, K, None)
-        residual = proj.reshape(-1, 2) - img
-        rms = float(np.sqrt(np.mean(np.sum(residual ** 2, axis=1))))
-        # the markers' centres: a uniform shrink of an outline (contour refinement) moves none of them
-        rms_centres = float(np.sqrt(np.mean(np.sum(residual.reshape(-1, 4, 2).mean(axis=1) ** 2, axis=1))))
+            tip_img = tip_raw
+        K, rvec, tvec, rms, rms_centres = self._camera_pose(table, found, ideal_K, w_px, h_px)
+        problem = None
         if rms > self.max_reprojection_px:
-            raise TrackingError(f"reprojection error {rms:.1f} px above {self.max_reprojection_px:g} px (a table marker "
-                                f"moved or misread, or a wrong camera model)")
+            problem = (f"reprojection error {rms:.1f} px above {self.max_reprojection_px:g} px (a table marker moved "
+                       f"or misread, or a wrong camera model)")
+        elif rms_centres > self.max_centre_residual_px:
+            problem = (f"the table markers disagree: their centres reproject {rms_centres:.2f} px off, above "
+                       f"{self.max_centre_residual_px:g} px (a table marker moved?)")
+        if problem:
+            if len(table) > 3:  # which marker the others disagree with (three always agree: 6 numbers, 6 unknowns)
+                trials = [(self._camera_pose([m for m in table if m is not out], found, ideal_K, w_px, h_px)[3], out.id)
+                          for out in table]
+                (best, out_id), (second, _) = sorted(trials)[:2]
+                # named only when leaving it out clearly fits best (a small shift leaves no such trace)
+                if best <= self.max_reprojection_px and best < 0.5 * rms and best < 0.7 * second:
+                    problem += f"; without table marker {out_id} the others agree ({best:.2f} px): check its position"
+            raise TrackingError(problem)
         R, _ = cv2.Rodrigues(rvec)
         pose = CameraModel(w_px, h_px, tuple(map(tuple, K)), (0.0,) * 5)
         pose = pose.with_pose(R, tvec.ravel())
@@ -234,6 +243,32 @@ class Tracker:
         tip = centre - layout.tip_marker_offset_mm * np.array([math.cos(h), math.sin(h)])
         return TipObservation(float(tip[0]), float(tip[1]), float(heading), std_xy, math.degrees(sigma_heading),
                               len(table), rms, side_px, float(K[0, 0]), cam is not None)
+
+    def _camera_pose(self, table, found, ideal_K, w_px, h_px):
+        """(K, rvec, tvec, corner RMS px, centre RMS px) of the camera from these table markers."""
+        import cv2
+
+        cam = self.camera
+        obj = np.concatenate([np.c_[marker_corners_mm(m.x_mm, m.y_mm, m.size_mm), np.zeros(4)] for m in table])
+        raw = np.concatenate([found[m.id] for m in table])
+        if ideal_K is not None:
+            K, img = ideal_K, raw
+        elif cam is not None:
+            K = cam.K_array
+            img = cv2.undistortPoints(raw.reshape(-1, 1, 2), K, cam.dist_array, P=K).reshape(-1, 2)
+        else:
+            K = self._estimate_K(obj[:, :2], raw, w_px, h_px)
+            img = raw
+        ok, rvec, tvec = cv2.solvePnP(obj, img, K, None, flags=cv2.SOLVEPNP_IPPE)
+        if not ok:
+            raise TrackingError("the camera pose could not be found from the table markers (solvePnP failed)")
+        rvec, tvec = cv2.solvePnPRefineLM(obj, img, K, None, rvec, tvec)
+        proj, _ = cv2.projectPoints(obj, rvec, tvec, K, None)
+        residual = proj.reshape(-1, 2) - img
+        rms = float(np.sqrt(np.mean(np.sum(residual ** 2, axis=1))))
+        # the markers' centres: a uniform shrink of an outline (contour refinement) moves none of them
+        rms_centres = float(np.sqrt(np.mean(np.sum(residual.reshape(-1, 4, 2).mean(axis=1) ** 2, axis=1))))
+        return K, rvec, tvec, rms, rms_centres
 
     def _undistorted(self, gray):
         """The frame remapped to the ideal pinhole image (the camera's K, its principal point moved
