@@ -21,7 +21,7 @@ from vinedesign.cli import main
 from vinedesign.errors import InputError
 from vinedesign.plan.maps import load_map, shipped_maps
 from vinedesign.track.camera import CameraModel, camera_from_dict, default_camera, load_camera, save_camera
-from vinedesign.track.markers import (DICTIONARIES, MarkerLayout, default_layout, layout_from_dict, load_layout,
+from vinedesign.track.markers import (DICTIONARIES, default_layout, layout_from_dict, load_layout,
                                       marker_corners_mm, page_size_mm, save_layout, write_marker_sheet)
 from vinedesign.track.render import TableScene, render_frame
 from vinedesign.track.sim import pose_error, sim_frames, summarise
