@@ -238,12 +238,12 @@ def test_refuses_a_black_frame_and_a_wrong_frame_size():
 def test_refuses_a_moved_table_marker_and_a_wrong_marker_height():
     scene = TableScene(1800.0, 900.0, 45.0)
     # one marker 100 mm from where the layout says: the corners do not fit, and the others agree without it
-    moved = replace(LAYOUT, table_markers=(replace(LAYOUT.table_markers[0], x_mm=170.0),) + LAYOUT.table_markers[1:])
+    moved = replace(LAYOUT, table_markers=(replace(LAYOUT.table_markers[0], x_mm=190.0),) + LAYOUT.table_markers[1:])
     message = _refusal(scene, Tracker(moved, CAM))
     value = float(re.match(r"reprojection error ([\d.]+) px above 2 px", message).group(1))
     assert value > 2.0 and re.search(r"without table marker 0 the others agree \(0\.\d+ px\): check its position$", message)
     # 10 mm: the corners still fit under 2 px, the centres do not
-    nudged = replace(LAYOUT, table_markers=(replace(LAYOUT.table_markers[2], y_mm=1920.0),) + LAYOUT.table_markers[:2]
+    nudged = replace(LAYOUT, table_markers=(replace(LAYOUT.table_markers[2], y_mm=1900.0),) + LAYOUT.table_markers[:2]
                      + LAYOUT.table_markers[3:])
     assert re.match(r"the table markers disagree: their centres reproject 0\.\d\d px off, above 0.5 px \(a table marker "
                     r"moved\?\)$", _refusal(scene, Tracker(nudged, CAM)))

@@ -53,10 +53,10 @@ class TableMarker:
 
 
 def _default_table_markers() -> tuple[TableMarker, ...]:
-    # On the 140 mm margin in the corners of the 4000 x 2000 mm work area, where the body does not
-    # reach (the planner keeps it inside the bounds with its radius), inside the camera's view.
-    return (TableMarker(0, 70.0, 70.0), TableMarker(1, 3930.0, 70.0), TableMarker(2, 3930.0, 1930.0),
-            TableMarker(3, 70.0, 1930.0))
+    # In the 180 mm squares at the corners of the 4000 x 2000 mm work area, where a planned body
+    # rarely goes: the 120 mm marker and its 30 mm quiet zone end exactly at the table's edges.
+    return (TableMarker(0, 90.0, 90.0), TableMarker(1, 3910.0, 90.0), TableMarker(2, 3910.0, 1910.0),
+            TableMarker(3, 90.0, 1910.0))
 
 
 @dataclass(frozen=True)
