@@ -27,6 +27,7 @@ COMMAND_MODULES = [
     "vinedesign.commands.plan3d",
     "vinedesign.commands.track",
     "vinedesign.commands.controller",
+    "vinedesign.commands.grow",
     "vinedesign.commands.serve",
 ]
 

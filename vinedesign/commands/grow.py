@@ -27,7 +27,7 @@ from vinedesign.controller.link import Link
 from vinedesign.errors import InputError, VineDesignError
 from vinedesign.loop.board import LinkBoard, ModelBoard, check_board_design
 from vinedesign.loop.grow import RunLog, grow_loop
-from vinedesign.loop.measure import CameraMeasure, ManualMeasure
+from vinedesign.loop.measure import CameraMeasure, ManualMeasure, device_marker_layout
 from vinedesign.loop.plot import plot_run
 from vinedesign.loop.world import SimFrames, SimTable
 from vinedesign.model.turns import TurnModel
@@ -106,11 +106,12 @@ def _int(option: str, text, lo: int, hi: int) -> int:
     return v
 
 
-def _measure_source(args, world, frames_per: int, seed: int, log):
+def _measure_source(args, device, world, frames_per: int, seed: int, log):
     """The measurement callable of ``--camera``."""
     if args.camera == "manual":
         return ManualMeasure()
-    layout = load_layout(args.layout) if args.layout else default_layout()
+    # the marker the design's mount holds, on the default table markers (or the user's layout)
+    layout = load_layout(args.layout) if args.layout else device_marker_layout(device, default_layout())
     on_frame = (lambda rec: log("frame", **rec))
     if args.camera == "sim":
         camera = load_camera(args.camera_model) if args.camera_model else default_camera()
@@ -150,7 +151,7 @@ def run(args) -> int:
     say = (lambda s: None) if args.json else print
     link = None
     try:
-        measure = _measure_source(args, world, frames_per, seed, log)
+        measure = _measure_source(args, device, world, frames_per, seed, log)
         if args.port == "model":
             board = ModelBoard(validate(config))
         else:

@@ -27,7 +27,7 @@ from __future__ import annotations
 import json
 import math
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Callable
 
@@ -40,6 +40,12 @@ from vinedesign.model.turns import SIDE_SIGN
 from vinedesign.loop.measure import Measurement, MeasureFailed, dead_reckoned
 from vinedesign.plan.geometry import PlanInfeasible, Pose, final_streak, wrap_deg
 from vinedesign.plan.replan import Replanner
+
+
+#: The loop plans to a disc of this share of the goal region's radius, and counts the tip as
+#: arrived anywhere in the whole region: planned to the region's edge, a 0.3 deg heading error over
+#: a 1 m last run (5 mm) would put the true tip outside half the time.
+PLAN_REGION_SHARE = 0.5
 
 
 class RunLog:
@@ -151,7 +157,10 @@ def grow_loop(problem, wmap, cycle: WrinkleCycle, board, measure: Callable[[], M
     log = log or RunLog()
     board.listeners.append(lambda ev: log("board", event=ev))
     online = OnlineTurnModel(problem.turn_model, measurement_std_deg=measurement_std_deg)
-    replanner = Replanner(problem, wmap, replan_ms=replan_ms)
+    # plan to the inner part of the goal region, judge arrival by the whole of it: the last run's
+    # end carries the measured heading's error times its length and the position's error
+    planned = replace(problem, goal_tolerance_mm=problem.goal_tolerance_mm * PLAN_REGION_SHARE)
+    replanner = Replanner(planned, wmap, replan_ms=replan_ms, relax=True)
     t = time.perf_counter()
     try:
         current = replanner.first()
@@ -160,19 +169,22 @@ def grow_loop(problem, wmap, cycle: WrinkleCycle, board, measure: Callable[[], M
         raise
     log("plan", **plan_record(current, "first", (time.perf_counter() - t) * 1e3))
     say(f"plan: {current.path.turns} wrinkles, {current.path.length_mm:.0f} mm of tube, "
-        f"clear probability {current.clear_probability:.3f} (closed loop)")
+        f"clear probability {current.clear_probability:.3f} ({problem.risk_model.replace('_', ' ')})")
     last = Measurement(problem.start, 0.0, 0.0, "start")
     tracked = [[problem.start.x_mm, problem.start.y_mm]]
     streak = problem.initial_streak
     fed = 0.0
+    since = math.inf            # tube grown past the last bend (none yet)
     wrinkles = 0
     result = GrowResult(False, "", last, 0, 0.0)
     while True:
         path = current.path
         if path.turns == 0:
             run = float(path.lengths_mm[0])
-            say(f"grow {run:.1f} mm (the last run)")
-            fed += _grow(board, run)
+            if run > MIN_GROW_MM:
+                say(f"grow {run:.1f} mm (the last run)")
+                fed += _grow(board, run)
+                since += run
             stop = abort() if abort else None
             if stop:
                 return _end(result, log, False, stop, last, wrinkles, fed, online, tracked)
@@ -180,18 +192,14 @@ def grow_loop(problem, wmap, cycle: WrinkleCycle, board, measure: Callable[[], M
             tracked.append([m.pose.x_mm, m.pose.y_mm])
             if in_region(m.pose, problem):
                 return _end(result, log, True, "the measured tip is in the goal region", m, wrinkles, fed, online, tracked)
-            # not in the region as measured: one more replan from here, if any
-            rp = replanner.after_wrinkle(m.pose, streak=streak, turn_model=online.turn_model(),
-                                         wrinkles_done=wrinkles, grown_since_wrinkle_mm=math.inf,
-                                         measurement_std_mm=m.std_xy_mm, measurement_std_deg=m.std_heading_deg)
-            _log_replan(log, result, rp)
-            if rp.result is None or rp.result.path.length_mm <= MIN_GROW_MM:
+            # not in the region as measured: replan from here, if anything reaches it
+            chosen, why = _replan(replanner, log, result, m, streak, online, wrinkles, since, say)
+            if chosen is None or chosen.path.length_mm <= MIN_GROW_MM:
                 miss = math.dist(m.pose.xy, problem.goal_xy)
                 return _end(result, log, False, f"the measured tip ended {miss:.1f} mm from the goal and no plan "
-                                                f"from there reaches the region ({rp.reason})", m, wrinkles, fed,
+                                                f"from there reaches the region ({why})", m, wrinkles, fed,
                             online, tracked)
-            current = rp.result
-            last = m
+            current, last = chosen, m
             continue
         if wrinkles >= max_wrinkles:
             return _end(result, log, False, f"stopped after {max_wrinkles} wrinkles (--max-wrinkles)", last,
@@ -209,11 +217,11 @@ def grow_loop(problem, wmap, cycle: WrinkleCycle, board, measure: Callable[[], M
         if stop:
             return _end(result, log, False, stop, last, wrinkles, fed, online, tracked)
         after = cycle.advance_of(tape) - cycle.fold_offset_of(tape)
-        model = online.turn_model()
-        expected = SIDE_SIGN[tape] * model.angle_deg(streak[1] if streak[0] == tape else 0)
+        since = after
+        n_before = streak[1] if streak[0] == tape else 0
+        expected = SIDE_SIGN[tape] * online.turn_model().angle_deg(n_before)
         m = _measure(measure, log, last, float(path.lengths_mm[0]), expected, after, online)
         tracked.append([m.pose.x_mm, m.pose.y_mm])
-        n_before = streak[1] if streak[0] == tape else 0
         if m.source != "predicted" and last.source != "predicted":
             observed = float(wrap_deg(m.pose.heading_deg - last.pose.heading_deg)) * SIDE_SIGN[tape]
             online.update(tape, n_before, observed)
@@ -223,14 +231,55 @@ def grow_loop(problem, wmap, cycle: WrinkleCycle, board, measure: Callable[[], M
                 f"streak, spread {est['spread_deg']:.2f} deg)")
         streak = final_streak((tape,), streak)
         last = m
-        rp = replanner.after_wrinkle(m.pose, streak=streak, turn_model=online.turn_model(), wrinkles_done=wrinkles,
-                                     grown_since_wrinkle_mm=after, measurement_std_mm=m.std_xy_mm,
-                                     measurement_std_deg=m.std_heading_deg)
-        _log_replan(log, result, rp)
-        if rp.result is None:
-            return _end(result, log, False, f"no plan from the measured pose after wrinkle {wrinkles} ({rp.reason}); "
+        if in_region(m.pose, problem):
+            return _end(result, log, True, "the measured tip is in the goal region", m, wrinkles, fed, online, tracked)
+        chosen, why = _replan(replanner, log, result, m, streak, online, wrinkles, since, say)
+        if chosen is None:
+            return _end(result, log, False, f"no plan from the measured pose after wrinkle {wrinkles} ({why}); "
                                             f"the board holds in its safe state", m, wrinkles, fed, online, tracked)
-        current = rp.result
+        current = chosen
+
+
+#: When a replan finds nothing in its budget, the board holds (idle, safe) and the loop tries once
+#: more with this many times the budget before it gives up.
+SLOW_REPLAN_FACTOR = 10.0
+
+
+def _replan(replanner: Replanner, log: RunLog, result: GrowResult, m: Measurement, streak, online: OnlineTurnModel,
+            wrinkles: int, since: float, say):
+    """Replan from the measured pose: the search's body, else the re-closed rest (the Replanner's
+    choices), else the body with the chance constraint charged but not capped (``relaxed``), else
+    one slower replan while the board holds; returns ``(PlanResult or None, reason)``."""
+    kw = dict(streak=streak, turn_model=online.turn_model(), wrinkles_done=wrinkles,
+              grown_since_wrinkle_mm=since if math.isfinite(since) else 0.0,
+              measurement_std_mm=m.std_xy_mm, measurement_std_deg=m.std_heading_deg)
+    before = replanner.current
+    rp = replanner.after_wrinkle(m.pose, **kw)
+    chosen, source = rp.result, rp.source
+    if chosen is None and rp.relaxed is not None:
+        chosen, source = rp.relaxed, "relaxed"
+    if chosen is None and rp.source != "in_goal":
+        say(f"  no plan within {replanner.replan_ms:g} ms; the board holds while a slower replan runs")
+        budget = replanner.replan_ms
+        replanner.current, replanner.replan_ms = before, budget * SLOW_REPLAN_FACTOR
+        try:
+            slow = replanner.after_wrinkle(m.pose, **kw)
+        finally:
+            replanner.replan_ms = budget
+        rp = type(rp)(slow.result, slow.source, rp.ms + slow.ms, slow.expansions, slow.in_goal, slow.warm_start,
+                      slow.reason, slow.over_budget_rest, slow.relaxed)
+        chosen, source = rp.result, ("slow " + rp.source)
+        if chosen is None and rp.relaxed is not None:
+            chosen, source = rp.relaxed, "slow relaxed"
+    if chosen is not None:
+        replanner.current = chosen.path
+    result.replan_ms.append(float(rp.ms))
+    result.replan_sources.append(source)
+    if chosen is not None:
+        log("plan", **plan_record(chosen, source, rp.ms))
+    else:
+        log("plan", source=source, ms=round(rp.ms, 3), infeasible=rp.reason)
+    return chosen, (rp.reason or source)
 
 
 def _measure(measure, log: RunLog, last: Measurement, run_mm: float, turn_deg: float, after_mm: float,
@@ -243,15 +292,6 @@ def _measure(measure, log: RunLog, last: Measurement, run_mm: float, turn_deg: f
         m.refused.append(str(e))
     log("measure", **m.as_dict())
     return m
-
-
-def _log_replan(log: RunLog, result: GrowResult, rp) -> None:
-    result.replan_ms.append(float(rp.ms))
-    result.replan_sources.append(rp.source)
-    if rp.result is not None:
-        log("plan", **plan_record(rp.result, rp.source, rp.ms))
-    else:
-        log("plan", source=rp.source, ms=round(rp.ms, 3), infeasible=rp.reason)
 
 
 def _end(result: GrowResult, log: RunLog, reached: bool, reason: str, tip: Measurement, wrinkles: int, fed: float,

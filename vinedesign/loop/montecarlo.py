@@ -22,7 +22,7 @@ import numpy as np
 from vinedesign.controller.config import build_config, validate
 from vinedesign.loop.board import ModelBoard
 from vinedesign.loop.grow import RunLog, grow_loop
-from vinedesign.loop.measure import CameraMeasure, Measurement
+from vinedesign.loop.measure import CameraMeasure, Measurement, device_marker_layout
 from vinedesign.loop.world import SimFrames, SimTable
 from vinedesign.model.cycle import MIN_GROW_MM
 from vinedesign.model.turns import TurnModel
@@ -97,7 +97,7 @@ def closed_loop_trial(problem, wmap, device, truth: TurnModel, seed: int, *, cam
     board = ModelBoard(applied)
     board.listeners.append(world.on_event)
     if camera:
-        cam, layout = default_camera(), default_layout()
+        cam, layout = default_camera(), device_marker_layout(device, default_layout())
         source = CameraMeasure(SimFrames(world, cam, layout, seed), Tracker(layout, cam), per_measure=frames_per)
     else:
         source = TruthMeasure(world, measurement_std_mm, measurement_std_deg, seed)
