@@ -2,7 +2,7 @@
 
 The renderer owns the truth (the scene); the tracker gets only the frame, the marker layout and
 (optionally) the camera's intrinsics. Bounds on the errors come from benchmarks/bench_track.py's
-measurements (median 0.6 mm / 0.2 deg, p95 1.1 mm / 0.6 deg on the default camera) with a
+measurements (median 0.6 mm / 0.2 deg, p95 1.4 mm / 0.6 deg on the default camera) with a
 margin: robust, not tight.
 """
 

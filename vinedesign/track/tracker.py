@@ -6,8 +6,9 @@ Steps of :meth:`Tracker.track` (docs/tracking.md has the equations with their so
    ``cv2.initUndistortRectifyMap``, built once; the principal point moved so the whole frame fits):
    a barrel lens bends a marker's edges near the frame's corners, and the corner refinement fits
    straight lines to them (``undistort_frame=False`` detects on the raw frame and undistorts
-   the corners with ``cv2.undistortPoints`` instead: 0.76 instead of 0.60 mm median error,
-   benchmarks/bench_track.py).
+   the corners with ``cv2.undistortPoints`` instead: a worse heading, 0.22 against 0.18 deg
+   median, and a position better or worse by 0.1-0.2 mm depending on the layout;
+   docs/tracking.md).
 2. Detect the markers (``cv2.aruco.ArucoDetector``, sub-pixel corner refinement by contour).
 3. The camera pose (R, t: world -> camera) from the corners of the table markers, whose table
    positions the layout gives: ``cv2.solvePnP`` (IPPE for the planar points, then Levenberg-
