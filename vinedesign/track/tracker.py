@@ -206,8 +206,13 @@ class Tracker:
                        f"{self.max_centre_residual_px:g} px (a table marker moved?)")
         if problem:
             if len(table) > 3:  # which marker the others disagree with (three always agree: 6 numbers, 6 unknowns)
-                trials = [(self._camera_pose([m for m in table if m is not out], found, ideal_K, w_px, h_px)[3], out.id)
-                          for out in table]
+                trials = []
+                for out in table:
+                    try:
+                        trials.append((self._camera_pose([m for m in table if m is not out], found, ideal_K, w_px, h_px)[3],
+                                       out.id))
+                    except TrackingError:  # no pose (or focal length) from these three
+                        trials.append((math.inf, out.id))
                 (best, out_id), (second, _) = sorted(trials)[:2]
                 # named only when leaving it out clearly fits best (a small shift leaves no such trace)
                 if best <= self.max_reprojection_px and best < 0.5 * rms and best < 0.7 * second:
