@@ -21,7 +21,8 @@ from vinedesign.cli import main
 from vinedesign.errors import InputError
 from vinedesign.plan.maps import load_map, shipped_maps
 from vinedesign.track.camera import CameraModel, camera_from_dict, default_camera, load_camera, save_camera
-from vinedesign.track.markers import (DICTIONARIES, default_layout, layout_from_dict, load_layout,
+from vinedesign.device import derive, load_design
+from vinedesign.track.markers import (DICTIONARIES, default_layout, layout_for_mount, layout_from_dict, load_layout,
                                       marker_corners_mm, page_size_mm, save_layout, write_marker_sheet)
 from vinedesign.track.render import TableScene, render_frame
 from vinedesign.track.sim import pose_error, sim_frames, summarise
@@ -30,6 +31,8 @@ from vinedesign.track.tracker import Tracker, TrackingError
 
 CAM = default_camera()
 LAYOUT = default_layout()
+#: The layout `track` uses without --layout: the tip marker the reference design's mount holds.
+DESIGN_LAYOUT = layout_for_mount(LAYOUT, derive(load_design(None, [])).marker_mount)
 DOWN = np.array([[1.0, 0, 0], [0, -1.0, 0], [0, 0, -1.0]])
 
 
@@ -258,7 +261,8 @@ def frames_dir(tmp_path_factory):
     """Two rendered frames (b.png the first tracked pose, a.png the second, to check name order) and a text file."""
     d = tmp_path_factory.mktemp("frames")
     rng = np.random.default_rng(8)
-    scenes = {"b.png": TableScene(900.0, 600.0, 10.0), "a.png": TableScene(3000.0, 1400.0, -120.0)}
+    scenes = {"b.png": TableScene(900.0, 600.0, 10.0, layout=DESIGN_LAYOUT),
+              "a.png": TableScene(3000.0, 1400.0, -120.0, layout=DESIGN_LAYOUT)}
     for name, scene in scenes.items():
         cv2.imwrite(str(d / name), render_frame(scene, CAM, rng))
     (d / "notes.txt").write_text("not an image")
@@ -269,7 +273,7 @@ def test_folder_source_reads_images_in_name_order(frames_dir, tmp_path):
     d, scenes = frames_dir
     frames = list(open_source(str(d)))
     assert len(frames) == 2 and frames[0].shape == (720, 1280, 3)
-    tracker = Tracker(LAYOUT, CAM)
+    tracker = Tracker(DESIGN_LAYOUT, CAM)
     assert pose_error(tracker.track(frames[0]), scenes["a.png"])[0] < 3.0
     assert len(list(open_source(str(d), max_frames=1))) == 1
     (tmp_path / "empty").mkdir()
@@ -372,3 +376,17 @@ def test_scene_obstacles_take_a_default_height():
     scene = TableScene(500.0, 500.0, 0.0, (np.array(square), (square, 40.0)))
     assert [h for _, h in scene.obstacles] == [150.0, 40.0]
     assert scene.obstacles[1][0].shape == (4, 2)
+
+
+def test_the_design_layout_prints_the_marker_the_mount_holds():
+    """The printed tip marker with its quiet zone is the mount's marker size: it fills the pocket."""
+    mount = derive(load_design(None, [])).marker_mount
+    cells = DICTIONARIES[DESIGN_LAYOUT.dictionary][1]
+    printed = DESIGN_LAYOUT.tip_marker_size_mm * (1 + 2 * 1.5 / cells)
+    assert printed == pytest.approx(mount.marker_size_mm)
+    assert DESIGN_LAYOUT.tip_marker_height_mm == pytest.approx(mount.marker_height_mm)
+    assert DESIGN_LAYOUT.tip_marker_offset_mm == pytest.approx(mount.marker_offset_mm)
+    assert DESIGN_LAYOUT.tip_marker_id == mount.marker_id
+    # a larger mount marker gives a larger printed one
+    big = derive(load_design(None, ["tracking.marker_size_mm=120"])).marker_mount
+    assert layout_for_mount(LAYOUT, big).tip_marker_size_mm == pytest.approx(120 / 1.5)

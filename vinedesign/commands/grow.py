@@ -27,7 +27,7 @@ from vinedesign.controller.link import Link
 from vinedesign.errors import InputError, VineDesignError
 from vinedesign.loop.board import LinkBoard, ModelBoard, check_board_design
 from vinedesign.loop.grow import RunLog, grow_loop
-from vinedesign.loop.measure import CameraMeasure, ManualMeasure, device_marker_layout
+from vinedesign.loop.measure import CameraMeasure, ManualMeasure
 from vinedesign.loop.plot import plot_run
 from vinedesign.loop.world import SimFrames, SimTable
 from vinedesign.model.turns import TurnModel
@@ -35,7 +35,7 @@ from vinedesign.plan.geometry import PlanInfeasible
 from vinedesign.plan.maps import load_map
 from vinedesign.plan.plot import check_plot_path
 from vinedesign.track.camera import default_camera, load_camera
-from vinedesign.track.markers import default_layout, load_layout
+from vinedesign.track.markers import default_layout, layout_for_mount, load_layout
 from vinedesign.track.sources import open_source
 from vinedesign.track.tracker import Tracker
 
@@ -111,7 +111,7 @@ def _measure_source(args, device, world, frames_per: int, seed: int, log):
     if args.camera == "manual":
         return ManualMeasure()
     # the marker the design's mount holds, on the default table markers (or the user's layout)
-    layout = load_layout(args.layout) if args.layout else device_marker_layout(device, default_layout())
+    layout = load_layout(args.layout) if args.layout else layout_for_mount(default_layout(), device.marker_mount)
     on_frame = (lambda rec: log("frame", **rec))
     if args.camera == "sim":
         camera = load_camera(args.camera_model) if args.camera_model else default_camera()

@@ -2,7 +2,9 @@
 
 * ``track --camera SOURCE [--layout L.json] [--camera-model C.json] [--frames N] [--json]``: one
   pose per frame (or the reason it is refused); exit 0 if at least one frame is tracked, else 1.
-* ``track --sheet FILE.pdf|png [--layout L.json]``: the printable markers at true scale.
+* ``track [DESIGN] --sheet FILE.pdf|png [--layout L.json]``: the printable markers at true scale;
+  the tip marker is the one the design's mount holds (its pocket takes the printed square with its
+  quiet zone).
 * ``track --camera sim --frames N --seed S [--map M]``: SYNTHETIC frames of random tip poses on a
   map (clutter15 by default), rendered by vinedesign.track.render, tracked, and the errors against
   the rendered truth reported (median and p95 of position and heading, refused frames).
@@ -13,10 +15,11 @@ from __future__ import annotations
 import argparse
 import json
 
+from vinedesign.commands.common import add_design_arguments, load_device
 from vinedesign.errors import InputError
 from vinedesign.plan.maps import load_map, shipped_maps
 from vinedesign.track.camera import default_camera, load_camera
-from vinedesign.track.markers import MAX_SHEET_DPI, default_layout, load_layout, write_marker_sheet
+from vinedesign.track.markers import MAX_SHEET_DPI, default_layout, layout_for_mount, load_layout, write_marker_sheet
 from vinedesign.track.sim import Effects, pose_error, sim_frames, summarise
 from vinedesign.track.sources import open_source
 from vinedesign.track.tracker import Tracker, TrackingError
@@ -44,10 +47,12 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
         description="Find the tip pose (x_mm, y_mm, heading_deg CCW from +x, on the table) from ArUco markers: "
                     "table markers at known positions and one on the end-device (docs/tracking.md). "
                     "--camera sim renders SYNTHETIC frames of the simulated table and reports the error against their truth.")
+    add_design_arguments(p, calibration=False)
     p.add_argument("--camera", metavar="SOURCE", help="camera index (0), video file, stream URL, folder of images, or sim")
     p.add_argument("--sheet", metavar="FILE.pdf|png", help="write the printable marker sheet at true scale and stop")
     p.add_argument("--dpi", default="300", metavar="N", help=f"resolution of a PNG sheet (default 300, at most {MAX_SHEET_DPI})")
-    p.add_argument("--layout", metavar="L.json", help="marker layout (default: four 120 mm corner markers, 100 mm tip marker id 10)")
+    p.add_argument("--layout", metavar="L.json", help="marker layout (default: four 120 mm corner markers, and the tip marker the design's "
+                        "mount holds: its id, size, height and offset, docs/end-device.md)")
     p.add_argument("--camera-model", metavar="C.json", help="calibrated camera (camera_matrix, dist_coeffs); "
                    "without it the focal length is estimated per frame and distortion is ignored")
     p.add_argument("--frames", default=None, metavar="N", help=f"frames to read (default: all of a file or folder, "
@@ -67,7 +72,7 @@ def run(args) -> int:
     if (args.camera is None) == (args.sheet is None):
         raise InputError("track: give exactly one of --camera SOURCE and --sheet FILE; valid: --camera 0, "
                          "--camera frames/, --camera sim, --sheet markers.pdf")
-    layout = load_layout(args.layout) if args.layout else default_layout()
+    layout = load_layout(args.layout) if args.layout else layout_for_mount(default_layout(), load_device(args).marker_mount)
     if args.sheet is not None:
         info = write_marker_sheet(layout, args.sheet, dpi=_count("--dpi", args.dpi, 50, MAX_SHEET_DPI))
         if args.json:

@@ -17,14 +17,13 @@ from __future__ import annotations
 
 import math
 import sys
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 from typing import Callable, Iterator
 
 import numpy as np
 
 from vinedesign.errors import InputError, VineDesignError
 from vinedesign.plan.geometry import Pose
-from vinedesign.track.markers import DICTIONARIES, QUIET_CELLS, MarkerLayout
 
 
 @dataclass
@@ -161,15 +160,3 @@ def dead_reckoned(last: Measurement, run_mm: float, turn_signed_deg: float, afte
                     + (math.radians(spread_deg) * after_mm) ** 2)
     return Measurement(Pose(float(xy[0]), float(xy[1]), h1), sxy, sh, "predicted")
 
-
-def device_marker_layout(device, layout: MarkerLayout) -> MarkerLayout:
-    """``layout`` with the tip marker the design's mount holds (:mod:`vinedesign.parts.marker_mount`):
-    its id, its height above the table and its offset from the nip line, and its black square
-    ``s`` such that the printed square with its quiet zone fills the pocket:
-    ``marker_size_mm = s (1 + 2 q / n)`` with ``q`` quiet cells and ``n`` cells across the marker
-    (100 mm printed = a 66.7 mm 4x4 marker)."""
-    mount = device.marker_mount
-    cells = DICTIONARIES[layout.dictionary][1]
-    black = float(mount.marker_size_mm) / (1.0 + 2.0 * QUIET_CELLS / cells)
-    return replace(layout, tip_marker_id=int(mount.marker_id), tip_marker_size_mm=black,
-                   tip_marker_height_mm=float(mount.marker_height_mm), tip_marker_offset_mm=float(mount.marker_offset_mm))

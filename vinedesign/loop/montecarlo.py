@@ -22,14 +22,14 @@ import numpy as np
 from vinedesign.controller.config import build_config, validate
 from vinedesign.loop.board import ModelBoard
 from vinedesign.loop.grow import RunLog, grow_loop
-from vinedesign.loop.measure import CameraMeasure, Measurement, device_marker_layout
+from vinedesign.loop.measure import CameraMeasure, Measurement
 from vinedesign.loop.world import SimFrames, SimTable
 from vinedesign.model.cycle import MIN_GROW_MM
 from vinedesign.model.turns import TurnModel
 from vinedesign.plan.geometry import PlanInfeasible, Pose
 from vinedesign.plan.planner import plan
 from vinedesign.track.camera import default_camera
-from vinedesign.track.markers import default_layout
+from vinedesign.track.markers import default_layout, layout_for_mount
 from vinedesign.track.tracker import Tracker
 
 
@@ -97,7 +97,7 @@ def closed_loop_trial(problem, wmap, device, truth: TurnModel, seed: int, *, cam
     board = ModelBoard(applied)
     board.listeners.append(world.on_event)
     if camera:
-        cam, layout = default_camera(), device_marker_layout(device, default_layout())
+        cam, layout = default_camera(), layout_for_mount(default_layout(), device.marker_mount)
         source = CameraMeasure(SimFrames(world, cam, layout, seed), Tracker(layout, cam), per_measure=frames_per)
     else:
         source = TruthMeasure(world, measurement_std_mm, measurement_std_deg, seed)

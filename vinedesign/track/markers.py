@@ -19,7 +19,7 @@ from __future__ import annotations
 import json
 import math
 import os
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
@@ -299,3 +299,15 @@ def _write_png(layout, rows, pages, path: Path, dpi: int) -> None:
                     max(1, round(scale * 2)), cv2.LINE_AA)
         x_off += wp
     Image.fromarray(sheet).save(path, dpi=(dpi, dpi))
+
+
+def layout_for_mount(layout: MarkerLayout, mount) -> MarkerLayout:
+    """``layout`` with the tip marker a design's mount holds (``device.marker_mount``,
+    :mod:`vinedesign.parts.marker_mount`): its id, its height above the table, its offset from the
+    nip line, and its black square ``s`` chosen so that the printed square with its quiet zone fills
+    the pocket: ``marker_size_mm = s (1 + 2 q / n)``, ``q`` = QUIET_CELLS, ``n`` the marker's cells
+    across (the reference's 100 mm pocket holds a 66.7 mm 4x4 marker)."""
+    cells = DICTIONARIES[layout.dictionary][1]
+    black = float(mount.marker_size_mm) / (1.0 + 2.0 * QUIET_CELLS / cells)
+    return replace(layout, tip_marker_id=int(mount.marker_id), tip_marker_size_mm=black,
+                   tip_marker_height_mm=float(mount.marker_height_mm), tip_marker_offset_mm=float(mount.marker_offset_mm))
