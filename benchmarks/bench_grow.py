@@ -112,7 +112,7 @@ def main() -> None:
     print(f"\n{'set':34s} {'queries':>7s} {'runs':>5s} {'closed loop':>12s} {'open loop':>10s} {'open plans':>10s} "
           f"{'wrinkles':>8s} {'replan med/p95 ms':>18s} {'s/run':>6s}")
     for name, wmap, qs in sets:
-        closed, opened, wr, rp, n_open = [], [], [], [], 0
+        closed, opened, wr, rp, n_open, holds = [], [], [], [], 0, 0
         t0 = time.perf_counter()
         for qi, q in enumerate(qs):
             op = open_loop_plan(q, wmap)
@@ -125,6 +125,7 @@ def main() -> None:
                 closed.append(t)
                 wr.append(t.wrinkles)
                 rp += t.replan_ms
+                holds += t.holds
                 all_pos += t.pose_errors_mm
                 all_head += t.heading_errors_deg
                 opened.append(open_loop_trial(op, q, wmap, device, truth, seed, applied=applied))
@@ -132,7 +133,7 @@ def main() -> None:
         all_replan += rp
         rp_txt = f"{np.median(rp):7.1f} / {np.percentile(rp, 95):7.1f}" if rp else "-"
         print(f"{name:34s} {len(qs):7d} {len(closed):5d} {100 * rate(closed):11.1f}% {100 * rate(opened):9.1f}% "
-              f"{n_open:5d}/{len(qs):<4d} {np.median(wr) if wr else 0:8.1f} {rp_txt:>18s} {per:6.1f}")
+              f"{n_open:5d}/{len(qs):<4d} {np.median(wr) if wr else 0:8.1f} {rp_txt:>18s} {per:6.1f}  holds {holds}")
         fails = [t.reason + (f" (true tip {t.tip_error_mm:.0f} mm off)" if not t.contact else "")
                  for t in closed if not t.success]
         for f in sorted(set(fails))[:4]:

@@ -40,6 +40,7 @@ def _runnable(block: str) -> str:
 def _workspace(tmp_path: Path) -> Path:
     shutil.copytree(ROOT / "parts", tmp_path / "parts", symlinks=False)
     shutil.copytree(ROOT / "studies" / "data", tmp_path / "studies" / "data")
+    shutil.copytree(ROOT / "vinedesign" / "plan" / "maps", tmp_path / "vinedesign" / "plan" / "maps")
     return tmp_path
 
 
@@ -88,7 +89,7 @@ def _free_port() -> int:
 
 
 def test_the_whole_session_runs_verbatim(tmp_path):
-    session = next(b for b in BLOCKS if "controller-sim" in b)
+    session = next(b for b in BLOCKS if "controller-sim" in b and "vinedesign grow" not in b)
     assert session.count("8765") == 5
     # verbatim but for the port: a free one, so that two suites on one machine do not meet on 8765
     session = session.replace("8765", str(_free_port()))
@@ -124,6 +125,7 @@ def test_the_four_tape_block_plans_what_the_readme_says(tmp_path):
 
 def test_every_other_block_runs(tmp_path):
     rest = [b for b in BLOCKS[1:] if "controller-sim" not in b and "four-tape.toml" not in b]
+    assert len(rest) + 3 <= len(BLOCKS)
     for k, block in enumerate(rest):
         ws = _workspace(tmp_path / f"block{k}")
         r = _run(_runnable(block), ws, 300)
@@ -133,3 +135,19 @@ def test_every_other_block_runs(tmp_path):
 def test_the_exit_code_table_is_the_tools():
     rows = dict(re.findall(r"^\| (\d+) \| (.+?) \|$", README, flags=re.M))
     assert {int(k): v for k, v in rows.items()} == EXIT_CODES
+
+
+def test_the_closed_loop_block_runs_and_says_what_the_text_says(tmp_path):
+    block = next(b for b in BLOCKS if "vinedesign grow" in b)
+    assert block.count("8766") == 3
+    block = block.replace("8766", str(_free_port()))
+    ws = _workspace(tmp_path)
+    r = _run(block, ws, 420)
+    assert r.returncode == 0, f"stdout:\n{r.stdout}\nstderr:\n{r.stderr}"
+    assert "reached: the measured tip is in the goal region" in r.stdout
+    assert "simulated truth:" in r.stdout and ": success" in r.stdout
+    wrinkles = int(re.search(r"; (\d+) wrinkles,", r.stdout).group(1))
+    assert 4 <= wrinkles <= 12, r.stdout     # "a handful of wrinkles"
+    records = [json.loads(line) for line in (ws / "out" / "grow.jsonl").read_text().splitlines()]
+    assert records[0]["kind"] == "start" and records[-1]["kind"] == "end" and records[-1]["reached"]
+    assert (ws / "out" / "grow.png").read_bytes()[:4] == b"\x89PNG"

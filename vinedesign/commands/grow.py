@@ -76,6 +76,8 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
                    help="probability with which each replanned step must miss the obstacles (default 0.95)")
     p.add_argument("--spread", default=None, metavar="DEG", help="prior turn spread (default: the design's)")
     p.add_argument("--replan-ms", default="150", metavar="MS", help="budget of each replan (default 150 ms)")
+    p.add_argument("--first-plan-ms", default="10000", metavar="MS",
+                   help="budget of the first plan, made before the board moves (default 10000 ms)")
     p.add_argument("--max-wrinkles", default="40", metavar="N", help="stop after this many wrinkles (default 40)")
     p.add_argument("--frames", default="3", metavar="N", help="frames combined per measurement (default 3)")
     p.add_argument("--seed", default="0", metavar="N", help="seed of the simulated table's turn errors and frames")
@@ -126,6 +128,7 @@ def run(args) -> int:
     device = load_device(args)
     problem = build_problem(args, device)
     replan_ms = number("--replan-ms", args.replan_ms, positive=True, valid="> 0 ms (default 150)")
+    first_ms = number("--first-plan-ms", args.first_plan_ms, positive=True, valid="> 0 ms (default 10000)")
     max_wrinkles = _int("--max-wrinkles", args.max_wrinkles, 1, 60)
     frames_per = _int("--frames", args.frames, 1, 30)
     seed = _int("--seed", args.seed, 0, 2 ** 31 - 1)
@@ -168,6 +171,7 @@ def run(args) -> int:
             truth=world.summary()["truth"] if world is not None else None)
         try:
             result = grow_loop(problem, wmap, device.cycle, board, measure, log=log, replan_ms=replan_ms,
+                               first_plan_ms=first_ms,
                                max_wrinkles=max_wrinkles, say=say,
                                abort=(lambda: "the body touched an obstacle (simulated truth)" if world.in_contact() else None)
                                if world is not None else None)
@@ -204,7 +208,9 @@ def run(args) -> int:
               f"{result.wrinkles} wrinkles, {result.fed_mm:.0f} mm fed")
         r = summary["replan_ms"]
         if r["count"]:
-            print(f"replans: {r['count']}, median {r['median']:.1f} ms, p95 {r['p95']:.1f} ms")
+            holds = summary["holds"]["count"]
+            print(f"replans: {r['count']}, median {r['median']:.1f} ms, p95 {r['p95']:.1f} ms"
+                  + (f"; {holds} slower replans while the board held" if holds else ""))
         e = result.estimate
         print(f"turn model learned: {e['base_deg']:.2f} +/- {e['base_std_deg']:.2f} deg first turn, loss "
               f"{e['streak_decrement_deg']:.2f} +/- {e['streak_decrement_std_deg']:.2f} deg per same-side turn, "

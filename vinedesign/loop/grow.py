@@ -92,6 +92,7 @@ class GrowResult:
     fed_mm: float
     replan_ms: list[float] = field(default_factory=list)
     replan_sources: list[str] = field(default_factory=list)
+    hold_ms: list[float] = field(default_factory=list)
     estimate: dict = field(default_factory=dict)
     tracked: list[list[float]] = field(default_factory=list)
 
@@ -103,7 +104,9 @@ class GrowResult:
                               "median": round(float(np.median(ms)), 3) if ms.size else None,
                               "p95": round(float(np.percentile(ms, 95)), 3) if ms.size else None,
                               "max": round(float(ms.max()), 3) if ms.size else None},
-                "replan_sources": self.replan_sources, "turn_model_estimate": self.estimate,
+                "replan_sources": self.replan_sources,
+                "holds": {"count": len(self.hold_ms), "ms": [round(v, 1) for v in self.hold_ms]},
+                "turn_model_estimate": self.estimate,
                 "tracked": self.tracked}
 
 
@@ -142,7 +145,8 @@ def path_turn_model(result) -> dict:
 
 
 def grow_loop(problem, wmap, cycle: WrinkleCycle, board, measure: Callable[[], Measurement], *,
-              log: RunLog | None = None, replan_ms: float = 150.0, max_wrinkles: int = 40,
+              log: RunLog | None = None, replan_ms: float = 150.0, first_plan_ms: float | None = 10000.0,
+              max_wrinkles: int = 40,
               measurement_std_mm: float = 2.0, measurement_std_deg: float = 0.5,
               say: Callable[[str], None] = lambda s: None,
               abort: Callable[[], str | None] | None = None) -> GrowResult:
@@ -150,7 +154,9 @@ def grow_loop(problem, wmap, cycle: WrinkleCycle, board, measure: Callable[[], M
 
     ``problem`` is the planning query (its turn model is the prior of the online model);
     ``measure`` gives the tip pose after each wrinkle and after the last run. Returns how the run
-    ended; board and link errors propagate (the board stays in its safe state). ``abort`` is
+    ended; board and link errors propagate (the board stays in its safe state). The first plan,
+    made before the board moves, has ``first_plan_ms`` (None: the query's own budget); each replan
+    ``replan_ms``, and once more ``SLOW_REPLAN_FACTOR`` times that while the board holds. ``abort`` is
     asked after every job whether the run must stop (on the simulated table: the body touched an
     obstacle, as a real collision would end a run); it informs no decision of the loop.
     """
@@ -159,7 +165,8 @@ def grow_loop(problem, wmap, cycle: WrinkleCycle, board, measure: Callable[[], M
     online = OnlineTurnModel(problem.turn_model, measurement_std_deg=measurement_std_deg)
     # plan to the inner part of the goal region, judge arrival by the whole of it: the last run's
     # end carries the measured heading's error times its length and the position's error
-    planned = replace(problem, goal_tolerance_mm=problem.goal_tolerance_mm * PLAN_REGION_SHARE)
+    planned = replace(problem, goal_tolerance_mm=problem.goal_tolerance_mm * PLAN_REGION_SHARE,
+                      max_ms=problem.max_ms if first_plan_ms is None else first_plan_ms)
     replanner = Replanner(planned, wmap, replan_ms=replan_ms, relax=True)
     t = time.perf_counter()
     try:
@@ -266,7 +273,9 @@ def _replan(replanner: Replanner, log: RunLog, result: GrowResult, m: Measuremen
             slow = replanner.after_wrinkle(m.pose, **kw)
         finally:
             replanner.replan_ms = budget
-        rp = type(rp)(slow.result, slow.source, rp.ms + slow.ms, slow.expansions, slow.in_goal, slow.warm_start,
+        result.hold_ms.append(float(slow.ms))
+        first_ms = rp.ms
+        rp = type(rp)(slow.result, slow.source, first_ms, slow.expansions, slow.in_goal, slow.warm_start,
                       slow.reason, slow.over_budget_rest, slow.relaxed)
         chosen, source = rp.result, ("slow " + rp.source)
         if chosen is None and rp.relaxed is not None:
@@ -276,7 +285,7 @@ def _replan(replanner: Replanner, log: RunLog, result: GrowResult, m: Measuremen
     result.replan_ms.append(float(rp.ms))
     result.replan_sources.append(source)
     if chosen is not None:
-        log("plan", **plan_record(chosen, source, rp.ms))
+        log("plan", **plan_record(chosen, source, rp.ms), hold_ms=round(result.hold_ms[-1], 3) if source.startswith("slow") else 0.0)
     else:
         log("plan", source=source, ms=round(rp.ms, 3), infeasible=rp.reason)
     return chosen, (rp.reason or source)

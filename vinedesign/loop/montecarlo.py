@@ -47,6 +47,7 @@ class Trial:
     reason: str
     pose_errors_mm: list[float]
     heading_errors_deg: list[float]
+    holds: int = 0
 
 
 class TruthMeasure:
@@ -108,12 +109,14 @@ def closed_loop_trial(problem, wmap, device, truth: TurnModel, seed: int, *, cam
                            measurement_std_deg=measurement_std_deg,
                            abort=lambda: "contact (simulated truth)" if world.in_contact() else None)
         reached, reason, wrinkles, replan = result.reached, result.reason, result.wrinkles, result.replan_ms
+        holds = len(result.hold_ms)
     except PlanInfeasible as e:
-        reached, reason, wrinkles, replan = False, f"no first plan: {e}", 0, []
+        reached, reason, wrinkles, replan, holds = False, f"no first plan: {e}", 0, [], 0
     tip_err = math.dist(world.tip().xy, problem.goal_xy)
     contact = world.in_contact()
     success = (not contact) and tip_err <= problem.goal_tolerance_mm
-    return Trial(success, reached, contact, tip_err, wrinkles, world.fed_mm, list(replan), reason, scored.pos, scored.head)
+    return Trial(success, reached, contact, tip_err, wrinkles, world.fed_mm, list(replan), reason, scored.pos, scored.head,
+                 holds)
 
 
 def open_loop_trial(open_plan, problem, wmap, device, truth: TurnModel, seed: int, applied: dict | None = None) -> Trial:
