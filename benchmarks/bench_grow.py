@@ -33,11 +33,13 @@ from vinedesign.cli import make_parser  # noqa: E402
 from vinedesign.commands.plan import build_problem  # noqa: E402
 from vinedesign.controller.config import build_config, validate  # noqa: E402
 from vinedesign.device import derive, load_design  # noqa: E402
+from vinedesign.errors import InputError  # noqa: E402
 from vinedesign.loop.montecarlo import closed_loop_trial, open_loop_plan, open_loop_trial, rate, sim_truth  # noqa: E402
 from vinedesign.plan.geometry import PlanInfeasible  # noqa: E402
 from vinedesign.plan.maps import load_map, random_map  # noqa: E402
 from vinedesign.plan.planner import plan  # noqa: E402
 
+EXTRA: list[str] = []
 MAPS = Path(__file__).resolve().parents[1] / "vinedesign" / "plan" / "maps"
 
 
@@ -50,7 +52,7 @@ def load_gauge_us() -> float:
 
 
 def problem_of(device, start: str, goal: str, tol: float = 30.0):
-    args = make_parser().parse_args(["grow", f"--start={start}", f"--goal={goal}", "--port", "model", "--camera", "sim",
+    args = make_parser().parse_args(["grow", f"--start={start}", f"--goal={goal}", "--port", "model", "--camera", "sim", *EXTRA,
                                      "--goal-tolerance", str(tol)])
     return build_problem(args, device)
 
@@ -59,7 +61,7 @@ def nominally_feasible(problem, wmap) -> bool:
     try:
         plan(replace(problem, clear_probability=0.0, clearance_weight_mm=0.0, max_ms=3000.0), wmap)
         return True
-    except PlanInfeasible:
+    except (PlanInfeasible, InputError):
         return False
 
 
@@ -89,9 +91,15 @@ def main() -> None:
     ap.add_argument("--runs", type=int, default=None, help="runs per query")
     ap.add_argument("--no-camera", action="store_true", help="measure from the truth with noise (no frames)")
     ap.add_argument("--replan-ms", type=float, default=150.0)
+    ap.add_argument("--maps", default="empty,clutter5,clutter15,clutter50,random",
+                    help="comma-separated sets: shipped map names and 'random' (default: all)")
+    ap.add_argument("--queries", type=int, default=None, help="random queries per map")
+    ap.add_argument("--margin", type=float, default=0.0, help="the loop's extra clearance (mm)")
     a = ap.parse_args()
+    EXTRA.extend(["--margin", str(a.margin)])
     runs = a.runs or (3 if a.quick else 10)
-    n_random = 1 if a.quick else 3
+    n_random = a.queries if a.queries is not None else (1 if a.quick else 3)
+    chosen = a.maps.split(",")
     device = derive(load_design(None, []))
     applied = validate(build_config(device.design))
     print(f"load gauge: {load_gauge_us():.2f} us per small numpy call (about 0.5 on an idle core)")
@@ -100,12 +108,12 @@ def main() -> None:
           f"{runs} runs per query; replan budget {a.replan_ms:g} ms")
     rng = np.random.default_rng(2026)
     sets = []
-    for name in ("empty", "clutter5", "clutter15", "clutter50"):
+    for name in [m for m in ("empty", "clutter5", "clutter15", "clutter50") if m in chosen]:
         wmap = load_map(MAPS / f"{name}.json")
         qs = [problem_of(device, "200,1000,0", "3800,1000")]
         qs = [q for q in qs if nominally_feasible(q, wmap)] + random_queries(device, wmap, rng, n_random)
         sets.append((name, wmap, qs))
-    for k in range(1 if a.quick else 2):
+    for k in range(0 if "random" not in chosen else 1 if a.quick else 2):
         wmap = random_map(np.random.default_rng(900 + k), 25)
         sets.append((f"random map {900 + k} (25 obstacles)", wmap, random_queries(device, wmap, rng, n_random + 1)))
     all_replan, all_pos, all_head = [], [], []

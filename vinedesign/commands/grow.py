@@ -74,6 +74,7 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
     p.add_argument("--heading-tolerance", default=None, metavar="DEG", help="goal heading tolerance (with a goal heading)")
     p.add_argument("--clear-probability", default=None, metavar="P",
                    help="probability with which each replanned step must miss the obstacles (default 0.95)")
+    p.add_argument("--margin", default="0", metavar="MM", help="extra clearance beyond the body radius (default 0)")
     p.add_argument("--spread", default=None, metavar="DEG", help="prior turn spread (default: the design's)")
     p.add_argument("--replan-ms", default="150", metavar="MS", help="budget of each replan (default 150 ms)")
     p.add_argument("--first-plan-ms", default="10000", metavar="MS",
@@ -93,7 +94,7 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
     p.add_argument("--timeout", default="2", metavar="S", help="seconds to wait for each reply of the board")
     p.add_argument("--json", action="store_true", help="print one JSON object (the run's summary)")
     p.set_defaults(func=run, alpha=None, angles=None, streak_decrement=None, spacing=None, body_width=None,
-                   max_turns=None, margin="0", turn_weight=None, clearance_weight=None, streak_weight="0", max_ms=None,
+                   max_turns=None, turn_weight=None, clearance_weight=None, streak_weight="0", max_ms=None,
                    planner="optimal")
     return p
 

@@ -39,6 +39,7 @@ from vinedesign.model.online import OnlineTurnModel
 from vinedesign.model.turns import SIDE_SIGN
 from vinedesign.loop.measure import Measurement, MeasureFailed, dead_reckoned
 from vinedesign.plan.geometry import PlanInfeasible, Pose, final_streak, wrap_deg
+from vinedesign.plan.planner import PlanResult
 from vinedesign.plan.replan import Replanner
 
 
@@ -156,7 +157,7 @@ def grow_loop(problem, wmap, cycle: WrinkleCycle, board, measure: Callable[[], M
     ``measure`` gives the tip pose after each wrinkle and after the last run. Returns how the run
     ended; board and link errors propagate (the board stays in its safe state). The first plan,
     made before the board moves, has ``first_plan_ms`` (None: the query's own budget); each replan
-    ``replan_ms``, and once more ``SLOW_REPLAN_FACTOR`` times that while the board holds. ``abort`` is
+    ``replan_ms``, then (while the board holds) the multiples :data:`HOLD_FACTORS` of it. ``abort`` is
     asked after every job whether the run must stop (on the simulated table: the body touched an
     obstacle, as a real collision would end a run); it informs no decision of the loop.
     """
@@ -247,48 +248,64 @@ def grow_loop(problem, wmap, cycle: WrinkleCycle, board, measure: Callable[[], M
         current = chosen
 
 
-#: When a replan finds nothing in its budget, the board holds (idle, safe) and the loop tries once
-#: more with this many times the budget before it gives up.
-SLOW_REPLAN_FACTOR = 10.0
+#: When a replan finds nothing in its budget, the board holds (idle, safe) and the loop tries again
+#: with these multiples of the budget, one after the other, before it gives up.
+HOLD_FACTORS = (10.0, 60.0)
 
 
 def _replan(replanner: Replanner, log: RunLog, result: GrowResult, m: Measurement, streak, online: OnlineTurnModel,
             wrinkles: int, since: float, say):
     """Replan from the measured pose: the search's body, else the re-closed rest (the Replanner's
     choices), else the body with the chance constraint charged but not capped (``relaxed``), else
-    one slower replan while the board holds; returns ``(PlanResult or None, reason)``."""
+    slower replans while the board holds (:data:`HOLD_FACTORS`); returns ``(PlanResult or None, reason)``."""
     kw = dict(streak=streak, turn_model=online.turn_model(), wrinkles_done=wrinkles,
               grown_since_wrinkle_mm=since if math.isfinite(since) else 0.0,
               measurement_std_mm=m.std_xy_mm, measurement_std_deg=m.std_heading_deg)
     before = replanner.current
     rp = replanner.after_wrinkle(m.pose, **kw)
+    first_ms = rp.ms
     chosen, source = rp.result, rp.source
     if chosen is None and rp.relaxed is not None:
         chosen, source = rp.relaxed, "relaxed"
-    if chosen is None and rp.source != "in_goal":
-        say(f"  no plan within {replanner.replan_ms:g} ms; the board holds while a slower replan runs")
-        budget = replanner.replan_ms
-        replanner.current, replanner.replan_ms = before, budget * SLOW_REPLAN_FACTOR
+    if chosen is None and rp.over_budget_rest is not None:
+        # the previous plan re-closed from here: clear of the map nominally, its risk over the budget
+        chosen, source = _as_result(replanner, m, kw, rp.over_budget_rest, rp.ms), "reclosed over budget"
+    budget = replanner.replan_ms
+    for factor in HOLD_FACTORS:
+        if chosen is not None or rp.source == "in_goal" or "time_budget" not in (rp.reason or ""):
+            break   # found, arrived, or searched to the end: more time would not help
+        say(f"  no plan yet; the board holds while a replan of {budget * factor:g} ms runs")
+        replanner.current, replanner.replan_ms = before, budget * factor
         try:
-            slow = replanner.after_wrinkle(m.pose, **kw)
+            rp = replanner.after_wrinkle(m.pose, **kw)
         finally:
             replanner.replan_ms = budget
-        result.hold_ms.append(float(slow.ms))
-        first_ms = rp.ms
-        rp = type(rp)(slow.result, slow.source, first_ms, slow.expansions, slow.in_goal, slow.warm_start,
-                      slow.reason, slow.over_budget_rest, slow.relaxed)
-        chosen, source = rp.result, ("slow " + rp.source)
+        result.hold_ms.append(float(rp.ms))
+        chosen, source = rp.result, f"held {rp.source}"
         if chosen is None and rp.relaxed is not None:
-            chosen, source = rp.relaxed, "slow relaxed"
+            chosen, source = rp.relaxed, "held relaxed"
+        if chosen is None and rp.over_budget_rest is not None:
+            chosen, source = _as_result(replanner, m, kw, rp.over_budget_rest, rp.ms), "held reclosed over budget"
     if chosen is not None:
         replanner.current = chosen.path
-    result.replan_ms.append(float(rp.ms))
+    result.replan_ms.append(float(first_ms))
     result.replan_sources.append(source)
+    held = source.startswith("held")
     if chosen is not None:
-        log("plan", **plan_record(chosen, source, rp.ms), hold_ms=round(result.hold_ms[-1], 3) if source.startswith("slow") else 0.0)
+        log("plan", **plan_record(chosen, source, first_ms), hold_ms=round(result.hold_ms[-1], 3) if held else 0.0)
     else:
-        log("plan", source=source, ms=round(rp.ms, 3), infeasible=rp.reason)
+        log("plan", source=source, ms=round(first_ms, 3), infeasible=rp.reason)
     return chosen, (rp.reason or source)
+
+
+def _as_result(replanner: Replanner, m: Measurement, kw: dict, path, ms: float) -> PlanResult:
+    """A re-closed rest as a plan of the subproblem from the measured pose (its risk measured)."""
+    sub = replanner.subproblem(m.pose, **kw)
+    imap = None
+    if replanner.wmap is not None and (replanner.wmap.obstacles or replanner.wmap.bounds is not None):
+        imap = replanner.wmap.inflate(sub.body_radius_mm, sub.margin_mm)
+    path.stats.pop("risk", None)
+    return PlanResult(sub, path, ms, imap)
 
 
 def _measure(measure, log: RunLog, last: Measurement, run_mm: float, turn_deg: float, after_mm: float,
