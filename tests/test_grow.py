@@ -22,7 +22,8 @@ import shapely.geometry as sg
 
 from conftest import QUICK_DRIVE, sets
 
-from vinedesign.cli import main
+from vinedesign.cli import main, make_parser
+from vinedesign.commands.plan import build_problem
 from vinedesign.controller.sim import SimBoard
 from vinedesign.device import derive, load_design
 from vinedesign.loop.board import ModelBoard
@@ -93,9 +94,6 @@ def test_open_loop_has_no_plan_where_the_closed_loop_succeeds():
     device = derive(load_design(None, []))
     wmap = load_map(CLUTTER15)
     args = ["grow", *QUERY, "--port", "model", "--camera", "sim", "--goal-tolerance", "30"]
-    from vinedesign.cli import make_parser  # noqa: PLC0415 - the grow command's own problem
-    from vinedesign.commands.plan import build_problem  # noqa: PLC0415
-
     problem = build_problem(make_parser().parse_args(args), device)
     assert problem.risk_model == "closed_loop"
     assert open_loop_plan(problem, wmap) is None
@@ -156,9 +154,6 @@ def test_grow_bad_input_names_the_option(args, message, capsys):
 def test_grow_with_typed_poses(tmp_path):
     """--camera manual: the user types each pose (here read from the table with a tape-measure error)."""
     device = derive(load_design(None, []))
-    from vinedesign.cli import make_parser  # noqa: PLC0415
-    from vinedesign.commands.plan import build_problem  # noqa: PLC0415
-
     problem = build_problem(make_parser().parse_args(["grow", "--start", "0,0,0", "--goal", "1500,400", "--port",
                                                       "model", "--camera", "manual"]), device)
     world = SimTable(problem.start, sim_truth(problem.turn_model), device.cycle, None, seed=4)
@@ -181,3 +176,15 @@ def test_grow_with_typed_poses(tmp_path):
     assert len(prompts) == kinds.count("measure") >= result.wrinkles >= 1
     assert all(r["source"] == "manual" for r in log.records if r["kind"] == "measure")
     assert in_region(Pose(1510.0, 400.0, 0.0), problem) and not in_region(Pose(1540.0, 400.0, 0.0), problem)
+
+
+def test_config_of_a_closed_loop_plan_says_what_running_it_blind_means(tmp_path, capsys):
+    code, out = run_cli(["plan", "--map", str(CLUTTER15), *QUERY, "--json"])
+    plan = json.loads(out)
+    assert code == 0 and plan["risk_model"] == "closed_loop" and plan["open_loop_clear_probability"] < 0.95
+    (tmp_path / "plan.json").write_text(out)
+    assert main(["config", "--plan", str(tmp_path / "plan.json"), "--out", str(tmp_path / "ctl")]) == 0
+    err = capsys.readouterr().err
+    assert "run blind by 'vinedesign run' it is" in err and f"{plan['open_loop_clear_probability']:.4f}" in err
+    assert main(["config", "--plan", str(tmp_path / "plan.json"), "--out", str(tmp_path / "ctl2"), "--json"]) == 0
+    assert "vinedesign grow" in json.loads(capsys.readouterr().out)["note"]

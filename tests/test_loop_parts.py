@@ -6,6 +6,7 @@ firmware's own feed arithmetic) and the measurement sources."""
 from __future__ import annotations
 
 import math
+from types import SimpleNamespace
 
 import numpy as np
 import pytest
@@ -16,13 +17,14 @@ from vinedesign.controller.link import DeviceError
 from vinedesign.device import derive, load_design
 from vinedesign.errors import InputError
 from vinedesign.loop.board import ModelBoard, check_board_design
-from vinedesign.loop.measure import ManualMeasure, MeasureFailed, Measurement, dead_reckoned, parse_manual_pose
+from vinedesign.loop.measure import CameraMeasure, ManualMeasure, MeasureFailed, Measurement, dead_reckoned, parse_manual_pose
 from vinedesign.loop.world import SimTable
 from vinedesign.model.cycle import replay
 from vinedesign.model.online import OnlineTurnModel
 from vinedesign.model.turns import TurnModel
 from vinedesign.plan.geometry import Pose
 from vinedesign.plan.maps import WorkspaceMap
+from vinedesign.track.tracker import TrackingError
 
 
 @pytest.fixture(scope="module")
@@ -218,3 +220,22 @@ def test_dead_reckoning_moves_and_widens():
     assert p.std_heading_deg == pytest.approx(math.hypot(0.5, 1.5))
     assert p.std_xy_mm == pytest.approx(math.sqrt(4 + (math.radians(0.5) * 150) ** 2 + (math.radians(1.5) * 50) ** 2))
     assert p.source == "predicted"
+
+
+def test_camera_measure_flushes_buffered_frames_and_combines_the_rest():
+    """CameraMeasure drops `flush` frames, then combines tracked ones (median, circular mean)."""
+    frames = iter(["stale"] * 5 + ["hidden", "a", "b", "c"])
+
+    class Fake:
+        def track(self, frame):
+            assert frame != "stale", "a buffered frame reached the tracker"
+            if frame == "hidden":
+                raise TrackingError("tip marker (id 10) not seen")
+            h = {"a": 179.0, "b": -179.0, "c": 180.0}[frame]
+            return SimpleNamespace(x_mm=10.0, y_mm=20.0 + len(frame), heading_deg=h, std_xy_mm=0.9, std_heading_deg=0.3,
+                                   as_dict=lambda: {})
+
+    m = CameraMeasure(lambda: next(frames, None), Fake(), per_measure=3, flush=5)()
+    assert m.frames == 3 and m.refused == ["tip marker (id 10) not seen"]
+    assert abs(((m.pose.heading_deg - 180.0) + 180.0) % 360.0 - 180.0) < 1e-9    # across the +-180 seam
+    assert m.std_xy_mm == pytest.approx(0.9 / math.sqrt(3))

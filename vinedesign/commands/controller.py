@@ -103,13 +103,29 @@ def cmd_config(args) -> int:
         staged = C.export(stage, device, plan, args.plan, cal, _pins(args.pin), allow_mismatch=args.allow_mismatch)
         written = {name: {"path": str(Path(args.out) / p.name), "bytes": len(p.read_bytes()),
                           "crc32": C.crc32(p.read_bytes())} for name, p in staged.items()}
+    blind = blind_run_note(plan)
     if args.json:
-        print_json({"design_hash": device.hash, "files": written})
+        print_json({"design_hash": device.hash, "files": written, **({"note": blind} if blind else {})})
         return 0
     for name, w in written.items():
         print(f"wrote {w['path']} ({w['bytes']} bytes, crc32 {w['crc32']:08x})")
     print(f"design hash {device.hash}")
+    if blind:
+        print(f"note: {blind}", file=sys.stderr)
     return 0
+
+
+def blind_run_note(plan) -> str | None:
+    """What a user should know before running a closed-loop plan blind: its clear probability
+    assumes replanning after every wrinkle (vinedesign grow); ``run`` feeds it open loop."""
+    if not isinstance(plan, dict) or plan.get("risk_model") != "closed_loop":
+        return None
+    closed, blind = plan.get("clear_probability"), plan.get("open_loop_clear_probability")
+    if not isinstance(closed, (int, float)) or not isinstance(blind, (int, float)) or blind >= 0.95:
+        return None
+    return (f"the plan's clear probability {closed:.4f} assumes the tip is measured and the rest replanned after "
+            f"every wrinkle (vinedesign grow); run blind by 'vinedesign run' it is {blind:.4f}. Plan with --open-loop "
+            f"for a program meant to run blind")
 
 
 def cmd_push(args) -> int:

@@ -46,6 +46,9 @@ SIM_STREAK_DECREMENT_DEG = 0.3
 #: The simulated table's true mean angle of a first turn (deg): the paper's measured single turn,
 #: "21.5 +/- 1.5 deg" (the reference design's geometry predicts 22.1 deg, so the loop has a bias to learn).
 SIM_FIRST_TURN_DEG = 21.5
+#: Frames dropped before each measurement from a live camera or stream (OpenCV's capture keeps a
+#: few buffered; they were taken while the board still moved).
+LIVE_FLUSH_FRAMES = 5
 #: Goal region radius of a closed-loop run (mm), as the issue's success test counts it.
 DEFAULT_GOAL_TOLERANCE_MM = 30.0
 
@@ -122,7 +125,9 @@ def _measure_source(args, device, world, frames_per: int, seed: int, log):
                              on_frame=on_frame)
     camera = load_camera(args.camera_model) if args.camera_model else None
     it = iter(open_source(args.camera))
-    return CameraMeasure(lambda: next(it, None), Tracker(layout, camera), per_measure=frames_per, on_frame=on_frame)
+    live = args.camera.strip().isdigit() or "://" in args.camera
+    return CameraMeasure(lambda: next(it, None), Tracker(layout, camera), per_measure=frames_per, on_frame=on_frame,
+                         flush=LIVE_FLUSH_FRAMES if live else 0)
 
 
 def run(args) -> int:

@@ -60,11 +60,14 @@ class CameraMeasure:
     by the square root of the frames used (frames of one still scene share their errors in part,
     so this is optimistic by at most that factor; the loop's margins use the tracker's own std
     when fewer than 3 frames are used). ``on_frame`` receives every frame's result for the log.
+    ``flush`` frames are read and dropped first: a live camera or stream buffers a few frames, and
+    those were taken before the job ended.
     """
 
     def __init__(self, frames: Callable[[], np.ndarray | None], tracker, per_measure: int = 3,
-                 attempts: int = 6, on_frame: Callable[[dict], None] | None = None):
+                 attempts: int = 6, on_frame: Callable[[dict], None] | None = None, flush: int = 0):
         self.frames = frames
+        self.flush = max(0, int(flush))
         self.tracker = tracker
         self.per_measure = max(1, int(per_measure))
         self.attempts = max(self.per_measure, int(attempts))
@@ -72,6 +75,9 @@ class CameraMeasure:
 
     def __call__(self) -> Measurement:
         seen, refused = [], []
+        for _ in range(self.flush):   # a live camera's buffered frames show the tip before the cycle
+            if self.frames() is None:
+                break
         for _ in range(self.attempts):
             frame = self.frames()
             if frame is None:
