@@ -86,6 +86,17 @@ SIGNED_OPTIONS = ("--start", "--goal")
 
 
 
+def whole_number(option: str, text, lo: int, hi: int) -> int:
+    """A whole number in ``lo..hi`` from an option's text, or an InputError naming the option, the value and the range."""
+    try:
+        v = int(str(text))
+    except ValueError:
+        raise InputError(f"{option} = {text!r}: is not a whole number; valid: {lo}..{hi}") from None
+    if not lo <= v <= hi:
+        raise InputError(f"{option} = {text!r}: is outside {lo}..{hi}; valid: a whole number in {lo}..{hi}")
+    return v
+
+
 def comma_numbers(option: str, text, names: tuple[str, ...], counts: tuple[int, ...], example: str,
                   hint: str = "") -> list[float]:
     """The finite numbers of a comma-separated option (a pose, a goal, a box): ``counts`` are the

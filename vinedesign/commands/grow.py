@@ -20,7 +20,7 @@ import json
 import math
 import sys
 
-from vinedesign.commands.common import add_design_arguments, load_device, number, print_json
+from vinedesign.commands.common import add_design_arguments, load_device, number, print_json, whole_number
 from vinedesign.commands.plan import build_problem
 from vinedesign.controller.config import build_config, crc32, dump, load_calibration, validate
 from vinedesign.controller.link import Link
@@ -102,16 +102,6 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
     return p
 
 
-def _int(option: str, text, lo: int, hi: int) -> int:
-    try:
-        v = int(str(text))
-    except ValueError:
-        raise InputError(f"{option} = {text!r}: is not a whole number; valid: {lo}..{hi}") from None
-    if not lo <= v <= hi:
-        raise InputError(f"{option} = {text!r}: out of range; valid: {lo}..{hi}")
-    return v
-
-
 def _measure_source(args, device, world, frames_per: int, seed: int, log):
     """The measurement callable of ``--camera``."""
     if args.camera == "manual":
@@ -135,9 +125,9 @@ def run(args) -> int:
     problem = build_problem(args, device)
     replan_ms = number("--replan-ms", args.replan_ms, positive=True, valid="> 0 ms (default 150)")
     first_ms = number("--first-plan-ms", args.first_plan_ms, positive=True, valid="> 0 ms (default 10000)")
-    max_wrinkles = _int("--max-wrinkles", args.max_wrinkles, 1, 60)
-    frames_per = _int("--frames", args.frames, 1, 30)
-    seed = _int("--seed", args.seed, 0, 2 ** 31 - 1)
+    max_wrinkles = whole_number("--max-wrinkles", args.max_wrinkles, 1, 60)
+    frames_per = whole_number("--frames", args.frames, 1, 30)
+    seed = whole_number("--seed", args.seed, 0, 2 ** 31 - 1)
     if args.plot:
         check_plot_path(args.plot)
     if args.camera != "sim" and (args.truth_spread is not None):

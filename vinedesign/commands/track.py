@@ -15,7 +15,7 @@ from __future__ import annotations
 import argparse
 import json
 
-from vinedesign.commands.common import add_design_arguments, load_device
+from vinedesign.commands.common import add_design_arguments, load_device, whole_number
 from vinedesign.errors import InputError
 from vinedesign.plan.maps import load_map, shipped_maps
 from vinedesign.track.camera import default_camera, load_camera
@@ -28,16 +28,6 @@ from vinedesign.track.tracker import Tracker, TrackingError
 LIVE_FRAMES = 30
 SIM_FRAMES = 20
 MAX_FRAMES = 100000
-
-
-def _count(option: str, text, lo: int, hi: int) -> int:
-    try:
-        v = int(str(text))
-    except ValueError:
-        raise InputError(f"{option} = {text!r}: is not a whole number; valid: {lo}..{hi}") from None
-    if not lo <= v <= hi:
-        raise InputError(f"{option} = {text!r}: is outside {lo}..{hi}; valid: a whole number in {lo}..{hi}")
-    return v
 
 
 def add_parser(subparsers) -> argparse.ArgumentParser:
@@ -74,7 +64,7 @@ def run(args) -> int:
                          "--camera frames/, --camera sim, --sheet markers.pdf")
     layout = load_layout(args.layout) if args.layout else layout_for_mount(default_layout(), load_device(args).marker_mount)
     if args.sheet is not None:
-        info = write_marker_sheet(layout, args.sheet, dpi=_count("--dpi", args.dpi, 50, MAX_SHEET_DPI))
+        info = write_marker_sheet(layout, args.sheet, dpi=whole_number("--dpi", args.dpi, 50, MAX_SHEET_DPI))
         if args.json:
             print(json.dumps({"sheet": info, "layout": layout.as_dict()}))
         else:
@@ -87,8 +77,8 @@ def run(args) -> int:
                          "valid: --camera sim --uncalibrated")
     if args.map and not sim:
         raise InputError("--map: only with --camera sim; valid: --camera sim --map FILE")
-    frames_n = None if args.frames is None else _count("--frames", args.frames, 1, MAX_FRAMES)
-    seed = _count("--seed", args.seed, 0, 2 ** 32 - 1)
+    frames_n = None if args.frames is None else whole_number("--frames", args.frames, 1, MAX_FRAMES)
+    seed = whole_number("--seed", args.seed, 0, 2 ** 32 - 1)
     if sim:
         camera = default_camera()
         if model is not None and (model.width, model.height) != (camera.width, camera.height):

@@ -29,7 +29,21 @@ from vinedesign.errors import InputError
 PING_S = 0.2
 
 
-class LinkBoard:
+class _Board:
+    """What both boards share: the applied configuration's tapes and grow limit."""
+
+    applied: dict[str, Any]
+
+    @property
+    def tapes(self) -> list[str]:
+        return list(self.applied.get("tapes", {}))
+
+    @property
+    def max_grow_mm(self) -> float:
+        return float(self.applied["max_grow_step_mm"])
+
+
+class LinkBoard(_Board):
     """A board behind a link: live jobs, followed to their end (``job_limit_s`` per job)."""
 
     kind = "board"
@@ -46,14 +60,6 @@ class LinkBoard:
         except DeviceError as e:
             raise DeviceError(e.code, f"{e.msg}: the board has no configuration; push one first "
                                       f"(vinedesign config --out DIR && vinedesign push DIR --port PORT)") from None
-
-    @property
-    def tapes(self) -> list[str]:
-        return list(self.applied.get("tapes", {}))
-
-    @property
-    def max_grow_mm(self) -> float:
-        return float(self.applied["max_grow_step_mm"])
 
     def _dispatch(self) -> list[dict]:
         out = []
@@ -98,7 +104,7 @@ class LinkBoard:
             pass
 
 
-class ModelBoard:
+class ModelBoard(_Board):
     """An in-process board: the firmware's feed arithmetic without its real-time motor (SIMULATED).
 
     ``applied`` is the configuration as the firmware applies it
@@ -116,14 +122,6 @@ class ModelBoard:
         self.wrinkle_count: int | None = None
         self.wrinkle_tape: str | None = None
         self.wrinkles = 0
-
-    @property
-    def tapes(self) -> list[str]:
-        return list(self.applied.get("tapes", {}))
-
-    @property
-    def max_grow_mm(self) -> float:
-        return float(self.applied["max_grow_step_mm"])
 
     def _emit(self, ev: dict) -> None:
         for f in self.listeners:

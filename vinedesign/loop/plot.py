@@ -6,8 +6,7 @@ from __future__ import annotations
 import numpy as np
 from shapely.geometry import LineString
 
-from vinedesign.errors import InputError
-from vinedesign.plan.plot import check_plot_path
+from vinedesign.plan.plot import save_png
 
 
 def _fill(ax, geom, **kw):
@@ -59,11 +58,4 @@ def plot_run(records: list[dict], filename: str, *, wmap=None, goal_xy=None, goa
     ax.legend(loc="best", fontsize=8)
     if title:
         ax.set_title(title, fontsize=9)
-    fig.tight_layout()
-    try:
-        fig.savefig(check_plot_path(filename), dpi=110, format="png")
-    except OSError as exc:
-        raise InputError(f"--plot = {str(filename)!r}: cannot write the file ({exc.strerror}); "
-                         f"valid: a writable .png path") from None
-    finally:
-        plt.close(fig)
+    save_png(fig, filename, dpi=110)

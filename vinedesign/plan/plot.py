@@ -78,9 +78,16 @@ def plot_result(result, filename: str) -> None:
     ax.set_ylabel("y (mm)")
     ax.legend(loc="best", fontsize=8)
     ax.grid(alpha=0.3)
+    save_png(fig, filename, dpi=120)
+
+
+def save_png(fig, filename, dpi: int = 120) -> None:
+    """Write ``fig`` as the ``--plot`` PNG (InputError naming the option if it cannot) and close it."""
+    import matplotlib.pyplot as plt  # noqa: PLC0415
+
     fig.tight_layout()
     try:
-        fig.savefig(check_plot_path(filename), dpi=120, format="png")
+        fig.savefig(check_plot_path(filename), dpi=dpi, format="png")
     except OSError as exc:
         raise InputError(f"--plot = {str(filename)!r}: cannot write the file ({exc.strerror}); "
                          f"valid: a writable .png path") from None
