@@ -241,3 +241,11 @@ def test_cli_bad_input_exits_2_without_traceback(tmp_path, capsys, args, words):
     assert rc == 2
     err = capsys.readouterr().err
     assert words in err and "Traceback" not in err
+
+
+def test_a_huge_whole_number_in_a_vary_list_is_refused_not_overflowed():
+    """Found by the CLI fuzz in random mode: 10^23 for an integer key overflowed the grid's int64."""
+    for spec in ("rollers.gear_teeth=20,100000000000000000000000", "rollers.gear_teeth=-1e30,20"):
+        with pytest.raises(InputError, match=r"too large for a whole number of a sweep"):
+            parse_vary(spec)
+    assert parse_vary("rollers.gear_teeth=20,9007199254740991").values.tolist() == [20, 9007199254740991]

@@ -127,6 +127,10 @@ def _number(text: str, item: str, f: Field, whole: bool) -> float:
     if whole and not x.is_integer():
         raise _fail(text, f"{item!r} is not a whole number and {f.key} is an integer key",
                     f"whole numbers ({f.range_text()})")
+    if whole and abs(x) >= 2.0 ** 53:
+        # beyond 2^53 a float no longer holds every whole number (and 2^63 overflows the grid's int64)
+        raise _fail(text, f"{item!r} is too large for a whole number of a sweep (|v| < 2^53)",
+                    f"whole numbers ({f.range_text()})")
     return x
 
 
