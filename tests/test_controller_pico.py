@@ -30,6 +30,9 @@ from vinedesign.controller.pico import PicoBoard, fs_files, node_command, pico_d
 from vinedesign.controller.sim import SimError
 from vinedesign.device import derive, load_design
 
+#: Real-time boards, emulators, external tools: outside the fast loop (python -m pytest -m "not slow").
+pytestmark = pytest.mark.slow
+
 try:
     node_command()
     pico_dir()

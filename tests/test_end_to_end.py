@@ -29,6 +29,9 @@ from vinedesign.model.cycle import replay
 from vinedesign.model.turns import TurnModel
 from vinedesign.plan.maps import load_map
 
+#: Real-time boards, emulators, external tools: outside the fast loop (python -m pytest -m "not slow").
+pytestmark = pytest.mark.slow
+
 MAP = Path("vinedesign/plan/maps/clutter5.json")
 FAST = ["operation.growth_speed_mm_per_s=150", "operation.compensate_ms=50", "operation.induce_ms=50",
         "operation.bond_ms=50", "operation.retract_ms=50"]

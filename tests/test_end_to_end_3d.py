@@ -27,6 +27,9 @@ from vinedesign.device import derive, load_design
 from vinedesign.plan3d.document import replay_plan3d
 from vinedesign.plan3d.scene import Scene
 
+#: Real-time boards, emulators, external tools: outside the fast loop (python -m pytest -m "not slow").
+pytestmark = pytest.mark.slow
+
 #: Short servo moves, and the quick drive (conftest.QUICK_DRIVE): the planar end-to-end test keeps
 #: the reference drive for its reference design.
 FAST = QUICK_DRIVE + ["operation.compensate_ms=50", "operation.induce_ms=50", "operation.bond_ms=50",

@@ -107,6 +107,7 @@ def test_open_loop_has_no_plan_where_the_closed_loop_succeeds():
     assert all(t.success for t in trials), [t.reason for t in trials]
 
 
+@pytest.mark.slow
 def test_grow_on_the_real_firmware(tmp_path):
     """The loop on the real firmware (MicroPython unix port, in real time): config -> push -> grow."""
     over = FAST_CYCLE + QUICK_DRIVE

@@ -26,6 +26,9 @@ from vinedesign.kit.plates import arrange, plate_3mf
 from vinedesign.kit.printer import Printer, profile_overrides, profiles
 from vinedesign.kit.threemf import read_items
 
+#: Real-time boards, emulators, external tools: outside the fast loop (python -m pytest -m "not slow").
+pytestmark = pytest.mark.slow
+
 if slicer.find() is None:
     if os.environ.get("CI"):
         raise RuntimeError("prusa-slicer is missing in CI: .ci/install-kit.sh should have installed it")

@@ -22,6 +22,9 @@ import pytest
 
 from vinedesign.commands.common import EXIT_CODES
 
+#: Real-time boards, emulators, external tools: outside the fast loop (python -m pytest -m "not slow").
+pytestmark = pytest.mark.slow
+
 ROOT = Path(__file__).resolve().parents[1]
 README = (ROOT / "README.md").read_text(encoding="utf-8")
 BLOCKS = re.findall(r"```sh\n(.*?)```", README, flags=re.S)

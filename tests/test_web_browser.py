@@ -28,6 +28,9 @@ from vinedesign.design import all_keys
 from vinedesign.device import derive, load_design
 from vinedesign.design.schema import field
 
+#: Real-time boards, emulators, external tools: outside the fast loop (python -m pytest -m "not slow").
+pytestmark = pytest.mark.slow
+
 ROOT = Path(__file__).resolve().parents[1]
 DOCS = ROOT / "docs"
 CHROMIUM = shutil.which("chromium") or "/usr/bin/chromium"
