@@ -127,7 +127,7 @@ def test_drive_with_scripted_keys(tmp_path, board):
     cfg["turn"]["min_wrinkle_spacing_mm"] = cfg["wrinkle_cycle"][4]["advance_mm"] + 50.0
     (out / "controller.json").write_bytes(C.dump(cfg))
     assert cli(["push", str(out), "--port", board.address])[0] == 0
-    keys = io.StringIO("g 100\nw 20\nr\nw 20\nl\ns\nwrinkle lower_left\nq\n")
+    keys = io.StringIO("g 100\nwait 20\nr\nwait 20\nl\ns\nwrinkle lower_left\nq\n")
     code, text = cli(["drive", "--port", board.address], stdin=keys)
     assert code == 0
     assert "grow 100 mm" in text and "wrinkle right" in text
@@ -255,7 +255,7 @@ def test_run_after_a_drive_wrinkle(tmp_path, board):
     long_first = export([{"op": "grow", "length_mm": 130.0}, {"op": "wrinkle", "side": "left"}], "long")
     wrinkle_first = export([{"op": "wrinkle", "side": "right"}, {"op": "grow", "length_mm": 5.0}], "short")
     assert cli(["push", str(long_first), "--port", board.address])[0] == 0
-    code, text = cli(["drive", "--port", board.address], stdin=io.StringIO("g 130\nw 20\nr\nw 20\nq\n"))
+    code, text = cli(["drive", "--port", board.address], stdin=io.StringIO("g 130\nwait 20\nr\nwait 20\nq\n"))
     assert code == 0 and "E_SPACING" not in text
     code, text = cli(["run", "--port", board.address, "--dir", str(long_first), "--max-seconds", "30"])
     assert code == 0 and "1 wrinkles" in text, text
@@ -275,7 +275,7 @@ def test_drive_wrinkles_every_tape_of_a_four_tape_board(tmp_path, board):
     assert cli(["config"] + design + ["--out", str(out)])[0] == 0
     assert cli(["push", str(out), "--port", board.address])[0] == 0
     cycle = device_of(design).cycle
-    keys = io.StringIO("g 20\nw 20\nwrinkle lower_left\nw 30\nwrinkle up\nwrinkle\nhelp\nq\n")
+    keys = io.StringIO("g 20\nwait 20\nwrinkle lower_left\nwait 30\nwrinkle up\nwrinkle\nhelp\nq\n")
     code, text = cli(["drive", "--port", board.address], stdin=keys)
     assert code == 0 and "Traceback" not in text, text
     assert text.count("this board's tapes: left, right, lower_right, lower_left") == 2  # at the start and for help

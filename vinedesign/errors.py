@@ -25,7 +25,10 @@ class Problem:
     valid: str
 
     def __str__(self) -> str:
-        return f"{self.key} = {self.value!r}: {self.rule}; valid: {self.valid}"
+        text = repr(self.value)
+        if len(text) > 120:  # a huge value (a 1 MB string) is named, not echoed
+            text = f"{text[:100]}... ({len(text):,} characters)"
+        return f"{self.key} = {text}: {self.rule}; valid: {self.valid}"
 
 
 class DesignError(VineDesignError):

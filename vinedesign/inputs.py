@@ -32,7 +32,8 @@ from typing import Any
 from vinedesign.errors import InputError
 
 #: Largest file read, by kind (bytes).
-LIMITS = {"design": 1 << 20, "map": 16 << 20, "measurements": 16 << 20, "calibration": 1 << 20, "plan": 16 << 20}
+LIMITS = {"design": 1 << 20, "map": 16 << 20, "measurements": 16 << 20, "calibration": 1 << 20, "plan": 16 << 20,
+          "scene": 16 << 20}
 #: Longest integer accepted in a JSON file (digits); 10^30 mm is far beyond any workspace.
 MAX_DIGITS = 30
 #: Deepest nesting accepted in a JSON file (arrays and objects).
@@ -159,7 +160,10 @@ def read_json(path: str | Path, what: str, kind: str, valid: str) -> Any:
 
 _JSON_STRING = re.compile(r'"(?:[^"\\\n]|\\.)*"')
 _BRACKET = re.compile(r"[\[\]{}]")
-_DOTTED = re.compile(r"""(?:(?:[\w-]+|"[^"\n]*"|'[^'\n]*')[ \t]*\.[ \t]*){%d,}""" % MAX_KEY_PARTS)
+#: A run of MAX_KEY_PARTS dotted parts. Linear time: a match starts only at a word's start and the
+#: quantifiers are possessive; the backtracking form took 2.5 s on a 5,000-character string value
+#: and 33 s on 20,000 (a 1 MB ``servo.model`` kept ``predict`` busy past 150 s).
+_DOTTED = re.compile(r"""(?<![\w-])(?:(?:[\w-]++|"[^"\n]*+"|'[^'\n]*+')[ \t]*+\.[ \t]*+){%d,}""" % MAX_KEY_PARTS)
 
 
 def _bracket_depth_exceeds(text: str, limit: int) -> bool:

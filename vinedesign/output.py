@@ -40,6 +40,7 @@ from pathlib import Path
 from typing import Callable, Iterable, Iterator
 
 from vinedesign.errors import InputError
+from vinedesign.limits import check_path_length
 
 STAGING_SUFFIX = ".vinedesign-staging"
 BACKUP_SUFFIX = ".vinedesign-backup"
@@ -167,6 +168,7 @@ def check_target(target: str | Path, what: str = "--out") -> Path:
         raise InputError(f"{what} {raw!r}: empty path; valid: the path of an output folder")
     if "\x00" in raw:
         raise InputError(f"{what} {raw!r}: a path cannot contain a NUL character; valid: the path of an output folder")
+    check_path_length(what, raw)  # before any stat: a name over 255 bytes is ENAMETOOLONG
     p = _resolve(raw)
     if p.parent == p:
         raise InputError(f"{what} {raw}: the root folder cannot be an output folder; valid: a folder of its own")
@@ -311,6 +313,7 @@ def write_file_atomic(path: str | Path, data: bytes, what: str) -> Path:
     raw = os.fspath(path)
     if not raw.strip() or "\x00" in raw:
         raise InputError(f"{what} {raw!r}: not a usable file path; valid: the path of a file to write")
+    check_path_length(what, raw)
     p = Path(os.path.abspath(raw))
     if p.is_dir():
         raise InputError(f"{what} {raw}: is a folder; valid: the path of a file to write")

@@ -11,10 +11,12 @@ from vinedesign.device import derive
 from vinedesign.errors import InputError
 from vinedesign.kit.files import kit_files, slice_plates
 from vinedesign.kit.slicer import find as find_slicer
+from vinedesign.output import check_target
 from vinedesign.parts import PARTS
 
 
 def run(args) -> int:
+    check_target(args.out)  # a file, an overlong name, the current folder: refused before the build
     design = load_design_of(args)
     device = derive(design)
     out_dir = Path(args.out)

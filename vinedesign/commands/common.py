@@ -118,8 +118,37 @@ def comma_numbers(option: str, text, names: tuple[str, ...], counts: tuple[int, 
         out.append(v)
     return out
 
+def split_value_message(argv: list[str]) -> str | None:
+    """What to say when the shell split a comma-separated value at its spaces (``--start 0, 0, 90``
+    arrives as ``0,`` ``0,`` ``90``, and argparse would print only the top-level usage), or None."""
+    for i, a in enumerate(argv[:-1]):
+        nxt = argv[i + 1]
+        if a.startswith("-") and not a[1:2].isdigit() and not a[1:2] == ".":
+            continue  # an option's name; its value is the next word
+        if (a.endswith(",") or nxt.startswith(",")) and not nxt.startswith("--"):
+            j = i + 1
+            while j + 1 < len(argv) and (argv[j].endswith(",") or argv[j + 1].startswith(",")) \
+                    and not argv[j + 1].startswith("--"):
+                j += 1
+            words = argv[i:j + 1]
+            option = argv[i - 1] if i and argv[i - 1].startswith("--") else "the value"
+            joined = "".join(words).replace(" ", "")
+            return (f"{option} {' '.join(repr(w) for w in words)}: the shell split one comma-separated value at its "
+                    f"spaces into {len(words)} words; valid: write it without spaces, "
+                    f"{option if option != 'the value' else ''} {joined}, or quote it, "
+                    f"{option if option != 'the value' else ''} '{' '.join(words)}'").replace("  ", " ")
+    return None
+
+
 def join_signed_values(argv: list[str]) -> list[str]:
-    """``--start -100,0,90`` -> ``--start=-100,0,90``, so argparse does not take the value for an option."""
+    """``--start -100,0,90`` -> ``--start=-100,0,90``, so argparse does not take the value for an option.
+
+    A comma-separated value split by the shell (``--start 0, 0, 90``) is a usage error (exit 2)
+    that says how to write it (:func:`split_value_message`)."""
+    said = split_value_message(argv)
+    if said:
+        print(f"vinedesign: error: {said}", file=sys.stderr)
+        raise SystemExit(2)
     out: list[str] = []
     i = 0
     while i < len(argv):

@@ -229,8 +229,8 @@ def _describe(ev: dict[str, Any]) -> str:
     return f"{ev['ev']}: {where} {body}"
 
 
-def _follow(lk, events: list, limit_s: float, out=print) -> dict[str, Any]:
-    """Ping and print events until a done or fault event (or ``limit_s`` seconds)."""
+def _follow(lk, events: list, limit_s: float, out=print, limit_name: str = "--max-seconds") -> dict[str, Any]:
+    """Ping and print events until a done or fault event (or ``limit_s`` seconds, set by ``limit_name``)."""
     shown = 0
     deadline = time.monotonic() + limit_s
     try:
@@ -249,7 +249,7 @@ def _follow(lk, events: list, limit_s: float, out=print) -> dict[str, Any]:
         lk.request("stop")
         raise
     lk.request("stop")
-    raise InputError(f"stopped the robot: no end after {limit_s:g} s (--max-seconds)")
+    raise InputError(f"stopped the robot: no end after {limit_s:g} s ({limit_name}); valid: a longer {limit_name}")
 
 
 def cmd_run(args) -> int:
@@ -279,8 +279,10 @@ def cmd_run(args) -> int:
     return 0
 
 
+#: What scripted lines (drive's input when it is not a terminal) may say, besides the keys themselves.
+SCRIPT_HELP = "scripted lines: any key above, or l, r, wrinkle TAPE, g [MM] (grow), wait [S] (until the move ends)"
 DRIVE_HELP = ("keys: a/left wrinkle left, d/right wrinkle right, z wrinkle lower_left, c wrinkle lower_right "
-              "(four tapes), w/up grow, s/space stop, q quit; scripted lines: l, r, wrinkle TAPE, g [MM], w [S], s, q")
+              "(four tapes), w/up grow, s/space stop, q quit; " + SCRIPT_HELP)
 #: Terminal keys of the wrinkles: the top tapes' on the home row, the bottom set's under them.
 WRINKLE_KEYS = {"a": "left", "d": "right", "z": "lower_left", "c": "lower_right"}
 #: How the help names each wrinkle key (the top tapes have an arrow key too).
@@ -305,12 +307,13 @@ def _drive_help(tapes: list[str] | None) -> str:
     if tapes is None:
         return DRIVE_HELP + "; the board has no configuration yet: push one"
     keys = ", ".join(f"{KEY_LABELS[k]} wrinkle {t}" for k, t in WRINKLE_KEYS.items() if t in tapes)
-    return (f"keys: {keys}, w/up grow, s/space stop, q quit; scripted lines: l, r, wrinkle TAPE, g [MM], w [S], s, q; "
+    return (f"keys: {keys}, w/up grow, s/space stop, q quit; {SCRIPT_HELP}; "
             f"this board's tapes: {', '.join(tapes)}")
 
 
 def _keys(stream):
-    """Commands from a terminal (single keys, raw mode) or from lines (l, r, wrinkle TAPE, g [mm], w [s], s, q)."""
+    """Commands from a terminal (single keys, raw mode) or from lines: the same keys (a, d, z, c, w, s, q),
+    or l, r, wrinkle TAPE, g [mm], wait [s]. A line's key means what the key means (``w`` grows)."""
     if stream.isatty():
         import termios
         import tty
@@ -344,8 +347,11 @@ def _keys(stream):
                 continue
             w = words[0].lower()
             arg = words[1] if len(words) > 1 else None
+            if w in WRINKLE_KEYS:
+                yield ("wrinkle", WRINKLE_KEYS[w])
+                continue
             yield {"l": ("wrinkle", "left"), "r": ("wrinkle", "right"), "wrinkle": ("wrinkle", arg), "g": ("grow", arg),
-                   "s": ("stop", None), "q": ("quit", None), "w": ("wait", arg)}.get(w, ("help", None))
+                   "w": ("grow", arg), "s": ("stop", None), "q": ("quit", None), "wait": ("wait", arg)}.get(w, ("help", None))
 
 
 def cmd_drive(args, stream=None) -> int:
@@ -394,12 +400,16 @@ def cmd_drive(args, stream=None) -> int:
                         lk.request("grow", {"mm": mm})
                         say(f"grow {mm:g} mm")
                     elif cmd == "wait":  # scripted input: follow the running command to its end
-                        _follow(lk, events, float(arg) if arg else 60.0)
+                        limit = float(arg) if arg else 60.0
+                        if not (math.isfinite(limit) and 0 < limit <= 1e6):
+                            raise ValueError(arg)
+                        _follow(lk, events, limit, limit_name=f"the script's 'wait {arg or 60}'")
                         events.clear()
                 except DeviceError as e:
                     say(str(e))
                 except ValueError:
-                    say(f"not a length in mm: {arg!r}")
+                    say(f"not a number of seconds in (0, 1e6]: {arg!r}" if cmd == "wait" else
+                        f"not a length in mm: {arg!r}")
         finally:
             with _holding(lk):
                 lk.request("stop")

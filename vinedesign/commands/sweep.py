@@ -12,6 +12,7 @@ from pathlib import Path
 
 from vinedesign.commands.common import add_design_arguments, add_json_argument, load_design_of, print_json, turn_calibration
 from vinedesign.errors import InputError
+from vinedesign.limits import MAX_GEOMETRY_DESIGNS
 from vinedesign.output import transaction
 from vinedesign.sweep.grid import make_grid
 from vinedesign.sweep.run import run_sweep
@@ -50,6 +51,10 @@ def run(args) -> int:
         raise InputError(f"--scheduler {args.scheduler}: only the --geometry builds run on a cluster (the analytic "
                          "sweep is vectorised and runs here); valid: add --geometry, or drop --scheduler")
     grid = make_grid(args.vary, args.overrides)
+    if args.geometry and grid.size > MAX_GEOMETRY_DESIGNS:
+        raise InputError(f"--vary: the grid has {grid.size:,} designs and --geometry builds each as meshes (about "
+                         f"1.6 designs/s a worker); valid: at most {MAX_GEOMETRY_DESIGNS:,} designs with --geometry "
+                         "(a coarser STEP, fewer keys), or the analytic sweep without it")
     design = load_design_of(args)
     calibration = turn_calibration(args)
     # the old results stay whole until the new ones are complete (vinedesign.output)

@@ -31,6 +31,7 @@ from typing import Any, Callable, Iterable, Mapping
 from vinedesign.errors import DesignError, Problem
 from vinedesign.inputs import FileReadError, check_toml_text, read_text
 from vinedesign.design.schema import SECTIONS, Field
+from vinedesign.limits import MAX_DESIGN_STRING_CHARS
 
 #: The cross-field pass: a function of a type- and range-checked design returning its problems.
 Check = Callable[["Design"], "list[Problem]"]
@@ -265,6 +266,8 @@ def _check_value(f: Field, value: Any) -> tuple[bool, Any, str]:
             return False, value, f"must be a string, not {_type_name(value)}"
         if not value.strip():
             return False, value, "must not be empty"
+        if len(value) > MAX_DESIGN_STRING_CHARS:
+            return False, value, f"is {len(value):,} characters long, more than {MAX_DESIGN_STRING_CHARS}"
         if f.choices and value not in f.choices:
             return False, value, "not a known choice"
         return True, value, ""
@@ -291,6 +294,8 @@ def _type_name(value: Any) -> str:
 
 def _suggest(word: str, options: Iterable[str]) -> str:
     options = list(options)
+    if len(word) > MAX_DESIGN_STRING_CHARS:  # no name is that long; difflib's time grows with it
+        return f"one of {', '.join(options)}"
     close = difflib.get_close_matches(word, options, n=1, cutoff=0.6)
     listing = ", ".join(options)
     return f"did you mean '{close[0]}'? (known: {listing})" if close else f"one of {listing}"

@@ -17,6 +17,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+from vinedesign.limits import MAX_DESIGN_STRING_CHARS, MIN_CHORD_ERROR_MM
+
 
 @dataclass(frozen=True)
 class Field:
@@ -48,7 +50,7 @@ class Field:
             return f"{what} {'>' if self.lo_open else '>='} {_fmt(self.lo)}"
         if self.hi is not None:
             return f"{what} {'<' if self.hi_open else '<='} {_fmt(self.hi)}"
-        return what if self.kind != "str" else "a string"
+        return what if self.kind != "str" else f"a string of at most {MAX_DESIGN_STRING_CHARS} characters"
 
     def in_range(self, v: float) -> bool:
         if not math.isfinite(v):
@@ -211,7 +213,8 @@ SECTIONS: dict[str, tuple[Field, ...]] = {
              0.0, 2.0, lo_open=False),
         _len("min_wall_mm", "thinnest wall the printer makes reliably", hi=20.0),
         _num("chord_error_mm", "largest distance between a true curve and its facets; sets every "
-             "circle's resolution", 0.001, 1.0, lo_open=False),
+             "circle's resolution (at least vinedesign.limits.MIN_CHORD_ERROR_MM: finer ones only cost time)",
+             MIN_CHORD_ERROR_MM, 1.0, lo_open=False),
     ),
     # issue 11 (kit): the printer the parts are printed on; profiles in vinedesign/kit/printers.toml
     "printer": (

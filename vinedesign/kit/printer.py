@@ -111,8 +111,12 @@ def fit_problems(printer: Printer, sizes: dict[str, tuple[float, float, float]])
     for name, (x, y, z) in sizes.items():
         if printer.fits((x, y, z)):
             continue
+        # the part may turn 90 deg on the bed: its long side against the bed's long axis, its short
+        # side against the short one; name the bed axis that is too small
+        long_axis, short_axis = (("printer.bed_x_mm", "printer.bed_y_mm") if printer.bed_x_mm >= printer.bed_y_mm
+                                 else ("printer.bed_y_mm", "printer.bed_x_mm"))
         key = "printer.build_height_mm" if z > printer.build_height_mm else (
-            "printer.bed_x_mm" if max(x, y) > max(printer.bed_x_mm, printer.bed_y_mm) else "printer.bed_y_mm")
+            long_axis if max(x, y) > max(printer.bed_x_mm, printer.bed_y_mm) else short_axis)
         value = {"printer.build_height_mm": printer.build_height_mm, "printer.bed_x_mm": printer.bed_x_mm,
                  "printer.bed_y_mm": printer.bed_y_mm}[key]
         out.append(Problem(key, value,

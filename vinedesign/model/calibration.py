@@ -46,6 +46,7 @@ import scipy.linalg
 
 from vinedesign.errors import InputError, Problem
 from vinedesign.inputs import FileReadError, read_json, read_text
+from vinedesign.limits import MAX_MEASUREMENT_ROWS, MAX_QUOTED_CHARS
 from vinedesign.model.turn import bend_angle_deg, planar_turn_angle_deg
 from vinedesign.model.turns import parse_side, same_side_streaks
 from vinedesign.output import write_file_atomic
@@ -113,16 +114,51 @@ def read_measurements(path: str | Path) -> Measurements:
     return parse_measurements(text, source)
 
 
+def _cut(text: str, limit: int = MAX_QUOTED_CHARS) -> str:
+    return text if len(text) <= limit else f"{text[:limit - 3]}... ({len(text):,} characters)"
+
+
+def _not_a_measurement_file(text: str) -> str | None:
+    """Why ``text`` is some other kind of file than a measurement CSV (a JSON document: a plan, a
+    calibration, a map), or None. A CSV of turns starts with a comment or a header word."""
+    head = text.lstrip()
+    if not head or head[0] not in "{[":
+        return None
+    kind = "a JSON document"
+    if head[0] == "{":
+        probe = head[:4096]
+        if '"steps"' in probe:
+            kind = "a plan (JSON, as 'vinedesign plan --json' or plan.json holds)"
+        elif '"vinedesign-calibration"' in probe or '"factor"' in probe:
+            kind = "a calibration (JSON, as 'vinedesign calibrate' writes), not the measurements it was fitted to"
+        elif '"FeatureCollection"' in probe or '"features"' in probe:
+            kind = "a map (GeoJSON)"
+        elif '"boxes"' in probe or '"meshes"' in probe:
+            kind = "a 3D scene (JSON)"
+    return f"is {kind}, not a CSV file of measured turns"
+
+
 def parse_measurements(text: str, source: str | None = None) -> Measurements:
     """Parse measurement CSV text (see the module docstring for the columns)."""
     problems: list[Problem] = []
     rows: list[tuple[int, list[str]]] = []
     reader = csv.reader(io.StringIO(text))
+    not_csv = _not_a_measurement_file(text)
+    if not_csv:
+        raise MeasurementError([Problem("MEASUREMENTS", source or "the text", not_csv,
+                                        "a CSV file of measured turns: a header naming the columns "
+                                        + ", ".join(REQUIRED_COLUMNS) + ", then one row per turn "
+                                        "(studies/data/synthetic-turns.csv is a SYNTHETIC example)")], source)
     try:
         for cells in reader:
             if not cells or all(not c.strip() for c in cells) or cells[0].lstrip().startswith("#"):
                 continue
             rows.append((reader.line_num, cells))
+            if len(rows) > MAX_MEASUREMENT_ROWS + 1:  # the header and the limit's rows
+                raise MeasurementError([Problem("MEASUREMENTS", source or "the text",
+                                                f"has more than {MAX_MEASUREMENT_ROWS:,} measured turns (rows)",
+                                                f"at most {MAX_MEASUREMENT_ROWS:,} rows after the header "
+                                                "(vinedesign.limits.MAX_MEASUREMENT_ROWS)")], source)
     except csv.Error as exc:
         # e.g. a cell longer than csv.field_size_limit() (131072 characters), or a NUL byte
         raise MeasurementError([Problem(f"line {reader.line_num}", "", f"not readable as CSV ({exc})",
@@ -135,17 +171,17 @@ def parse_measurements(text: str, source: str | None = None) -> Measurements:
     names = [h.strip().lower() for h in header]
     missing = [c for c in REQUIRED_COLUMNS if c not in names]
     if missing:
-        raise MeasurementError([Problem(f"line {header_line} (header)", ",".join(header),
+        raise MeasurementError([Problem(f"line {header_line} (header)", _cut(",".join(header)),
                                         "missing column" + ("s " if len(missing) > 1 else " ") + ", ".join(missing),
                                         "a header with the columns " + ", ".join(REQUIRED_COLUMNS)
                                         + " and optionally " + ", ".join(OPTIONAL_COLUMNS))], source)
     dupes = sorted({n for n in names if n and names.count(n) > 1})
     if dupes:
-        raise MeasurementError([Problem(f"line {header_line} (header)", ",".join(header),
+        raise MeasurementError([Problem(f"line {header_line} (header)", _cut(",".join(header)),
                                         "duplicate column " + ", ".join(dupes), "each column named once")], source)
     col = {n: i for i, n in enumerate(names)}
     if len(rows) == 1:
-        raise MeasurementError([Problem(f"line {header_line}", ",".join(header), "the file has no measured turns",
+        raise MeasurementError([Problem(f"line {header_line}", _cut(",".join(header)), "the file has no measured turns",
                                         "one row per measured turn after the header")], source)
 
     parsed = []

@@ -33,6 +33,7 @@ from vinedesign.plan.visibility import VisibilityGraph
 from vinedesign.plan.visibility import GeodesicBound
 from vinedesign.plan.robust import ObstaclePieces
 from vinedesign.inputs import read_json
+from vinedesign.limits import MAX_MAP_OBSTACLES, MAX_MAP_VERTICES
 
 #: Segments per quarter circle of the inflated obstacles.
 QUAD_SEGS = 4
@@ -127,8 +128,13 @@ def parse_map(data, source: str = "map") -> WorkspaceMap:
     feats = data.get("features")
     if not isinstance(feats, list):
         raise _err("features", feats, "must be a list of features", "[{...}, ...]")
+    if len(feats) > MAX_MAP_OBSTACLES + 1:  # the obstacles and one bounds polygon
+        raise _err("features", f"{len(feats):,} features", f"more than {MAX_MAP_OBSTACLES:,} obstacles (every plan "
+                   "checks the body against each)",
+                   f"at most {MAX_MAP_OBSTACLES:,} obstacle polygons (vinedesign.limits.MAX_MAP_OBSTACLES)")
     obstacles: list[Polygon] = []
     bounds: Polygon | None = None
+    vertices = 0
     for i, feat in enumerate(feats):
         where = f"features[{i}]"
         if not isinstance(feat, dict) or feat.get("type") != "Feature":
@@ -141,6 +147,12 @@ def parse_map(data, source: str = "map") -> WorkspaceMap:
         if role not in ("obstacle", "bounds"):
             raise _err(f"{where}.properties.role", role, "unknown role", '"obstacle" or "bounds"')
         polys = _polygons_of(feat.get("geometry"), f"{where}.geometry")
+        vertices += sum(len(p.exterior.coords) + sum(len(r.coords) for r in p.interiors) for p in polys)
+        if vertices > MAX_MAP_VERTICES or len(obstacles) + (0 if role == "bounds" else len(polys)) > MAX_MAP_OBSTACLES:
+            raise _err(f"{where}.geometry", f"{len(obstacles) + len(polys):,} polygons, {vertices:,} positions so far",
+                       f"the map has more than {MAX_MAP_OBSTACLES:,} obstacle polygons or {MAX_MAP_VERTICES:,} "
+                       "positions", f"at most {MAX_MAP_OBSTACLES:,} obstacle polygons with {MAX_MAP_VERTICES:,} "
+                       "positions in all (vinedesign.limits.MAX_MAP_OBSTACLES, MAX_MAP_VERTICES)")
         if role == "bounds":
             if bounds is not None or len(polys) != 1:
                 raise _err(f"{where}.properties.role", role, "a map has at most one bounds polygon",

@@ -249,6 +249,41 @@ def make_path(problem: Problem3D, digits, lengths, bends, *, start=None, planner
                   tuple(float(v) for v in lengths), tuple(dev.psi_of(n) for n in names), planner)
 
 
+def one_sided_reason(problem: Problem3D) -> str | None:
+    """Why a goal on the far side of the start's plane is out of reach of one-sided tapes, or None.
+
+    Every wrinkle turns the heading toward its tape's radial direction ``rho(psi) = cos(psi) l +
+    sin(psi) u`` (:mod:`vinedesign.model.bend3d`). When every tape lies above the device's
+    horizontal (``sin psi > 0``, the two top tapes of ``tape.layers = "top"``), every wrinkle turns
+    the tube toward the device's up: from a level start the tip rises before it can fall, and the
+    only bodies that end below the start's plane loop up and over the top (as many wrinkles as a
+    half turn and more). Likewise below the horizontal. Used to say so instead of "raise --max-turns".
+    """
+    sin_psi = np.sin(np.radians(problem.device.psi_deg))
+    if not len(sin_psi) or not (np.all(sin_psi > 1e-9) or np.all(sin_psi < -1e-9)):
+        return None
+    side = 1.0 if sin_psi[0] > 0 else -1.0
+    up = problem.start.frame()[:, 2]
+    offset = float((np.asarray(problem.goal_xyz, float) - problem.start.xyz) @ up)
+    if offset * side >= -problem.goal_tolerance_mm:
+        return None
+    names = ", ".join(problem.device.names)
+    where, toward, loop = ("below", "up", "up and over the top") if side > 0 else ("above", "down", "down and under")
+    return (f"the goal is {abs(offset):.0f} mm {where} the start's plane, and every wrinkle on the tapes {names} "
+            f"bends the tube {toward} (all of them lie on that side of the tube; docs/model.md, 'Turns in 3D'), so "
+            f"the tip rises before it can fall: no body of at most {problem.max_turns} wrinkles reaches it, and a "
+            f"larger --max-turns finds only loops {loop}. Valid: tapes on both layers (--tapes both, with the "
+            f"four-tape end-device), a start pitched {'down' if side > 0 else 'up'} (PITCH in --start), or a goal "
+            f"at or {'above' if side > 0 else 'below'} the start's plane")
+
+
+def turn_limit_reason(problem: Problem3D, scene_note: str = "") -> str:
+    """The message of a ``turn_limit`` failure: the one-sided-tapes reason when it applies."""
+    return one_sided_reason(problem) or (
+        f"no sequence of at most {problem.max_turns} wrinkles on the tapes {', '.join(problem.device.names)} "
+        f"reaches the goal{scene_note} (raise --max-turns)")
+
+
 def plan_free_space3d(problem: Problem3D, *, accept: Callable[[Path3D], bool] | None = None,
                       self_clear: bool = True) -> Path3D:
     """Shortest body (length plus turn weight) from the start to the goal in free space.
@@ -274,8 +309,7 @@ def plan_free_space3d(problem: Problem3D, *, accept: Callable[[Path3D], bool] | 
             raise PlanInfeasible("heading_unreachable", f"no sequence of at most {problem.max_turns} wrinkles ends "
                                  f"within {problem.heading_tol_deg:.3g} deg of the goal heading (raise --max-turns or "
                                  f"widen --heading-tolerance)")
-        raise PlanInfeasible("turn_limit", f"no sequence of at most {problem.max_turns} wrinkles on the tapes "
-                             f"{', '.join(problem.device.names)} reaches the goal (raise --max-turns)")
+        raise PlanInfeasible("turn_limit", turn_limit_reason(problem))
     raise PlanInfeasible("no_path", f"the {rejected} cheapest bodies of at most {problem.max_turns} wrinkles touch "
                          f"themselves")
 

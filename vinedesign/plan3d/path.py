@@ -111,11 +111,14 @@ class Problem3D:
         k = len(self.device.tapes)
         if not isinstance(self.max_turns, int) or isinstance(self.max_turns, bool) or self.max_turns < 0:
             raise InputError(f"max_turns = {self.max_turns!r}: must be a whole number of wrinkles; valid: an integer >= 0")
-        count = sum(k ** n for n in range(self.max_turns + 1))
-        if count > MAX_SEQUENCES:
-            most = max(n for n in range(40) if sum(k ** j for j in range(n + 1)) <= MAX_SEQUENCES)
-            raise InputError(f"max_turns = {self.max_turns}: {count} tape sequences for {k} tapes, more than the "
-                             f"{MAX_SEQUENCES} the exact planner enumerates; valid: 0..{most} for {k} tapes")
+        # the largest count the exact planner enumerates, found before any count is formed: k**n
+        # for a huge n (--max-turns 100000) is a number of 30,000 digits and takes a minute
+        most = max(n for n in range(64) if sum(k ** j for j in range(n + 1)) <= MAX_SEQUENCES)
+        if self.max_turns > most:
+            count = sum(k ** n for n in range(self.max_turns + 1)) if self.max_turns <= 64 else None
+            size = f"{count:,} tape sequences" if count is not None else f"more than {k}^{self.max_turns} tape sequences"
+            raise InputError(f"max_turns = {self.max_turns:,}: {size} for {k} tapes, more than the "
+                             f"{MAX_SEQUENCES:,} the exact planner enumerates; valid: 0..{most} for {k} tapes")
         side, count0 = self.initial_streak
         if side not in (None, *self.device.names) or not isinstance(count0, int) or count0 < 0:
             raise InputError(f"initial_streak = {self.initial_streak!r}: must be (tape, count); valid: (None, 0) or "

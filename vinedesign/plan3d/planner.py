@@ -11,7 +11,7 @@ import numpy as np
 
 from vinedesign.errors import InputError
 from vinedesign.plan.geometry import PlanInfeasible
-from vinedesign.plan3d.freespace import closure_candidates, plan_free_space3d
+from vinedesign.plan3d.freespace import closure_candidates, plan_free_space3d, turn_limit_reason
 from vinedesign.plan3d.path import Path3D, Problem3D
 from vinedesign.plan3d.scene import Scene, self_clearance_mm
 from vinedesign.plan3d.search import DEFAULT_MAX_EXPANSIONS, plan_search3d
@@ -95,9 +95,7 @@ def plan3d(problem: Problem3D, scene: Scene | None = None, *, max_expansions: in
         # space has no body of at most max_turns wrinkles (obstacles only remove bodies)
         free = next(closure_candidates(problem), None)
         if free is None:
-            raise PlanInfeasible("turn_limit", f"no sequence of at most {problem.max_turns} wrinkles on the tapes "
-                                 f"{', '.join(problem.device.names)} reaches the goal even without obstacles "
-                                 f"(raise --max-turns)")
+            raise PlanInfeasible("turn_limit", turn_limit_reason(problem, " even without obstacles"))
         path = plan_search3d(problem, scene, max_expansions=max_expansions)
         path.stats["free_space_cost_mm"] = free[0]
     else:

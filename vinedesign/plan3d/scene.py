@@ -14,12 +14,17 @@ Scene file (JSON, millimetres)::
      "meshes": [{"name": "rock", "path": "rock.stl"}, ...]}       # paths relative to the file
 
 Mesh files are read with trimesh (STL, OBJ, PLY, ...) and must be closed (watertight).
+
+Limits (:mod:`vinedesign.limits`, docs/limits.md): at most ``MAX_SCENE_OBSTACLES`` obstacles,
+``MAX_MESH_TRIANGLES`` triangles in all meshes together, mesh files of at most
+``MAX_MESH_FILE_BYTES``; the scene file is read as every JSON input is (:mod:`vinedesign.inputs`:
+size, nesting depth, numbers).
 """
 
 from __future__ import annotations
 
-import json
 import math
+import os
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -28,6 +33,8 @@ import numpy as np
 import trimesh
 
 from vinedesign.errors import InputError
+from vinedesign.inputs import read_json
+from vinedesign.limits import MAX_MESH_FILE_BYTES, MAX_MESH_TRIANGLES, MAX_SCENE_OBSTACLES, over_limit, quoted
 
 _REQUEST = fcl.DistanceRequest()
 
@@ -59,7 +66,17 @@ class Scene:
     obstacles: list[Obstacle] = field(default_factory=list)
     source: str | None = None
 
+    def _room(self, label: str) -> None:
+        if len(self.obstacles) >= MAX_SCENE_OBSTACLES:
+            raise over_limit("scene", label, f"more than {MAX_SCENE_OBSTACLES:,} obstacles (boxes and meshes, from "
+                             "--scene, --box and --mesh together)",
+                             f"at most {MAX_SCENE_OBSTACLES:,} obstacles (vinedesign.limits.MAX_SCENE_OBSTACLES)")
+
+    def _triangles(self) -> int:
+        return sum(len(o.mesh.faces) for o in self.obstacles if not o.solid)
+
     def add_box(self, lo, hi, name: str | None = None) -> "Scene":
+        self._room(name or f"box {len(self.obstacles)}")
         lo, hi = np.asarray(lo, float), np.asarray(hi, float)
         label = name or f"box {len(self.obstacles)}"
         if lo.shape != (3,) or hi.shape != (3,) or not np.all(np.isfinite(np.r_[lo, hi])) or np.any(hi <= lo):
@@ -73,6 +90,13 @@ class Scene:
 
     def add_mesh(self, mesh: trimesh.Trimesh, name: str | None = None) -> "Scene":
         label = name or f"mesh {len(self.obstacles)}"
+        self._room(label)
+        if self._triangles() + len(mesh.faces) > MAX_MESH_TRIANGLES:
+            raise over_limit(f"{label} triangles", len(mesh.faces),
+                             f"with the scene's other meshes ({self._triangles():,} triangles) more than "
+                             f"{MAX_MESH_TRIANGLES:,} triangles",
+                             f"at most {MAX_MESH_TRIANGLES:,} triangles in all meshes together (simplify the mesh, "
+                             "e.g. trimesh's simplify_quadric_decimation; vinedesign.limits.MAX_MESH_TRIANGLES)")
         if len(mesh.faces) == 0 or not mesh.is_watertight:
             raise InputError(f"{label}: the mesh is not closed (watertight), so its inside is undefined; "
                              f"valid: a closed triangle mesh (repair it, e.g. trimesh.repair.fill_holes)")
@@ -85,6 +109,19 @@ class Scene:
 
     def add_mesh_file(self, path, name: str | None = None) -> "Scene":
         p = Path(path)
+        try:
+            size = os.stat(p).st_size if os.path.isfile(p) else None
+        except OSError as exc:
+            raise InputError(f"mesh = {quoted(str(p))}: cannot be read ({exc.strerror}); valid: an STL, OBJ or PLY "
+                             "file of a closed mesh in mm") from None
+        if size is None:
+            raise InputError(f"mesh = {quoted(str(p))}: is not a regular file (missing, a folder or a device); "
+                             "valid: an STL, OBJ or PLY file of a closed mesh in mm")
+        if size > MAX_MESH_FILE_BYTES:
+            raise over_limit("mesh", str(p), f"the file is {size / (1 << 20):,.0f} MB, more than the "
+                             f"{MAX_MESH_FILE_BYTES >> 20} MB a mesh obstacle may be",
+                             f"a mesh file of at most {MAX_MESH_FILE_BYTES >> 20} MB and {MAX_MESH_TRIANGLES:,} "
+                             "triangles (vinedesign.limits)")
         try:
             mesh = trimesh.load(p, force="mesh")
         except Exception as exc:  # trimesh raises many kinds for unreadable files
@@ -211,28 +248,35 @@ def self_clearance_mm(points: np.ndarray, body_width_mm: float, new_from: int = 
 def load_scene(path) -> Scene:
     """Read a scene file (module docstring), or a single mesh file (STL/OBJ/...) as a one-obstacle scene."""
     p = Path(path)
-    if not p.exists():
-        raise InputError(f"--scene = {str(p)!r}: the file does not exist; valid: a scene JSON or a mesh file")
+    if not os.path.exists(p):
+        raise InputError(f"--scene = {quoted(str(p))}: the file does not exist; valid: a scene JSON or a mesh file")
     if p.suffix.lower() != ".json":
         return Scene(source=str(p)).add_mesh_file(p)
-    try:
-        doc = json.loads(p.read_text())
-    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
-        raise InputError(f"--scene = {str(p)!r}: not valid JSON ({exc}); valid: "
-                         '{"boxes": [{"min_mm": [...], "max_mm": [...]}], "meshes": [{"path": "x.stl"}]}') from None
+    # bounded size, nesting depth (50,000 levels overflowed json's recursion) and numbers: vinedesign.inputs
+    doc = read_json(p, "--scene", "scene",
+                    '{"boxes": [{"min_mm": [...], "max_mm": [...]}], "meshes": [{"path": "x.stl"}]}')
     if not isinstance(doc, dict) or set(doc) - {"boxes", "meshes", "name", "comment"}:
         raise InputError(f"--scene = {str(p)!r}: a scene is an object with 'boxes' and/or 'meshes'; "
                          f"valid keys: boxes, meshes, name, comment")
+    for key in ("boxes", "meshes"):
+        items = doc.get(key, [])
+        if not isinstance(items, list):
+            raise InputError(f"--scene {key} = {quoted(items)}: must be a list; valid: "
+                             '{"boxes": [{"min_mm": [0, 0, 0], "max_mm": [100, 100, 100]}], "meshes": [{"path": "x.stl"}]}')
+    count = len(doc.get("boxes", [])) + len(doc.get("meshes", []))
+    if count > MAX_SCENE_OBSTACLES:
+        raise over_limit("--scene", str(p), f"holds {count:,} obstacles, more than {MAX_SCENE_OBSTACLES:,}",
+                         f"at most {MAX_SCENE_OBSTACLES:,} boxes and meshes (vinedesign.limits.MAX_SCENE_OBSTACLES)")
     scene = Scene(source=str(p))
     for k, box in enumerate(doc.get("boxes", [])):
         try:
             lo, hi = [float(v) for v in box["min_mm"]], [float(v) for v in box["max_mm"]]
         except (KeyError, TypeError, ValueError):
-            raise InputError(f"boxes[{k}] = {box!r}: needs min_mm and max_mm, three numbers each; valid: "
+            raise InputError(f"boxes[{k}] = {quoted(box)}: needs min_mm and max_mm, three numbers each; valid: "
                              '{"min_mm": [0, 0, 0], "max_mm": [100, 100, 100]}') from None
-        scene.add_box(lo, hi, box.get("name", f"boxes[{k}]"))
+        scene.add_box(lo, hi, str(box.get("name", f"boxes[{k}]"))[:80])
     for k, m in enumerate(doc.get("meshes", [])):
-        if not isinstance(m, dict) or "path" not in m:
-            raise InputError(f"meshes[{k}] = {m!r}: needs a path; valid: " '{"path": "rock.stl"}')
-        scene.add_mesh_file(p.parent / m["path"], m.get("name", f"meshes[{k}] ({m['path']})"))
+        if not isinstance(m, dict) or not isinstance(m.get("path"), str) or not m["path"] or "\x00" in m["path"]:
+            raise InputError(f"meshes[{k}] = {quoted(m)}: needs a path (text); valid: " '{"path": "rock.stl"}')
+        scene.add_mesh_file(p.parent / m["path"], str(m.get("name", f"meshes[{k}] ({m['path']})"))[:80])
     return scene

@@ -31,11 +31,12 @@ import numpy as np
 
 from vinedesign.design.schema import Field, SECTIONS, all_keys, field
 from vinedesign.errors import InputError
+from vinedesign.limits import MAX_SWEEP_DESIGNS
 
 #: Most values one ``--vary`` may give (a step this fine is a typo, and the axis alone would be 80 MB).
 MAX_AXIS_VALUES = 10_000_000
-#: Most designs one sweep may hold (the CSV alone would be some 500 GB).
-MAX_DESIGNS = 1_000_000_000
+#: Most designs one sweep may hold (vinedesign.limits.MAX_SWEEP_DESIGNS: minutes of work and a 5 GB CSV).
+MAX_DESIGNS = MAX_SWEEP_DESIGNS
 
 
 @dataclass(frozen=True)
