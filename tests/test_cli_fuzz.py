@@ -12,9 +12,10 @@ Each case runs in-process through :func:`vinedesign.cli.main` with a time limit
 Inputs are built from valid ones with one part replaced by a hostile token (huge, tiny,
 non-finite, negative-zero and 400-digit numbers, odd text), or replaced whole (random bytes,
 deep nesting, a byte-order mark, truncation), and file arguments may instead point at a FIFO,
-``/dev/zero``, a folder or a missing path. Not fuzzed: ``drive`` (interactive, reads the
-keyboard) and ``controller-sim`` (a server that runs until stopped); the board commands get a
-port that refuses connections. ``plan --angles`` gets at most two options (capping the
+``/dev/zero``, a folder or a missing path. Every command is reached: the board commands,
+``drive`` (with a scripted input) and ``grow`` get a port that refuses connections;
+``controller-sim`` runs for at most ``--seconds 0.3`` (or is refused for a bad option); ``serve``
+gets only arguments it must refuse (a valid set would serve until stopped). ``plan --angles`` gets at most two options (capping the
 planner's angle table is issue 16's planner part). The cases are derandomised, so CI runs the
 same ones each time; set ``VINEDESIGN_FUZZ_EXAMPLES`` to run more and ``VINEDESIGN_FUZZ_RANDOM=1``
 for new ones.
@@ -31,6 +32,7 @@ import shutil
 import signal
 import socket
 import stat
+import sys
 from pathlib import Path
 
 import pytest
@@ -54,7 +56,8 @@ PLAN = {"steps": [{"op": "grow", "length_mm": 150.0}, {"op": "wrinkle", "side": 
 #: Longest a case may take (s): far above any refused input (milliseconds) and above a build and
 #: a check of a valid design on a loaded 2-core machine.
 CASE_LIMIT_S = 60
-COMMANDS = ["predict", "check", "build", "calibrate", "sweep", "plan", "config", "push", "status", "run", "track"]
+COMMANDS = ["predict", "check", "build", "calibrate", "sweep", "plan", "plan3d", "config", "push", "status", "run",
+            "track", "drive", "controller-sim", "grow", "serve"]
 EXAMPLES = int(os.environ.get("VINEDESIGN_FUZZ_EXAMPLES", "150"))
 
 NUMBER_TOKENS = ["0", "-0.0", "1e-308", "5e-324", "1e308", "1e400", "-1e400", "nan", "inf", "-inf", "9" * 400,
@@ -173,6 +176,31 @@ plan_bytes = st.one_of(
               st.one_of(raw_number, json_value.map(json.dumps))).map(lambda t: _json_with(PLAN, t[0], t[1])),
     _whole(json.dumps(PLAN).encode()),
 )
+SCENE = {"boxes": [{"name": "wall", "min_mm": [400, -200, -100], "max_mm": [450, 200, 100]},
+                   {"min_mm": [800, 300, 0], "max_mm": [900, 400, 100]}]}
+scene_bytes = st.one_of(
+    st.tuples(st.sampled_from([["boxes"], ["boxes", 0, "min_mm", 0], ["boxes", 1, "max_mm"], ["boxes", 0, "name"],
+                               ["boxes", 1]]),
+              st.one_of(raw_number, json_value.map(json.dumps))).map(lambda t: _json_with(SCENE, t[0], t[1])),
+    st.just(json.dumps({"meshes": [{"path": "rock.stl"}]}).encode()),
+    st.just(json.dumps({"meshes": [{"path": "/dev/zero"}, {"path": 5}]}).encode()),
+    st.just(b'{"boxes": ' + b"[" * 50_000 + b"]" * 50_000 + b"}"),
+    st.just(json.dumps({"boxes": [{"min_mm": [i, 500, 0], "max_mm": [i + 1, 501, 1]} for i in range(3000)]}).encode()),
+    _whole(json.dumps(SCENE).encode()),
+)
+#: A closed mesh (an icosahedron, binary STL) and broken ones.
+_ICO = b"".join([b"\0" * 80, (20).to_bytes(4, "little")])
+
+
+def _stl() -> bytes:
+    import trimesh
+
+    return trimesh.creation.icosahedron().apply_scale(50.0).apply_translation([600, 0, 0]).export(file_type="stl")
+
+
+STL = _stl()
+mesh_bytes = st.one_of(st.just(STL), st.just(STL[:200]), st.just(_ICO), st.binary(max_size=300),
+                       st.just(b"solid x\nendsolid x\n"))
 LAYOUT = default_layout().as_dict()
 CAMERA = default_camera().as_dict()
 layout_bytes = st.one_of(
@@ -260,6 +288,58 @@ def cases(draw):
         if draw(st.integers(0, 4)) == 0:
             argv += [file_arg("d.toml", design_bytes)]
         argv += draw(st.sampled_from([[], ["--json"], ["--planner", "paper"], ["--planner", draw(token)]]))
+    elif command == "plan3d":
+        def pose3(n):
+            if draw(st.integers(0, 2)):
+                return ",".join(draw(st.lists(st.sampled_from(["0", "300", "1000", "-300", "45", "-20"]),
+                                              min_size=n, max_size=n)))
+            return ",".join(draw(st.lists(st.one_of(token, st.sampled_from(["0", "300", "1000"])),
+                                          min_size=n - 1, max_size=n + 1)))
+
+        argv = ["plan3d", "--start", pose3(4), "--goal", pose3(3), "--max-turns",
+                draw(st.one_of(st.sampled_from(["3", "4", "100000", "9" * 50]), token))]
+        if draw(st.booleans()):
+            argv += ["--scene", file_arg("scene.json", scene_bytes)]
+            if draw(st.booleans()):
+                files["rock.stl"] = draw(mesh_bytes)
+        if draw(st.integers(0, 3)) == 0:
+            argv += ["--mesh", file_arg("m.stl", mesh_bytes)]
+        if draw(st.integers(0, 3)) == 0:
+            argv += ["--box", ",".join(draw(st.lists(st.one_of(token, st.sampled_from(["0", "100", "400"])),
+                                                     min_size=5, max_size=7)))]
+        for opt in ("--tapes", "--bend", "--spacing", "--body-width", "--goal-tolerance", "--heading-tolerance",
+                    "--margin", "--turn-weight", "--max-expansions"):
+            if draw(st.integers(0, 5)) == 0:
+                argv += [opt, draw(st.one_of(st.sampled_from(["top", "both", "1", "30", "0.5"]), token))]
+        argv += [*design, *sets(), *draw(st.sampled_from([[], ["--json"]]))]
+    elif command == "drive":
+        argv = ["drive", "--port", draw(st.sampled_from(["socket://127.0.0.1:{port}", "nonsense://", "{ws}/d.toml"])),
+                "--timeout", draw(st.sampled_from(["0.2", "0.01", "0", "x"]))]
+        if draw(st.booleans()):
+            argv += ["--step", draw(token)]
+        argv += draw(st.sampled_from([[], ["--json"]]))
+    elif command == "controller-sim":
+        argv = ["controller-sim", "--seconds", draw(st.sampled_from(["0.3", "0", "-1", "x", "inf", "nan", "1e400"]))]
+        for opt, vals in (("--listen", ["0", "-1", "65536", "x"]), ("--counts-per-s", ["1", "0", "x", "1e9"]),
+                          ("--board", ["unix", "nope"])):
+            if draw(st.integers(0, 2)) == 0:
+                argv += [opt, draw(st.one_of(st.sampled_from(vals), token))]
+        argv += draw(st.sampled_from([[], ["--json"], ["--pty"]]))
+    elif command == "grow":
+        argv = ["grow", "--start", draw(st.sampled_from(["200,1000,0", "0,0", "x,1,2"])),
+                "--goal", draw(st.sampled_from(["3800,1000", "1,2,3,4", "nan,1"])),
+                "--port", "socket://127.0.0.1:{port}", "--camera", draw(st.sampled_from(["sim", "manual", "{ws}/missing"])),
+                "--first-plan-ms", "200", "--timeout", "0.2"]
+        if draw(st.booleans()):
+            argv += ["--map", file_arg("map.json", map_bytes)]
+        for opt in ("--max-wrinkles", "--frames", "--seed", "--replan-ms", "--goal-tolerance"):
+            if draw(st.integers(0, 4)) == 0:
+                argv += [opt, draw(token)]
+        argv += [*design, *sets()]
+    elif command == "serve":
+        # only sets it must refuse: a usable one serves until stopped
+        argv = ["serve", *design, *draw(st.sampled_from([["--port", "-1"], ["--port", "65536"], ["--port", "x"],
+                                                         ["--set", "tube.flat_width_mm=100"]]))]
     elif command == "config":
         argv = ["config", *design, *sets(), "--out", out]
         if draw(st.booleans()):
@@ -307,6 +387,16 @@ def _snapshot(root: Path) -> dict[str, tuple]:
             else:
                 out[str(p.relative_to(root))] = ("folder" if stat.S_ISDIR(st_.st_mode) else "other",)
     return out
+
+
+@contextlib.contextmanager
+def _stdin(stream):
+    old = sys.stdin
+    sys.stdin = stream
+    try:
+        yield
+    finally:
+        sys.stdin = old
 
 
 class Hang(BaseException):
@@ -357,8 +447,10 @@ def test_cli_fuzz(case, fixed):
         stdout, stderr = io.StringIO(), io.StringIO()
         previous = signal.signal(signal.SIGALRM, _alarm)
         signal.setitimer(signal.ITIMER_REAL, CASE_LIMIT_S)
+        script = io.StringIO("w\nwait 0.1\na\nz\ng 1e400\nwait x\nwrinkle\nq\n")  # drive's scripted input
         try:
-            with contextlib.redirect_stdout(stdout), contextlib.redirect_stderr(stderr):
+            with contextlib.redirect_stdout(stdout), contextlib.redirect_stderr(stderr), \
+                    _stdin(script):
                 try:
                     code = main(args)
                 except SystemExit as exc:  # argparse's usage errors and --help

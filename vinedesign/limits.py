@@ -88,5 +88,5 @@ def check_path_length(option: str, path: str) -> None:
     for part in absolute.split(b"/"):
         if len(part) > MAX_NAME_BYTES:
             raise over_limit(option, raw, f"the name {quoted(part.decode('utf-8', 'replace'), 40)} is {len(part)} "
-                             f"bytes long, more than the {MAX_NAME_BYTES} the output's staging folder leaves "
-                             "(the file system's limit is 255)", f"names of at most {MAX_NAME_BYTES} bytes")
+                             f"bytes long, more than the {MAX_NAME_BYTES} a name may be (the file system allows 255, and "
+                             "vinedesign writes temporary names beside it)", f"names of at most {MAX_NAME_BYTES} bytes")

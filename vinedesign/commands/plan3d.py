@@ -19,6 +19,7 @@ from vinedesign.commands.common import number as _number
 from vinedesign.commands.common import add_design_arguments, comma_numbers, load_design_of, turn_calibration
 from vinedesign.device import derive
 from vinedesign.errors import InputError
+from vinedesign.plan.plot import check_plot_path
 from vinedesign.plan3d.document import plan3d_document
 from vinedesign.plan3d.device import PAPER_BEND_DEG, device_from_design, make_device
 from vinedesign.plan3d.path import DEFAULT_MAX_TURNS_3D, Pose3D, Problem3D
@@ -140,6 +141,8 @@ def format_text(result, doc: dict) -> str:
 def run(args) -> int:
     """Execute ``vinedesign plan3d``: 0 planned, 1 infeasible goal, 2 bad input."""
     problem, scene, dev, turn_model = build(args)
+    if args.plot:
+        check_plot_path(args.plot)  # before planning, as plan does
     expansions = (DEFAULT_MAX_EXPANSIONS if args.max_expansions is None else
                   _integer("--max-expansions", args.max_expansions, "an integer >= 1 (default 300)"))
     result = plan3d(problem, scene, max_expansions=max(1, expansions))

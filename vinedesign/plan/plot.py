@@ -8,12 +8,14 @@ import numpy as np
 from shapely.geometry import LineString, Point
 
 from vinedesign.errors import InputError
+from vinedesign.limits import check_path_length
 
 
 def check_plot_path(filename) -> Path:
     """Refuse a ``--plot`` target that cannot be written as a PNG file (InputError, exit 2): a
     folder (matplotlib would write FOLDER.png beside it), a missing parent folder, another
     suffix. Checked before planning, so a long search is not lost to a typo."""
+    check_path_length("--plot", filename)  # ENAMETOOLONG otherwise, from matplotlib after the plan
     p = Path(filename)
     valid = "a .png file name in an existing folder, e.g. --plot out/plan.png"
     if p.is_dir():

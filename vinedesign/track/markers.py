@@ -26,6 +26,7 @@ import numpy as np
 
 from vinedesign.errors import InputError
 from vinedesign.inputs import read_json
+from vinedesign.limits import check_path_length
 
 #: ArUco dictionaries the layout may name, with how many markers each holds (ids 0 .. n - 1) and
 #: the marker's side in cells (data bits plus one border bit on each side).
@@ -218,6 +219,7 @@ def write_marker_sheet(layout: MarkerLayout, path: str | Path, *, dpi: int = 300
     "fit to page"). ``.png``: the same pages side by side in one image at ``dpi`` with the DPI in
     its metadata, so that one pixel is 25.4 / dpi mm. Returns {path, pages, page_mm, dpi}.
     """
+    check_path_length("--sheet", path)
     path = Path(path)
     suffix = path.suffix.lower()
     if suffix not in (".pdf", ".png"):
