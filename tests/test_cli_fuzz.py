@@ -296,9 +296,9 @@ def cases(draw):
             return ",".join(draw(st.lists(st.one_of(token, st.sampled_from(["0", "300", "1000"])),
                                           min_size=n - 1, max_size=n + 1)))
 
-        argv = ["plan3d", "--start", pose3(4), "--goal", pose3(3), "--max-turns",
-                draw(st.one_of(st.sampled_from(["3", "4", "100000", "9" * 50]), token))]
-        if draw(st.booleans()):
+        turns = draw(token) if draw(st.integers(0, 3)) == 0 else draw(st.sampled_from(["2", "3", "100000", "9" * 50]))
+        argv = ["plan3d", "--start", pose3(4), "--goal", pose3(3), "--max-turns", turns]
+        if draw(st.integers(0, 2)) == 0:
             argv += ["--scene", file_arg("scene.json", scene_bytes)]
             if draw(st.booleans()):
                 files["rock.stl"] = draw(mesh_bytes)
@@ -311,7 +311,7 @@ def cases(draw):
                     "--margin", "--turn-weight", "--max-expansions"):
             if draw(st.integers(0, 5)) == 0:
                 argv += [opt, draw(st.one_of(st.sampled_from(["top", "both", "1", "30", "0.5"]), token))]
-        argv += [*design, *sets(), *draw(st.sampled_from([[], ["--json"]]))]
+        argv += [*(design if draw(st.booleans()) else []), *draw(st.sampled_from([[], ["--json"]]))]
     elif command == "drive":
         argv = ["drive", "--port", draw(st.sampled_from(["socket://127.0.0.1:{port}", "nonsense://", "{ws}/d.toml"])),
                 "--timeout", draw(st.sampled_from(["0.2", "0.01", "0", "x"]))]

@@ -395,14 +395,24 @@ def test_docs_limits_lists_every_limit_with_its_value():
 
 
 def test_the_plan_command_docs_web_names_parses():
+    """docs/web.md's plan commands name only options plan has, and its full one parses."""
     import re
     import shlex
 
     from vinedesign.cli import make_parser
 
+    parser = make_parser()
+    plan_parser = parser._subparsers._group_actions[0].choices["plan"]
+    options = {o for a in plan_parser._actions for o in a.option_strings}
     text = " ".join((ROOT / "docs" / "web.md").read_text().split())
-    (cmd,) = re.findall(r"`vinedesign plan ([^`]*)`", text)
+    commands = re.findall(r"`vinedesign plan ([^`]*)`", text)
+    assert commands
+    for cmd in commands:
+        named = [w for w in shlex.split(cmd) if w.startswith("--")]
+        assert set(named) <= options, (cmd, set(named) - options)
+    full = [c for c in commands if "--start" in c]
+    assert full
     argv = ["plan"] + [{"D": str(REFERENCE), "M": "m.json", "X,Y,H": "0,0,0", "X,Y": "1,1"}.get(w, w)
-                       for w in shlex.split(cmd)]
-    args = make_parser().parse_args(argv)
+                       for w in shlex.split(full[0])]
+    args = parser.parse_args(argv)
     assert args.design == str(REFERENCE) and args.json
