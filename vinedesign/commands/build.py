@@ -48,7 +48,7 @@ def run(args) -> int:
 
 
 def add_parser(sub) -> None:
-    p = sub.add_parser("build", help="build every end-device part as STL, with a manifest",
+    p = sub.add_parser("build",
                        description="Build every end-device part of DESIGN as a binary STL (mm) and write "
                                    "DIR/manifest.json. Nothing is written unless every part is a valid solid.")
     add_design_arguments(p, calibration=False)

@@ -30,7 +30,7 @@ def report_prediction(report, design) -> float:
 
 
 def add_parser(sub) -> None:
-    p = sub.add_parser("check", help="collisions and gaps of the assembly in every state of the wrinkle cycle",
+    p = sub.add_parser("check",
                        description="Place every part of DESIGN in each state of the wrinkle cycle; report every "
                                    "pair of parts that collide (overlap volume), the smallest gaps between parts that "
                                    "move relative to each other, and the support arms' fold lift. Exit 1 on any "

@@ -81,11 +81,6 @@ def number(option: str, text, *, positive: bool = False, minimum: float | None =
     return v
 
 
-#: Options whose value may start with a minus sign (negative coordinates): ``--start -100,0,90``.
-SIGNED_OPTIONS = ("--start", "--goal")
-
-
-
 def whole_number(option: str, text, lo: int, hi: int) -> int:
     """A whole number in ``lo..hi`` from an option's text, or an InputError naming the option, the value and the range."""
     try:
@@ -117,22 +112,6 @@ def comma_numbers(option: str, text, names: tuple[str, ...], counts: tuple[int, 
             raise InputError(f"{option} {name} = {part!r}: must be finite; {valid}")
         out.append(v)
     return out
-
-def join_signed_values(argv: list[str]) -> list[str]:
-    """``--start -100,0,90`` -> ``--start=-100,0,90``, so argparse does not take the value for an option."""
-    out: list[str] = []
-    i = 0
-    while i < len(argv):
-        a = argv[i]
-        nxt = argv[i + 1] if i + 1 < len(argv) else None
-        if a in SIGNED_OPTIONS and nxt is not None and len(nxt) > 1 and nxt[0] == "-" and (nxt[1].isdigit() or nxt[1] == "."):
-            out.append(f"{a}={nxt}")
-            i += 2
-            continue
-        out.append(a)
-        i += 1
-    return out
-
 
 def warn(message: str) -> None:
     print(f"vinedesign: WARNING: {message}", file=sys.stderr)

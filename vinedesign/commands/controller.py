@@ -417,7 +417,7 @@ def cmd_sim(args) -> int:
 
 
 def add_parser(sub) -> None:
-    p = sub.add_parser("config", help="write controller.json and program.json for the controller",
+    p = sub.add_parser("config",
                        description="Export the controller configuration of DESIGN (and the program of a plan) "
                                    "into DIR, checked with the board's own rules.")
     add_design_arguments(p, calibration=False)
@@ -432,7 +432,7 @@ def add_parser(sub) -> None:
     p.add_argument("--out", required=True, metavar="DIR", help="output folder")
     p.set_defaults(func=cmd_config)
 
-    p = sub.add_parser("push", help="push controller.json / program.json to the device, verified",
+    p = sub.add_parser("push",
                        description="Staged, verified, atomic push of DIR's documents; the device keeps its "
                                    "previous configuration on any failure.")
     p.add_argument("dir", metavar="DIR")
@@ -443,13 +443,13 @@ def add_parser(sub) -> None:
     p.add_argument("--json", action="store_true", help="print what was pushed as one JSON object")
     p.set_defaults(func=cmd_push)
 
-    p = sub.add_parser("status", help="what the device runs (design, plan, CRCs), and whether it matches local files")
+    p = sub.add_parser("status")
     _port_args(p)
     p.add_argument("--json", action="store_true", help="print the device's status as one JSON object")
     p.add_argument("--dir", metavar="DIR", default=None, help="compare with DIR's documents (exit 1 if they differ)")
     p.set_defaults(func=cmd_status)
 
-    p = sub.add_parser("run", help="run the pushed program and stream its progress")
+    p = sub.add_parser("run")
     _port_args(p)
     p.add_argument("--dir", metavar="DIR", default=None, help="refuse unless the device's program is DIR/program.json")
     p.add_argument("--max-seconds", type=_number(float, 0, 1_000_000, "seconds", lo_open=True), default=3600.0,
@@ -457,14 +457,14 @@ def add_parser(sub) -> None:
     p.add_argument("--json", action="store_true", help="print the board's log (every event) and the end as one JSON object")
     p.set_defaults(func=cmd_run)
 
-    p = sub.add_parser("drive", help="steer live: keys for a wrinkle on each tape, grow and stop", description=DRIVE_HELP)
+    p = sub.add_parser("drive", description=DRIVE_HELP)
     _port_args(p)
     p.add_argument("--step", type=_number(float, 0, 100_000, "a length in mm", lo_open=True), default=20.0, metavar="MM",
                    help="length of one grow key press (default 20)")
     p.add_argument("--json", action="store_true", help="print the session (commands, answers, events) as one JSON object at the end")
     p.set_defaults(func=cmd_drive)
 
-    p = sub.add_parser("controller-sim", help="run the firmware on a simulated board and print its serial address")
+    p = sub.add_parser("controller-sim")
     p.add_argument("--board", choices=["unix", "pico"], default="unix",
                    help="unix: MicroPython unix port with a fake machine module (fast, default); "
                         "pico: emulated RP2040 running the real MicroPython image (docs/pico.md)")

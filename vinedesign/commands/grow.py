@@ -55,7 +55,7 @@ DEFAULT_GOAL_TOLERANCE_MM = 30.0
 
 def add_parser(subparsers) -> argparse.ArgumentParser:
     p = subparsers.add_parser(
-        "grow", help="grow to a goal in a closed loop: plan, grow, measure the tip, replan after every wrinkle",
+        "grow",
         description="Closed-loop growth: after every wrinkle the tip is measured (camera and marker tracker, or "
                     "typed), the turn model is updated from the observed turn and the rest is replanned from the "
                     "measured pose, until the tip is in the goal region. Lengths in mm, headings in degrees CCW "

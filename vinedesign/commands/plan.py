@@ -42,7 +42,7 @@ _UNITS = " (mm, and degrees CCW from +x)"
 def add_parser(subparsers) -> argparse.ArgumentParser:
     """Register ``plan`` on an argparse subparsers object and set ``func=run``."""
     p = subparsers.add_parser(
-        "plan", help="plan a fixed-angle growth path to a goal",
+        "plan",
         description="Plan the wrinkle/grow program that takes the tip from START to GOAL around the map's "
                     "obstacles. Headings in degrees counter-clockwise from +x; lengths in mm.")
     add_design_arguments(p)

@@ -43,7 +43,7 @@ def _integer(option: str, text, valid: str) -> int:
 def add_parser(subparsers) -> argparse.ArgumentParser:
     """Register ``plan3d`` and set ``func=run``."""
     p = subparsers.add_parser(
-        "plan3d", help="plan a 3D growth path (tapes round the tube) to a goal among 3D obstacles",
+        "plan3d",
         description="Plan the tape/grow program that takes the tip from START to GOAL in 3D, exactly in free "
                     "space, by search among obstacles. Yaw in degrees CCW from +x, pitch up positive; mm. "
                     "Negative numbers work: --start 0,0,-50,0,0.")

@@ -28,7 +28,7 @@ from vinedesign.model.calibration import calibrate, read_measurements, write_cal
 
 
 def add_parser(subparsers) -> None:
-    p = subparsers.add_parser("predict", help="predict fold, bend and planar turn angle, and run the builder's checks",
+    p = subparsers.add_parser("predict",
                               description="Predict a design's fold length, bend angle, planar turn angle (with its "
                               "spread) and minimum wrinkle spacing, and run the seal, torque, spacing and roller "
                               "clearance checks. Equations and sources: docs/model.md.")
@@ -41,7 +41,7 @@ def add_parser(subparsers) -> None:
                    help="which wrinkle_inducer key --target-planar-turn-deg solves for (default: rotation_deg)")
     p.set_defaults(func=run_predict)
 
-    c = subparsers.add_parser("calibrate", help="fit the turn model to measured turns",
+    c = subparsers.add_parser("calibrate",
                               description="Fit the turn model (factor, same-side streak decrement, spread) to "
                               "measured turns by least squares and write a calibration file. Columns: "
                               "sequence_id, turn_index, side, planar_angle_deg and optionally fold_length_mm.")

@@ -63,7 +63,7 @@ def run(args: argparse.Namespace) -> int:
 
 
 def add_parser(sub) -> None:
-    p = sub.add_parser("serve", help="the live design page: change the device in a browser",
+    p = sub.add_parser("serve",
                        description="Serve the design page for DESIGN: a control for every key, the prediction, the "
                                    "assembly in 3D in every state of the wrinkle cycle, the check, a plan view and "
                                    "downloads. Listens on 127.0.0.1 unless --host says otherwise.")

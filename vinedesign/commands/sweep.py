@@ -19,7 +19,7 @@ from vinedesign.sweep.run import run_sweep
 
 def add_parser(subparsers) -> None:
     p = subparsers.add_parser(
-        "sweep", help="evaluate every combination of varied design values (predictions, checks, optional geometry)",
+        "sweep",
         description="Evaluate every combination of the --vary values around a design: predictions and checks "
         "vectorised over the whole grid, and with --geometry the parts and the assembly check of every valid design "
         "in worker processes. Writes OUT/results.csv (one row per design, invalid ones with their reason), "

@@ -33,7 +33,7 @@ MAX_FRAMES = 100000
 def add_parser(subparsers) -> argparse.ArgumentParser:
     """Register ``track`` and set ``func=run``."""
     p = subparsers.add_parser(
-        "track", help="find the tip pose (table mm) in camera frames; write the marker sheet",
+        "track",
         description="Find the tip pose (x_mm, y_mm, heading_deg CCW from +x, on the table) from ArUco markers: "
                     "table markers at known positions and one on the end-device (docs/tracking.md). "
                     "--camera sim renders SYNTHETIC frames of the simulated table and reports the error against their truth.")
