@@ -4,7 +4,7 @@
   computed one time (counted through the derivation's own functions).
 * No module imports another module of the package inside a function (that hides a loop between
   layers), except to defer a heavy optional dependency (:data:`DEFERRED`).
-* Imports run down the flow only: design -> model -> parts -> device -> assembly/build ->
+* Imports run down the flow only: design -> model -> sizes -> device -> parts -> assembly/build ->
   sweep/plan -> controller -> commands (:data:`LAYERS`); an import from a lower layer of a higher
   one fails the test. Imports under ``if TYPE_CHECKING:`` (annotations only) are not imports.
 """
@@ -29,8 +29,9 @@ LAYERS = [
      "vinedesign.kit.render", "vinedesign.kit.threemf", "vinedesign.kit.orient", "vinedesign.kit.printer"),
     ("vinedesign.design",),
     ("vinedesign.model",),
-    ("vinedesign.parts",),
+    ("vinedesign.sizes",),
     ("vinedesign.device",),
+    ("vinedesign.parts",),
     ("vinedesign.assembly", "vinedesign.build"),
     ("vinedesign.sweep", "vinedesign.plan", "vinedesign.plan3d", "vinedesign.track"),
     ("vinedesign.controller",),
@@ -39,8 +40,10 @@ LAYERS = [
     ("vinedesign.commands", "vinedesign.cli", "vinedesign.__main__"),
 ]
 #: Package modules that may be imported inside a function because they pull in a heavy optional
-#: dependency (the web server's framework, the emulator's node harness).
-DEFERRED = {"vinedesign.web", "vinedesign.web.server", "vinedesign.web.app", "vinedesign.controller.pico"}
+#: dependency (the web server's framework, the emulator's node harness, the mesh kernel for the
+#: one option of ``predict`` that the mesh check referees).
+DEFERRED = {"vinedesign.web", "vinedesign.web.server", "vinedesign.web.app", "vinedesign.controller.pico",
+            "vinedesign.assembly.inverse"}
 
 
 def layer_of(module: str) -> int:
@@ -158,3 +161,55 @@ def test_an_installed_package_exports_a_configuration(tmp_path):
     assert run.returncode == 0, run.stderr
     assert run.stdout.splitlines()[0].startswith(str(tmp_path / "site"))
     assert (tmp_path / "cfg" / "controller.json").is_file()
+
+
+#: What a whole command loads, seen from a fresh interpreter's ``sys.modules``: the start-up
+#: commands load no numpy; prediction, planning and the controller export load no mesh kernel
+#: (neither :mod:`vinedesign.kernel`, :mod:`vinedesign.parts` nor manifold3d).
+_LOADED = r"""
+import contextlib, io, json, sys
+from vinedesign.cli import main
+try:
+    with contextlib.redirect_stdout(io.StringIO()), contextlib.redirect_stderr(io.StringIO()):
+        rc = main(sys.argv[1:])
+except SystemExit as exc:
+    rc = exc.code
+print(json.dumps({"rc": rc, "modules": sorted(sys.modules)}))
+"""
+KERNEL = ("manifold3d", "trimesh", "vinedesign.kernel", "vinedesign.parts", "vinedesign.assembly", "vinedesign.build")
+
+
+def _loaded(tmp_path, *argv):
+    import json
+    import subprocess
+    import sys
+
+    run = subprocess.run([sys.executable, "-c", _LOADED, *argv], cwd=tmp_path, capture_output=True, text=True,
+                         timeout=600)
+    assert run.returncode == 0, run.stderr
+    out = json.loads(run.stdout.splitlines()[-1])
+    return out["rc"], out["modules"]
+
+
+@pytest.mark.parametrize("argv", [["--version"], ["--help"], []])
+def test_start_up_loads_no_numpy(tmp_path, argv):
+    rc, modules = _loaded(tmp_path, *argv)
+    assert rc in (0, 2)
+    heavy = [m for m in modules if m.split(".")[0] in ("numpy", "scipy", "manifold3d", "trimesh", "shapely")]
+    assert not heavy, f"vinedesign {' '.join(argv)} loads {heavy[:5]}"
+    assert not [m for m in modules if m.startswith("vinedesign.commands.")]
+
+
+@pytest.mark.parametrize("argv", [
+    ["predict", "--json"],
+    ["plan", "--start", "0,0,0", "--goal", "800,300", "--json"],
+    ["config", "--out", "cfg"],
+])
+def test_prediction_planning_and_export_load_no_kernel(tmp_path, argv):
+    rc, modules = _loaded(tmp_path, *argv)
+    assert rc == 0
+    loaded = [m for m in modules if m.startswith(KERNEL)]
+    assert not loaded, f"vinedesign {' '.join(argv)} loads the mesh kernel: {loaded[:6]}"
+    # and only its own command module
+    assert [m for m in modules if m.startswith("vinedesign.commands.") and m != "vinedesign.commands.common"] == \
+        [f"vinedesign.commands.{'controller' if argv[0] == 'config' else argv[0]}"]

@@ -15,7 +15,7 @@ from vinedesign.design import read_design
 from vinedesign.device import derive
 from vinedesign.kernel import signed_area
 from vinedesign.model.fold import support_arm_tip_lift_mm
-from vinedesign.parts.frame import servo_pocket_bounds
+from vinedesign.sizes.frame import servo_pocket_bounds
 
 
 @pytest.fixture(scope="module")

@@ -24,7 +24,7 @@ from vinedesign.kit import instructions
 from vinedesign.kit.files import kit_files
 from vinedesign.model.fold import support_arm_tip_lift_mm
 from vinedesign.parts import PARTS
-from vinedesign.parts.frame import servo_pocket_bounds
+from vinedesign.sizes.frame import servo_pocket_bounds
 
 FOUR = Path(__file__).resolve().parents[1] / "vinedesign" / "designs" / "four-tape.toml"
 

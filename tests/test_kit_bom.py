@@ -72,7 +72,7 @@ def test_every_hole_in_the_frame_clamp_and_tape_guides_has_a_bom_line(reference,
     li, ri, t = lay.left_cheek_inner_x_mm, lay.right_cheek_inner_x_mm, lay.cheek_thickness_mm
     w = fr.bearing_width_mm
     x_planes = [li - w / 2, li - w - (t - w) / 2, li - t / 2, ri + w / 2, ri + w + (t - w) / 2, ri + t / 2]
-    from vinedesign.parts.frame_split import frame_joint
+    from vinedesign.sizes.frame_split import frame_joint
 
     j = frame_joint(derive(reference))
     found = set()
@@ -81,7 +81,7 @@ def test_every_hole_in_the_frame_clamp_and_tape_guides_has_a_bom_line(reference,
         found |= {("xL" if x < 0 else "xR", h) for x in x_planes for h in round_holes(s, "x", x)}
         found |= {("y", h) for y in (j.split_y_mm - 1.5, j.split_y_mm + 1.5) for h in round_holes(s, "y", y)}
         found |= {("z", h) for h in round_holes(s, "z", lay.frame_z_mm[0] + lay.plate_thickness_mm / 2)}
-    from vinedesign.parts.motor_clamp import motor_clamp_dims
+    from vinedesign.sizes.motor_clamp import motor_clamp_dims
 
     clamp = derive(reference).motor_clamp
     found |= {("xL", h) for h in round_holes(posed["motor_clamp"], "x", lay.left_cheek_outer_x_mm - clamp.wall_mm / 2)}

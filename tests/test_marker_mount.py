@@ -17,7 +17,7 @@ from vinedesign.kernel import Kernel, circumscribed_radius, signed_area, to_trim
 from vinedesign.kit import bom, instructions
 from vinedesign.kit.orient import analyse_pose, PRINT_DOWN
 from vinedesign.parts import marker_mount
-from vinedesign.parts.frame_split import SCREW_LENGTHS_MM, frame_joint
+from vinedesign.sizes.frame_split import SCREW_LENGTHS_MM, frame_joint
 
 FOUR_TAPE = ROOT / "parts" / "four-tape.toml"
 

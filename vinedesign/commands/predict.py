@@ -14,7 +14,6 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from vinedesign.assembly.inverse import checked_inverse_design
 from vinedesign.commands.common import (
     add_design_arguments,
     add_json_argument,
@@ -59,6 +58,9 @@ def run_predict(args) -> int:
     calibration = turn_calibration(args)
     result = predict_design(design, calibration)
     if args.target_planar_turn_deg is not None:
+        # deferred: the inverse is refereed by the mesh check, the one part of predict that loads the kernel
+        from vinedesign.assembly.inverse import checked_inverse_design
+
         result["inverse"] = checked_inverse_design(design, args.target_planar_turn_deg, args.solve_for, calibration)
     if args.json:
         print_json(result)

@@ -32,20 +32,20 @@ from vinedesign.device.predict import PREDICTION_KEYS, model_arrays
 from vinedesign.model import checks
 from vinedesign.model.bend3d import BOTTOM_TAPES
 from vinedesign.model.cycle import WrinkleCycle
-from vinedesign.model.turns import TurnModel, UNCALIBRATED_SPREAD_DEG
-from vinedesign.parts.bonding_arm import bonding_arm_dims
-from vinedesign.parts.compensation_arm import compensation_arm_dims
-from vinedesign.parts.gear import GearDims, gear_dims
-from vinedesign.parts.horn_adapter import HornAdapterDims, horn_adapter_dims
-from vinedesign.parts.linkage import LinkDims, link_dims
-from vinedesign.parts.marker_mount import MarkerMountDims, marker_mount_dims
-from vinedesign.parts.motor_clamp import MotorClampDims, motor_clamp_dims
-from vinedesign.parts.mould import MouldDims, mould_dims
-from vinedesign.parts.pivot_bar import PivotBarDims
-from vinedesign.parts.roller import RollerDims, roller_dims
-from vinedesign.parts.sleeve import SleeveDims, sleeve_dims
-from vinedesign.parts.support_arm import support_arm_dims
-from vinedesign.parts.tape_guide import TapeGuideDims, tape_guide_dims
+from vinedesign.model.turns import UNCALIBRATED_SPREAD_DEG, TurnModel
+from vinedesign.sizes.bonding_arm import bonding_arm_dims
+from vinedesign.sizes.compensation_arm import compensation_arm_dims
+from vinedesign.sizes.gear import GearDims, gear_dims
+from vinedesign.sizes.horn_adapter import HornAdapterDims, horn_adapter_dims
+from vinedesign.sizes.linkage import LinkDims, link_dims
+from vinedesign.sizes.marker_mount import MarkerMountDims, marker_mount_dims
+from vinedesign.sizes.motor_clamp import MotorClampDims, motor_clamp_dims
+from vinedesign.sizes.mould import MouldDims, mould_dims
+from vinedesign.sizes.pivot_bar import PivotBarDims
+from vinedesign.sizes.roller import RollerDims, roller_dims
+from vinedesign.sizes.sleeve import SleeveDims, sleeve_dims
+from vinedesign.sizes.support_arm import support_arm_dims
+from vinedesign.sizes.tape_guide import TapeGuideDims, tape_guide_dims
 
 #: The thinnest wall vinedesign prints around a loaded pin eye or bore (mm), whatever
 #: ``print_fit.min_wall_mm`` allows: four 0.4 mm perimeters less overlap. Every eye reads

@@ -25,8 +25,8 @@ import numpy as np
 
 from vinedesign.design import Design
 from vinedesign.model import linkage
-from vinedesign.parts.roller import RollerDims
-from vinedesign.parts.tape_guide import post_depth_mm
+from vinedesign.sizes.roller import RollerDims
+from vinedesign.sizes.tape_guide import post_depth_mm
 
 
 def rot_x(deg: float) -> np.ndarray:

@@ -15,7 +15,7 @@ from vinedesign.design import Design  # noqa: F401
 from vinedesign.device import derive, load_design  # noqa: F401
 from vinedesign.parts import PARTS, PartSpec, fit_coupon, marker_mount  # noqa: F401
 from vinedesign.parts import frame_split
-from vinedesign.parts.frame import servo_pocket_bounds  # noqa: F401
+from vinedesign.sizes.frame import servo_pocket_bounds  # noqa: F401
 from vinedesign.parts.frame_split import PIECES as FRAME_PIECES  # noqa: F401
 
 

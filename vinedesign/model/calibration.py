@@ -42,7 +42,6 @@ from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
 import numpy as np
-import scipy.linalg
 
 from vinedesign.errors import InputError, Problem
 from vinedesign.inputs import FileReadError, read_json, read_text
@@ -283,6 +282,8 @@ def fit_turn_model(angle_deg, nominal_deg, streak, *, design_hash=None, nominal_
         raise InputError(f"calibration needs more measured turns than fitted parameters: {n} turn(s) for "
                          f"{p + 1} parameters (factor, {'streak decrement, ' if identified else ''}spread); "
                          f"measure at least {p + 1} turns")
+    import scipy.linalg  # deferred: only a fit needs it, and scipy costs start-up time
+
     beta, _, rank, _ = scipy.linalg.lstsq(X, y)
     if rank < p:
         raise InputError("the measured turns cannot separate the factor from the streak decrement "

@@ -32,7 +32,6 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from scipy.optimize import brentq
 
 
 def _u(deg):
@@ -122,4 +121,6 @@ def solve_bonding_crank_mm(support_pivot, bonding_pivot, c_s: float, support_rot
         raise ValueError(f"no bonding crank between {grid[0]:.3g} and {grid[-1]:.3g} mm turns the bonding arm "
                          f"{bonding_rotation_target_deg:g} deg")
     lo, hi = min(brackets, key=lambda ab: abs(math.log(ab[0] / guess)))
+    from scipy.optimize import brentq  # deferred: scipy.optimize costs ~0.5 s at start-up, and only the solve needs it
+
     return float(brentq(err, lo, hi, xtol=1e-10))

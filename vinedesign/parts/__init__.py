@@ -31,7 +31,6 @@ from vinedesign.parts import (
     tape_guide,
 )
 
-
 if TYPE_CHECKING:
     from vinedesign.device import Device
 

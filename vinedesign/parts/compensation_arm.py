@@ -12,20 +12,13 @@ from __future__ import annotations
 
 from typing import TYPE_CHECKING
 
-from vinedesign.design import Design
 from vinedesign.kernel import Kernel, Solid
-from vinedesign.parts.pivot_bar import PivotBarDims, build_pivot_bar, pivot_bar_dims
+from vinedesign.parts.pivot_bar import build_pivot_bar
 
 if TYPE_CHECKING:
     from vinedesign.device import Device
 
 PART = "compensation_arm"
-
-
-def compensation_arm_dims(design: Design, eye_wall_mm: float) -> PivotBarDims:
-    c = design.compensation_arm
-    return pivot_bar_dims(c.length_mm, c.pad_width_mm, c.thickness_mm, +1, design.frame.fastener_diameter_mm,
-                          design.print_fit.clearance_mm, eye_wall_mm)
 
 
 def build(device: "Device") -> Solid:

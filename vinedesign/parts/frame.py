@@ -29,13 +29,12 @@ from __future__ import annotations
 
 from typing import TYPE_CHECKING
 
-from vinedesign.design import Design
 from vinedesign.kernel import Kernel, Solid
 from vinedesign.parts import marker_mount
+from vinedesign.sizes.frame import servo_pocket_bounds
 
 if TYPE_CHECKING:
     from vinedesign.device import Device
-    from vinedesign.device.layout import Layout
 
 PART = "frame"
 
@@ -47,14 +46,6 @@ def _x_cylinder(k: Kernel, radius: float, x0: float, x1: float, y: float, z: flo
 
 def _x_box(k: Kernel, x0, x1, y0, y1, z0, z1, step: str) -> Solid:
     return k.box((x1 - x0, y1 - y0, z1 - z0), step=step).translate((x0, y0, z0))
-
-
-def servo_pocket_bounds(design: Design, pivot: tuple[float, float]) -> tuple[float, float, float, float]:
-    """(y0, y1, z0, z1) of a servo pocket: the body's outline plus the clearance."""
-    s, c = design.servo, design.print_fit.clearance_mm
-    y0 = pivot[0] - s.shaft_offset_mm - c
-    y1 = pivot[0] - s.shaft_offset_mm + s.body_length_mm + c
-    return y0, y1, pivot[1] - s.body_width_mm / 2 - c, pivot[1] + s.body_width_mm / 2 + c
 
 
 def build(device: "Device") -> Solid:

@@ -11,43 +11,17 @@ in x in [0, t]; the coupler's frame has its first hole at the origin and runs al
 
 from __future__ import annotations
 
-from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
-from vinedesign.design import Design
 from vinedesign.kernel import Kernel, Solid
-from vinedesign.model.linkage import coupler_length_mm
 from vinedesign.parts.pivot_bar import build_link_plate
 
 if TYPE_CHECKING:
     from vinedesign.device import Device
-    from vinedesign.device.layout import Layout
 
 SUPPORT_CRANK = "support_crank"
 BONDING_CRANK = "bonding_crank"
 COUPLER = "coupler_link"
-
-
-@dataclass(frozen=True)
-class LinkDims:
-    thickness_mm: float
-    hub_radius_mm: float
-    pin_radius_mm: float
-    pin_bore_radius_mm: float
-    clearance_mm: float
-    support_crank_mm: float
-    bonding_crank_mm: float
-    coupler_mm: float  # hole to hole, the standby distance between the crank tips
-
-
-def link_dims(design: Design, lay: "Layout", eye_wall_mm: float) -> LinkDims:
-    """Sizes of the cranks and the coupler: pin eyes of ``eye_wall_mm`` around the pin bore."""
-    pin_r = design.frame.fastener_diameter_mm / 2.0
-    c = design.print_fit.clearance_mm
-    b = design.bonding_arm
-    coupler = coupler_length_mm(lay.support_pivot, lay.bonding_pivot, b.support_crank_mm, b.bonding_crank_mm)
-    return LinkDims(lay.link_thickness_mm, pin_r + c + eye_wall_mm, pin_r, pin_r + c, c,
-                    b.support_crank_mm, b.bonding_crank_mm, coupler)
 
 
 def _crank(device: "Device", part: str, length: float) -> Solid:

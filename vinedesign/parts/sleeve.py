@@ -12,30 +12,15 @@ shoulders). Casting shrinkage is not compensated: cast silicones shrink well und
 
 from __future__ import annotations
 
+import math
 from typing import TYPE_CHECKING
 
-import math
-from dataclasses import dataclass
-
-from vinedesign.design import Design
 from vinedesign.kernel import Kernel, Solid, arc_points
 
 if TYPE_CHECKING:
     from vinedesign.device import Device
 
 PART = "rubber_sleeve"
-
-
-@dataclass(frozen=True)
-class SleeveDims:
-    inner_diameter_mm: float
-    outer_diameter_mm: float
-    length_mm: float
-
-
-def sleeve_dims(design: Design) -> SleeveDims:
-    r = design.rollers
-    return SleeveDims(r.core_diameter_mm, r.core_diameter_mm + 2.0 * r.rubber_thickness_mm, r.length_mm)
 
 
 def annulus(k: Kernel, inner_r: float, outer_r: float):

@@ -11,20 +11,13 @@ from __future__ import annotations
 
 from typing import TYPE_CHECKING
 
-from vinedesign.design import Design
 from vinedesign.kernel import Kernel, Solid
-from vinedesign.parts.pivot_bar import PivotBarDims, build_pivot_bar, pivot_bar_dims
+from vinedesign.parts.pivot_bar import build_pivot_bar
 
 if TYPE_CHECKING:
     from vinedesign.device import Device
 
 PART = "support_arm"
-
-
-def support_arm_dims(design: Design, eye_wall_mm: float) -> PivotBarDims:
-    wi = design.wrinkle_inducer
-    return pivot_bar_dims(wi.support_arm_length_mm, wi.support_arm_width_mm, wi.support_arm_thickness_mm, -1,
-                          design.frame.fastener_diameter_mm, design.print_fit.clearance_mm, eye_wall_mm)
 
 
 def build(device: "Device") -> Solid:
