@@ -606,15 +606,16 @@ def test_fuzz_thousands_of_random_lines_always_get_a_numbered_error_or_ok():
     assert {1, 2, 3, 4} <= set(codes)
 
 
-def test_error_tables_of_host_and_firmware_agree():
-    import sys
+def test_the_host_reads_the_error_table_from_the_firmware_and_advises_on_every_code():
+    """One contract: the codes and names are the firmware's own module (loaded by vinedesign.contract,
+    with no sys.path change), and the host has advice for every one of them and for no other name."""
+    from vinedesign.contract import proto
+    from vinedesign.controller.link import ADVICE
 
-    sys.path.insert(0, str(firmware_dir()))
-    try:
-        import vine_proto
-    finally:
-        sys.path.pop(0)
-    assert {c: n for c, (n, _) in vine_proto.ERRORS.items()} == {c: n for c, (n, _) in ERRORS.items()}
+    assert proto.__file__ == str(firmware_dir() / "vine_proto.py")
+    assert ERRORS.keys() == proto.ERRORS.keys()
+    assert {c: n for c, (n, _) in proto.ERRORS.items()} == {c: n for c, (n, _) in ERRORS.items()}
+    assert set(ADVICE) == {n for n, _ in proto.ERRORS.values()}
 
 
 def test_pty_transport_works_with_a_device_path(base_config):

@@ -41,32 +41,31 @@ nanosecond duty is exactly ``round(pulse_us * 1000)`` in single precision too.
 from __future__ import annotations
 
 import hashlib
-import importlib.util
 import json
 import math
 import os
 import sys
 import tempfile
-import zlib
 from pathlib import Path
 from typing import Any
 
 from vinedesign import __version__
-from vinedesign.controller.sim import firmware_dir
 from vinedesign.device import Device, derive
 from vinedesign.errors import InputError, Problem, VineDesignError
 from vinedesign.model.calibration import load_calibration as load_turn_calibration
+from vinedesign.contract import board_config, proto
 from vinedesign.model.cycle import CYCLE_STATES
 from vinedesign.model.turns import SIDES, TurnModel, differences
 from vinedesign.inputs import read_json
 
-CONFIG_SCHEMA = "vinedesign.controller"
-PROGRAM_SCHEMA = "vinedesign.program"
-CONFIG_SCHEMA_VERSION = 1
-PROGRAM_SCHEMA_VERSION = 1
-SERVOS = ("inducer", "compensation_left", "compensation_right")
+# The documents' names and versions and the servo sets are the firmware's (vinedesign.contract).
+CONFIG_SCHEMA = board_config.CONFIG_SCHEMA
+PROGRAM_SCHEMA = board_config.PROGRAM_SCHEMA
+CONFIG_SCHEMA_VERSION = board_config.CONFIG_SCHEMA_VERSION
+PROGRAM_SCHEMA_VERSION = board_config.PROGRAM_SCHEMA_VERSION
+SERVOS = board_config.SET_SERVOS["top"]
 #: The bottom inducer set's servos (``tape.layers = "both"``): the top set mirrored through the nip plane.
-BOTTOM_SERVOS = ("inducer_bottom", "compensation_lower_left", "compensation_lower_right")
+BOTTOM_SERVOS = board_config.SET_SERVOS["bottom"]
 #: Each tape: its inducer set, its set's inducer servo, the compensation arm over it and the
 #: compensation servo that presses during its wrinkle (the arm over the set's other tape, paper
 #: section III-B step 1). The bottom set mirrors the top one through the nip plane z = 0, which
@@ -133,9 +132,8 @@ class ConfigError(VineDesignError):
         super().__init__("\n".join(lines))
 
 
-def crc32(data: bytes) -> int:
-    """CRC-32 of bytes (the firmware's ``binascii.crc32``)."""
-    return zlib.crc32(data) & 0xFFFFFFFF
+#: CRC-32 of bytes: the firmware's own function.
+crc32 = proto.crc32
 
 
 def servo_pulse_us(angle_deg: float, pulse_min_us: float, pulse_max_us: float, travel_deg: float) -> float:
@@ -412,14 +410,8 @@ def build_program(plan: dict[str, Any], config: dict[str, Any], source: str | No
 
 
 def firmware_checks():
-    """The firmware's own ``vine_config`` module, loaded in CPython: the board's rules, once."""
-    d = firmware_dir()
-    if str(d) not in sys.path:
-        sys.path.append(str(d))  # vine_config imports vine_proto by name
-    spec = importlib.util.spec_from_file_location("vine_config", d / "vine_config.py")
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
+    """The firmware's own ``vine_config`` module (:mod:`vinedesign.contract`): the board's rules."""
+    return board_config
 
 
 def _problem_from_device_message(msg: str) -> Problem:
@@ -436,7 +428,7 @@ def validate(config: dict[str, Any], program: dict[str, Any] | None = None) -> d
     Returns the values the device will apply for the configuration; raises ConfigError.
     """
     fw = firmware_checks()
-    from vine_proto import ProtoError  # loaded by firmware_checks
+    ProtoError = proto.ProtoError
 
     try:
         applied = fw.check_config(config)

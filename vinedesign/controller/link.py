@@ -9,7 +9,6 @@ pyserial opens: a device path (``/dev/ttyACM0``) or a URL (``socket://127.0.0.1:
 
 from __future__ import annotations
 
-import binascii
 import json
 import random
 import select
@@ -17,45 +16,52 @@ import time
 from dataclasses import dataclass, field
 from typing import Any, Callable
 
+from vinedesign.contract import proto
 from vinedesign.errors import VineDesignError
 
-PROTOCOL_VERSION = 2
+#: The protocol's version, from the firmware (:mod:`vinedesign.contract`).
+PROTOCOL_VERSION = proto.PROTOCOL_VERSION
 MAX_REPLY_BYTES = 1 << 20
 
-# code -> (name, what it means and what to do). Same codes and names as the firmware's table.
-ERRORS: dict[int, tuple[str, str]] = {
-    1: ("E_FRAME", "the device could not parse a frame; the link is noisy or another program shares the port"),
-    2: ("E_CRC", "a frame arrived corrupted; the host retries, persistent errors mean a bad cable or baud rate"),
-    3: ("E_LINE_TOO_LONG", "a frame exceeded the device's line limit; use a smaller chunk size"),
-    4: ("E_BAD_BYTES", "non-ASCII bytes reached the device; check the baud rate and that no REPL is attached"),
-    5: ("E_SEQ", "frames arrived out of order; another host may be talking to the device; retry"),
-    6: ("E_UNKNOWN_CMD", "the firmware does not know this command; update the firmware"),
-    7: ("E_ARGS", "a command argument was missing or invalid"),
-    8: ("E_PROTO", "host and firmware speak different protocol versions; update the one that is older"),
-    9: ("E_NO_SESSION", "the device was reset or a session was never opened; run the command again"),
-    10: ("E_BUSY", "the robot is moving; stop it (vinedesign drive, key s) or wait until it is idle"),
-    11: ("E_TOO_LARGE", "the document is larger than the device accepts; shorten the program"),
-    12: ("E_OFFSET", "a data frame was lost or repeated; push again"),
-    13: ("E_NO_TRANSFER", "the staged transfer was dropped (reconnect or reset); push again"),
-    14: ("E_SIZE", "the staged document has the wrong size; bytes were lost on the link; push again"),
-    15: ("E_DOC_CRC", "the staged document's CRC is wrong; bytes were corrupted on the link; push again"),
-    16: ("E_JSON", "the document is not valid JSON; export it again with vinedesign config"),
-    17: ("E_SCHEMA", "the document's schema version is not the firmware's; export with a matching vinedesign or update the firmware"),
-    18: ("E_INVALID", "a value breaks a rule the board needs; fix the design or the configuration and export again"),
-    19: ("E_NOT_VERIFIED", "commit without a verified staged document; push again"),
-    20: ("E_FS", "the device filesystem failed; the active document is kept; check free space"),
-    21: ("E_NO_CONFIG", "the device has no configuration; push one first"),
-    22: ("E_NO_PROGRAM", "the device has no valid program; push one"),
-    23: ("E_PROGRAM_CRC", "the device runs another program than the local one; push it first"),
-    24: ("E_STALL", "the roller did not turn: check the motor, its power, the encoder wiring and the pin map"),
-    25: ("E_TIMEOUT", "a move took too long: the roller is slowed or slipping"),
-    26: ("E_LINK_LOST", "the device heard nothing from the host in time and stopped the robot"),
-    27: ("E_STOPPED", "the robot was stopped on request"),
-    28: ("E_INTERNAL", "a firmware bug; the robot was put in the safe state; please report it"),
-    29: ("E_SPACING", "a wrinkle would be closer to the previous one than the minimum spacing; grow first"),
-    30: ("E_RANGE", "the live command is outside the configured limits"),
-    31: ("E_LOCKED", "another vinedesign is pushing to or driving this board; wait until it is done and try again"),
+#: The host's advice for each of the firmware's numbered errors, by name: what it means for the
+#: user and what to do. The codes and names are the firmware's own (``vine_proto.ERRORS``).
+ADVICE: dict[str, str] = {
+    "E_FRAME": "the device could not parse a frame; the link is noisy or another program shares the port",
+    "E_CRC": "a frame arrived corrupted; the host retries, persistent errors mean a bad cable or baud rate",
+    "E_LINE_TOO_LONG": "a frame exceeded the device's line limit; use a smaller chunk size",
+    "E_BAD_BYTES": "non-ASCII bytes reached the device; check the baud rate and that no REPL is attached",
+    "E_SEQ": "frames arrived out of order; another host may be talking to the device; retry",
+    "E_UNKNOWN_CMD": "the firmware does not know this command; update the firmware",
+    "E_ARGS": "a command argument was missing or invalid",
+    "E_PROTO": "host and firmware speak different protocol versions; update the one that is older",
+    "E_NO_SESSION": "the device was reset or a session was never opened; run the command again",
+    "E_BUSY": "the robot is moving; stop it (vinedesign drive, key s) or wait until it is idle",
+    "E_TOO_LARGE": "the document is larger than the device accepts; shorten the program",
+    "E_OFFSET": "a data frame was lost or repeated; push again",
+    "E_NO_TRANSFER": "the staged transfer was dropped (reconnect or reset); push again",
+    "E_SIZE": "the staged document has the wrong size; bytes were lost on the link; push again",
+    "E_DOC_CRC": "the staged document's CRC is wrong; bytes were corrupted on the link; push again",
+    "E_JSON": "the document is not valid JSON; export it again with vinedesign config",
+    "E_SCHEMA": "the document's schema version is not the firmware's; export with a matching vinedesign or update the firmware",
+    "E_INVALID": "a value breaks a rule the board needs; fix the design or the configuration and export again",
+    "E_NOT_VERIFIED": "commit without a verified staged document; push again",
+    "E_FS": "the device filesystem failed; the active document is kept; check free space",
+    "E_NO_CONFIG": "the device has no configuration; push one first",
+    "E_NO_PROGRAM": "the device has no valid program; push one",
+    "E_PROGRAM_CRC": "the device runs another program than the local one; push it first",
+    "E_STALL": "the roller did not turn: check the motor, its power, the encoder wiring and the pin map",
+    "E_TIMEOUT": "a move took too long: the roller is slowed or slipping",
+    "E_LINK_LOST": "the device heard nothing from the host in time and stopped the robot",
+    "E_STOPPED": "the robot was stopped on request",
+    "E_INTERNAL": "a firmware bug; the robot was put in the safe state; please report it",
+    "E_SPACING": "a wrinkle would be closer to the previous one than the minimum spacing; grow first",
+    "E_RANGE": "the live command is outside the configured limits",
+    "E_LOCKED": "another vinedesign is pushing to or driving this board; wait until it is done and try again",
 }
+#: code -> (name, advice): the firmware's codes and names with the host's advice (the firmware's
+#: own meaning where the host has none).
+ERRORS: dict[int, tuple[str, str]] = {code: (name, ADVICE.get(name, meaning))
+                                      for code, (name, meaning) in proto.ERRORS.items()}
 
 
 class LinkError(VineDesignError):
@@ -77,9 +83,8 @@ class DeviceError(VineDesignError):
         super().__init__(f"device error {code} {self.name}: {msg} ({advice})")
 
 
-def crc32(data: bytes) -> int:
-    """CRC-32 (IEEE 802.3) of bytes, as used by the firmware's ``binascii.crc32``."""
-    return binascii.crc32(data) & 0xFFFFFFFF
+#: CRC-32 (IEEE 802.3) of bytes: the firmware's own function.
+crc32 = proto.crc32
 
 
 def encode_frame(seq: int, kind: str, args: dict[str, Any]) -> bytes:

@@ -57,11 +57,12 @@ from typing import Iterable, Sequence
 
 import numpy as np
 
+from vinedesign.contract import board_config
 from vinedesign.model import bend3d
 from vinedesign.model.turns import SIDE_SIGN, TurnModel, parse_side
 
 #: The cycle's steps, in the order of the paper; the last one feeds tube.
-CYCLE_STATES = ("compensate", "induce", "bond", "retract", "advance")
+CYCLE_STATES = board_config.CYCLE_STATES  # the firmware's own (vinedesign.contract)
 #: Steps shorter than this are not written into a program (a grow of zero after rounding).
 MIN_GROW_MM = 1e-6
 
