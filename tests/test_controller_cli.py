@@ -226,14 +226,15 @@ def test_bad_numeric_options_exit_2_with_a_message(argv, capsys):
         main(argv + port)
     err = capsys.readouterr().err
     option = next(a for a in argv if a.startswith("--"))
-    assert e.value.code == 2 and f"argument {option}: {argv[argv.index(option) + 1]!r} is " in err and "valid:" in err, err
+    assert e.value.code == 2 and f"argument {option}: {argv[argv.index(option) + 1]!r} " in err and "valid:" in err, err
+    assert any(rule in err for rule in ("must be finite", "must be positive", "out of range", "must be a number")), err
 
 
 def test_status_timeout_nan_exits_2_without_a_traceback():
     r = subprocess.run([sys.executable, "-m", "vinedesign", "status", "--port", "socket://127.0.0.1:1", "--timeout", "nan"],
                        capture_output=True, text=True, timeout=60)
     assert r.returncode == 2 and "Traceback" not in r.stderr
-    assert "argument --timeout: 'nan' is not a finite number; valid: seconds in (0, 600]" in r.stderr
+    assert "argument --timeout: 'nan' must be finite; valid: seconds in (0, 600]" in r.stderr
 
 
 def test_run_after_a_drive_wrinkle(tmp_path, board):

@@ -47,7 +47,7 @@ def test_text_and_plot_with_map(tmp_path, capsys):
 
 
 @pytest.mark.parametrize("argv, code, words", [
-    (["--start", "0,0,abc", "--goal", "1,1"], 2, ["--start heading_deg", "'abc'", "not a number"]),
+    (["--start", "0,0,abc", "--goal", "1,1"], 2, ["--start heading_deg", "'abc'", "must be a number"]),
     (["--start", "0,0", "--goal", "1,1"], 2, ["--start", "needs 3"]),
     (["--start", "0,0,0", "--goal", "1,2,3,4"], 2, ["--goal", "2 or 3"]),
     (["--start", "0,0,0", "--goal", "1000,0", "--alpha", "-5"], 2, ["--alpha", "positive"]),
@@ -173,7 +173,7 @@ def test_angle_options_are_merged_and_capped(capsys):
 
 @pytest.mark.parametrize("argv, words", [
     (["--clear-probability", "1"], ["--clear-probability", "below 1"]),
-    (["--clear-probability", "x"], ["--clear-probability", "not a number"]),
+    (["--clear-probability", "x"], ["--clear-probability", "must be a number"]),
     (["--max-ms", "0"], ["--max-ms", "positive"]),
     (["--spread", "-1"], ["--spread", "at least 0"]),
     (["--clearance-weight", "-5"], ["--clearance-weight", "at least 0"]),

@@ -46,12 +46,12 @@ def test_out_of_range_values_are_kept_and_marked():
     ("wrinkle_inducer.rotaton_deg=1:2:1", ["unknown design key", "did you mean 'wrinkle_inducer.rotation_deg'"]),
     ("nosuch.key=1,2", ["unknown design key", "section.key"]),
     ("wrinkle_inducer.rotation_deg=5:30", ["START:STOP:STEP"]),
-    ("wrinkle_inducer.rotation_deg=5:30:x", ["'x' is not a number"]),
+    ("wrinkle_inducer.rotation_deg=5:30:x", ["'x' must be a number"]),
     ("wrinkle_inducer.rotation_deg=5:30:-1", ["points away from STOP", "a positive STEP"]),
     ("wrinkle_inducer.rotation_deg=30:5:1", ["points away from STOP", "a negative STEP"]),
     ("wrinkle_inducer.rotation_deg=5:30:0", ["the step is 0"]),
     ("wrinkle_inducer.rotation_deg=0:90:1e-7", ["values", "at most 10,000,000 values per axis"]),
-    ("rollers.gear_teeth=20:30:0.5", ["not a whole number", "integer key"]),
+    ("rollers.gear_teeth=20:30:0.5", ["must be a whole number", "integer key"]),
     ("model.planar_projection=paper,exat", ["not a choice", "did you mean 'exact'"]),
     ("model.planar_projection=a:b:c", ["string key", "has no range"]),
     ("wrinkle_inducer.rotation_deg=1,,2", ["empty value"]),
@@ -246,6 +246,6 @@ def test_cli_bad_input_exits_2_without_traceback(tmp_path, capsys, args, words):
 def test_a_huge_whole_number_in_a_vary_list_is_refused_not_overflowed():
     """Found by the CLI fuzz in random mode: 10^23 for an integer key overflowed the grid's int64."""
     for spec in ("rollers.gear_teeth=20,100000000000000000000000", "rollers.gear_teeth=-1e30,20"):
-        with pytest.raises(InputError, match=r"too large for a whole number of a sweep"):
+        with pytest.raises(InputError, match=r"out of range \(a whole number must be below 2\^53\)"):
             parse_vary(spec)
     assert parse_vary("rollers.gear_teeth=20,9007199254740991").values.tolist() == [20, 9007199254740991]

@@ -110,11 +110,11 @@ def test_marker_corners_follow_opencv_order():
     ({"table_markers": [{"id": 0, "x_mm": 0, "y_mm": 0}, {"id": 0, "x_mm": 100, "y_mm": 0},
                         {"id": 2, "x_mm": 0, "y_mm": 90}]}, r"table_markers = \[0, 0, 2\]: id 0 is used twice"),
     ({"tip_marker_id": 2}, r"tip_marker_id = 2: is also a table marker's id"),
-    ({"tip_marker_id": 50}, r"tip_marker_id = 50: is outside \[0, 49\]"),
+    ({"tip_marker_id": 50}, r"tip_marker_id = 50: out of range; valid: a whole number in \[0, 49\]"),
     ({"dictionary": "DICT_9X9"}, r"dictionary = 'DICT_9X9': is not a known ArUco dictionary; valid: DICT_4X4_50"),
     ({"tip_marker_size_mm": -1}, r"tip_marker_size_mm = -1: must be positive"),
-    ({"tip_marker_height_mm": "tall"}, r"tip_marker_height_mm = 'tall': is not a number"),
-    ({"min_table_markers": 5}, r"min_table_markers = 5: is outside \[3, 4\]"),
+    ({"tip_marker_height_mm": "tall"}, r"tip_marker_height_mm = 'tall': must be a number, not a string"),
+    ({"min_table_markers": 5}, r"min_table_markers = 5: out of range; valid: a whole number in \[3, 4\]"),
     ({"colour": "red"}, r"colour = 'red': is not a layout key"),
     ({"table_markers": [{"id": 0, "x_mm": 0, "y_mm": 0, "size_mm": 0}] * 3}, r"table_markers\[0\].size_mm = 0"),
 ])
@@ -305,7 +305,7 @@ def test_track_command_json_and_exit_codes(frames_dir, tmp_path, capsys):
     assert out["tracked"] == 0 and out["refused"][0]["reason"].startswith("no markers seen")
     assert "no camera model" in out["note"]
     for argv, message in [
-        (["track", "--camera", str(d), "--frames", "0"], "--frames = '0': is outside 1..100000"),
+        (["track", "--camera", str(d), "--frames", "0"], "--frames = '0': out of range; valid: a whole number in 1..100000"),
         (["track", "--camera", str(tmp_path / "nowhere")], "no such file or folder"),
         (["track"], "give exactly one of --camera SOURCE and --sheet FILE"),
         (["track", "--sheet", str(tmp_path / "s.svg")], "the sheet is written as PDF or PNG"),

@@ -27,7 +27,7 @@ import os
 import re
 import stat
 from pathlib import Path
-from typing import Any
+from typing import Any, Callable
 
 from vinedesign.errors import InputError
 
@@ -189,3 +189,50 @@ def check_toml_text(text: str) -> str | None:
     if _bracket_depth_exceeds(text, MAX_DEPTH):
         return f"values are nested more than {MAX_DEPTH} levels deep"
     return None
+
+
+def refusal(name: str, value: Any, rule: str, valid: str) -> InputError:
+    """The one grammar of a refused value: ``name = value: rule; valid: what would be``."""
+    return InputError(f"{name} = {value!r}: {rule}; valid: {valid}")
+
+
+def _type_name(value: Any) -> str:
+    return {bool: "a boolean", str: "a string", list: "a list", dict: "a table", type(None): "nothing"}.get(
+        type(value), type(value).__name__)
+
+
+def number(name: str, value: Any, *, lo: float | None = None, hi: float | None = None, lo_open: bool = False,
+           positive: bool = False, whole: bool = False, text_ok: bool = True, valid: str | None = None,
+           fail: Callable[[str, Any, str, str], Exception] = refusal) -> float:
+    """A finite number from ``value`` (a number, or its text when ``text_ok``), within the bounds; else
+    the exception ``fail(name, value, rule, valid)`` (default :func:`refusal`, an InputError).
+
+    ``lo``/``hi`` are inclusive (``lo_open``: lo excluded); ``positive`` means > 0; ``whole`` a whole
+    number below 2**53 in magnitude (beyond it a float no longer holds every whole number). The rules'
+    words are the design loader's: "must be a number[, not a string]", "must be finite", "must be a
+    whole number", "must be positive", "must be at least X", "out of range". Every number validator of the tool (options,
+    plans, sweeps, marker layouts, the page's requests) is this one."""
+    if valid is None:
+        span = (f"{'(' if lo_open else '['}{lo:g}, {hi:g}]" if lo is not None and hi is not None else
+                "> 0" if positive else f">= {lo:g}" if lo is not None else f"<= {hi:g}" if hi is not None else "")
+        valid = f"a {'whole' if whole else 'finite'} number" + (f" in {span}" if span[:1] in "[(" else f" {span}" if span else "")
+    if isinstance(value, bool) or not (isinstance(value, (int, float)) or (text_ok and isinstance(value, str))):
+        raise fail(name, value, f"must be a number, not {_type_name(value)}", valid)
+    try:
+        v = float(value)
+    except (TypeError, ValueError, OverflowError):
+        raise fail(name, value, "must be a number", valid) from None
+    if not math.isfinite(v):
+        raise fail(name, value, "must be finite", valid)
+    if whole and not v.is_integer():
+        raise fail(name, value, "must be a whole number", valid)
+    if whole and abs(v) >= 2.0 ** 53:
+        raise fail(name, value, "out of range (a whole number must be below 2^53)", valid)
+    if positive and v <= 0:
+        raise fail(name, value, "must be positive", valid)
+    below = lo is not None and (v < lo or (lo_open and v == lo))
+    if below or (hi is not None and v > hi):
+        rule = ("out of range" if lo is not None and hi is not None else
+                f"must be {'above' if lo_open else 'at least'} {lo:g}" if below else f"must be at most {hi:g}")
+        raise fail(name, value, rule, valid)
+    return v

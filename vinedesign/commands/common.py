@@ -10,13 +10,13 @@ from __future__ import annotations
 
 import argparse
 import json
-import math
 import sys
 from typing import Any
 
 from vinedesign.design import Design
 from vinedesign.device import load_design
 from vinedesign.device import Device, derive
+from vinedesign import inputs
 from vinedesign.errors import InputError
 from vinedesign.kit.printer import add_printer_argument
 from vinedesign.model.calibration import Calibration, load_calibration
@@ -70,26 +70,14 @@ def print_json(obj: Any) -> None:
 
 
 def number(option: str, text, *, positive: bool = False, minimum: float | None = None, valid: str = "") -> float:
-    """A finite number from an option's text, or an InputError naming the option, the value and the rule."""
-    try:
-        v = float(text)
-    except (TypeError, ValueError):
-        raise InputError(f"{option} = {text!r}: is not a number; valid: {valid or 'a number'}") from None
-    if not math.isfinite(v) or (positive and v <= 0) or (minimum is not None and v < minimum):
-        rule = "must be positive" if positive else f"must be at least {minimum:g}" if minimum is not None else "must be finite"
-        raise InputError(f"{option} = {text!r}: {rule}; valid: {valid or 'a finite number'}")
-    return v
+    """A finite number from an option's text, or an InputError naming the option, the value and the rule
+    (:func:`vinedesign.inputs.number`)."""
+    return inputs.number(option, text, positive=positive, lo=minimum, valid=valid or None)
 
 
 def whole_number(option: str, text, lo: int, hi: int) -> int:
     """A whole number in ``lo..hi`` from an option's text, or an InputError naming the option, the value and the range."""
-    try:
-        v = int(str(text))
-    except ValueError:
-        raise InputError(f"{option} = {text!r}: is not a whole number; valid: {lo}..{hi}") from None
-    if not lo <= v <= hi:
-        raise InputError(f"{option} = {text!r}: is outside {lo}..{hi}; valid: a whole number in {lo}..{hi}")
-    return v
+    return int(inputs.number(option, str(text), lo=lo, hi=hi, whole=True, valid=f"a whole number in {lo}..{hi}"))
 
 
 def comma_numbers(option: str, text, names: tuple[str, ...], counts: tuple[int, ...], example: str,
@@ -104,13 +92,7 @@ def comma_numbers(option: str, text, names: tuple[str, ...], counts: tuple[int, 
                          f"({', '.join(names[:max(counts)])}); {valid}")
     out = []
     for name, part in zip(names, parts):
-        try:
-            v = float(part)
-        except ValueError:
-            raise InputError(f"{option} {name} = {part!r}: is not a number; {valid}") from None
-        if not math.isfinite(v):
-            raise InputError(f"{option} {name} = {part!r}: must be finite; {valid}")
-        out.append(v)
+        out.append(inputs.number(f"{option} {name}", part, valid=valid.removeprefix("valid: ")))
     return out
 
 def warn(message: str) -> None:

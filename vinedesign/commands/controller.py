@@ -18,6 +18,7 @@ from typing import Any
 
 from vinedesign.commands.common import add_design_arguments, load_device, print_json
 from vinedesign.controller import config as C
+from vinedesign import inputs
 from vinedesign.errors import InputError
 from vinedesign.inputs import read_json
 from vinedesign.output import transaction
@@ -38,15 +39,9 @@ def _number(kind: type, lo: float, hi: float, what: str, lo_open: bool = False):
     valid = f"valid: {what} in {'(' if lo_open else '['}{lo}, {hi}]"
 
     def parse(text: str):
-        try:
-            v = kind(text)
-        except ValueError:
-            raise argparse.ArgumentTypeError(f"{text!r} is not {'an integer' if kind is int else 'a number'}; {valid}") from None
-        if not math.isfinite(v):
-            raise argparse.ArgumentTypeError(f"{text!r} is not a finite number; {valid}")
-        if v < lo or v > hi or (lo_open and v == lo):
-            raise argparse.ArgumentTypeError(f"{text!r} is out of range; {valid}")
-        return v
+        v = inputs.number(what, text, lo=lo, hi=hi, lo_open=lo_open, whole=kind is int, valid=valid,
+                          fail=lambda _name, value, rule, _valid: argparse.ArgumentTypeError(f"{value!r} {rule}; {valid}"))
+        return int(v) if kind is int else v
 
     parse.__name__ = what  # argparse names the type in its messages
     return parse

@@ -43,9 +43,7 @@ from __future__ import annotations
 import hashlib
 import json
 import math
-import os
 import sys
-import tempfile
 from pathlib import Path
 from typing import Any
 
@@ -57,6 +55,7 @@ from vinedesign.contract import board_config, proto
 from vinedesign.model.cycle import CYCLE_STATES
 from vinedesign.model.turns import SIDES, TurnModel, differences
 from vinedesign.inputs import read_json
+from vinedesign.output import write_file_atomic
 
 # The documents' names and versions and the servo sets are the firmware's (vinedesign.contract).
 CONFIG_SCHEMA = board_config.CONFIG_SCHEMA
@@ -447,22 +446,6 @@ def dump(doc: dict[str, Any]) -> bytes:
     return (json.dumps(doc, indent=1, ensure_ascii=True) + "\n").encode("ascii")
 
 
-def write_atomic(path: Path, data: bytes) -> None:
-    """Write a file through a temporary name and a rename, so no half file is left."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=path.name + ".", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "wb") as f:
-            f.write(data)
-        os.replace(tmp, path)
-    except BaseException:
-        try:
-            os.unlink(tmp)
-        except OSError:
-            pass
-        raise
-
-
 def check_plan(plan: Any, device: Device, turn_model: TurnModel, source: str | None, allow_mismatch: bool) -> None:
     """Refuse a plan made for another design or turn model, or one whose program does not feed its length."""
     if not isinstance(plan, dict):
@@ -498,6 +481,6 @@ def export(out_dir: str | Path, design: Any, plan: dict[str, Any] | None = None,
     validate(config, program)
     out = Path(out_dir)
     paths = {"config": out / "controller.json", "program": out / "program.json"}
-    write_atomic(paths["config"], dump(config))
-    write_atomic(paths["program"], dump(program))
+    write_file_atomic(paths["config"], dump(config), "--out")
+    write_file_atomic(paths["program"], dump(program), "--out")
     return paths

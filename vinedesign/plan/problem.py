@@ -9,7 +9,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field, replace
 
-from vinedesign.errors import InputError
+from vinedesign.inputs import number, refusal
 from vinedesign.plan.geometry import (
     DEFAULT_BODY_WIDTH_MM,
     DEFAULT_MAX_TURNS,
@@ -62,18 +62,11 @@ def word_count(max_turns: int, n_options: int) -> int:
     return 1 + 2 * (one * k + two * k * k + three * k ** 3)
 
 
-def _bad(field_name: str, value, rule: str, valid: str) -> InputError:
-    return InputError(f"{field_name} = {value!r}: {rule}; valid: {valid}")
+_bad = refusal  # the one grammar of a refused value (vinedesign.inputs)
 
 
 def _finite(field_name: str, value, valid: str = "a finite number") -> float:
-    try:
-        v = float(value)
-    except (TypeError, ValueError):
-        raise _bad(field_name, value, "must be a number", valid) from None
-    if not math.isfinite(v):
-        raise _bad(field_name, value, "must be finite", valid)
-    return v
+    return number(field_name, value, valid=valid)
 
 
 @dataclass(frozen=True)

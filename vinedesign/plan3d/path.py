@@ -8,12 +8,12 @@ frame after wrinkle k (:func:`vinedesign.model.bend3d.frames_along`).
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field
 
 import numpy as np
 
 from vinedesign.errors import InputError
+from vinedesign.inputs import number
 from vinedesign.model import bend3d
 from vinedesign.plan3d.device import Device3D
 
@@ -26,13 +26,7 @@ MAX_SEQUENCES = 200_000
 
 
 def _finite(name: str, v) -> float:
-    try:
-        x = float(v)
-    except (TypeError, ValueError):
-        raise InputError(f"{name} = {v!r}: must be a number; valid: a finite number") from None
-    if not math.isfinite(x):
-        raise InputError(f"{name} = {v!r}: must be finite; valid: a finite number")
-    return x
+    return number(name, v)
 
 
 @dataclass(frozen=True)

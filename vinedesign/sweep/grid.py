@@ -31,6 +31,7 @@ import numpy as np
 
 from vinedesign.design.schema import Field, SECTIONS, all_keys, field
 from vinedesign.errors import InputError
+from vinedesign.inputs import number
 
 #: Most values one ``--vary`` may give (a step this fine is a typo, and the axis alone would be 80 MB).
 MAX_AXIS_VALUES = 10_000_000
@@ -118,20 +119,11 @@ def _suggest_key(key: str) -> str:
 
 
 def _number(text: str, item: str, f: Field, whole: bool) -> float:
-    try:
-        x = float(item)
-    except ValueError:
-        raise _fail(text, f"{item!r} is not a number", f"numbers for {f.key} ({f.range_text()})") from None
-    if not math.isfinite(x):
-        raise _fail(text, f"{item!r} is not finite", f"finite numbers ({f.range_text()})")
-    if whole and not x.is_integer():
-        raise _fail(text, f"{item!r} is not a whole number and {f.key} is an integer key",
-                    f"whole numbers ({f.range_text()})")
-    if whole and abs(x) >= 2.0 ** 53:
-        # beyond 2^53 a float no longer holds every whole number (and 2^63 overflows the grid's int64)
-        raise _fail(text, f"{item!r} is too large for a whole number of a sweep (|v| < 2^53)",
-                    f"whole numbers ({f.range_text()})")
-    return x
+    # a whole number is below 2^53: beyond it a float no longer holds every whole number (and 2^63
+    # overflows the grid's int64)
+    return number(f.key, item, whole=whole, valid=f"{'whole' if whole else 'finite'} numbers ({f.range_text()})",
+                  fail=lambda key, value, rule, valid: _fail(text, f"{value!r} {rule}" + (
+                      f" ({key} is an integer key)" if rule == "must be a whole number" else ""), valid))
 
 
 def _tidy(x: float) -> float:

@@ -25,6 +25,7 @@ from pathlib import Path
 import numpy as np
 
 from vinedesign.errors import InputError
+from vinedesign.inputs import number
 from vinedesign.inputs import read_json
 
 #: ArUco dictionaries the layout may name, with how many markers each holds (ids 0 .. n - 1) and
@@ -101,16 +102,10 @@ def _bad(key: str, value, rule: str, valid: str) -> InputError:
 
 
 def _number(d: dict, key: str, where: str, lo: float, hi: float, *, positive=False, integer=False):
-    v = d[key]
-    name = f"{where}{key}"
-    if isinstance(v, bool) or not isinstance(v, (int, float)):
-        raise _bad(name, v, "is not a number", f"a number in [{lo:g}, {hi:g}]")
-    if integer and (float(v) != int(v)):
-        raise _bad(name, v, "is not a whole number", f"an integer in [{lo:g}, {hi:g}]")
-    if not math.isfinite(float(v)) or not lo <= float(v) <= hi or (positive and float(v) <= 0):
-        rule = "must be positive" if positive and float(v) <= 0 else f"is outside [{lo:g}, {hi:g}]"
-        raise _bad(name, v, rule, f"a {'positive ' if positive else ''}number in [{lo:g}, {hi:g}]")
-    return int(v) if integer else float(v)
+    valid = f"a {'positive ' if positive else ''}{'whole ' if integer else ''}number in [{lo:g}, {hi:g}]"
+    v = number(f"{where}{key}", d[key], lo=lo, hi=hi, positive=positive, whole=integer, text_ok=False, valid=valid,
+               fail=_bad)
+    return int(v) if integer else v
 
 
 def layout_from_dict(data, source: str = "layout") -> MarkerLayout:
