@@ -9,11 +9,23 @@ from shapely.geometry import LineString
 
 from vinedesign.plan import PlanProblem, Pose, plan
 from vinedesign.plan.freespace import plan_free_space
-from vinedesign.plan.geometry import new_runs_self_clearance_mm, new_segment_self_clearance_mm
+from vinedesign.plan.geometry import EPS_MM, new_runs_self_clearance_mm
 from vinedesign.plan.maps import load_map, random_map, shipped_maps
 from vinedesign.plan.visibility import GeodesicBound
 
 R = PlanProblem(Pose(0, 0, 0), (1, 1)).body_radius_mm
+
+
+def _one_new_segment_gap(pts, start, end, width):
+    """The rule written out with shapely: the new segment's distance to every old segment that ends at
+    least one body width of arc length before it, less the width (inf with fewer than three points)."""
+    if len(pts) < 3:
+        return math.inf
+    lengths = [float(np.linalg.norm(pts[i + 1] - pts[i])) for i in range(len(pts) - 1)]
+    new = LineString([start, end])
+    gaps = [LineString([pts[i], pts[i + 1]]).distance(new) - width for i in range(len(pts) - 1)
+            if sum(lengths[i + 1:]) >= width - EPS_MM]
+    return min(gaps, default=math.inf)
 
 
 def test_runs_self_clearance_matches_one_at_a_time():
@@ -25,7 +37,7 @@ def test_runs_self_clearance_matches_one_at_a_time():
         runs = np.sort(rng.uniform(1, 1500, int(rng.integers(1, 6))))
         ends = pts[-1] + runs[:, None] * np.array([math.cos(heading), math.sin(heading)])
         batched = new_runs_self_clearance_mm(pts, pts[-1], ends, 66.8)
-        single = [new_segment_self_clearance_mm(pts, pts[-1], e, 66.8) for e in ends]
+        single = [_one_new_segment_gap(pts, pts[-1], e, 66.8) for e in ends]
         assert batched == pytest.approx(single, abs=1e-9)
 
 

@@ -241,13 +241,6 @@ def to_trimesh(solid: Solid):
     return trimesh.Trimesh(vertices=verts, faces=faces, process=False)
 
 
-def kernel_version() -> str:
-    """Version of the mesh kernel, for build manifests."""
-    from importlib.metadata import version
-
-    return version("manifold3d")
-
-
 def check_printable(name: str, mesh) -> None:
     """Refuse a mesh that is not a closed, consistently oriented, single-body, positive volume."""
     if len(mesh.faces) == 0:

@@ -5,12 +5,10 @@ from __future__ import annotations
 
 import io
 
-import numpy as np
 from PIL import Image
 
 from vinedesign.assembly.assemble import Assembly
 from vinedesign.device.layout import State, state
-from vinedesign.kernel import to_trimesh
 from vinedesign.kit.render import hex_to_rgb, render
 from vinedesign.kit.threemf import Item, write_3mf
 

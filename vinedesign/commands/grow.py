@@ -18,13 +18,12 @@ from __future__ import annotations
 import argparse
 import json
 import math
-import sys
 
 from vinedesign.commands.common import add_design_arguments, load_device, number, print_json, whole_number
 from vinedesign.commands.plan import build_problem
 from vinedesign.controller.config import build_config, crc32, dump, load_calibration, validate
 from vinedesign.controller.link import Link
-from vinedesign.errors import InputError, VineDesignError
+from vinedesign.errors import InputError
 from vinedesign.loop.board import LinkBoard, ModelBoard, check_board_design
 from vinedesign.loop.grow import RunLog, grow_loop
 from vinedesign.loop.measure import CameraMeasure, ManualMeasure

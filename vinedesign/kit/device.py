@@ -9,7 +9,6 @@ from __future__ import annotations
 from vinedesign.assembly import STATES, assemble, check_assembly, state  # noqa: F401
 from vinedesign.assembly.assemble import Assembly, Instance  # noqa: F401
 from vinedesign.assembly.export import colour_of  # noqa: F401
-from vinedesign.build import build_parts
 from vinedesign.controller.config import DEFAULT_PINS, default_pin_map  # noqa: F401
 from vinedesign.design import Design  # noqa: F401
 from vinedesign.device import derive, load_design  # noqa: F401
@@ -63,6 +62,3 @@ def part_specs() -> dict[str, PartSpec]:
     return {p.name: p for p in PARTS}
 
 
-def build_solids(design: Design) -> dict:
-    """Every part's solid in its build frame, by name."""
-    return {b.name: b.solid for b in build_parts(design)}

@@ -33,7 +33,6 @@ from typing import Callable
 
 import numpy as np
 
-from vinedesign.errors import VineDesignError
 from vinedesign.model.cycle import MIN_GROW_MM, WrinkleCycle
 from vinedesign.model.online import OnlineTurnModel
 from vinedesign.model.turns import SIDE_SIGN

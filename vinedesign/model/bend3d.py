@@ -130,21 +130,6 @@ def yaw_pitch_deg(heading) -> tuple[float, float]:
     return float(np.degrees(np.arctan2(h[1], h[0]))), float(np.degrees(np.arctan2(h[2], np.hypot(h[0], h[1]))))
 
 
-def minimal_rotation(a, b) -> np.ndarray:
-    """Smallest rotation taking unit vector ``a`` to unit vector ``b`` (about ``a x b``); ``(3, 3)``.
-
-    The discrete parallel transport of a frame from one segment of a polyline to the next.
-    """
-    a, b = _a(a) / np.linalg.norm(a), _a(b) / np.linalg.norm(b)
-    c = np.cross(a, b)
-    s = float(np.linalg.norm(c))
-    if s < 1e-15:
-        if float(a @ b) > 0:
-            return np.eye(3)
-        raise ValueError("minimal rotation between opposite vectors is not unique")
-    return rotation_matrix(c / s, np.degrees(np.arctan2(s, float(a @ b))))
-
-
 def lay_flat(frame: np.ndarray) -> np.ndarray:
     """The frame the table leaves after a wrinkle: the heading projected on the table, the device upright.
 
@@ -218,18 +203,8 @@ def bend_by_streak_deg(nominal_planar_deg: float, factor: float, streak_decremen
     return np.nan_to_num(calibrated_bend_deg(planar, tape_angle_deg, projection), nan=0.0)
 
 
-def same_tape_streaks(tapes: Sequence[str], initial: tuple[str | None, int] = (None, 0)) -> list[int]:
-    """For each wrinkle, how many wrinkles immediately before it were on the same tape."""
-    prev, run = initial
-    out = []
-    for name in tapes:
-        if name == prev:
-            out.append(run)
-            run += 1
-        else:
-            out.append(0)
-            prev, run = name, 1
-    return out
+#: For each wrinkle, how many wrinkles immediately before it were on the same tape.
+same_tape_streaks = turns.streaks
 
 
 def bend_directions_body(psi_deg, bend_deg) -> np.ndarray:

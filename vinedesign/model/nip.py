@@ -43,7 +43,3 @@ def rubber_compression_mm(stack_mm, core_diameter_mm, rubber_thickness_mm, centr
     return 2.0 * np.asarray(rubber_thickness_mm, dtype=float) + np.asarray(stack_mm, dtype=float) - gap
 
 
-def rubber_compression_pct(stack_mm, core_diameter_mm, rubber_thickness_mm, centre_distance_mm):
-    """Compression of each sleeve as a percentage of its thickness, ``100 c / (2 T)``."""
-    c = rubber_compression_mm(stack_mm, core_diameter_mm, rubber_thickness_mm, centre_distance_mm)
-    return 100.0 * c / (2.0 * np.asarray(rubber_thickness_mm, dtype=float))

@@ -66,19 +66,29 @@ def same_side_streaks(sides: Iterable[str], initial_streak: tuple[str | None, in
     ``(side, n)`` says the tube already ends in ``n`` wrinkles on ``side`` (replanning, or a
     program that continues another). Sides may be written in any spelling :func:`parse_side` takes.
     """
-    prev, run = initial_streak
-    out = []
+    parsed = []
     for s in sides:
         side = parse_side(s)
         if side is None:
             raise ValueError(f"unknown side {s!r}: use left or right (or L, R)")
-        if side == prev:
+        parsed.append(side)
+    return np.asarray(streaks(parsed, initial_streak), dtype=float)
+
+
+def streaks(labels: Iterable, initial: tuple = (None, 0)) -> list[int]:
+    """For each item, how many items immediately before it had the same label: a side of the planar
+    robot (:func:`same_side_streaks`) or a tape of the 3D one (:func:`vinedesign.model.bend3d.same_tape_streaks`).
+    ``initial`` ``(label, n)``: the sequence continues a run of ``n`` items labelled ``label``."""
+    prev, run = initial
+    out = []
+    for label in labels:
+        if label == prev:
             out.append(run)
             run += 1
         else:
             out.append(0)
-            prev, run = side, 1
-    return np.asarray(out, dtype=float)
+            prev, run = label, 1
+    return out
 
 
 def expected_turn_angle_deg(nominal_deg, factor, streak_decrement_deg, streak):
@@ -128,11 +138,6 @@ class TurnModel:
         if self.spread_deg <= 0.0:
             return base
         return base + rng.normal(0.0, self.spread_deg, size=base.shape)
-
-    def signed_angles_deg(self, sides: Sequence[str], initial_streak: tuple[str | None, int] = (None, 0)) -> np.ndarray:
-        """Mean heading change of each wrinkle (deg, counter-clockwise positive: left turns are positive)."""
-        sign = np.array([SIDE_SIGN[parse_side(s)] for s in sides], dtype=float)
-        return sign * self.angles_deg(sides, initial_streak)
 
     def with_spread(self, spread_deg: float) -> "TurnModel":
         return replace(self, spread_deg=float(spread_deg))

@@ -16,7 +16,6 @@ Everything here is vectorised over words with numpy; the turn angles follow the
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
 from itertools import product
 from typing import Callable
 
@@ -104,14 +103,6 @@ def _chain_tables(turn_model: TurnModel, nominals: tuple[float, ...], start_stre
     E = np.exp(1j * np.radians(S))
     Q = np.concatenate([np.zeros((len(nominals), 1), dtype=complex), np.cumsum(E[:, 1:], axis=1)], axis=1)
     return S, Q
-
-
-@dataclass
-class _Candidate:
-    cost: float
-    sides: tuple[str, ...]
-    angles: tuple[float, ...]
-    lengths: tuple[float, ...]
 
 
 @_byte_bounded_cache(CACHE_BYTES)

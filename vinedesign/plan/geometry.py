@@ -324,30 +324,6 @@ def solve_closure_region(displacement_mm: Sequence[float], headings_deg: Sequenc
 # ---------------------------------------------------------------------------------------------
 # Distances between segments (vectorised), used for the body's self-clearance.
 
-def point_segment_distance(p: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Distance from points ``p`` to segments ``a``-``b`` (broadcast over leading axes)."""
-    ab = b - a
-    denom = np.einsum("...i,...i->...", ab, ab)
-    t = np.where(denom > 0, np.einsum("...i,...i->...", p - a, ab) / np.where(denom > 0, denom, 1.0), 0.0)
-    t = np.clip(t, 0.0, 1.0)
-    q = a + t[..., None] * ab
-    return np.linalg.norm(p - q, axis=-1)
-
-
-def _cross(u: np.ndarray, v: np.ndarray) -> np.ndarray:
-    return u[..., 0] * v[..., 1] - u[..., 1] * v[..., 0]
-
-
-def segments_intersect(a0, a1, b0, b1) -> np.ndarray:
-    """Whether segments ``a0-a1`` and ``b0-b1`` cross or touch (broadcast), up to ``EPS_MM``."""
-    d1 = _cross(b1 - b0, a0 - b0)
-    d2 = _cross(b1 - b0, a1 - b0)
-    d3 = _cross(a1 - a0, b0 - a0)
-    d4 = _cross(a1 - a0, b1 - a0)
-    proper = (((d1 > 0) & (d2 < 0)) | ((d1 < 0) & (d2 > 0))) & (((d3 > 0) & (d4 < 0)) | ((d3 < 0) & (d4 > 0)))
-    return proper
-
-
 def _segment_distance_xy(ax0, ay0, ax1, ay1, bx0, by0, bx1, by1) -> np.ndarray:
     """Distances between segments ``a`` and ``b`` given as 1-D coordinate arrays (same length):
     the smaller of the four endpoint-to-segment distances, or 0 where they cross properly."""
@@ -452,35 +428,11 @@ def body_clear_of_itself(points: np.ndarray, body_width_mm: float, spacing_mm: f
     return self_clearance_mm(pts, body_width_mm) > EPS_MM
 
 
-def new_segment_self_clearance_mm(points: np.ndarray, seg_start: np.ndarray, seg_end: np.ndarray,
-                                  body_width_mm: float) -> float:
-    """Self-clearance gap (mm) of one new segment appended after the polyline ``points``.
-
-    Same rule as :func:`self_clearance_mm`, only the pairs involving the new segment.
-    """
-    pts = _without_repeats(np.asarray(points, dtype=float))
-    if len(pts) < 3:
-        return math.inf
-    x = pts[:, 0]
-    y = pts[:, 1]
-    dx = x[1:] - x[:-1]
-    dy = y[1:] - y[:-1]
-    seg_len = np.sqrt(dx * dx + dy * dy)
-    # arc length from the end of each old segment i to the start of the new one (= end of pts)
-    tail = np.concatenate([np.cumsum(seg_len[::-1])[::-1][1:], [0.0]])
-    idx = np.flatnonzero(tail >= body_width_mm - EPS_MM)
-    if idx.size == 0:
-        return math.inf
-    k = idx.size
-    d = _segment_distance_xy(x[idx], y[idx], x[idx + 1], y[idx + 1], np.full(k, float(seg_start[0])),
-                             np.full(k, float(seg_start[1])), np.full(k, float(seg_end[0])), np.full(k, float(seg_end[1])))
-    return float(d.min() - body_width_mm)
-
-
 def new_runs_self_clearance_mm(points: np.ndarray, seg_start: np.ndarray, seg_ends: np.ndarray,
                                body_width_mm: float) -> np.ndarray:
-    """:func:`new_segment_self_clearance_mm` for several candidate segments from one start point
-    (the runs of one search expansion), in one vectorised pass: gap (mm) per row of ``seg_ends``."""
+    """Self-clearance gap (mm) of candidate segments from one start point appended after the
+    polyline ``points`` (the runs of one search expansion), in one vectorised pass: the rule of
+    :func:`self_clearance_mm`, only the pairs involving a new segment; one gap per row of ``seg_ends``."""
     pts = _without_repeats(np.asarray(points, dtype=float))
     ends = np.atleast_2d(np.asarray(seg_ends, dtype=float))
     k = ends.shape[0]

@@ -42,7 +42,6 @@ from vinedesign.plan.geometry import (
     planning_radius_mm,
     solve_closure_region,
     segment_lower_bounds,
-    solve_closure,
     wrap_deg,
 )
 from vinedesign.plan.cost import total_cost
