@@ -11,31 +11,15 @@ from vinedesign.assembly.assemble import Assembly
 from vinedesign.device.layout import State, state
 from vinedesign.kit.render import hex_to_rgb, render
 from vinedesign.kit.threemf import Item, write_3mf
+from vinedesign.parts import KINDS, kind_of
 
-#: colours by kind of part (printed parts by family, bought parts grey)
-COLOURS = {
-    "frame": "#c9c9c9", "roller": "#4f81bd", "rubber": "#333333", "gear": "#9bbb59",
-    "support_arm": "#f79646", "bonding_arm": "#c0504d", "compensation_arm": "#8064a2",
-    "crank": "#f2c314", "coupler": "#f2c314", "tape_guide": "#4bacc6",
-    "marker_mount": "#1f3864", "vitamin": "#7f7f7f",
-}
+#: colour by kind of part (each part's spec names its kind, :data:`vinedesign.parts.KINDS`; bought parts grey)
+COLOURS = {kind: colour for kind, (colour, _) in KINDS.items()}
 
 
 def colour_of(name: str, part: str | None) -> str:
-    if part is None:
-        return COLOURS["vitamin"]
-    for key in ("support_arm", "bonding_arm", "compensation_arm", "tape_guide", "marker_mount", "frame"):
-        if key in name:
-            return COLOURS[key]
-    if "sleeve" in name:
-        return COLOURS["rubber"]
-    if "roller" in name:
-        return COLOURS["roller"]
-    if "gear" in name:
-        return COLOURS["gear"]
-    if "crank" in name or "coupler" in name:
-        return COLOURS["crank"]
-    return COLOURS["vitamin"]
+    """The colour of an instance: its part's kind's (a bought part, ``part`` None, is a vitamin)."""
+    return COLOURS[kind_of(part)]
 
 
 def assembly_3mf(asm: Assembly, st: State | None = None) -> bytes:

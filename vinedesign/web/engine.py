@@ -36,7 +36,7 @@ from dataclasses import fields as dataclass_fields
 import tomlkit
 
 from vinedesign.assembly import STATES, assemble, check_assembly
-from vinedesign.assembly.export import COLOURS, colour_of
+from vinedesign.assembly.export import colour_of
 from vinedesign.assembly.inverse import checked_inverse_design
 from vinedesign.build import BuiltPart, assembly_files, write_build
 from vinedesign.controller import config as C
@@ -46,7 +46,7 @@ from vinedesign.errors import DesignError, GeometryError, InputError, Problem, V
 from vinedesign.kernel import check_printable, to_trimesh
 from vinedesign.kit.files import kit_files
 from vinedesign.kit.orient import print_pose
-from vinedesign.parts import PARTS
+from vinedesign.parts import KINDS, PARTS, kind_of
 from vinedesign.plan import Pose
 from vinedesign.plan import plan as run_plan
 from vinedesign.plan.document import plan_document, problem_from_device
@@ -267,14 +267,8 @@ def states(design: Design | None = None) -> list[dict]:
 
 
 def _kind(name: str, part: str | None) -> str:
-    """The legend entry of an instance (the colour classes of the build's preview picture)."""
-    colour = colour_of(name, part)
-    if part is None:
-        return "bought part"
-    for kind, c in COLOURS.items():
-        if c == colour:
-            return {"crank": "crank and coupler", "vitamin": "bought part"}.get(kind, kind.replace("_", " "))
-    return "other"
+    """The legend entry of an instance (the kinds of the parts' specs, as in the build's preview picture)."""
+    return KINDS[kind_of(part)][1]
 
 
 def scene(design: Design, cache: PartCache) -> dict:
