@@ -213,3 +213,16 @@ def test_prediction_planning_and_export_load_no_kernel(tmp_path, argv):
     # and only its own command module
     assert [m for m in modules if m.startswith("vinedesign.commands.") and m != "vinedesign.commands.common"] == \
         [f"vinedesign.commands.{'controller' if argv[0] == 'config' else argv[0]}"]
+
+
+def test_the_architecture_doc_names_every_layer_in_order():
+    """docs/architecture.md's table lists the layers of LAYERS, in the same order."""
+    text = (PACKAGE.parent / "docs" / "architecture.md").read_text(encoding="utf-8")
+    table = [line for line in text.splitlines() if line.startswith("| ") and "---" not in line][1:]
+    assert len(table) == len(LAYERS)
+    for row, names in zip(table, LAYERS):
+        for name in names:
+            if name in ("vinedesign", "vinedesign.__main__"):
+                continue
+            short = name.removeprefix("vinedesign.")
+            assert f"`{short}" in row or f"`{short.replace('.', '/')}" in row, f"{name} is not in the row {row!r}"

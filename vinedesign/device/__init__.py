@@ -7,8 +7,11 @@ reads the device instead of recomputing a quantity from the design values: the p
 from it, the assembly places parts from its layout, the prediction, the planner, ``config`` and
 the sweep read its numbers. Devices are cached by design hash, so a command derives once.
 
-The flow of the package: design -> device (model math, part sizes, layout) -> parts / assembly
--> plan -> controller -> commands.
+The layers of the package, lowest first (docs/architecture.md; tests/test_architecture.py checks
+them): design -> model -> sizes -> device -> parts -> assembly / build -> sweep / plan / track ->
+controller -> loop -> web / kit -> commands. The device reads the model's math and the parts'
+sizes (:mod:`vinedesign.sizes`, pure numpy) and never the mesh kernel; the parts build meshes
+from the device.
 """
 
 from vinedesign.device.derive import (
