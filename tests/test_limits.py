@@ -22,7 +22,7 @@ import trimesh
 from vinedesign import limits
 from vinedesign.cli import main
 from vinedesign.commands import controller as controller_cmd
-from vinedesign.commands.common import split_value_message
+from vinedesign.inputs import split_value_message
 from vinedesign.design.schema import field
 from vinedesign.errors import DesignError, InputError, Problem
 from vinedesign.kit.printer import Printer, fit_problems

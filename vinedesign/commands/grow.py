@@ -18,13 +18,12 @@ from __future__ import annotations
 import argparse
 import json
 import math
-import sys
 
 from vinedesign.commands.common import add_design_arguments, load_device, number, print_json, whole_number
 from vinedesign.commands.plan import build_problem
 from vinedesign.controller.config import build_config, crc32, dump, load_calibration, validate
 from vinedesign.controller.link import Link
-from vinedesign.errors import InputError, VineDesignError
+from vinedesign.errors import InputError
 from vinedesign.loop.board import LinkBoard, ModelBoard, check_board_design
 from vinedesign.loop.grow import RunLog, grow_loop
 from vinedesign.loop.measure import CameraMeasure, ManualMeasure
@@ -55,7 +54,7 @@ DEFAULT_GOAL_TOLERANCE_MM = 30.0
 
 def add_parser(subparsers) -> argparse.ArgumentParser:
     p = subparsers.add_parser(
-        "grow", help="grow to a goal in a closed loop: plan, grow, measure the tip, replan after every wrinkle",
+        "grow",
         description="Closed-loop growth: after every wrinkle the tip is measured (camera and marker tracker, or "
                     "typed), the turn model is updated from the observed turn and the rest is replanned from the "
                     "measured pose, until the tip is in the goal region. Lengths in mm, headings in degrees CCW "
