@@ -68,7 +68,15 @@ def main() -> None:
         print(f"limits: {limits.MAX_MAP_OBSTACLES} map obstacles, {limits.MAX_SCENE_OBSTACLES} scene obstacles, "
               f"{limits.MAX_MEASUREMENT_ROWS} measurement rows, {limits.MAX_DESIGN_STRING_CHARS}-character strings, "
               f"chord error >= {limits.MIN_CHORD_ERROR_MM} mm")
-        run("predict, servo.model of 1 MB (refused)", ["predict", "--set", "servo.model=" + "x" * 100_000], ws)
+        design, section = [], None
+        for ln in (ROOT / "parts" / "two-tape-prototype.toml").read_text().splitlines():
+            if ln.strip().startswith("["):
+                section = ln.strip()
+            if section == "[servo]" and ln.split("=")[0].strip() == "model":
+                ln = 'model = "' + "x" * 1_000_000 + '"'
+            design.append(ln)
+        (ws / "big.toml").write_text("\n".join(design) + "\n")
+        run("predict, servo.model of 1 MB (refused)", ["predict", "big.toml"], ws)
         run(f"plan, {limits.MAX_MAP_OBSTACLES} obstacles (at the limit)",
             ["plan", "--start", "0,0,0", "--goal", "1500,300", "--map", "map_at.json"], ws)
         run("plan, 10,000 obstacles (refused)", ["plan", "--start", "0,0,0", "--goal", "1500,300", "--map", "map_over.json"], ws)

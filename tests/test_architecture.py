@@ -25,7 +25,8 @@ derive_module = importlib.import_module("vinedesign.device.derive")
 PACKAGE = Path(__file__).resolve().parents[1] / "vinedesign"
 #: Layers, lowest first: a module may import its own layer and those before it.
 LAYERS = [
-    ("vinedesign", "vinedesign.errors", "vinedesign.contract", "vinedesign.kernel", "vinedesign.inputs", "vinedesign.output",
+    ("vinedesign", "vinedesign.errors", "vinedesign.limits", "vinedesign.contract", "vinedesign.kernel", "vinedesign.inputs",
+     "vinedesign.output",
      "vinedesign.kit.render", "vinedesign.kit.threemf", "vinedesign.kit.orient", "vinedesign.kit.printer"),
     ("vinedesign.design",),
     ("vinedesign.model",),

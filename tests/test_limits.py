@@ -416,3 +416,20 @@ def test_the_plan_command_docs_web_names_parses():
                        for w in shlex.split(full[0])]
     args = parser.parse_args(argv)
     assert args.design == str(REFERENCE) and args.json
+
+
+# ---------------------------------------------------------------- sweeps
+def test_sweep_grid_workers_and_geometry_sizes_are_limited(tmp_path, capsys):
+    from vinedesign.sweep.grid import MAX_DESIGNS, make_grid
+
+    assert MAX_DESIGNS == limits.MAX_SWEEP_DESIGNS
+    # 4,000 x 2,501 = 10,004,000 designs: just over the limit, refused before any work
+    with pytest.raises(InputError, match=f"at most {limits.MAX_SWEEP_DESIGNS:,} designs"):
+        make_grid(["wrinkle_inducer.rotation_deg=1:40.99:0.01", "tube.flat_width_mm=50:300:0.1"])
+    code, out, err = run(["sweep", "--vary", "wrinkle_inducer.rotation_deg=1:11:0.01", "--geometry", "--no-plots",
+                          "--no-progress", "--out", tmp_path / "s2"], capsys)  # 1,001 designs
+    assert code == 2 and f"at most {limits.MAX_GEOMETRY_DESIGNS:,} designs with --geometry" in err
+    assert "1,001 designs" in err and not (tmp_path / "s2").exists()
+    code, out, err = run(["sweep", "--vary", "wrinkle_inducer.rotation_deg=5,6", "--workers", "1000",
+                          "--out", tmp_path / "s3"], capsys)
+    assert code == 2 and f"1..{limits.MAX_SWEEP_WORKERS}" in err

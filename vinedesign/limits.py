@@ -53,6 +53,9 @@ MAX_SWEEP_DESIGNS = 10_000_000
 #: Most designs in a ``sweep --geometry`` (every one built as meshes, about 1.6 designs/s on one
 #: local worker: 1,000 take some 10 minutes; use a cluster, --scheduler, for more work per minute).
 MAX_GEOMETRY_DESIGNS = 1_000
+#: Most local worker processes of ``sweep --geometry --workers`` (each holds a mesh kernel and
+#: some 150 MB; more than the cores only queue).
+MAX_SWEEP_WORKERS = 64
 #: Longest file or folder name a command writes (bytes of UTF-8): the file system's 255 less the
 #: prefix and the longest suffix of the names written beside it (vinedesign.output's staging folder,
 #: backup and journal: ``.NAME.vinedesign-journal.json``).

@@ -12,7 +12,7 @@ from pathlib import Path
 
 from vinedesign.commands.common import add_design_arguments, add_json_argument, load_design_of, print_json, turn_calibration
 from vinedesign.errors import InputError
-from vinedesign.limits import MAX_GEOMETRY_DESIGNS
+from vinedesign.limits import MAX_GEOMETRY_DESIGNS, MAX_SWEEP_WORKERS
 from vinedesign.output import transaction
 from vinedesign.sweep.grid import make_grid
 from vinedesign.sweep.run import run_sweep
@@ -45,8 +45,9 @@ def add_parser(subparsers) -> None:
 
 
 def run(args) -> int:
-    if args.workers is not None and args.workers < 1:
-        raise InputError(f"--workers {args.workers}: must be at least 1; valid: a whole number >= 1")
+    if args.workers is not None and not 1 <= args.workers <= MAX_SWEEP_WORKERS:
+        raise InputError(f"--workers {args.workers}: must be 1..{MAX_SWEEP_WORKERS}; valid: a whole number in "
+                         f"1..{MAX_SWEEP_WORKERS} (vinedesign.limits.MAX_SWEEP_WORKERS)")
     if args.scheduler and not args.geometry:
         raise InputError(f"--scheduler {args.scheduler}: only the --geometry builds run on a cluster (the analytic "
                          "sweep is vectorised and runs here); valid: add --geometry, or drop --scheduler")
