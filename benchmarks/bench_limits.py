@@ -1,8 +1,8 @@
 """How long each user-sized input takes at its limit, and how fast an input over it is refused.
 
 Run: ``python benchmarks/bench_limits.py [--quick]``. Each case runs ``python -m vinedesign`` in a
-fresh process (the figures include the start-up, about 1-2 s) and prints its wall time and exit
-code. Inputs are SYNTHETIC: grids of small boxes away from the path, repeated measurement rows, a
+fresh process (the figures include the start-up, about 1-2 s of CPU) and prints its wall and CPU
+time and exit code; on a shared machine the CPU time is the figure to compare. Inputs are SYNTHETIC: grids of small boxes away from the path, repeated measurement rows, a
 long label. The limits are :mod:`vinedesign.limits`; docs/limits.md quotes these figures.
 """
 
@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import json
 import os
+import resource
 import subprocess
 import sys
 import tempfile
@@ -24,11 +25,12 @@ from vinedesign import limits  # noqa: E402
 
 def run(label: str, argv: list[str], cwd: Path) -> None:
     env = dict(os.environ, PYTHONPATH=str(ROOT))
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), resource.getrusage(resource.RUSAGE_CHILDREN)
     p = subprocess.run([sys.executable, "-m", "vinedesign", *argv], cwd=cwd, env=env, capture_output=True, text=True)
-    dt = time.perf_counter() - t0
-    said = (p.stderr.strip().splitlines() or [""])[-1][:110]
-    print(f"{label:<46} {dt:7.2f} s  exit {p.returncode}  {said}", flush=True)
+    dt, c1 = time.perf_counter() - t0, resource.getrusage(resource.RUSAGE_CHILDREN)
+    cpu = (c1.ru_utime - c0.ru_utime) + (c1.ru_stime - c0.ru_stime)
+    said = (p.stderr.strip().splitlines() or [""])[-1][:100]
+    print(f"{label:<46} {dt:7.2f} s wall {cpu:6.2f} s CPU  exit {p.returncode}  {said}", flush=True)
 
 
 def planar_map(n: int) -> dict:
