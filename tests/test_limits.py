@@ -230,6 +230,13 @@ def test_plan3d_max_turns_100000_is_refused_at_once(capsys):
     assert time.perf_counter() - t0 < 30  # a minute before, and then a traceback
 
 
+def test_plan3d_search_effort_is_limited(capsys):
+    code, out, err = run(["plan3d", "--start", "0,0,0,0", "--goal", "1500,0,200", "--box", "600,-400,-400,700,400,400",
+                          "--max-expansions", str(limits.MAX_PLAN3D_EXPANSIONS + 1)], capsys)
+    assert code == 2 and f"--max-expansions = {limits.MAX_PLAN3D_EXPANSIONS + 1:,}" in err
+    assert f"1..{limits.MAX_PLAN3D_EXPANSIONS:,}" in err
+
+
 def test_plan3d_max_turns_at_the_limit_is_accepted():
     from vinedesign.plan3d.device import make_device
     from vinedesign.plan3d.path import MAX_SEQUENCES, Pose3D, Problem3D

@@ -47,6 +47,9 @@ MAX_MESH_FILE_BYTES = 128 << 20
 #: 16 s at the default 0.05 mm, 51 s at 0.005 mm and 91 s at 0.001 mm (docs/limits.md). 0.01 mm is
 #: a fifth of a fine layer height, far below what a printer resolves.
 MIN_CHORD_ERROR_MM = 0.01
+#: Most search expansions of ``plan3d --max-expansions`` among obstacles: about 2.5 ms of CPU each
+#: (2,000 took 7 s with the start-up), so 20,000 are about a minute.
+MAX_PLAN3D_EXPANSIONS = 20_000
 #: Most designs in one sweep: the whole analytic sweep with its CSV runs at about 38,000 designs/s
 #: (docs/sweeps.md), so 10 million take some 4-5 minutes and a 5 GB CSV. (It was 10^9: 7 hours.)
 MAX_SWEEP_DESIGNS = 10_000_000

@@ -19,6 +19,7 @@ from vinedesign.commands.common import number as _number
 from vinedesign.commands.common import add_design_arguments, comma_numbers, load_design_of, turn_calibration
 from vinedesign.device import derive
 from vinedesign.errors import InputError
+from vinedesign.limits import MAX_PLAN3D_EXPANSIONS, over_limit
 from vinedesign.plan.plot import check_plot_path
 from vinedesign.plan3d.document import plan3d_document
 from vinedesign.plan3d.device import PAPER_BEND_DEG, device_from_design, make_device
@@ -145,6 +146,9 @@ def run(args) -> int:
         check_plot_path(args.plot)  # before planning, as plan does
     expansions = (DEFAULT_MAX_EXPANSIONS if args.max_expansions is None else
                   _integer("--max-expansions", args.max_expansions, "an integer >= 1 (default 300)"))
+    if expansions > MAX_PLAN3D_EXPANSIONS:
+        raise over_limit("--max-expansions", expansions, f"more than {MAX_PLAN3D_EXPANSIONS:,} (each costs a few ms "
+                         "of collision checks)", f"1..{MAX_PLAN3D_EXPANSIONS:,} (vinedesign.limits.MAX_PLAN3D_EXPANSIONS)")
     result = plan3d(problem, scene, max_expansions=max(1, expansions))
     doc = plan3d_document(result, dev, turn_model)  # refuses a body the wrinkle cycle cannot grow
     print(json.dumps(doc) if args.json else format_text(result, doc))
