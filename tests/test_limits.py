@@ -440,3 +440,13 @@ def test_sweep_grid_workers_and_geometry_sizes_are_limited(tmp_path, capsys):
     code, out, err = run(["sweep", "--vary", "wrinkle_inducer.rotation_deg=5,6", "--workers", "1000",
                           "--out", tmp_path / "s3"], capsys)
     assert code == 2 and f"1..{limits.MAX_SWEEP_WORKERS}" in err
+
+
+@pytest.mark.parametrize("argv", [["push", "{long}", "--port", "socket://127.0.0.1:1"], ["track", "--camera", "{long}"],
+                                  ["plan", "--start", "0,0,0", "--goal", "300,300", "--plot", "{long}.png"],
+                                  ["track", "--sheet", "{long}.pdf"]])
+def test_an_input_or_output_name_too_long_is_said_not_raised(argv, tmp_path, capsys):
+    """Found by trying 300-character names on every file argument: these raised ENAMETOOLONG."""
+    long = str(tmp_path / ("c" * 300))
+    code, out, err = run([a.replace("{long}", long) for a in argv], capsys)
+    assert code == 2 and ("File name too long" in err or "300 bytes long" in err or "304 bytes long" in err), err

@@ -11,6 +11,8 @@ import argparse
 import contextlib
 import json
 import math
+import os
+import stat
 import sys
 import time
 from pathlib import Path
@@ -21,6 +23,7 @@ from vinedesign.controller import config as C
 from vinedesign import inputs
 from vinedesign.errors import InputError
 from vinedesign.inputs import read_json
+from vinedesign.limits import quoted as inputs_quoted
 from vinedesign.output import transaction
 from vinedesign.controller import push as P
 from vinedesign.controller.link import DeviceError, crc32
@@ -123,7 +126,20 @@ def blind_run_note(plan) -> str | None:
             f"for a program meant to run blind")
 
 
+def _folder(option: str, path: str) -> None:
+    """Refuse a DIR that cannot be read as a folder (a name too long, a file, no permission), saying why."""
+    try:
+        st = os.stat(path)
+    except (OSError, ValueError) as exc:
+        reason = getattr(exc, "strerror", None) or str(exc)
+        raise InputError(f"{option} {inputs_quoted(path)}: cannot be read ({reason}); valid: the folder "
+                         "'vinedesign config --out' wrote") from None
+    if not stat.S_ISDIR(st.st_mode):
+        raise InputError(f"{option} {inputs_quoted(path)}: is not a folder; valid: the folder 'vinedesign config --out' wrote")
+
+
 def cmd_push(args) -> int:
+    _folder("DIR", args.dir)
     docs = P.read_local(args.dir)
     if not docs:
         raise InputError(f"{args.dir}: no controller.json or program.json; write them with vinedesign config --out {args.dir}")

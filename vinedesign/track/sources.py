@@ -66,8 +66,13 @@ def open_source(spec: str, max_frames: int | None = None) -> Iterator[np.ndarray
             raise InputError(f"--camera = {spec!r}: the stream could not be opened; valid: {VALID}")
         return _capture_frames(cap, spec, max_frames)
     path = Path(spec)
-    if not path.exists():
-        raise InputError(f"--camera = {spec!r}: no such file or folder; valid: {VALID}")
+    try:
+        os.stat(path)
+    except FileNotFoundError:
+        raise InputError(f"--camera = {spec!r}: no such file or folder; valid: {VALID}") from None
+    except (OSError, ValueError) as exc:  # a name too long, a NUL, no permission
+        raise InputError(f"--camera = {spec[:80]!r}: cannot be read ({getattr(exc, 'strerror', None) or exc}); "
+                         f"valid: {VALID}") from None
     if path.is_dir():
         files = sorted((p for p in path.iterdir() if p.suffix.lower() in IMAGE_SUFFIXES and p.is_file()), key=lambda p: p.name)
         if not files:
