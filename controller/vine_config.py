@@ -392,7 +392,8 @@ def spacing_shortfall(steps, since_mm, applied, after_tape=None):
 
 
 def _text(v):
-    return v[:80] if isinstance(v, str) else None
+    # status keeps 80 characters of a source path: its end, where the file's name is
+    return (v if len(v) <= 80 else "..." + v[-77:]) if isinstance(v, str) else None
 
 
 def _number(v):

@@ -204,7 +204,8 @@ def test_status_prints_the_design_and_plan_the_board_holds(tmp_path, board):
     assert code == 0 and f"design {design_hash}" in text
     from vinedesign.controller.config import plan_hash
 
-    assert f"program plan {plan_hash(plan_doc)} ({plan})" in text
+    shown = str(plan) if len(str(plan)) <= 80 else "..." + str(plan)[-77:]  # the board keeps a path's last 80 characters
+    assert f"program plan {plan_hash(plan_doc)} ({shown})" in text, text
     assert "3 steps, 1 wrinkles" in text and f"the plan says {plan_doc['length_mm']:.1f} mm, 1 turns" in text
     code, text = cli(["status", "--port", board.address, "--dir", str(out), "--json"])
     info = json.loads(text)
