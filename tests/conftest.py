@@ -48,3 +48,47 @@ def reference():
 def reference_raw() -> dict:
     """The reference design as a fresh, mutable TOML dict."""
     return tomllib.loads(REFERENCE.read_text())
+
+
+#: Tests left out of the fast loop (``-m "not slow"``) because they are heavy, beside those marked
+#: ``slow`` in their own files (real-time boards, the emulated Pico, the README sessions, PrusaSlicer,
+#: the browser): the 30 slowest of the fast loop in a run of it on this 2-core machine (the full
+#: suite, which CI runs, keeps them all). ``module::test`` covers every parametrisation.
+HEAVY = {
+    "test_acceptance.py::test_an_accepted_design_builds_and_clears_and_a_refused_one_names_a_key",
+    "test_architecture.py::test_an_installed_package_exports_a_configuration",
+    "test_cli_fuzz.py::test_cli_fuzz",
+    "test_controller_firmware.py::test_connection_cut_after_each_frame_leaves_the_old_pair_or_the_new_pair",
+    "test_controller_firmware.py::test_live_wrinkles_name_a_tape_of_the_configuration",
+    "test_four_tape_device.py::test_check_is_clean_over_both_cycles",
+    "test_grow.py::test_grow_reaches_the_goal_through_clutter15_on_the_model_board",
+    "test_grow.py::test_open_loop_has_no_plan_where_the_closed_loop_succeeds",
+    "test_inverse_checked.py::test_a_turn_the_mechanism_collides_for_names_the_collision_and_the_furthest_value",
+    "test_marker_mount.py::test_check_finds_no_collision_with_the_mount",
+    "test_output_transaction.py::test_a_real_build_killed_at_random_moments",
+    "test_plan_closed_loop.py::test_closed_loop_meaning_by_monte_carlo",
+    "test_plan_freespace.py::test_weighted_cost_matches_brute_force",
+    "test_plan_goal_region.py::test_closure_to_a_disc_matches_linprog_on_random_queries",
+    "test_plan_robust.py::test_monte_carlo_rate_is_at_least_the_reported_probability",
+    "test_plan_simulate.py::test_plot_paper_sequences",
+    "test_property_designs.py::test_valid_meshes_or_a_clear_error",
+    "test_studies.py::test_02_design_space",
+    "test_studies.py::test_04_planning",
+    "test_studies.py::test_05_variable_fold",
+    "test_study_space.py::test_workspace_grows_with_wrinkles_and_four_tapes_reach_more",
+    "test_sweep.py::test_cli_sweep_writes_results_and_reports",
+    "test_sweep.py::test_one_key_line_plots_and_string_axis",
+    "test_sweep.py::test_one_row_per_design_in_grid_order",
+    "test_sweep_geometry.py::test_dask_scheduler_runs_the_builds",
+    "test_sweep_geometry.py::test_geometry_sweep_builds_valid_rows_only",
+    "test_sweep_validity.py::test_masks_agree_with_the_loader_on_a_dense_grid",
+    "test_sweep_validity.py::test_rules_on_arrays_agree_with_the_loader",
+    "test_web_api.py::test_check_is_the_check_commands",
+    "test_web_api.py::test_four_tapes_offer_both_cycles_with_their_check",
+}
+
+
+def pytest_collection_modifyitems(config, items):
+    for item in items:
+        if f"{item.path.name}::{item.originalname}" in HEAVY:
+            item.add_marker(pytest.mark.slow)
