@@ -11,7 +11,10 @@ from vinedesign.design.load import (
     design_hash,
     parse_design,
     parse_overrides,
+    preset_path,
+    presets,
     read_design,
+    resolve_extends,
 )
 from vinedesign.design.schema import SECTIONS, all_keys, field
 
@@ -25,5 +28,8 @@ __all__ = [
     "field",
     "parse_design",
     "parse_overrides",
+    "preset_path",
+    "presets",
     "read_design",
+    "resolve_extends",
 ]

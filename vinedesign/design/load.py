@@ -45,6 +45,10 @@ MAX_OVERRIDE_CHARS = 200
 #: Largest magnitude of a number in a design (any key's range is far inside it); beyond it a
 #: TOML integer would not even convert to a float.
 MAX_MAGNITUDE = 1e15
+#: The shipped designs: the presets a design file may name in ``extends``.
+PRESETS_DIR = PACKAGED_REFERENCE_DESIGN.parent
+#: Most design files in one ``extends`` chain (a preset and a few layers of variants).
+MAX_EXTENDS = 16
 
 
 class Section:
@@ -130,12 +134,30 @@ def read_design(path: str | Path | None = None, overrides: Iterable[str] | Mappi
     """Read, override and validate a design file (the cross-field rules through ``check``).
 
     ``path`` defaults to the reference design: ``parts/two-tape-prototype.toml`` in the current
-    folder if there is one, else the copy shipped in the package. ``overrides`` are ``"section.key=value"`` strings (as given to ``--set``) or a
+    folder if there is one, else the copy shipped in the package; a shipped design's name
+    (``four-tape``) that is not a file in the current folder is that preset. A file that says
+    ``extends = "<preset or file>"`` lists only what differs from its base
+    (:func:`resolve_extends`); the merged document is validated, and hashed, as a whole.
+    ``overrides`` are ``"section.key=value"`` strings (as given to ``--set``) or a
     ``{"section.key": value}`` mapping.
     """
     if path is None:
         path = REFERENCE_DESIGN if REFERENCE_DESIGN.exists() else PACKAGED_REFERENCE_DESIGN
     path = Path(path)
+    if not path.exists() and str(path) in presets():
+        path = presets()[str(path)]
+    source = str(path)
+    raw = _read_raw(path)
+    raw = resolve_extends(raw, path)
+    problems: list[Problem] = []
+    if overrides:
+        mapping = parse_overrides(overrides, problems) if not isinstance(overrides, Mapping) else overrides
+        apply_overrides(raw, mapping, problems)
+    return _validate_with(raw, source, problems, check)
+
+
+def _read_raw(path: Path) -> dict:
+    """The TOML document of a design file, bounded and parsed (DesignError naming the file)."""
     source = str(path)
     try:
         # bounded, regular, UTF-8 (a byte-order mark is dropped): vinedesign.inputs
@@ -148,16 +170,71 @@ def read_design(path: str | Path | None = None, overrides: Iterable[str] | Mappi
     try:
         if too_costly:
             raise tomllib.TOMLDecodeError(too_costly)
-        raw = tomllib.loads(text)
+        return tomllib.loads(text)
     except (tomllib.TOMLDecodeError, RecursionError, ValueError) as exc:
         # tomllib raises ValueError for an integer of more than 4300 digits, RecursionError for deep nesting
         raise DesignError([Problem("DESIGN", source, f"not valid TOML: {exc or 'nested too deeply'}",
                                    "a TOML file with [section] tables of key = value lines")]) from None
-    problems: list[Problem] = []
-    if overrides:
-        mapping = parse_overrides(overrides, problems) if not isinstance(overrides, Mapping) else overrides
-        apply_overrides(raw, mapping, problems)
-    return _validate_with(raw, source, problems, check)
+
+
+def presets() -> dict[str, Path]:
+    """The shipped designs (``vinedesign/designs/*.toml``) by name: what ``extends`` may name."""
+    return {p.stem: p for p in sorted(PRESETS_DIR.glob("*.toml"))}
+
+
+def preset_path(name: str) -> Path:
+    """The file of a shipped design by name; DesignError naming the presets otherwise."""
+    known = presets()
+    if name not in known:
+        raise DesignError([Problem("preset", name, "not a shipped design", _suggest(name, known))])
+    return known[name]
+
+
+def base_path(spec: str, within: Path | None) -> Path:
+    """The file an ``extends`` names: a preset's name, else a path (relative to the folder of the
+    file that says it, ``within``)."""
+    if spec in presets():
+        return presets()[spec]
+    p = Path(spec)
+    return p if p.is_absolute() or within is None else within.parent / p
+
+
+def resolve_extends(raw: dict, path: Path | None, _chain: tuple[Path, ...] = ()) -> dict:
+    """The document with its ``extends`` chain merged in: the base's document (itself resolved)
+    with every ``[section]`` key this one gives replacing the base's; ``extends`` removed.
+
+    A preset's name or a file path; a missing base, a cycle, a chain longer than
+    :data:`MAX_EXTENDS` and an ``extends`` that is not a string are DesignErrors naming the file.
+    A document without ``extends`` is returned as it is (validation is the caller's)."""
+    if "extends" not in raw:
+        return raw
+    source = str(path) if path is not None else "design"
+    spec = raw["extends"]
+    valid = f"a shipped design's name ({', '.join(presets())}) or a path to a design file"
+    if not isinstance(spec, str) or not spec.strip():
+        raise DesignError([Problem("extends", _short(spec), f"must be a non-empty string, not {_type_name(spec)}",
+                                   valid)], source)
+    chain = _chain + ((path.resolve(),) if path is not None else ())
+    if len(chain) > MAX_EXTENDS:
+        raise DesignError([Problem("extends", spec, f"the chain of bases is longer than {MAX_EXTENDS} files",
+                                   f"at most {MAX_EXTENDS} designs extending one another")], source)
+    base = base_path(spec, path)
+    if base.resolve() in chain:
+        names = " -> ".join(str(p) for p in chain + (base.resolve(),))
+        raise DesignError([Problem("extends", spec, f"the designs extend one another in a cycle ({names})",
+                                   "a chain of bases that ends in a design without extends")], source)
+    if not base.is_file():
+        where = f" (relative to {path.parent})" if path is not None and not Path(spec).is_absolute() else ""
+        raise DesignError([Problem("extends", spec, f"no such shipped design or file{where}", valid)], source)
+    merged = copy.deepcopy(resolve_extends(_read_raw(base), base, chain))
+    for section, content in raw.items():
+        if section == "extends":
+            continue
+        if isinstance(content, Mapping) and isinstance(merged.get(section), Mapping):
+            merged[section] = {**merged[section], **content}
+        else:
+            merged[section] = content
+    return merged
 
 
 def _validate_with(raw: dict, source: str | None, problems: list[Problem], check: Check | None) -> Design:
