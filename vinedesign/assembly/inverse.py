@@ -20,7 +20,7 @@ from vinedesign.assembly.check import check_assembly
 from vinedesign.design import Design
 from vinedesign.device import derive
 from vinedesign.errors import DesignError
-from vinedesign.model.inverse import OutOfReachError, inverse_design
+from vinedesign.model.inverse import OutOfReachError, inverse_design, rotation_reach
 
 BISECTIONS = 8
 
@@ -65,3 +65,64 @@ def checked_inverse_design(design: Design, planar_turn_angle_deg: float, solve_f
         f"a planar turn of {planar_turn_angle_deg:g} deg needs {key} = {value:.4g}, which fails {why}; "
         f"the furthest value towards it that passes is {key} = {good:.4g} (turn {turn:.2f} deg); "
         "valid: a turn up to that, or change another key to make room")
+
+
+#: Bisection steps for each end of :func:`checked_rotation_reach` (the interval shrinks 2^-n).
+REACH_BISECTIONS = 12
+
+
+def _accepted(design: Design, key: str, value: float) -> Design | None:
+    try:
+        return design.with_values({key: value})
+    except DesignError:
+        return None
+
+
+def checked_rotation_reach(design: Design, calibration=None, mesh_check: bool = False) -> dict:
+    """The planar turns reachable by changing only ``wrinkle_inducer.rotation_deg`` *that the
+    whole tool accepts*: the model's reach (:func:`~vinedesign.model.inverse.rotation_reach`)
+    narrowed to the rotations the loader's rules accept, each end found by bisection from the
+    design's own (accepted) rotation. With ``mesh_check`` the high end is also put through the
+    assembly check in every state and walked back by bisection if it fails (seconds: the loader's
+    printable-and-clear rules are conservative models of that check, docs/design-file.md, so
+    the loader's reach is normally already inside it).
+
+    Assumes the accepted rotations form one interval around the current one (each rule is
+    monotonic in the rotation over the stroke: the arm only tips further up). Returns
+    ``{"rotation_deg": (lo, hi), "planar_turn_deg": (lo, hi), "limit": words for the high end,
+    "model_planar_turn_deg": the model's reach}``.
+    """
+    from_model = rotation_reach(design)
+    key = "wrinkle_inducer.rotation_deg"
+    current = float(design.value(key))
+    lo_model, hi_model = from_model["rotation_deg"]
+    limit = from_model["limit"]
+
+    def furthest(good: float, bad: float, ok) -> float:
+        if ok(bad):
+            return bad
+        for _ in range(REACH_BISECTIONS):
+            mid = 0.5 * (good + bad)
+            good, bad = (mid, bad) if ok(mid) else (good, mid)
+        return good
+
+    loader_ok = lambda v: _accepted(design, key, v) is not None  # noqa: E731
+    # the model's low end is exclusive (a rotation of 0 makes no fold): start just above it
+    lo = furthest(current, lo_model + 1e-6 * max(current, 1.0), loader_ok)
+    hi = furthest(current, hi_model, loader_ok)
+    if hi < hi_model:
+        try:
+            design.with_values({key: hi + (hi_model - hi) * 1e-3})
+        except DesignError as exc:
+            limit = f"the design rule on {exc.problems[0].key}: {exc.problems[0].rule}"
+    if mesh_check and hi != current:
+        candidate, why = _verdict(design, key, hi)
+        if candidate is None:
+            hi = furthest(current, hi, lambda v: _verdict(design, key, v)[0] is not None)
+            limit = why
+
+    def turn(v: float) -> float:
+        return derive(design.with_values({key: v}) if v != current else design).turn_model(calibration).base_deg
+
+    return {"rotation_deg": (lo, hi), "planar_turn_deg": (turn(lo), turn(hi)), "limit": limit,
+            "model_planar_turn_deg": tuple(from_model["planar_turn_deg"])}

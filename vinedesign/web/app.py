@@ -37,6 +37,7 @@ from starlette.routing import Mount, Route
 from starlette.staticfiles import StaticFiles
 
 from vinedesign.web import engine as E
+from vinedesign.web.blame import attribute
 from vinedesign.web.controls import controls
 
 STATIC = Path(__file__).with_name("static")
@@ -273,7 +274,13 @@ def create_app(design_path: str | Path | None = None, root: str | Path | None = 
 
     async def evaluate(request: Request):
         data = await _body(request)
-        design = srv.design(_values(data))
+        values = _values(data)
+        try:
+            design = srv.design(values)
+        except BadRequest as exc:  # each problem on the control the user changed, if the change caused it
+            if exc.kind == "design":
+                exc.problems = attribute(srv.base, values, exc.problems, data.get("changed"), data.get("previous"))
+            raise
         return JSONResponse({"design_hash": design.hash, "prediction": E.predict(design)})
 
     async def scene(request: Request):
@@ -299,7 +306,7 @@ def create_app(design_path: str | Path | None = None, root: str | Path | None = 
         if isinstance(target, bool) or not isinstance(target, (int, float)) or not math.isfinite(target):
             raise BadRequest(400, f"target_planar_turn_deg = {json.dumps(target)}: must be a finite number of "
                                   "degrees; valid: e.g. 25")
-        return JSONResponse(E.inverse(design, float(target)))
+        return JSONResponse(await run_in_threadpool(E.inverse, design, float(target)))
 
     async def map_get(request: Request):
         _, geojson = E.shipped_map(request.path_params["name"])

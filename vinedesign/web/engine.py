@@ -37,7 +37,7 @@ import tomlkit
 
 from vinedesign.assembly import STATES, assemble, check_assembly
 from vinedesign.assembly.export import COLOURS, colour_of
-from vinedesign.assembly.inverse import checked_inverse_design
+from vinedesign.assembly.inverse import checked_inverse_design, checked_rotation_reach
 from vinedesign.build import BuiltPart, assembly_files, write_build
 from vinedesign.controller import config as C
 from vinedesign.design import REFERENCE_DESIGN, SECTIONS, Design
@@ -45,6 +45,7 @@ from vinedesign.device import Device, derive, design_from_dict, load_design, pre
 from vinedesign.errors import DesignError, GeometryError, InputError, Problem, VineDesignError
 from vinedesign.kernel import check_printable, to_trimesh
 from vinedesign.kit.files import kit_files
+from vinedesign.model.inverse import OutOfReachError
 from vinedesign.kit.orient import print_pose
 from vinedesign.parts import PARTS
 from vinedesign.plan import Pose
@@ -56,7 +57,7 @@ __all__ = [
     "REFERENCE_DESIGN", "SECTIONS", "Design", "DesignError", "GeometryError", "InputError", "Part", "PartCache",
     "Problem", "VineDesignError", "build_files", "build_zip", "check", "check_values", "controller_files",
     "controller_zip", "design_toml", "design_with", "ignore_sigint", "inverse", "load", "map_names",
-    "parse_map_geojson", "plan", "predict", "problems", "scene", "shipped_map", "states",
+    "parse_map_geojson", "plan", "predict", "problems", "reach", "scene", "shipped_map", "states",
 ]
 
 
@@ -97,12 +98,44 @@ def predict(design: Design) -> dict:
 
 def inverse(design: Design, planar_turn_deg: float) -> dict:
     """The support-arm rotation giving a wanted planar turn, checked by the loader and the assembly
-    check (OutOfReachError naming the binding limit otherwise)."""
+    check (OutOfReachError naming the binding limit otherwise). The reach is the turns the loader
+    accepts (:func:`reach`), not the fold model's whole range; a turn outside it is refused at
+    once, naming the reach and its limit (no assembly check is run for it)."""
+    r = reach(design)
+    lo, hi = r["reach_planar_turn_deg"]
+    if not lo <= planar_turn_deg <= hi:
+        raise OutOfReachError(
+            f"target_planar_turn_deg = {planar_turn_deg:g}: out of reach by changing wrinkle_inducer.rotation_deg: "
+            f"the rotations the design rules accept give {lo:.2f} to {hi:.2f} deg, limited by {r['reach_limit']}; "
+            "valid: a turn inside that range, or change another key")
     out = checked_inverse_design(design, planar_turn_deg, "rotation_deg")
-    reach = out["reach"]
     return {"key": out["key"], "value": out["value"], "fold_length_mm": out["fold_length_mm"],
             "bend_angle_deg": out["bend_angle_deg"], "planar_turn_angle_deg": out["planar_turn_angle_deg"],
-            "reach_planar_turn_deg": list(reach["planar_turn_deg"]), "reach_limit": reach["limit"]}
+            **reach(design)}
+
+
+_REACH: OrderedDict[str, dict] = OrderedDict()
+_REACH_LOCK = threading.Lock()
+
+
+def reach(design: Design) -> dict:
+    """The planar turns (and rotations) reachable by changing only the rotation that the loader's
+    rules accept (:func:`checked_rotation_reach`), cached by the design without its rotation:
+    ``{"reach_planar_turn_deg", "reach_rotation_deg", "reach_limit", "model_reach_planar_turn_deg"}``."""
+    values = design.as_dict()
+    values["wrinkle_inducer"].pop("rotation_deg")
+    key = hashlib.sha256(json.dumps(values, sort_keys=True).encode()).hexdigest()
+    with _REACH_LOCK:
+        hit = _REACH.get(key)
+    if hit is None:
+        r = checked_rotation_reach(design)
+        hit = {"reach_planar_turn_deg": list(r["planar_turn_deg"]), "reach_rotation_deg": list(r["rotation_deg"]),
+               "reach_limit": r["limit"], "model_reach_planar_turn_deg": list(r["model_planar_turn_deg"])}
+        with _REACH_LOCK:
+            _REACH[key] = hit
+            while len(_REACH) > 32:
+                _REACH.popitem(last=False)
+    return hit
 
 
 # -- parts and the assembly -------------------------------------------------------------------

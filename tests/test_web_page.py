@@ -1,0 +1,99 @@
+"""Issue 25 on the design page's server, without a browser: a refused value's problems on the
+control the user changed (with the rule's other keys), the inverse box's reach inside what the
+loader accepts, presets served and partial designs saved."""
+
+from __future__ import annotations
+
+import os
+import tomllib
+
+import pytest
+
+try:
+    from starlette.testclient import TestClient
+except ImportError:  # pragma: no cover - depends on the machine
+    if os.environ.get("CI"):
+        raise
+    pytest.skip("the web extra is not installed (pip install -e '.[dev]')", allow_module_level=True)
+
+from vinedesign.design import PACKAGED_REFERENCE_DESIGN, presets  # noqa: E402
+from vinedesign.device import load_design  # noqa: E402
+from vinedesign.errors import DesignError  # noqa: E402
+from vinedesign.web.app import create_app  # noqa: E402
+from vinedesign.web.blame import keys_named  # noqa: E402
+
+ROT = "wrinkle_inducer.rotation_deg"
+CORE = "rollers.core_diameter_mm"
+
+
+@pytest.fixture(scope="module")
+def project(tmp_path_factory, reference_path):
+    root = tmp_path_factory.mktemp("project")
+    (root / "parts").mkdir()
+    (root / "parts" / "two-tape-prototype.toml").write_text(reference_path.read_text())
+    return root
+
+
+@pytest.fixture(scope="module")
+def client(project):
+    app = create_app(project / "parts" / "two-tape-prototype.toml", project)
+    with TestClient(app) as c:
+        yield c
+    app.state.server.close()
+
+
+def test_a_refused_change_is_shown_on_the_changed_control(client, reference):
+    # the loader reports the shoulder and nip rules on rubber_thickness_mm; the user changed the core
+    with pytest.raises(DesignError) as exc:
+        reference.with_values({CORE: 34.0})
+    loader_keys = {p.key for p in exc.value.problems}
+    assert CORE not in loader_keys  # what made the page show it on the wrong control
+    r = client.post("/api/evaluate", json={"values": {CORE: 34}, "changed": CORE, "previous": 30})
+    assert r.status_code == 422
+    problems = r.json()["problems"]
+    assert len(problems) == len(exc.value.problems)
+    for p in problems:
+        assert p["control"] == CORE
+        assert p["key"] in p["keys"] and CORE not in p["keys"]  # the rule's other keys, the loader's first
+    shoulders = next(p for p in problems if "shoulders" in p["rule"])
+    assert {"rollers.rubber_thickness_mm", "rollers.centre_distance_mm"} <= set(shoulders["keys"])
+
+
+def test_a_problem_the_change_did_not_cause_stays_on_its_key(client):
+    # rotation 200 is out of range on its own; the user then changed the core (a valid value)
+    r = client.post("/api/evaluate", json={"values": {ROT: 200, CORE: 31}, "changed": CORE, "previous": 30})
+    assert r.status_code == 422
+    (p,) = r.json()["problems"]
+    assert p["key"] == ROT and p["control"] == ROT
+    # without a changed key (an old page, or a reset) each stays on the loader's key
+    r = client.post("/api/evaluate", json={"values": {CORE: 34}})
+    assert all(p["control"] == p["key"] for p in r.json()["problems"])
+    r = client.post("/api/evaluate", json={"values": {CORE: 34}, "changed": ["not", "a", "key"]})
+    assert r.status_code == 422 and all(p["control"] == p["key"] for p in r.json()["problems"])
+
+
+def test_keys_named_reads_dotted_and_bare_keys():
+    p = {"key": "rollers.rubber_thickness_mm", "rule": "must be smaller than rollers.centre_distance_mm (37.5 mm)",
+         "valid": "core_diameter_mm + rubber_thickness_mm < 37.5; see servo.travel_deg"}
+    assert keys_named(p) == ["rollers.rubber_thickness_mm", "rollers.centre_distance_mm", "rollers.core_diameter_mm",
+                             "servo.travel_deg"]
+
+
+def test_the_inverse_reach_is_what_the_loader_accepts(client, reference):
+    body = client.post("/api/inverse", json={"values": {}, "target_planar_turn_deg": 25}).json()
+    lo_rot, hi_rot = body["reach_rotation_deg"]
+    lo, hi = body["reach_planar_turn_deg"]
+    m_lo, m_hi = body["model_reach_planar_turn_deg"]
+    assert m_lo <= lo < 25 < hi < m_hi  # narrower than the fold model's reach (0.12 to 63.64 deg)
+    # both ends are accepted, and a little beyond each is refused (the reach excludes what the rules refuse)
+    span = hi_rot - lo_rot
+    for end, beyond in ((lo_rot, lo_rot - 0.01 * span), (hi_rot, hi_rot + 0.01 * span)):
+        reference.with_values({ROT: end})
+        with pytest.raises(DesignError):
+            reference.with_values({ROT: beyond})
+    # the ends' turns are the prediction's for those rotations
+    pred = client.post("/api/evaluate", json={"values": {ROT: hi_rot}}).json()["prediction"]
+    assert pred["planar_turn_angle_deg"] == pytest.approx(hi, rel=1e-9)
+    # a target past the checked reach is refused, as the box's reach says
+    r = client.post("/api/inverse", json={"values": {}, "target_planar_turn_deg": (hi + m_hi) / 2})
+    assert r.status_code == 422 and f"{lo:.2f} to {hi:.2f} deg" in r.json()["error"]
