@@ -92,6 +92,7 @@ def page(server):
     with sync_playwright() as p:
         browser = p.chromium.launch(executable_path=CHROMIUM, args=["--enable-unsafe-swiftshader", "--use-angle=swiftshader"])
         pg = browser.new_page(viewport={"width": 1600, "height": 1000}, accept_downloads=True)
+        pg.set_default_timeout(120000)  # software WebGL on a loaded machine: a frame can take seconds
         errors: list[str] = []
         pg.on("pageerror", lambda e: errors.append(str(e)))
         pg.goto(server.url())
@@ -119,7 +120,7 @@ def wait_for(page, design_hash: str, scene: bool = False, check: bool = False, p
     if check:
         cond.append(f"vd.checkHash === '{design_hash}'")
     if plan:
-        cond.append(f"vd.planHash === '{design_hash}' && document.querySelector('#plan-info').textContent !== 'planning…'")
+        cond.append(f"vd.planHash === '{design_hash}' && !document.querySelector('#plan-info').classList.contains('busy')")
     page.wait_for_function(" && ".join(cond), timeout=20000)
 
 
@@ -156,7 +157,7 @@ def test_page_loads_with_every_control(fresh, reference):
     for key in (ROT, "tube.flat_width_mm", "rollers.gear_teeth", "tube.material", "servo.pulse_min_us"):
         row = page.locator(f'.ctl[data-key="{key}"]')
         assert row.locator(".range").inner_text() == field(key).range_text()
-        value = row.locator("input, select").input_value()
+        value = row.locator("input[data-key], select").input_value()
         assert value == str(reference.value(key)) or float(value) == reference.value(key)
     assert page.locator(f'.ctl[data-key="{ROT}"] .unit').inner_text() == "deg"
     assert page.locator('.ctl[data-key="servo.pulse_min_us"] .unit').inner_text() == "µs"
@@ -411,3 +412,127 @@ def test_an_uploaded_map_is_drawn_and_planned_on(fresh, reference, tmp_path):
     assert max(ys) > 900 + plan["body_width_mm"] / 2  # the body passes above the wall's top
     assert req["map"]["features"][1]["geometry"]["coordinates"] == geo["features"][1]["geometry"]["coordinates"]
     page.select_option("#map", "clutter5")
+
+
+# -- issue 25: errors on the changed control, sliders, slow actions, presets, permalink, calibration
+
+CORE = "rollers.core_diameter_mm"
+
+
+def test_a_refused_value_marks_the_control_that_was_changed(fresh, reference):
+    page = fresh
+    set_value(page, CORE, 34)  # the loader reports it on rollers.rubber_thickness_mm
+    page.wait_for_selector(f'.ctl.invalid[data-key="{CORE}"]')
+    msg = page.inner_text(f'.ctl[data-key="{CORE}"] .error')
+    assert "rollers.rubber_thickness_mm" in msg and "rollers.centre_distance_mm" in msg and "refused" in msg
+    assert page.inner_text('.ctl[data-key="rollers.rubber_thickness_mm"] .error') == ""
+    assert not page.locator('.ctl.invalid[data-key="rollers.rubber_thickness_mm"]').count()
+    set_value(page, CORE, 30)
+    wait_for(page, reference.hash)
+
+
+def test_a_slider_moves_its_number_field_and_the_design(fresh, reference, capsys):
+    page = fresh
+    numeric = page.eval_on_selector_all("input.slider", "s => s.map(x => x.dataset.slider)")
+    from vinedesign.design.schema import SECTIONS
+    want = [f"{s}.{f.key}" for s, fields in SECTIONS.items() for f in fields if f.kind in ("int", "float")]
+    assert numeric == want  # one beside every number field
+    slider = page.locator(f'input.slider[data-slider="{ROT}"]')
+    assert (float(slider.get_attribute("min")), float(slider.get_attribute("max"))) == (0.0, 90.0)
+    slider.evaluate("s => { s.value = '20'; s.dispatchEvent(new Event('input', {bubbles: true})); }")
+    changed = reference.with_values({ROT: 20.0})
+    wait_for(page, changed.hash)
+    assert page.input_value(f'input[data-key="{ROT}"]') == "20"
+    assert number(page, "planar_turn_angle_deg") == pytest.approx(
+        predict_cli(capsys, f"{ROT}=20")["planar_turn_angle_deg"], abs=5e-3)
+
+
+def test_a_superseded_inverse_answer_is_never_shown(fresh, reference):
+    from vinedesign.model import inverse_design
+
+    page = fresh
+    page.fill("#inv-target", "25")
+    page.click("#inv-solve")
+    assert page.locator("#inv-result.busy .cancel").count() == 1  # the busy sign, at once
+    page.fill("#inv-target", "30")
+    page.click("#inv-solve")  # aborts the first
+    page.wait_for_selector("#inv-apply:not([hidden])", timeout=60000)
+    assert page.get_attribute("#inv-result", "data-target") == "30"
+    assert float(page.get_attribute("#inv-result", "data-value")) == pytest.approx(
+        inverse_design(reference, 30.0)["value"], abs=1e-3)
+    # the reach is what the rules accept: no wider than the fold model's, and its ends pass the loader
+    lo, hi = json.loads(page.get_attribute("#inv-result", "data-reach"))
+    assert 0.12 < lo < 30 < hi < 63.6
+    # a design change greys the answer as for an earlier design and hides Apply
+    set_value(page, "frame.wall_mm", reference.frame.wall_mm + 0.5)
+    page.wait_for_selector("#inv-result.stale")
+    assert page.locator("#inv-apply[hidden]").count() == 1
+
+
+def test_cancel_stops_the_busy_sign(fresh):
+    page = fresh
+    page.fill("#inv-target", "26")
+    page.click("#inv-solve")
+    page.click("#inv-result .cancel")
+    assert page.inner_text("#inv-result") == "cancelled"
+    assert "inverse" not in page.evaluate("vd.busy()")
+
+
+def test_presets_permalink_and_a_partial_toml(fresh, reference, tmp_path):
+    page = fresh
+    assert page.input_value("#preset") == "two-tape-prototype"
+    page.select_option("#preset", "four-tape")
+    four = load_design("four-tape")
+    wait_for(page, four.hash)
+    assert page.input_value('select[data-key="tape.layers"]') == "both"
+    set_value(page, "frame.wall_mm", 4.5)
+    changed = four.with_values({"frame.wall_mm": 4.5})
+    wait_for(page, changed.hash)
+    # the permalink reopens the page in the same state
+    link = page.evaluate("vd.permalink")
+    other = page.context.new_page()
+    other.goto(link)
+    other.wait_for_function("window.vd && vd.ready && vd.predictionHash", timeout=60000)
+    assert other.evaluate("vd.predictionHash") == changed.hash
+    assert other.input_value("#preset") == "four-tape"
+    assert other.input_value('input[data-key="frame.wall_mm"]') == "4.5"
+    other.close()
+    # only the differences, over the preset: loads back to the same design
+    page.check("#partial")
+    with page.expect_download() as dl:
+        page.click("#dl-toml")
+    text = Path(dl.value.path()).read_text()
+    assert text.count("=") == 2 and 'extends = "four-tape"' in text, text
+    f = tmp_path / "partial.toml"
+    f.write_text(text)
+    assert load_design(f).hash == changed.hash
+    page.uncheck("#partial")
+    page.select_option("#preset", "two-tape-prototype")
+    wait_for(page, reference.hash)
+
+
+def test_a_calibration_upload_calibrates_the_prediction(fresh, reference, tmp_path):
+    from vinedesign.device import predict_design
+    from vinedesign.model.calibration import Calibration, load_calibration, write_calibration
+
+    page = fresh
+    cal = Calibration(factor=1.25, factor_std=0.02, streak_decrement_deg=0.5, streak_decrement_std_deg=0.1,
+                      spread_deg=2.0, spread_std_deg=0.2, decrement_identified=True, n_turns=40, n_sequences=4,
+                      residual_rms_deg=1.5, nominal_deg=None, design_hash=reference.hash, measurements=None,
+                      covariance=None, source="SYNTHETIC")  # SYNTHETIC: a made-up calibration
+    path = tmp_path / "cal.json"
+    write_calibration(cal, path)
+    want = predict_design(reference, load_calibration(path))["planar_turn_angle_deg"]
+    page.set_input_files("#cal-file", str(path))
+    page.wait_for_function(f"Math.abs(Number(document.querySelector('#num-planar_turn_angle_deg').dataset.value) - {want}) < 1e-6",
+                           timeout=20000)
+    assert "cal.json" in page.inner_text("#cal-info")
+    bad = tmp_path / "bad.json"
+    bad.write_text(json.dumps({"format": "something else"}))
+    page.set_input_files("#cal-file", str(bad))
+    page.wait_for_function("document.querySelector('#cal-info').textContent === 'calibration refused'")
+    assert "format" in page.inner_text("#status")
+    page.click("#cal-clear")
+    plain = predict_design(reference)["planar_turn_angle_deg"]
+    page.wait_for_function(f"Math.abs(Number(document.querySelector('#num-planar_turn_angle_deg').dataset.value) - {plain}) < 1e-6",
+                           timeout=20000)

@@ -38,6 +38,8 @@ from starlette.staticfiles import StaticFiles
 
 from vinedesign.web import engine as E
 from vinedesign.web.blame import attribute
+from vinedesign.web.calib import calibration_from_upload
+from vinedesign.web.presets import partial_toml, preset_values
 from vinedesign.web.controls import controls
 
 STATIC = Path(__file__).with_name("static")
@@ -127,8 +129,26 @@ class DesignServer:
         self._checks: OrderedDict[str, dict] = OrderedDict()
         self._maps: OrderedDict[str, Any] = OrderedDict()
         self._lock = threading.Lock()
+        self._presets: list[dict] | None = None
 
     # -- helpers ---------------------------------------------------------------------------
+    @property
+    def presets(self) -> list[dict]:
+        """The shipped designs, as changes from the served one (computed once)."""
+        if self._presets is None:
+            self._presets = preset_values(self.base)
+        return self._presets
+
+    def toml(self, design, preset: Any) -> str:
+        """The design's TOML: a partial file over ``preset`` (a shipped design's name), or the served
+        file with the changed values written in place."""
+        if preset is None:
+            return E.design_toml(design, self.text)
+        if not isinstance(preset, str):
+            raise BadRequest(400, f"preset = {json.dumps(preset)[:80]}: valid: a shipped design's name "
+                                  f"({', '.join(p['name'] for p in self.presets)}) or null")
+        return partial_toml(design, preset)
+
     def design(self, values: dict):
         try:
             return E.design_with(self.base, values)
@@ -269,7 +289,7 @@ def create_app(design_path: str | Path | None = None, root: str | Path | None = 
             "design_source": srv.base.source, "design_hash": srv.base.hash,
             "sections": controls(srv.base), "states": E.states(srv.base), "maps": E.map_names(),
             "plan_defaults": {"map": "clutter5", "start": [300, 400, 10], "goal": [3700, 1600]},
-            "max_body_bytes": MAX_BODY_BYTES, "root": str(srv.root),
+            "max_body_bytes": MAX_BODY_BYTES, "root": str(srv.root), "presets": srv.presets,
         })
 
     async def evaluate(request: Request):
@@ -281,7 +301,9 @@ def create_app(design_path: str | Path | None = None, root: str | Path | None = 
             if exc.kind == "design":
                 exc.problems = attribute(srv.base, values, exc.problems, data.get("changed"), data.get("previous"))
             raise
-        return JSONResponse({"design_hash": design.hash, "prediction": E.predict(design)})
+        cal = data.get("calibration")
+        cal = calibration_from_upload(cal, str(data.get("calibration_name", "uploaded calibration"))[:80]) if cal else None
+        return JSONResponse({"design_hash": design.hash, "prediction": E.predict(design, cal)})
 
     async def scene(request: Request):
         data = await _body(request)
@@ -326,8 +348,9 @@ def create_app(design_path: str | Path | None = None, root: str | Path | None = 
         return Response(data, media_type=media, headers={"Content-Disposition": f'attachment; filename="{name}"'})
 
     async def download_toml(request: Request):
-        design = srv.design(_values(await _body(request)))
-        return attachment(E.design_toml(design, srv.text).encode(), f"design-{design.hash}.toml",
+        data = await _body(request)
+        design = srv.design(_values(data))
+        return attachment(srv.toml(design, data.get("preset")).encode(), f"design-{design.hash}.toml",
                           "application/toml")
 
     async def download_build(request: Request):
@@ -348,7 +371,7 @@ def create_app(design_path: str | Path | None = None, root: str | Path | None = 
         if path.exists() and data.get("overwrite") is not True:
             raise BadRequest(409, f"path = {data.get('path')!r}: the file exists; valid: a new name, or "
                                   "overwrite: true to replace it")
-        text = E.design_toml(design, srv.text)
+        text = srv.toml(design, data.get("preset"))
         fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=path.name + ".", suffix=".tmp")
         with os.fdopen(fd, "w", encoding="utf-8") as f:
             f.write(text)

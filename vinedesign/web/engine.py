@@ -91,9 +91,9 @@ def _jsonable(v: Any) -> Any:
 
 # -- prediction --------------------------------------------------------------------------------
 
-def predict(design: Design) -> dict:
-    """The prediction of ``vinedesign predict --json`` (uncalibrated)."""
-    return predict_design(design)
+def predict(design: Design, calibration=None) -> dict:
+    """The prediction of ``vinedesign predict --json`` (with ``--calibration`` if one is given)."""
+    return predict_design(design, calibration)
 
 
 def inverse(design: Design, planar_turn_deg: float) -> dict:

@@ -37,12 +37,41 @@ const S = {
   seq: 0, valid: null, // {values, hash, prediction}
   scene: null, plan: null, planReq: null, mapSpec: null, mapGeo: null,
   states: [],  // the states the 3D is posed in (the scene's: both stations' cycles with four tapes)
+  calibration: null, calibrationName: null, presets: [],
 };
 
-async function post(url, body) {
-  const r = await fetch(url, { method: "POST", headers: { "Content-Type": "application/json" }, body: JSON.stringify(body) });
+async function post(url, body, signal = undefined) {
+  const r = await fetch(url, { method: "POST", headers: { "Content-Type": "application/json" }, body: JSON.stringify(body), signal });
   return r;
 }
+
+// Slow actions (inverse, plan, build): each has one request at a time, with an id. A new one
+// aborts the one in flight (its answer, if it still comes, is dropped: its id is no longer the
+// current one), a busy sign with a Cancel button shows while it runs, and an answer for a design
+// that is no longer the current one is shown greyed as "for an earlier design", never as current.
+const SLOW = {};
+vd.slowIds = {};
+function beginSlow(name, busyHost, busyText) {
+  const prev = SLOW[name];
+  if (prev) prev.ctrl.abort();
+  const job = { id: (vd.slowIds[name] = (vd.slowIds[name] || 0) + 1), ctrl: new AbortController(), host: busyHost };
+  SLOW[name] = job;
+  if (busyHost) {
+    const cancel = el("button", { class: "cancel", text: "Cancel" });
+    cancel.addEventListener("click", () => { job.ctrl.abort(); endSlow(name, job); busyHost.replaceChildren(el("span", { class: "sum", text: "cancelled" })); });
+    busyHost.classList.add("busy");
+    busyHost.replaceChildren(el("span", { class: "spinner" }), el("span", { text: ` ${busyText} ` }), cancel);
+  }
+  return job;
+}
+const isCurrent = (name, job) => SLOW[name] === job;
+function endSlow(name, job) {
+  if (SLOW[name] !== job) return false;
+  delete SLOW[name];
+  if (job.host) job.host.classList.remove("busy");
+  return true;
+}
+vd.busy = () => Object.keys(SLOW);
 
 function changes() {
   const out = {};
@@ -85,13 +114,15 @@ function buildControls(sections) {
       }
       input.dataset.key = c.key;
       input.title = c.doc;
+      const slider = sliderFor(c);
       const reset = el("button", { class: "reset", title: `back to the file's value ${c.value}`, text: "↺" });
       const row = el("div", { class: "ctl", "data-key": c.key },
         el("label", { text: c.name, title: `${c.key}: ${c.doc}` }), input, el("span", { class: "unit", text: c.unit }), reset,
-        el("div", { class: "range", text: c.range }), el("div", { class: "error", "data-key": c.key }));
-      input.addEventListener(c.choices ? "change" : "input", () => onControl(c.key, parseControl(c, input)));
+        ...(slider ? [slider] : []), el("div", { class: "range", text: c.range }), el("div", { class: "error", "data-key": c.key }));
+      input.addEventListener(c.choices ? "change" : "input", () => { onControl(c.key, parseControl(c, input)); syncSlider(c.key); });
+      if (slider) slider.addEventListener("input", () => { const v = Number(slider.value); input.value = String(v); onControl(c.key, v); });
       reset.addEventListener("click", () => setControl(c.key, c.value));
-      S.controls[c.key] = { row, input, c };
+      S.controls[c.key] = { row, input, c, slider };
       det.append(row);
     }
     host.append(det);
@@ -106,11 +137,31 @@ function buildControls(sections) {
   });
 }
 
+// A slider beside each number field: over the schema's range where it is finite, else from the
+// range's end (or 0) to twice the file's value; the same step as the arrow keys.
+function sliderFor(c) {
+  if (c.kind !== "int" && c.kind !== "float") return null;
+  const v = Number(c.value);
+  let lo = c.min !== null ? c.min : Math.min(0, 2 * v), hi = c.max !== null ? c.max : Math.max(2 * Math.abs(v), lo + 1);
+  if (hi - lo > 20 * Math.max(Math.abs(v), 1)) { lo = Math.max(lo, v - 10 * Math.max(Math.abs(v), 1)); hi = Math.min(hi, v + 10 * Math.max(Math.abs(v), 1)); }
+  const s = el("input", { type: "range", class: "slider", min: String(lo), max: String(hi), step: String(c.step), value: String(v),
+    "aria-label": `${c.key} slider`, title: `${c.key}: ${lo} to ${hi} ${c.unit}` });
+  s.dataset.slider = c.key;
+  return s;
+}
+
+function syncSlider(key) {
+  const { slider } = S.controls[key];
+  const v = S.values[key];
+  if (slider && typeof v === "number" && Number.isFinite(v) && document.activeElement !== slider) slider.value = String(v);
+}
+
 function showControl(key) {
   const { row, input, c } = S.controls[key];
   const v = S.values[key];
   if (document.activeElement !== input || String(parseControl(c, input)) !== String(v)) input.value = String(v);
   row.classList.toggle("changed", v !== S.file[key]);
+  syncSlider(key);
 }
 
 function setControl(key, value) {
@@ -120,9 +171,12 @@ function setControl(key, value) {
 }
 
 function onControl(key, value) {
+  // the value before this change, as the last valid design had it: the server puts it back to
+  // find which of the refused design's problems this change caused
+  const previous = S.valid && key in S.valid.values ? S.valid.values[key] : S.file[key];
   S.values[key] = value;
   S.controls[key].row.classList.toggle("changed", value !== S.file[key]);
-  evaluate({ key, t_input: performance.now() });
+  evaluate({ key, previous, t_input: performance.now() });
 }
 
 // -- prediction ------------------------------------------------------------------------------
@@ -134,7 +188,10 @@ async function evaluate(change = null) {
   // and builds nothing for an invalid design
   requestScene(values);
   let r;
-  try { r = await post("/api/evaluate", { values }); } catch (e) { setStatus("server unreachable", true); return; }
+  const req = { values };
+  if (change && change.key) { req.changed = change.key; req.previous = change.previous; }
+  if (S.calibration) { req.calibration = S.calibration; req.calibration_name = S.calibrationName; }
+  try { r = await post("/api/evaluate", req); } catch (e) { setStatus("server unreachable", true); return; }
   const body = await r.json();
   if (seq !== S.seq) return;  // a newer change is on its way
   if (r.ok) {
@@ -142,6 +199,8 @@ async function evaluate(change = null) {
     showProblems([]);
     showPrediction(body.prediction);
     vd.predictionHash = body.design_hash;
+    markStale(body.design_hash);
+    writePermalink();
     if (change) {
       change.hash = body.design_hash; change.t_prediction = performance.now();
       const drawn = vd.drawnAt[body.design_hash];
@@ -165,14 +224,18 @@ function showProblems(problems) {
   if (!problems.length) { banner.hidden = true; stale.forEach((n) => n.classList.remove("stale")); return; }
   const ul = el("ul");
   for (const p of problems) {
-    const ctl = p.key && S.controls[p.key];
+    const where = p.control || p.key;  // the control the user changed, when the change caused it
+    const ctl = where && S.controls[where];
+    let text = p.message;
+    if (p.control && p.control !== p.key) text = `${p.control} = ${JSON.stringify(S.values[p.control])} is refused by the rule: ${p.message}`;
+    if (p.keys && p.keys.length) text += ` (the rule's other keys: ${p.keys.join(", ")})`;
     if (ctl) {
       ctl.row.classList.add("invalid");
       const e = $(".error", ctl.row);
-      e.textContent = e.textContent ? `${e.textContent}\n${p.message}` : p.message;
+      e.textContent = e.textContent ? `${e.textContent}\n${text}` : text;
       if (document.activeElement === ctl.input) ctl.row.scrollIntoView({ block: "nearest" });  // message in view
     }
-    ul.append(el("li", { text: p.message }));
+    ul.append(el("li", { text }));
   }
   banner.replaceChildren(el("b", { text: `The design breaks ${problems.length} rule${problems.length > 1 ? "s" : ""}; ` +
     `showing the last valid design${S.valid ? ` (${S.valid.hash})` : ""}.` }), ul);
@@ -580,20 +643,47 @@ function showCheck() {
   paintHighlights();
 }
 
+// -- answers for an earlier design ---------------------------------------------------------
+
+// The inverse and the plan answered for a design hash; when the current design's hash differs
+// they are greyed and labelled (the plan is re-planned; the inverse waits for Solve).
+function markStale(hash) {
+  const inv = $("#inv-result");
+  if (inv.dataset.hash !== undefined) {
+    const stale = inv.dataset.hash !== hash;
+    inv.classList.toggle("stale", stale);
+    inv.title = stale ? "for an earlier design: Solve again" : "";
+    $("#inv-apply").hidden = stale || inv.dataset.value === undefined;
+  }
+  $("#plan-info").classList.toggle("stale", !!(S.planReq && S.planReq.hash !== hash));
+}
+
 // -- inverse ---------------------------------------------------------------------------------
 
 function initInverse() {
   const solve = async () => {
     const target = Number($("#inv-target").value);
-    const r = await post("/api/inverse", { values: S.valid ? S.valid.values : {}, target_planar_turn_deg: target });
-    const body = await r.json();
     const out = $("#inv-result"), apply = $("#inv-apply");
-    if (!r.ok) { out.replaceChildren(el("span", { class: "err", text: body.error })); apply.hidden = true; return; }
+    const hash = S.valid ? S.valid.hash : null;
+    apply.hidden = true;
+    delete out.dataset.value;
+    const job = beginSlow("inverse", out, `solving for ${target} deg…`);
+    let r, body;
+    try {
+      r = await post("/api/inverse", { values: S.valid ? S.valid.values : {}, target_planar_turn_deg: target }, job.ctrl.signal);
+      body = await r.json();
+    } catch (e) { if (endSlow("inverse", job)) out.replaceChildren(el("span", { class: "err", text: `inverse failed: ${e.message}` })); return; }
+    if (!endSlow("inverse", job)) return;  // superseded or cancelled: this answer is not shown
+    out.dataset.hash = hash; out.dataset.target = String(target); out.dataset.id = String(job.id);
+    out.classList.toggle("stale", !!(S.valid && S.valid.hash !== hash));
+    if (!r.ok) { out.replaceChildren(el("span", { class: "err", text: body.error })); return; }
     const v = Math.round(body.value * 1000) / 1000;
     out.replaceChildren(el("div", {}, el("b", { text: `${body.key} = ${v} deg` })),
       el("div", { class: "sum", text: `fold ${body.fold_length_mm.toFixed(2)} mm, bend ${body.bend_angle_deg.toFixed(2)} deg; ` +
-        `reach ${body.reach_planar_turn_deg[0].toFixed(2)} to ${body.reach_planar_turn_deg[1].toFixed(2)} deg, limited by ${body.reach_limit}` }));
+        `reach ${body.reach_planar_turn_deg[0].toFixed(2)} to ${body.reach_planar_turn_deg[1].toFixed(2)} deg ` +
+        `(rotation ${body.reach_rotation_deg[0].toFixed(2)} to ${body.reach_rotation_deg[1].toFixed(2)} deg), limited by ${body.reach_limit}` }));
     out.dataset.value = String(v);
+    out.dataset.reach = JSON.stringify(body.reach_planar_turn_deg);
     apply.hidden = false;
     apply.onclick = () => setControl(body.key, v);
   };
@@ -697,7 +787,10 @@ function drawMarks() {
 let planTimer = null, planBusy = false, planWanted = null;
 function schedulePlan(delay = 200) {
   clearTimeout(planTimer);
-  planTimer = setTimeout(() => { planWanted = planRequest(); if (!planBusy) pumpPlan(); }, delay);
+  planTimer = setTimeout(() => {
+    planWanted = planRequest();
+    if (!planBusy) pumpPlan(); else if (SLOW.plan) SLOW.plan.ctrl.abort();  // the newer plan replaces the one in flight
+  }, delay);
 }
 
 function planRequest() {
@@ -710,13 +803,15 @@ async function pumpPlan() {
   planBusy = true;
   while (planWanted) {
     const want = planWanted; planWanted = null;
-    $("#plan-info").textContent = "planning…";
-    const r = await post("/api/plan", want);
-    const body = await r.json();
-    if (planWanted) continue;
+    const job = beginSlow("plan", $("#plan-info"), "planning…");
+    let r, body;
+    try { r = await post("/api/plan", want, job.ctrl.signal); body = await r.json(); } catch (e) { endSlow("plan", job); continue; }
+    if (!endSlow("plan", job) || planWanted) continue;  // cancelled, or a newer request is waiting
+    $("#plan-info").classList.remove("stale");
     S.planReq = want;
     if (!r.ok) { S.plan = null; $("#plan-body").replaceChildren(); showPlanError(body.error); vd.planHash = want.hash; vd.plan = null; continue; }
     S.plan = body;
+    writePermalink();
     vd.plan = body; vd.planRequest = want; vd.planHash = want.hash;
     drawPlan(body);
   }
@@ -759,8 +854,9 @@ function drawPlan(p) {
 
 // -- downloads and save ----------------------------------------------------------------------
 
-async function download(url, extra = {}) {
-  const r = await post(url, { values: S.valid ? S.valid.values : {}, ...extra });
+async function download(url, extra = {}, signal = undefined) {
+  const partial = $("#partial").checked && $("#preset").value;
+  const r = await post(url, { values: S.valid ? S.valid.values : {}, ...(partial ? { preset: $("#preset").value } : {}), ...extra }, signal);
   if (!r.ok) { const b = await r.json(); setStatus(b.error.split("\n")[0], true); return; }
   const name = (r.headers.get("Content-Disposition") || "").match(/filename="([^"]+)"/)?.[1] || "download";
   const a = el("a", { href: URL.createObjectURL(await r.blob()), download: name });
@@ -769,16 +865,88 @@ async function download(url, extra = {}) {
 
 function initDownloads() {
   $("#dl-toml").addEventListener("click", () => download("/api/download/design.toml"));
-  $("#dl-build").addEventListener("click", async () => { setStatus("building…"); await download("/api/download/build.zip"); setStatus("build downloaded"); });
+  $("#dl-build").addEventListener("click", async () => {
+    const job = beginSlow("build", $("#status"), "building…");
+    try { await download("/api/download/build.zip", {}, job.ctrl.signal); } catch (e) { endSlow("build", job); return; }
+    if (endSlow("build", job)) setStatus("build downloaded");
+  });
   $("#dl-controller").addEventListener("click", () => {
     const req = S.planReq && S.plan ? { map: S.planReq.map, start: S.planReq.start, goal: S.planReq.goal } : {};
     download("/api/download/controller.zip", req);
   });
   $("#save").addEventListener("click", async () => {
-    const r = await post("/api/save", { values: S.valid ? S.valid.values : {}, path: $("#save-path").value });
+    const partial = $("#partial").checked && $("#preset").value;
+    const r = await post("/api/save", { values: S.valid ? S.valid.values : {}, path: $("#save-path").value,
+      ...(partial ? { preset: $("#preset").value } : {}) });
     const b = await r.json();
     if (r.ok) setStatus(`saved ${b.path} (design ${b.design_hash})`); else setStatus(b.error, true);
   });
+}
+
+// -- presets, the permalink, a calibration -------------------------------------------------
+
+// A preset is a shipped design, offered as its changes from the served one: choosing it puts every
+// control back to the file's value and applies those changes (validated like any other change).
+function initPresets(presets) {
+  S.presets = presets;
+  const sel = $("#preset");
+  sel.replaceChildren(...presets.map((p) => el("option", { value: p.name, text: p.name })));
+  const served = presets.find((p) => p.hash === S.schema.design_hash);
+  sel.value = served ? served.name : "";
+  sel.addEventListener("change", () => applyPreset(sel.value));
+}
+
+function applyPreset(name) {
+  const p = S.presets.find((q) => q.name === name);
+  if (!p) return;
+  for (const k of Object.keys(S.values)) S.values[k] = k in p.values ? p.values[k] : S.file[k];
+  for (const k of Object.keys(S.values)) showControl(k);
+  $("#preset").value = name;
+  evaluate();
+}
+
+// The page's state in the URL's hash: the changed values, the preset, the state shown, the plan's
+// start and goal. Written on every valid design (replaceState: no history entry per keystroke);
+// opening the link restores it.
+function permalinkState() {
+  return { v: S.valid ? S.valid.values : changes(), preset: $("#preset").value || undefined, state: vd.state,
+    start: P.start ? [...P.start, Number($("#start-heading").value) || 0] : undefined, goal: P.goal || undefined };
+}
+function writePermalink() {
+  const hash = "#" + encodeURIComponent(JSON.stringify(permalinkState()));
+  history.replaceState(null, "", hash);
+  $("#permalink").href = location.href;
+  vd.permalink = location.href;
+}
+function readPermalink() {
+  if (location.hash.length < 2) return null;
+  try {
+    const st = JSON.parse(decodeURIComponent(location.hash.slice(1)));
+    return st && typeof st === "object" ? st : null;
+  } catch (e) { setStatus("the link's state is not readable; starting from the file", true); return null; }
+}
+function applyPermalink(st) {
+  if (!st) return;
+  if (st.preset && S.presets.some((p) => p.name === st.preset)) $("#preset").value = st.preset;
+  if (st.v && typeof st.v === "object") for (const [k, v] of Object.entries(st.v)) if (k in S.values) { S.values[k] = v; showControl(k); }
+  if (st.state && S.states.some((s) => s.name === st.state)) setState(st.state);
+}
+
+function initCalibration() {
+  $("#cal-file").addEventListener("change", async (e) => {
+    const f = e.target.files[0];
+    if (!f) return;
+    let data;
+    try { data = JSON.parse(await f.text()); } catch (err) { setStatus(`${f.name}: not JSON (${err.message})`, true); return; }
+    const prev = [S.calibration, S.calibrationName];
+    S.calibration = data; S.calibrationName = f.name;
+    const r = await post("/api/evaluate", { values: S.valid ? S.valid.values : {}, calibration: data, calibration_name: f.name });
+    const body = await r.json();
+    if (!r.ok) { [S.calibration, S.calibrationName] = prev; setStatus(body.error, true); $("#cal-info").textContent = "calibration refused"; return; }
+    $("#cal-info").textContent = `calibrated by ${f.name} (${body.prediction.calibration.n_turns} turns; planar turn ${fmt(body.prediction.planar_turn_angle_deg)} deg)`;
+    evaluate();
+  });
+  $("#cal-clear").addEventListener("click", () => { S.calibration = null; S.calibrationName = null; $("#cal-info").textContent = "uncalibrated"; $("#cal-file").value = ""; evaluate(); });
 }
 
 // -- start -----------------------------------------------------------------------------------
@@ -796,6 +964,12 @@ async function main() {
   initStates(S.schema.states);
   initInverse();
   initDownloads();
+  initPresets(S.schema.presets);
+  initCalibration();
+  const link = readPermalink();
+  applyPermalink(link);
+  if (link && Array.isArray(link.start) && link.start.length === 3) { S.schema.plan_defaults.start = link.start; }
+  if (link && Array.isArray(link.goal) && link.goal.length >= 2) { S.schema.plan_defaults.goal = link.goal; }
   await evaluate();
   vd.marks.evaluate = performance.now();
   await initPlan(S.schema.plan_defaults, S.schema.maps);
