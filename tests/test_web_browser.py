@@ -451,11 +451,14 @@ def test_a_superseded_inverse_answer_is_never_shown(fresh, reference):
     from vinedesign.model import inverse_design
 
     page = fresh
-    page.fill("#inv-target", "25")
-    page.click("#inv-solve")
-    assert page.locator("#inv-result.busy .cancel").count() == 1  # the busy sign, at once
-    page.fill("#inv-target", "30")
-    page.click("#inv-solve")  # aborts the first
+    # one task: ask for 25 deg, see the busy sign, then ask for 30 deg before the first can answer
+    busy = page.evaluate("""() => {
+      const t = document.querySelector('#inv-target'), solve = document.querySelector('#inv-solve');
+      t.value = '25'; solve.click();
+      const busy = !!document.querySelector('#inv-result.busy .cancel');
+      t.value = '30'; solve.click();
+      return busy; }""")
+    assert busy  # the busy sign, at once
     page.wait_for_selector("#inv-apply:not([hidden])", timeout=60000)
     assert page.get_attribute("#inv-result", "data-target") == "30"
     assert float(page.get_attribute("#inv-result", "data-value")) == pytest.approx(
@@ -472,8 +475,7 @@ def test_a_superseded_inverse_answer_is_never_shown(fresh, reference):
 def test_cancel_stops_the_busy_sign(fresh):
     page = fresh
     page.fill("#inv-target", "26")
-    page.click("#inv-solve")
-    page.click("#inv-result .cancel")
+    page.evaluate("() => { document.querySelector('#inv-solve').click(); document.querySelector('#inv-result .cancel').click(); }")
     assert page.inner_text("#inv-result") == "cancelled"
     assert "inverse" not in page.evaluate("vd.busy()")
 
@@ -490,13 +492,12 @@ def test_presets_permalink_and_a_partial_toml(fresh, reference, tmp_path):
     wait_for(page, changed.hash)
     # the permalink reopens the page in the same state
     link = page.evaluate("vd.permalink")
-    other = page.context.new_page()
-    other.goto(link)
-    other.wait_for_function("window.vd && vd.ready && vd.predictionHash", timeout=60000)
-    assert other.evaluate("vd.predictionHash") == changed.hash
-    assert other.input_value("#preset") == "four-tape"
-    assert other.input_value('input[data-key="frame.wall_mm"]') == "4.5"
-    other.close()
+    page.goto("about:blank")
+    page.goto(link)  # a fresh load of the page from the link
+    page.wait_for_function("window.vd && vd.ready && vd.predictionHash && vd.sceneHash")
+    assert page.evaluate("vd.predictionHash") == changed.hash
+    assert page.input_value("#preset") == "four-tape"
+    assert page.input_value('input[data-key="frame.wall_mm"]') == "4.5"
     # only the differences, over the preset: loads back to the same design
     page.check("#partial")
     with page.expect_download() as dl:
