@@ -55,6 +55,7 @@ class Served:
     the address it prints (so that the browser starts while the server warms up)."""
 
     def __init__(self, root: Path):
+        self.root = root
         env = {**os.environ, "PYTHONPATH": str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", "")}
         self.proc = subprocess.Popen([sys.executable, "-m", "vinedesign", "serve", "--port", "0", "--root", str(root)],
                                      cwd=ROOT, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
@@ -537,3 +538,26 @@ def test_a_calibration_upload_calibrates_the_prediction(fresh, reference, tmp_pa
     plain = predict_design(reference)["planar_turn_angle_deg"]
     page.wait_for_function(f"Math.abs(Number(document.querySelector('#num-planar_turn_angle_deg').dataset.value) - {plain}) < 1e-6",
                            timeout=20000)
+
+
+def test_a_live_run_shows_its_plans_and_tracked_tip_as_they_come(fresh, server):
+    from vinedesign.loop.grow import RunLog
+
+    page = fresh
+    log = RunLog(server.root / "live.jsonl")  # SYNTHETIC records, written by the loop's own log writer
+    log("start", design_hash="SYNTHETIC", start={"x_mm": 300, "y_mm": 400, "heading_deg": 10},
+        goal={"x_mm": 3700, "y_mm": 1600, "heading_deg": None, "tolerance_mm": 60})
+    log("plan", source="first", centreline=[[300, 400], [2000, 700], [3700, 1600]])
+    page.fill("#live-path", "live.jsonl")
+    page.click("#live-follow")
+    page.wait_for_function("document.querySelectorAll('#plan-live .live-plan').length === 1")
+    log("measure", x_mm=1200.0, y_mm=560.0, heading_deg=9.0, source="camera")
+    log("plan", source="replan", centreline=[[1200, 560], [3700, 1600]])
+    page.wait_for_function("document.querySelectorAll('#plan-live .live-plan.replan').length === 1 && "
+                           "document.querySelectorAll('#plan-live .live-tip').length === 1")
+    tip = page.locator("#plan-live .live-tip")
+    assert (float(tip.get_attribute("cx")), float(tip.get_attribute("cy"))) == (1200.0, 560.0)
+    log("end", reached=True, reason="goal")
+    log.close()
+    page.wait_for_function("document.querySelector('#live-info').textContent.includes('reached the goal')")
+    assert page.inner_text("#live-info").startswith("2 plans (1 replan)")

@@ -97,3 +97,40 @@ def test_the_inverse_reach_is_what_the_loader_accepts(client, reference):
     # a target past the checked reach is refused, as the box's reach says
     r = client.post("/api/inverse", json={"values": {}, "target_planar_turn_deg": (hi + m_hi) / 2})
     assert r.status_code == 422 and f"{lo:.2f} to {hi:.2f} deg" in r.json()["error"]
+
+
+def _synthetic_run(path):
+    """A run log written by the loop's own RunLog (SYNTHETIC records: a plan, a replan, two tips)."""
+    from vinedesign.loop.grow import RunLog
+
+    log = RunLog(path)
+    log("start", design_hash="SYNTHETIC", start={"x_mm": 0, "y_mm": 0, "heading_deg": 0},
+        goal={"x_mm": 1000, "y_mm": 200, "heading_deg": None, "tolerance_mm": 50})
+    log("frame", t=0)  # left in the file, not sent to the page
+    log("plan", source="first", centreline=[[0, 0], [500, 0], [1000, 200]])
+    log("measure", x_mm=480.0, y_mm=5.0, heading_deg=1.0, source="camera")
+    return log
+
+
+def test_a_live_run_is_read_line_by_line(client, project):
+    log = _synthetic_run(project / "run.jsonl")
+    first = client.get("/api/live", params={"path": "run.jsonl"}).json()
+    assert [r["kind"] for r in first["records"]] == ["start", "plan", "measure"]
+    assert first["offset"] == first["size"] == (project / "run.jsonl").stat().st_size
+    log("plan", source="replan", centreline=[[480, 5], [1000, 200]])
+    with open(project / "run.jsonl", "a") as f:
+        f.write('{"kind": "measure", "x_m')  # a line being written: not read yet
+    second = client.get("/api/live", params={"path": "run.jsonl", "offset": first["offset"]}).json()
+    assert [r["source"] for r in second["records"]] == ["replan"]
+    assert second["offset"] < second["size"]
+    with open(project / "run.jsonl", "a") as f:
+        f.write('m": 700.0, "y_mm": 80.0, "source": "camera"}\n')
+    third = client.get("/api/live", params={"path": "run.jsonl", "offset": second["offset"]}).json()
+    assert third["records"] == [{"kind": "measure", "x_mm": 700.0, "y_mm": 80.0, "source": "camera"}]
+    log.close()
+    for params, words in [({"path": "../outside.jsonl"}, "outside the project folder"),
+                          ({"path": "run.toml"}, ".jsonl"), ({"path": "none.jsonl"}, "no such file"),
+                          ({"path": "run.jsonl", "offset": "x"}, "whole number"),
+                          ({"path": "run.jsonl", "offset": 10**9}, "past the end")]:
+        r = client.get("/api/live", params=params)
+        assert r.status_code in (400, 422) and words in r.json()["error"], (params, r.json())

@@ -39,6 +39,7 @@ from starlette.staticfiles import StaticFiles
 from vinedesign.web import engine as E
 from vinedesign.web.blame import attribute
 from vinedesign.web.calib import calibration_from_upload
+from vinedesign.web.live import read_log
 from vinedesign.web.presets import partial_toml, preset_values
 from vinedesign.web.controls import controls
 
@@ -379,6 +380,14 @@ def create_app(design_path: str | Path | None = None, root: str | Path | None = 
         return JSONResponse({"path": str(path.relative_to(srv.root)), "design_hash": design.hash,
                              "bytes": len(text.encode())})
 
+    async def live(request: Request):
+        q = request.query_params
+        try:
+            offset = int(q.get("offset", "0"))
+        except ValueError:
+            raise BadRequest(400, f"offset = {q.get('offset')!r}: valid: a whole number of bytes >= 0")
+        return JSONResponse(await run_in_threadpool(read_log, srv.root, q.get("path"), offset))
+
     async def not_found(request: Request, exc):
         return _error(404, f"{request.url.path}: no such page or API; valid: / and /api/...")
 
@@ -396,6 +405,7 @@ def create_app(design_path: str | Path | None = None, root: str | Path | None = 
         Route("/api/download/build.zip", guarded(download_build), methods=["POST"]),
         Route("/api/download/controller.zip", guarded(download_controller), methods=["POST"]),
         Route("/api/save", guarded(save), methods=["POST"]),
+        Route("/api/live", guarded(live)),
         Mount("/static", StaticFiles(directory=STATIC), name="static"),
     ]
     app = Starlette(routes=routes, exception_handlers={404: not_found})

@@ -764,11 +764,12 @@ function drawMap() {
   // a 500 mm grid for scale
   for (let x = Math.ceil(x0 / 500) * 500; x <= x1; x += 500) g.append(svgEl("line", { x1: x, y1: y0, x2: x, y2: y1, stroke: "#e3e5e8", "stroke-width": unit * 0.6 }));
   for (let y = Math.ceil(y0 / 500) * 500; y <= y1; y += 500) g.append(svgEl("line", { x1: x0, y1: y, x2: x1, y2: y, stroke: "#e3e5e8", "stroke-width": unit * 0.6 }));
-  g.append(svgEl("g", { id: "plan-body" }), svgEl("g", { id: "plan-marks" }));
+  g.append(svgEl("g", { id: "plan-body" }), svgEl("g", { id: "plan-live" }), svgEl("g", { id: "plan-marks" }));
   svg.replaceChildren(g);
   P.view = g;
   drawMarks();
   if (S.plan) drawPlan(S.plan);
+  drawLive();
 }
 
 function drawMarks() {
@@ -850,6 +851,68 @@ function drawPlan(p) {
     el("ol", {}, ...p.steps.map((s) => el("li", { text: s.op === "grow" ? `grow ${s.length_mm.toFixed(1)} mm` : `wrinkle ${s.side}` }))));
   const legend = info.children[2];
   legend.innerHTML = 'wrinkles: <span style="color:#2f6fdb">●</span> left  <span style="color:#d97706">●</span> right';
+}
+
+// -- a live run ------------------------------------------------------------------------------
+
+// Following `vinedesign grow --log RUN.jsonl`: the page polls /api/live from the last offset
+// (whole lines only) and draws, on the plan view, every plan (the first bold, each replan thin),
+// the tracked tip (red dots; predicted-only positions as crosses) and the goal.
+const LIVE = { path: null, offset: 0, plans: [], measures: [], start: null, end: null, timer: null, turns: 0 };
+vd.live = LIVE;
+
+function initLive() {
+  $("#live-follow").addEventListener("click", () => {
+    clearTimeout(LIVE.timer);
+    Object.assign(LIVE, { path: $("#live-path").value, offset: 0, plans: [], measures: [], start: null, end: null, turns: 0 });
+    pollLive();
+  });
+  $("#live-stop").addEventListener("click", () => { clearTimeout(LIVE.timer); LIVE.path = null; $("#live-info").textContent = "stopped"; });
+}
+
+async function pollLive() {
+  const path = LIVE.path;
+  if (!path) return;
+  let body, r;
+  try {
+    r = await fetch(`/api/live?path=${encodeURIComponent(path)}&offset=${LIVE.offset}`);
+    body = await r.json();
+  } catch (e) { body = { error: e.message }; r = { ok: false }; }
+  if (LIVE.path !== path) return;  // another log was chosen meanwhile
+  if (!r.ok) { $("#live-info").replaceChildren(el("span", { class: "err", text: body.error })); }
+  else {
+    LIVE.offset = body.offset;
+    for (const rec of body.records) {
+      if (rec.kind === "start") LIVE.start = rec;
+      else if (rec.kind === "plan" && rec.centreline) LIVE.plans.push(rec);
+      else if (rec.kind === "measure") LIVE.measures.push(rec);
+      else if (rec.kind === "turn") LIVE.turns++;
+      else if (rec.kind === "end") LIVE.end = rec;
+    }
+    drawLive();
+  }
+  if (!LIVE.end) LIVE.timer = setTimeout(pollLive, 500);
+}
+
+function drawLive() {
+  const g = $("#plan-live");
+  if (!g) return;
+  const u = P.unit;
+  const line = (pts, attrs) => svgEl("polyline", { points: pts.map(([x, y]) => `${x},${y}`).join(" "), fill: "none", ...attrs });
+  const items = LIVE.plans.map((p, i) => line(p.centreline, { stroke: "#7b3fbf", "stroke-width": (i === 0 ? 2.2 : 1) * u,
+    "stroke-dasharray": `${6 * u} ${3 * u}`, "stroke-opacity": i === 0 ? 0.9 : 0.45, class: i === 0 ? "live-plan first" : "live-plan replan" }));
+  for (const m of LIVE.measures) {
+    if (m.source === "predicted") items.push(svgEl("path", { d: `M${m.x_mm - 4 * u},${m.y_mm - 4 * u}l${8 * u},${8 * u}m0,${-8 * u}l${-8 * u},${8 * u}`,
+      stroke: "#7b3fbf", "stroke-width": u, class: "live-tip predicted" }));
+    else items.push(svgEl("circle", { cx: m.x_mm, cy: m.y_mm, r: 3.5 * u, fill: "#d62728", class: "live-tip" }));
+  }
+  if (LIVE.start && LIVE.start.goal) items.push(svgEl("circle", { cx: LIVE.start.goal.x_mm, cy: LIVE.start.goal.y_mm,
+    r: (LIVE.start.goal.tolerance_mm || 6 * u), fill: "none", stroke: "#d62728", "stroke-width": u, class: "live-goal" }));
+  g.replaceChildren(...items);
+  const n = LIVE.plans.length;
+  $("#live-info").textContent = `${n} plan${n === 1 ? "" : "s"} (${Math.max(0, n - 1)} replan${n === 2 ? "" : "s"}), ` +
+    `${LIVE.measures.length} tip measurement${LIVE.measures.length === 1 ? "" : "s"}, ${LIVE.turns} turn${LIVE.turns === 1 ? "" : "s"}` +
+    (LIVE.end ? `; ended: ${LIVE.end.reached ? "reached the goal" : (LIVE.end.reason || "not reached")}` : "; running…");
 }
 
 // -- downloads and save ----------------------------------------------------------------------
@@ -966,6 +1029,7 @@ async function main() {
   initDownloads();
   initPresets(S.schema.presets);
   initCalibration();
+  initLive();
   const link = readPermalink();
   applyPermalink(link);
   if (link && Array.isArray(link.start) && link.start.length === 3) { S.schema.plan_defaults.start = link.start; }
