@@ -561,3 +561,26 @@ def test_a_live_run_shows_its_plans_and_tracked_tip_as_they_come(fresh, server):
     log.close()
     page.wait_for_function("document.querySelector('#live-info').textContent.includes('reached the goal')")
     assert page.inner_text("#live-info").startswith("2 plans (1 replan)")
+
+
+def test_the_3d_plan_is_drawn_in_the_scene_with_a_section(fresh, capsys):
+    page = fresh
+    page.select_option("#view-mode", "plan3d")
+    page.wait_for_function("vd.plan3d && vd.plan3dDrawn && !document.querySelector('#p3-info').classList.contains('busy')")
+    capsys.readouterr()
+    assert cli(["plan3d", str(ROOT / "parts" / "two-tape-prototype.toml"), "--start=0,0,0,0,0", "--goal=1500,300,300",
+                "--box", "600,100,-50,800,500,250", "--json"]) == 0
+    want = json.loads(capsys.readouterr().out)
+    got = page.evaluate("vd.plan3d")
+    assert got["centreline"] == want["centreline"]
+    drawn = page.evaluate("vd.plan3dDrawn")
+    assert drawn == {"obstacles": 1, "tube_segments": len(want["centreline"]) - 1}
+    # the device is hidden meanwhile, and a section cuts the scene at the slider's value
+    assert page.evaluate("Object.values(document.querySelectorAll('#legend')).every(e => e.hidden)")
+    page.select_option("#p3-section", "y")
+    page.locator("#p3-cut").evaluate("s => { s.value = '150'; s.dispatchEvent(new Event('input')); }")
+    assert page.evaluate("vd.section") == {"axis": "y", "at": 150}
+    shot(page, "web-plan3d.png", clip={"x": 370, "y": 40, "width": 860, "height": 600})
+    page.select_option("#p3-section", "none")
+    page.select_option("#view-mode", "device")
+    assert page.evaluate("vd.section") is None

@@ -134,3 +134,31 @@ def test_a_live_run_is_read_line_by_line(client, project):
                           ({"path": "run.jsonl", "offset": 10**9}, "past the end")]:
         r = client.get("/api/live", params=params)
         assert r.status_code in (400, 422) and words in r.json()["error"], (params, r.json())
+
+
+def test_plan3d_on_the_page_is_the_plan3d_commands(client, capsys, tmp_path):
+    import base64
+    import json
+
+    import trimesh
+
+    from vinedesign.cli import main
+
+    body = client.post("/api/plan3d", json={"values": {}}).json()  # the page's example
+    capsys.readouterr()
+    assert main(["plan3d", str(PACKAGED_REFERENCE_DESIGN), "--start=0,0,0,0,0", "--goal=1500,300,300",
+                 "--box", "600,100,-50,800,500,250", "--json"]) == 0
+    want = json.loads(capsys.readouterr().out)
+    assert body["centreline"] == want["centreline"] and body["steps"] == want["steps"]
+    assert body["obstacles"] == [{"kind": "box", "lo": [600.0, 100.0, -50.0], "hi": [800.0, 500.0, 250.0]}]
+    # an uploaded mesh: the same box as an STL gives the same plan
+    stl = tmp_path / "box.stl"
+    trimesh.creation.box(bounds=[[600, 100, -50], [800, 500, 250]]).export(stl)
+    mesh = {"type": "stl", "base64": base64.b64encode(stl.read_bytes()).decode()}
+    r = client.post("/api/plan3d", json={"values": {}, "boxes": [], "mesh": mesh}).json()
+    assert r["centreline"] == want["centreline"] and r["obstacles"][0]["kind"] == "mesh"
+    for bad, words in [({"boxes": [[1, 2, 3]]}, "boxes[0]"), ({"mesh": {"type": "stl", "base64": "%%"}}, "base64"),
+                       ({"mesh": {"type": "stl", "base64": base64.b64encode(b"solid x").decode()}}, "mesh"),
+                       ({"goal": [1, 2]}, "goal"), ({"goal": [-1000, 0, 0]}, "infeasible")]:
+        r = client.post("/api/plan3d", json={"values": {}, **bad})
+        assert r.status_code == 422 and words in r.json()["error"], (bad, r.json())

@@ -40,6 +40,8 @@ from vinedesign.web import engine as E
 from vinedesign.web.blame import attribute
 from vinedesign.web.calib import calibration_from_upload
 from vinedesign.web.live import read_log
+from vinedesign.web.plan3d import DEFAULTS as PLAN3D_DEFAULTS
+from vinedesign.web.plan3d import plan3d_query
 from vinedesign.web.presets import partial_toml, preset_values
 from vinedesign.web.controls import controls
 
@@ -290,7 +292,7 @@ def create_app(design_path: str | Path | None = None, root: str | Path | None = 
             "design_source": srv.base.source, "design_hash": srv.base.hash,
             "sections": controls(srv.base), "states": E.states(srv.base), "maps": E.map_names(),
             "plan_defaults": {"map": "clutter5", "start": [300, 400, 10], "goal": [3700, 1600]},
-            "max_body_bytes": MAX_BODY_BYTES, "root": str(srv.root), "presets": srv.presets,
+            "max_body_bytes": MAX_BODY_BYTES, "root": str(srv.root), "presets": srv.presets, "plan3d_defaults": PLAN3D_DEFAULTS,
         })
 
     async def evaluate(request: Request):
@@ -380,6 +382,11 @@ def create_app(design_path: str | Path | None = None, root: str | Path | None = 
         return JSONResponse({"path": str(path.relative_to(srv.root)), "design_hash": design.hash,
                              "bytes": len(text.encode())})
 
+    async def plan3d(request: Request):
+        data = await _body(request)
+        design = srv.design(_values(data))
+        return JSONResponse(await run_in_threadpool(plan3d_query, design, data))
+
     async def live(request: Request):
         q = request.query_params
         try:
@@ -406,6 +413,7 @@ def create_app(design_path: str | Path | None = None, root: str | Path | None = 
         Route("/api/download/controller.zip", guarded(download_controller), methods=["POST"]),
         Route("/api/save", guarded(save), methods=["POST"]),
         Route("/api/live", guarded(live)),
+        Route("/api/plan3d", guarded(plan3d), methods=["POST"]),
         Mount("/static", StaticFiles(directory=STATIC), name="static"),
     ]
     app = Starlette(routes=routes, exception_handlers={404: not_found})

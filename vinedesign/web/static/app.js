@@ -853,6 +853,130 @@ function drawPlan(p) {
   legend.innerHTML = 'wrinkles: <span style="color:#2f6fdb">●</span> left  <span style="color:#d97706">●</span> right';
 }
 
+// -- the 3D plan -------------------------------------------------------------------------------
+
+// "3D plan" in the view selector: `vinedesign plan3d` over boxes (or an uploaded mesh), drawn in
+// the same three.js scene as the device (which is hidden meanwhile): the obstacles see-through,
+// the body as a tube of its radius round the centreline, start (green) and goal (red); orbit as
+// for the device, and a section: everything beyond a plane (x, y or z = the slider's value) is
+// cut away, so it shows whether the body passes in front of or behind a box.
+const P3 = { group: null, doc: null, mesh: null };
+
+function parseBoxes(text) {
+  return text.split(";").map((t) => t.trim()).filter(Boolean).map((t) => t.split(",").map(Number));
+}
+
+function initPlan3d(defaults) {
+  $("#p3-start").value = defaults.start.join(",");
+  $("#p3-goal").value = defaults.goal.join(",");
+  $("#p3-boxes").value = defaults.boxes.map((b) => b.join(",")).join("; ");
+  $("#view-mode").addEventListener("change", () => setViewMode($("#view-mode").value));
+  $("#p3-plan").addEventListener("click", runPlan3d);
+  $("#p3-mesh").addEventListener("change", async (e) => {
+    const f = e.target.files[0];
+    if (!f) { P3.mesh = null; return; }
+    const bytes = new Uint8Array(await f.arrayBuffer());
+    let bin = "";
+    for (let i = 0; i < bytes.length; i += 0x8000) bin += String.fromCharCode(...bytes.subarray(i, i + 0x8000));
+    P3.mesh = { type: f.name.split(".").pop().toLowerCase(), base64: btoa(bin) };
+  });
+  for (const id of ["#p3-section", "#p3-cut"]) $(id).addEventListener("input", applySection);
+}
+
+function setViewMode(mode) {
+  vd.viewMode = mode;
+  const plan = mode === "plan3d";
+  $("#plan3d-bar").hidden = !plan;
+  for (const m of Object.values(V.meshes)) m.visible = !plan;
+  if (P3.group) P3.group.visible = plan;
+  $("#legend").hidden = plan; $("#check-bar").hidden = plan;
+  if (plan && !P3.doc) runPlan3d();
+  else if (plan) fitTo(P3.group);
+  else { V.renderer.clippingPlanes = []; V.camera.near = 1; V.camera.far = 5000; V.camera.updateProjectionMatrix(); fitCamera(); }
+  if (plan) applySection();
+  render();
+}
+
+async function runPlan3d() {
+  const nums = (t) => t.split(",").map((x) => Number(x.trim()));
+  const req = { values: S.valid ? S.valid.values : {}, start: nums($("#p3-start").value), goal: nums($("#p3-goal").value),
+    boxes: parseBoxes($("#p3-boxes").value), ...(P3.mesh ? { mesh: P3.mesh } : {}) };
+  const info = $("#p3-info");
+  const job = beginSlow("plan3d", info, "planning in 3D…");
+  let r, body;
+  try { r = await post("/api/plan3d", req, job.ctrl.signal); body = await r.json(); } catch (e) { endSlow("plan3d", job); return; }
+  if (!endSlow("plan3d", job)) return;
+  if (!r.ok) { info.replaceChildren(el("span", { class: "err", text: body.error })); return; }
+  P3.doc = body; vd.plan3d = body; vd.plan3dHash = S.valid ? S.valid.hash : null;
+  drawPlan3d(body);
+  info.textContent = `length ${body.length_mm.toFixed(0)} mm · ${body.turns} wrinkle${body.turns === 1 ? "" : "s"} (${body.tapes.join(", ") || "none"}); ` +
+    `clearance ${body.min_clearance_mm === null ? "∞" : body.min_clearance_mm.toFixed(0) + " mm"}`;
+}
+
+function drawPlan3d(doc) {
+  if (P3.group) { P3.group.traverse((o) => { if (o.geometry) o.geometry.dispose(); if (o.material) o.material.dispose(); }); V.scene.remove(P3.group); }
+  const g = new THREE.Group();
+  g.name = "plan3d";
+  const glass = () => new THREE.MeshStandardMaterial({ color: 0x8a939e, transparent: true, opacity: 0.35, depthWrite: false, side: THREE.DoubleSide });
+  for (const ob of doc.obstacles) {
+    let m;
+    if (ob.kind === "box") {
+      const size = ob.hi.map((h, i) => h - ob.lo[i]);
+      m = new THREE.Mesh(new THREE.BoxGeometry(...size), glass());
+      m.position.set(...ob.lo.map((l, i) => l + size[i] / 2));
+    } else {
+      const geo = new THREE.BufferGeometry();
+      geo.setAttribute("position", new THREE.BufferAttribute(new Float32Array(ob.vertices.flat()), 3));
+      geo.setIndex(ob.faces.flat()); geo.computeVertexNormals();
+      m = new THREE.Mesh(geo, glass());
+    }
+    m.name = "obstacle";
+    g.add(m);
+  }
+  const pts = doc.centreline.map((p) => new THREE.Vector3(...p));
+  const path = new THREE.CurvePath();
+  for (let i = 0; i + 1 < pts.length; i++) if (pts[i].distanceTo(pts[i + 1]) > 1e-6) path.add(new THREE.LineCurve3(pts[i], pts[i + 1]));
+  const tube = new THREE.Mesh(new THREE.TubeGeometry(path, Math.max(8, 24 * path.curves.length), doc.body_radius_mm, 16, false),
+    new THREE.MeshStandardMaterial({ color: 0x4f81bd, transparent: true, opacity: 0.6, side: THREE.DoubleSide }));
+  tube.name = "body";
+  g.add(tube, new THREE.Line(new THREE.BufferGeometry().setFromPoints(pts), new THREE.LineBasicMaterial({ color: 0x1d3f73 })));
+  const dot = (p, c) => { const s = new THREE.Mesh(new THREE.SphereGeometry(doc.body_radius_mm * 0.6, 16, 12), new THREE.MeshStandardMaterial({ color: c })); s.position.copy(p); return s; };
+  g.add(dot(pts[0], 0x1f8a4c), dot(new THREE.Vector3(doc.goal.x_mm, doc.goal.y_mm, doc.goal.z_mm), 0xc53030));
+  P3.group = g;
+  g.visible = vd.viewMode === "plan3d";
+  V.scene.add(g);
+  vd.plan3dDrawn = { obstacles: doc.obstacles.length, tube_segments: path.curves.length };
+  fitTo(g);
+  applySection();
+}
+
+function fitTo(obj) {
+  const box = new THREE.Box3().setFromObject(obj);
+  if (box.isEmpty()) return;
+  const c = box.getCenter(new THREE.Vector3()), r = box.getSize(new THREE.Vector3()).length() / 2;
+  V.camera.near = Math.max(1, r / 500); V.camera.far = r * 20; V.camera.updateProjectionMatrix();
+  V.camera.position.copy(c).addScaledVector(new THREE.Vector3(-0.45, -0.8, 0.5).normalize(), r / Math.sin(THREE.MathUtils.degToRad(V.camera.fov / 2)) * 0.9);
+  V.controls.target.copy(c); V.controls.update();
+  const axis = $("#p3-section").value;
+  if (axis !== "none") { const k = "xyz".indexOf(axis); $("#p3-cut").min = String(box.min.getComponent(k)); $("#p3-cut").max = String(box.max.getComponent(k)); }
+  render();
+}
+
+// The section: a clipping plane keeping what lies below the slider's value along the chosen axis.
+function applySection() {
+  const axis = $("#p3-section").value;
+  if (vd.viewMode !== "plan3d" || axis === "none" || !P3.group) { V.renderer.clippingPlanes = []; vd.section = null; render(); return; }
+  const k = "xyz".indexOf(axis);
+  const box = new THREE.Box3().setFromObject(P3.group);
+  const cut = $("#p3-cut");
+  cut.min = String(box.min.getComponent(k)); cut.max = String(box.max.getComponent(k));
+  const at = Number(cut.value);
+  const n = new THREE.Vector3(); n.setComponent(k, -1);
+  V.renderer.clippingPlanes = [new THREE.Plane(n, at)];
+  vd.section = { axis, at };
+  render();
+}
+
 // -- a live run ------------------------------------------------------------------------------
 
 // Following `vinedesign grow --log RUN.jsonl`: the page polls /api/live from the last offset
@@ -1030,6 +1154,7 @@ async function main() {
   initPresets(S.schema.presets);
   initCalibration();
   initLive();
+  initPlan3d(S.schema.plan3d_defaults);
   const link = readPermalink();
   applyPermalink(link);
   if (link && Array.isArray(link.start) && link.start.length === 3) { S.schema.plan_defaults.start = link.start; }
