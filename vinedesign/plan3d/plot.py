@@ -21,18 +21,39 @@ def _tube_surface(a, b, radius, n=16):
 
 
 def plot_result3d(result, path) -> None:
-    """Write a PNG: obstacles (grey), the body's tube (blue), centreline, wrinkle points (labelled
-    with their tape), start (green) and goal (red), equal axes."""
+    """Write a PNG with two views of the same scene: obstacles (grey), the body's tube (blue),
+    centreline, wrinkle points (labelled with their tape), start (green) and goal (red), equal
+    axes. The left view is the usual oblique one; the right one looks straight down (x across,
+    y up: the plan), so that whether the body passes in front of or behind an obstacle -- the
+    depth one oblique view hides -- reads from the pair."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+
+    fig = plt.figure(figsize=(14, 7))
+    for k, (elev, azim, label) in enumerate(((None, None, "oblique view"), (90.0, -90.0, "top view (looking down -z)"))):
+        ax = fig.add_subplot(1, 2, k + 1, projection="3d")
+        _draw(ax, result, labels=k == 0)
+        if elev is not None:
+            ax.view_init(elev=elev, azim=azim)
+            ax.set_zticks([])  # seen end-on
+            ax.set_zlabel("")
+        ax.set_title(label, fontsize=9, loc="left")
+    clear = result.min_clearance_mm
+    fig.suptitle(f"{result.path.planner}: {result.path.length_mm:.0f} mm, {result.path.turns} wrinkles"
+                 + ("" if not np.isfinite(clear) else f", clearance {clear:.0f} mm"), fontsize=10)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def _draw(ax, result, labels: bool) -> None:
+    """One view: the obstacles, the body and its marks on a 3D axes, equal axes."""
     from mpl_toolkits.mplot3d.art3d import Poly3DCollection
 
     pts = result.path.points()
     radius = result.problem.device.body_radius_mm
-    fig = plt.figure(figsize=(8, 7))
-    ax = fig.add_subplot(projection="3d")
     everything = [pts]
     if result.scene is not None:
         for ob in result.scene.obstacles:
@@ -46,7 +67,8 @@ def plot_result3d(result, path) -> None:
     for k, name in enumerate(result.path.tapes):
         p = pts[k + 1]
         ax.scatter(*p, color="k", s=14)
-        ax.text(*p, f" {k + 1}:{name}", fontsize=7)
+        if labels:
+            ax.text(*p, f" {k + 1}:{name}", fontsize=7)
     goal = np.asarray(result.problem.goal_xyz, float)
     ax.scatter(*pts[0], color="tab:green", s=40, label="start")
     ax.scatter(*goal, color="tab:red", s=40, label="goal")
@@ -60,10 +82,5 @@ def plot_result3d(result, path) -> None:
     ax.set_xlabel("x (mm)")
     ax.set_ylabel("y (mm)")
     ax.set_zlabel("z (mm)")
-    clear = result.min_clearance_mm
-    ax.set_title(f"{result.path.planner}: {result.path.length_mm:.0f} mm, {result.path.turns} wrinkles"
-                 + ("" if not np.isfinite(clear) else f", clearance {clear:.0f} mm"), fontsize=10)
-    ax.legend(loc="upper left", fontsize=8)
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    if labels:
+        ax.legend(loc="upper left", fontsize=8)
