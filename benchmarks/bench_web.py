@@ -66,6 +66,7 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--changes", type=int, default=60, help="number of value changes (default 60)")
     ap.add_argument("--design", default=None, help="design file (default: the reference design)")
+    ap.add_argument("--inverse", type=int, default=3, help="inverse-box solves to time (default 3)")
     args = ap.parse_args()
     from playwright.sync_api import sync_playwright
 
@@ -76,6 +77,8 @@ def main() -> None:
             browser = p.chromium.launch(executable_path=CHROMIUM, args=["--enable-unsafe-swiftshader",
                                                                          "--use-angle=swiftshader"])
             page = browser.new_page(viewport={"width": 1600, "height": 1000})
+            page.set_default_timeout(120000)
+            load_start = os.getloadavg()[0]
             t0 = time.perf_counter()
             page.goto(url)
             page.wait_for_function("window.vd && vd.ready && vd.sceneHash && vd.checkHash", timeout=60000)
@@ -102,15 +105,29 @@ def main() -> None:
                                  "scene_ms": t["t_scene"] - t["t_input"], "built": built, **phases})
                 # the page settles (check, plan) before the next change, as after a person's edit
                 page.wait_for_function("vd.checkHash === vd.sceneHash && vd.planHash === vd.sceneHash && "
-                                       "document.querySelector('#plan-info').textContent !== 'planning…'",
-                                       timeout=30000)
+                                       "!document.querySelector('#plan-info').classList.contains('busy')",
+                                       timeout=120000)
+            load_changes = os.getloadavg()[0]
+            # the inverse box, in the page's own measure: Solve clicked to the answer on screen
+            page.evaluate("document.querySelector('#reset-all').click()")
+            page.wait_for_function("vd.checkHash === vd.sceneHash", timeout=120000)
+            inverse_ms = []
+            for k in range(args.inverse):
+                inverse_ms.append(page.evaluate("""async (target) => {
+                    const t0 = performance.now();
+                    document.querySelector('#inv-target').value = String(target);
+                    document.querySelector('#inv-solve').click();
+                    await new Promise((done) => { const iv = setInterval(() => {
+                      if (!document.querySelector('#inv-result').classList.contains('busy')) { clearInterval(iv); done(); } }, 2); });
+                    return performance.now() - t0; }""", 20 + 2 * k))
             browser.close()
     finally:
         proc.send_signal(signal.SIGINT)
         proc.wait(15)
 
     print(f"design page latency, {len(rows)} changes after a warm-up round; python {platform.python_version()}, "
-          f"{os.cpu_count()} cores, load average {os.getloadavg()[0]:.1f}; first page load {load_s:.2f} s "
+          f"{os.cpu_count()} cores, load average {load_start:.1f} at the start, {load_changes:.1f} after the changes; "
+          f"first page load {load_s:.2f} s "
           f"(in the page: controls at {marks['controls']:.0f} ms, WebGL ready at {marks['init3d']:.0f} ms, first "
           f"prediction at {marks['evaluate']:.0f} ms)")
     print(f"{'key':<40} {'parts':>5} {'prediction ms':>22} {'3D drawn ms':>22}")
@@ -133,6 +150,9 @@ def main() -> None:
         med = {k: statistics.median(r[k] for r in rs) for k in ("request_ms", "server_ms", "parse_ms", "apply_ms",
                                                                 "render_ms")}
         print(f"  {key:<40} " + ", ".join(f"{k[:-3]} {v:.1f}" for k, v in med.items()) + " ms")
+    if inverse_ms:
+        print(f"inverse box (in the page: Solve to the answer shown, {len(inverse_ms)} new targets, each with the "
+              f"assembly check): median {statistics.median(inverse_ms):.0f} ms, max {max(inverse_ms):.0f} ms")
 
 
 if __name__ == "__main__":
