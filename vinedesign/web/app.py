@@ -265,11 +265,23 @@ def _scene_bytes(scene: dict, have: set[str]) -> bytes:
     return MAGIC + struct.pack("<I", len(head)) + head + b"".join(blobs)
 
 
+def _warm(srv: DesignServer) -> None:
+    """Build the served design's parts into the cache (a part that cannot be built is reported by
+    the first /api/scene, which builds it again, with the kernel's message)."""
+    try:
+        srv.parts.parts(srv.base)
+    except E.VineDesignError:
+        pass
+
+
 def create_app(design_path: str | Path | None = None, root: str | Path | None = None, warm: bool = False) -> Starlette:
     """The design page application for ``design_path`` (default: the reference design)."""
     srv = DesignServer(design_path, root)
-    if warm:  # build the served design's parts now, and start its check (and the worker): the first page is quick
-        srv.parts.parts(srv.base)
+    if warm:  # build the served design's parts, and start its check (and the worker), while the page loads:
+        # the server answers at once (the page, its controls and the prediction need no part); the
+        # first /api/scene waits on the part cache's lock for this build rather than starting another
+        srv.warming = threading.Thread(target=_warm, args=(srv,), name="warm-parts", daemon=True)
+        srv.warming.start()
         srv.check_future(srv.base)
 
     def guarded(handler):
