@@ -122,7 +122,7 @@ def wait_for(page, design_hash: str, scene: bool = False, check: bool = False, p
         cond.append(f"vd.checkHash === '{design_hash}'")
     if plan:
         cond.append(f"vd.planHash === '{design_hash}' && !document.querySelector('#plan-info').classList.contains('busy')")
-    page.wait_for_function(" && ".join(cond), timeout=20000)
+    page.wait_for_function(" && ".join(cond))  # the page default (120 s): a loaded machine builds slowly
 
 
 def set_value(page, key: str, value) -> None:
@@ -526,8 +526,7 @@ def test_a_calibration_upload_calibrates_the_prediction(fresh, reference, tmp_pa
     write_calibration(cal, path)
     want = predict_design(reference, load_calibration(path))["planar_turn_angle_deg"]
     page.set_input_files("#cal-file", str(path))
-    page.wait_for_function(f"Math.abs(Number(document.querySelector('#num-planar_turn_angle_deg').dataset.value) - {want}) < 1e-6",
-                           timeout=20000)
+    page.wait_for_function(f"Math.abs(Number(document.querySelector('#num-planar_turn_angle_deg').dataset.value) - {want}) < 1e-6")
     assert "cal.json" in page.inner_text("#cal-info")
     bad = tmp_path / "bad.json"
     bad.write_text(json.dumps({"format": "something else"}))
@@ -536,8 +535,7 @@ def test_a_calibration_upload_calibrates_the_prediction(fresh, reference, tmp_pa
     assert "format" in page.inner_text("#status")
     page.click("#cal-clear")
     plain = predict_design(reference)["planar_turn_angle_deg"]
-    page.wait_for_function(f"Math.abs(Number(document.querySelector('#num-planar_turn_angle_deg').dataset.value) - {plain}) < 1e-6",
-                           timeout=20000)
+    page.wait_for_function(f"Math.abs(Number(document.querySelector('#num-planar_turn_angle_deg').dataset.value) - {plain}) < 1e-6")
 
 
 def test_a_live_run_shows_its_plans_and_tracked_tip_as_they_come(fresh, server):

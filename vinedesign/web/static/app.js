@@ -133,6 +133,8 @@ function buildControls(sections) {
   });
   $("#reset-all").addEventListener("click", () => {
     for (const k of Object.keys(S.values)) { S.values[k] = S.file[k]; showControl(k); }
+    const served = S.presets.find((p) => p.hash === S.schema.design_hash);
+    $("#preset").value = served ? served.name : "";
     evaluate();
   });
 }
