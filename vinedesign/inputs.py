@@ -32,7 +32,8 @@ from typing import Any, Callable
 from vinedesign.errors import InputError
 
 #: Largest file read, by kind (bytes).
-LIMITS = {"design": 1 << 20, "map": 16 << 20, "measurements": 16 << 20, "calibration": 1 << 20, "plan": 16 << 20}
+LIMITS = {"design": 1 << 20, "map": 16 << 20, "measurements": 16 << 20, "calibration": 1 << 20, "plan": 16 << 20,
+          "scene": 16 << 20}
 #: Longest integer accepted in a JSON file (digits); 10^30 mm is far beyond any workspace.
 MAX_DIGITS = 30
 #: Deepest nesting accepted in a JSON file (arrays and objects).
@@ -159,7 +160,10 @@ def read_json(path: str | Path, what: str, kind: str, valid: str) -> Any:
 
 _JSON_STRING = re.compile(r'"(?:[^"\\\n]|\\.)*"')
 _BRACKET = re.compile(r"[\[\]{}]")
-_DOTTED = re.compile(r"""(?:(?:[\w-]+|"[^"\n]*"|'[^'\n]*')[ \t]*\.[ \t]*){%d,}""" % MAX_KEY_PARTS)
+#: A run of MAX_KEY_PARTS dotted parts. Linear time: a match starts only at a word's start and the
+#: quantifiers are possessive; the backtracking form took 2.5 s on a 5,000-character string value
+#: and 33 s on 20,000 (a 1 MB ``servo.model`` kept ``predict`` busy past 150 s).
+_DOTTED = re.compile(r"""(?<![\w-])(?:(?:[\w-]++|"[^"\n]*+"|'[^'\n]*+')[ \t]*+\.[ \t]*+){%d,}""" % MAX_KEY_PARTS)
 
 
 def _bracket_depth_exceeds(text: str, limit: int) -> bool:
@@ -236,3 +240,25 @@ def number(name: str, value: Any, *, lo: float | None = None, hi: float | None =
                 f"must be {'above' if lo_open else 'at least'} {lo:g}" if below else f"must be at most {hi:g}")
         raise fail(name, value, rule, valid)
     return v
+
+
+def split_value_message(argv: list[str]) -> str | None:
+    """What to say when the shell split a comma-separated value at its spaces (``--start 0, 0, 90``
+    arrives as ``0,`` ``0,`` ``90``, and argparse would print only the top-level usage), or None."""
+    for i, a in enumerate(argv[:-1]):
+        nxt = argv[i + 1]
+        if a.startswith("-") and not a[1:2].isdigit() and not a[1:2] == ".":
+            continue  # an option's name; its value is the next word
+        if (a.endswith(",") or nxt.startswith(",")) and not nxt.startswith("--"):
+            j = i + 1
+            while j + 1 < len(argv) and (argv[j].endswith(",") or argv[j + 1].startswith(",")) \
+                    and not argv[j + 1].startswith("--"):
+                j += 1
+            words = argv[i:j + 1]
+            option = argv[i - 1] if i and argv[i - 1].startswith("--") else "the value"
+            joined = "".join(words).replace(" ", "")
+            return (f"{option} {' '.join(repr(w) for w in words)}: the shell split one comma-separated value at its "
+                    f"spaces into {len(words)} words; valid: write it without spaces, "
+                    f"{option if option != 'the value' else ''} {joined}, or quote it, "
+                    f"{option if option != 'the value' else ''} '{' '.join(words)}'").replace("  ", " ")
+    return None
