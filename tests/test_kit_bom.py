@@ -15,7 +15,7 @@ from vinedesign.kernel import Kernel
 from vinedesign.kit import bom
 from vinedesign.kit.printer import Printer
 from vinedesign.kit.threemf import read_items
-from vinedesign.parts import PARTS
+from vinedesign.parts import PARTS, printable
 
 
 @pytest.fixture(scope="module")
@@ -47,11 +47,16 @@ def round_holes(solid, axis, at):
             continue
         p = to_world(p)
         centre = (p.min(0) + p.max(0)) / 2
+        if axis != "z":  # a horizontal bore is a teardrop, tip up (issue 24): its centre from its round bottom
+            centre = np.array([centre[0], p[:, 1].min() + (p[:, 0].max() - p[:, 0].min()) / 2])
         a, b = p, np.roll(p, -1, axis=0)
         ab = b - a
         t = np.clip(((centre - a) * ab).sum(1) / (ab * ab).sum(1), 0, 1)
         apothem = float(np.hypot(*(a + t[:, None] * ab - centre).T).min())
-        if np.hypot(*(p - centre).T).max() > apothem / np.cos(np.pi / 8):
+        d = np.hypot(*(p - centre).T)
+        tip = 1.0 / np.sin(np.radians(printable.PEAK_DEG)) if axis != "z" else 1.0
+        if d[p[:, 1] <= centre[1] + 1e-9].max() > apothem / np.cos(np.pi / 8) or d.max() > tip * apothem / np.cos(
+                np.pi / 8):
             continue
         out.add((round(float(centre[0]), 3), round(float(centre[1]), 3), round(apothem, 3)))
     return out

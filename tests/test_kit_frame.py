@@ -9,7 +9,7 @@ from vinedesign.device import derive
 from vinedesign.kernel import Kernel, signed_area
 from vinedesign.kit.orient import analyse_pose
 from vinedesign.kit.printer import Printer, profiles
-from vinedesign.parts import frame, frame_split
+from vinedesign.parts import frame, frame_split, printable
 
 
 @pytest.fixture(scope="module")
@@ -63,11 +63,20 @@ def test_joint_bores_are_coaxial_within_the_clearance(reference, pieces, joint):
                     (frame_split.FRONT, joint.split_y_mm + joint.grip_front_mm / 2)):
         holes = _holes_at_y(pieces[name], y)
         for x, z, _ in joint.screws:
-            (h,) = [h for h in holes if np.hypot(*(h.mean(0) - (x, z))) < r]
-            centre = (h.min(0) + h.max(0)) / 2
-            assert np.hypot(*(centre - (x, z))) < 1e-6 < c  # coaxial (well within the clearance)
-            apothem = np.hypot(*(h - centre).T).min()
-            assert apothem >= r * np.cos(np.pi / len(h)) - 1e-6 and apothem <= r + 1e-6
+            (h,) = [h for h in holes if np.hypot(*(h.mean(0) - (x, z))) < 2 * r]
+            # a teardrop, tip up (issue 24): symmetric about the screw's axis, round below it
+            assert abs((h[:, 0].min() + h[:, 0].max()) / 2 - x) < 1e-6 < c  # coaxial in x
+            d = np.hypot(*(h - (x, z)).T)
+            below = h[:, 1] < z - 1e-9
+            rc = d[below].max()
+            assert np.all(d[below] >= r - 1e-6) and r <= rc <= r / np.cos(np.pi / 8) + 1e-9
+            # every edge of the section stays at least r from the axis: the round bore fits inside
+            a, b = h, np.roll(h, -1, axis=0)
+            t = np.clip(np.einsum("ij,ij->i", (x, z) - a, b - a) / np.einsum("ij,ij->i", b - a, b - a), 0, 1)
+            foot = a + (b - a) * t[:, None]
+            assert np.hypot(*(foot - (x, z)).T).min() >= r - 1e-6
+            tip = h[:, 1].max() - z  # the peak: r_c / sin(PEAK_DEG) above the axis
+            assert tip == pytest.approx(rc / np.sin(np.radians(printable.PEAK_DEG)), abs=1e-6)
 
 
 def test_screws_and_nuts_sit_on_the_bore_axes_and_the_check_passes(reference, joint):

@@ -5,9 +5,10 @@ import numpy as np
 import pytest
 
 from vinedesign.build import build_parts
+from vinedesign.device import load_design
 from vinedesign.kernel import Kernel
 from vinedesign.kit.orient import AXES, PRINT_DOWN, analyse, analyse_pose, pose_matrix, rotation_down
-from vinedesign.parts import fit_coupon
+from vinedesign.parts import fit_coupon, printable
 
 
 @pytest.fixture(scope="module")
@@ -43,11 +44,46 @@ def test_the_declared_pose_is_the_best_axis_pose(reference, solids):
                 (other.needs_supports, -round(other.contact_mm2, 3)), (name, ax)
 
 
-def test_only_the_rollers_and_frame_pieces_need_supports(reference, solids):
+def test_no_part_needs_supports(reference, reference_path, solids):
+    """Issue 24: the rollers' far shoulder is a cone, the frame's horizontal bores teardrops, its slots peaked."""
     lim, layer = reference.printer.max_overhang_deg, reference.printer.layer_height_mm
-    need = {n for n, s in solids.items() if analyse_pose(*s.arrays(), PRINT_DOWN.get(n, (0, 0, -1)), lim,
-                                                          layer).needs_supports}
-    assert need == {"roller_driven", "roller_idler", "frame_front", "frame_rear"}
+    need = {n: round(a.support_mm2, 1) for n, s in solids.items()
+            if (a := analyse_pose(*s.arrays(), PRINT_DOWN.get(n, (0, 0, -1)), lim, layer)).needs_supports}
+    assert need == {}
+    four = load_design(reference_path.parent / "four-tape.toml")
+    need = {b.name for b in build_parts(four) if analyse_pose(*b.solid.arrays(), PRINT_DOWN.get(b.name, (0, 0, -1)),
+                                                              lim, layer).needs_supports}
+    assert need == set()
+
+
+def test_a_teardrop_bore_needs_no_support_where_a_round_one_does():
+    k = Kernel("test", 0.02)
+    r = 3.0
+    n = k.segments(r)
+    out = printable.teardrop_outline(r, n)
+    rc = r / np.cos(np.pi / n)
+    # every edge is at least r from the centre (the round bore fits), the tip at rc / sin(peak)
+    a, b = out, np.roll(out, -1, axis=0)
+    t = np.clip(np.einsum("ij,ij->i", -a, b - a) / np.einsum("ij,ij->i", b - a, b - a), 0, 1)
+    assert np.hypot(*(a + (b - a) * t[:, None]).T).min() >= r - 1e-9
+    assert out[:, 1].max() == pytest.approx(rc / np.sin(np.radians(printable.PEAK_DEG)))
+    assert out[:, 1].min() == pytest.approx(-rc) and out[:, 0].max() == pytest.approx(rc)
+    # the flanks: from the tip to the tangent points, at PEAK_DEG from the vertical
+    tip = int(np.argmax(out[:, 1]))
+    for j in (tip - 1, (tip + 1) % len(out)):
+        d = out[j] - out[tip]
+        assert np.degrees(np.arctan2(abs(d[0]), abs(d[1]))) == pytest.approx(printable.PEAK_DEG)
+    block = _box(k, (20, 10, 20), (-10, 0, 0))
+    round_bore = k.hole(r, 12.0, step="bore").rotate((-90, 0, 0)).translate((0, -1.0, 10.0))
+    tear = printable.teardrop_hole(k, r, "y", -1.0, 11.0, (0.0, 10.0), "bore")
+    assert analyse(*block.difference(round_bore, step="round").arrays(), 45.0, 0.2).needs_supports
+    assert not analyse(*block.difference(tear, step="tear").arrays(), 45.0, 0.2).needs_supports
+    # a slot open on one side: a flat ceiling needs support, a peaked one none; same width and height
+    flat = block.difference(_box(k, (12, 4, 6), (-1, 3, 4)), step="flat")
+    peak = block.difference(printable.peaked_box(k, (-1, 3, 4), (11, 7, 10), "x", "peaked"), step="peaked")
+    assert analyse(*flat.arrays(), 45.0, 0.2).needs_supports and not analyse(*peak.arrays(), 45.0, 0.2).needs_supports
+    rise = 2.0 / np.tan(np.radians(printable.PEAK_DEG))
+    assert flat.volume - peak.volume == pytest.approx(0.5 * 4 * rise * 11, rel=1e-9)  # the roof, inside the block
 
 
 def _box(k, size, at=(0, 0, 0)):

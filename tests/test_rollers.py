@@ -10,7 +10,7 @@ from vinedesign.build import build_parts, check_printable, manifest, write_build
 from vinedesign.device import derive
 from vinedesign.errors import GeometryError
 from vinedesign.kernel import Kernel, circumscribed_radius, segments_for, signed_area, to_trimesh
-from vinedesign.parts import PARTS, PartSpec, gear, mould, roller, sleeve
+from vinedesign.parts import PARTS, PartSpec, gear, mould, printable, roller, sleeve
 
 
 def ngon_area(radius: float, n: int) -> float:
@@ -39,7 +39,13 @@ def built(reference):
 # -- rollers ---------------------------------------------------------------------------------
 def _body_volume(d: roller.RollerDims, e: float) -> float:
     n = segments_for(d.shoulder_diameter_mm / 2, e)
-    return (2 * ngon_area(d.shoulder_diameter_mm / 2, n) * d.shoulder_width_mm
+    rs, rc = d.shoulder_diameter_mm / 2, d.core_diameter_mm / 2
+    # the far shoulder's cone (issue 24): a frustum at PEAK_DEG from the axis, 2 mm out over 2.22 mm
+    h = (rs - rc) / math.tan(math.radians(printable.PEAK_DEG))
+    assert h <= d.shoulder_width_mm
+    a_s, a_c, a_h = ngon_area(rs, n), ngon_area(rc, n), ngon_area(rs, n)
+    cone = h / 3 * (a_c + a_h + math.sqrt(a_c * a_h))
+    return (2 * a_s * d.shoulder_width_mm - a_s * h + cone
             + ngon_area(d.core_diameter_mm / 2, n) * d.seat_length_mm
             + hex_area(d.hub_across_flats_mm) * d.hub_length_mm)
 

@@ -22,7 +22,9 @@ pockets (all on the station's own axes, from the device's layout), and a *beam* 
 tops, the base plate reflected through the nip plane, under which the lower tape guides hang
 (their fastener holes go through it).
 
-Printing: on the base plate, cheeks up; the horizontal bores in the cheeks bridge without support.
+Printing: on the base plate, cheeks up. The horizontal bores in the cheeks are teardrops, tip up
+(:mod:`vinedesign.parts.printable`): round where a pin or bearing bears, a 42 deg peak above, so
+they print without supports (issue 24); the pockets through the cheeks bridge.
 """
 
 from __future__ import annotations
@@ -32,6 +34,7 @@ from typing import TYPE_CHECKING
 from vinedesign.design import Design
 from vinedesign.kernel import Kernel, Solid
 from vinedesign.parts import marker_mount
+from vinedesign.parts.printable import teardrop_hole
 
 if TYPE_CHECKING:
     from vinedesign.device import Device
@@ -41,8 +44,10 @@ PART = "frame"
 
 
 def _x_cylinder(k: Kernel, radius: float, x0: float, x1: float, y: float, z: float, step: str, hole=True) -> Solid:
-    make = k.hole if hole else k.cylinder
-    return make(radius, x1 - x0, step=step).rotate((0, 90, 0)).translate((x0, y, z))
+    """A bore along x; a cutter (``hole``) is a teardrop, tip up, so it prints without supports."""
+    if hole:
+        return teardrop_hole(k, radius, "x", x0, x1, (y, z), step)
+    return k.cylinder(radius, x1 - x0, step=step).rotate((0, 90, 0)).translate((x0, y, z))
 
 
 def _x_box(k: Kernel, x0, x1, y0, y1, z0, z1, step: str) -> Solid:

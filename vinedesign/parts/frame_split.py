@@ -32,6 +32,7 @@ from vinedesign.errors import GeometryError
 from vinedesign.kernel import Kernel, Solid, arc_points
 from vinedesign.parts import frame
 from vinedesign.parts.frame import servo_pocket_bounds
+from vinedesign.parts.printable import peaked_box, teardrop_hole
 from vinedesign.parts.gear import hexagon
 
 if TYPE_CHECKING:
@@ -195,16 +196,15 @@ def joint_cutters(k: Kernel, j: FrameJoint) -> tuple[list[Solid], list[Solid]]:
     for x, z, cheek in j.screws:
         outer = j.outer_x_mm[cheek]
         sgn = -1.0 if cheek == "left" else 1.0
-        bore = k.hole(j.screw_diameter_mm / 2 + c, b1 - b0, step="joint screw bore").rotate((-90, 0, 0)).translate(
-            (x, b0, z))
+        bore = teardrop_hole(k, j.screw_diameter_mm / 2 + c, "y", b0, b1, (x, z), "joint screw bore")
         rear.append(bore)
         front.append(bore)
         xa, xb = sorted((x - sgn * head_r, outer + sgn * 1.0))
-        rear.append(k.box((xb - xa, p1 - p0, 2 * head_r), step="joint head pocket").translate((xa, p0, z - head_r)))
+        rear.append(peaked_box(k, (xa, p0, z - head_r), (xb, p1, z + head_r), "x", "joint head pocket"))
         corner = j.nut_across_flats_mm / math.sqrt(3.0) + c
         xa, xb = sorted((x - sgn * corner, outer + sgn * 1.0))
         h = j.nut_across_flats_mm / 2 + c
-        front.append(k.box((xb - xa, n1 - n0, 2 * h), step="joint nut trap").translate((xa, n0, z - h)))
+        front.append(peaked_box(k, (xa, n0, z - h), (xb, n1, z + h), "x", "joint nut trap"))
     return rear, front
 
 
@@ -252,8 +252,7 @@ def _clamp_trap_cutters(dev: "Device", k: Kernel) -> list[Solid]:
     out = []
     for sgn in (-1.0, 1.0):
         ya, yb = sorted((sgn * (t.pocket_half_mm - 0.5), sgn * t.reach_y_mm))
-        out.append(k.box((t.x_mm[1] - t.x_mm[0], yb - ya, 2 * h), step="clamp nut trap").translate(
-            (t.x_mm[0], ya, t.z_mm - h)))
+        out.append(peaked_box(k, (t.x_mm[0], ya, t.z_mm - h), (t.x_mm[1], yb, t.z_mm + h), "y", "clamp nut trap"))
     return out
 
 

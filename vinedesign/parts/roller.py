@@ -6,7 +6,10 @@ these rollers, with side-mounted gears to prevent relative slippage between them
 Each roller, in its own frame (axis along +z, printed standing on its motor end at z = 0):
 
 * a shoulder of diameter ``core + rubber thickness`` and width ``shoulder_width_mm`` at each end,
-  holding the sleeve axially;
+  holding the sleeve axially; the far shoulder's face toward the seat is a cone at
+  :data:`~vinedesign.parts.printable.PEAK_DEG` from the axis (from the core's radius out to the
+  shoulder's, over at most the shoulder's width) so that the roller prints without supports
+  (issue 24);
 * between them the seat: the core, diameter ``core_diameter_mm``, length ``rollers.length_mm``,
   on which the rubber sleeve sits;
 * a hexagon hub of length ``gear_face_width_mm`` beyond the far shoulder, on which the side gear
@@ -33,6 +36,7 @@ import numpy as np
 from vinedesign.design import Design
 from vinedesign.kernel import Kernel, Solid
 from vinedesign.parts.gear import hexagon
+from vinedesign.parts.printable import ledge_cone
 
 if TYPE_CHECKING:
     from vinedesign.device import Device
@@ -115,7 +119,13 @@ def _body(d: RollerDims, k: Kernel, hub_phase_deg: float = 0.0) -> Solid:
     rs, rc = d.shoulder_diameter_mm / 2.0, d.core_diameter_mm / 2.0
     z0, z1 = d.seat_z_mm
     zb = d.body_length_mm
-    profile = np.array([[0.0, 0.0], [rs, 0.0], [rs, z0], [rc, z0], [rc, z1], [rs, z1], [rs, zb], [0.0, zb]])
+    # issue 24: the far shoulder's face toward the seat is a cone, not a flat ledge, so the
+    # roller prints standing on its motor end without supports; the seat keeps its length and the
+    # cone still stops the sleeve's end (it starts at the core's radius)
+    h, run = ledge_cone(rs - rc, d.shoulder_width_mm)
+    far = [[rc, z1], [rc + run, z1 + h]] + ([[rs, z1 + h]] if rc + run < rs - 1e-9 else []) + \
+        ([[rs, zb]] if z1 + h < zb - 1e-9 else [])
+    profile = np.array([[0.0, 0.0], [rs, 0.0], [rs, z0], [rc, z0], *far, [0.0, zb]])
     body = k.revolve(profile, step="revolve core and shoulders", radius_for_segments=rs)
     # the hub overlaps the body by 0.1 mm so the union is one solid, never two touching faces
     hub = k.extrude([hexagon(d.hub_across_flats_mm)], d.hub_length_mm + 0.1, step="hexagon hub").rotate(
