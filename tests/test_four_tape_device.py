@@ -242,7 +242,7 @@ def test_loader_refuses_cheeks_that_cannot_hold_six_servos(capsys):
         load_design(FOUR, [a for a in args if a != "--set"])
     text = str(exc.value)
     assert "compensation_arm.pivot_y_mm = -125" in text and "cannot hold its servos" in text
-    assert "servo_inducer_lower and servo_compensation_lower_right" in text and "valid:" in text
+    assert "servo_inducer_bottom and servo_compensation_lower_right" in text and "valid:" in text
     assert main(["check", str(FOUR)] + args) == 2
     assert "cannot hold its servos" in capsys.readouterr().err
     # the same pivots on the two-tape device: its compensation servo's pocket runs into the

@@ -150,7 +150,8 @@ def _old_build_files(out_dir: Path) -> list[str]:
     """The files an earlier build wrote into ``out_dir`` (from its manifest), so a rebuild replaces them all."""
     try:
         record = json.loads((out_dir / MANIFEST).read_text(encoding="utf-8"))
-        names = [f["file"] for f in record["files"]] + list(record.get("assembly", []))
+        names = [f["file"] for f in record["files"]] + list(record.get("assembly", [])) + \
+            list(record.get("written", []))
     except (OSError, ValueError, KeyError, TypeError):
         return []
     return [n for n in names if isinstance(n, str)] + [MANIFEST]
@@ -165,6 +166,8 @@ def write_build(design: Design, built: list[BuiltPart], out_dir: Path, extra: di
     blobs += list((extra or {}).items())
     record = manifest(design, built)
     record["assembly"] = sorted(extra or {})
+    # issue 24: every file the build writes, this manifest too (the fit coupon's STLs were only in kit.json)
+    record["written"] = sorted([n for n, _ in blobs] + [MANIFEST])
     record = json.dumps(record, indent=2).encode("utf-8")
     with transaction(out_dir, "--out", old_owned=_old_build_files) as stage:
         for name, data in blobs:

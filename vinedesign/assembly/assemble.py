@@ -48,7 +48,7 @@ CONTACTS: dict[frozenset, str] = {
     frozenset({"servo_compensation_left", "servo_horn_adapter_compensation_left"}): "adapter pressed on the spline",
     frozenset({"servo_compensation_right", "servo_horn_adapter_compensation_right"}): "adapter pressed on the spline",
     # the bottom station's (tape.layers = "both")
-    frozenset({"servo_inducer_lower", "servo_horn_adapter_inducer_lower"}): "adapter pressed on the spline",
+    frozenset({"servo_inducer_bottom", "servo_horn_adapter_inducer_bottom"}): "adapter pressed on the spline",
     frozenset({"servo_compensation_lower_left", "servo_horn_adapter_compensation_lower_left"}):
         "adapter pressed on the spline",
     frozenset({"servo_compensation_lower_right", "servo_horn_adapter_compensation_lower_right"}):

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 import time
 from pathlib import Path
 
@@ -21,6 +22,10 @@ def run(args) -> int:
     if args.slice and find_slicer() is None:
         raise InputError("--slice: PrusaSlicer ('prusa-slicer') is not installed; install it (Debian: "
                          "apt-get install prusa-slicer) or build without --slice")
+    hours = args.max_plate_hours
+    if hours is not None and not (math.isfinite(hours) and hours > 0):
+        raise InputError(f"--max-plate-hours = {hours!r}: the longest print a plate may take must be a positive, "
+                         "finite number of hours (e.g. 12), or leave it out for balanced plates with no limit")
     say = (lambda *a, **k: None) if args.json else print
     say(f"building {len(PARTS)} parts of {design.source} (design {design.hash}, "
         f"chord error {device.chord_error_mm:g} mm)")
@@ -32,10 +37,11 @@ def run(args) -> int:
     t0 = time.perf_counter()
     built = build_parts(device, progress=show)
     extra = assembly_files(device, built)
-    extra.update(kit_files(design, built, progress=lambda msg: say(msg, flush=True)))  # plates, BOM, instructions
+    extra.update(kit_files(design, built, progress=lambda msg: say(msg, flush=True),  # plates, BOM, instructions
+                           max_plate_hours=hours))
     path = write_build(design, built, out_dir, extra)
     if args.slice:
-        slice_plates(design, built, out_dir, progress=lambda msg: say(msg, flush=True))
+        slice_plates(design, built, out_dir, progress=lambda msg: say(msg, flush=True), max_plate_hours=hours)
         say("rewrote bom.csv, bom.md and kit.json with PrusaSlicer's figures")
     seconds = time.perf_counter() - t0
     if args.json:
@@ -55,5 +61,8 @@ def add_parser(sub) -> None:
     p.add_argument("--out", default="out", metavar="DIR", help="output folder (default: out)")
     p.add_argument("--slice", action="store_true",
                    help="also slice every plate with PrusaSlicer (slow) and take the BOM's filament and time from it")
+    p.add_argument("--max-plate-hours", type=float, default=None, metavar="H",
+                   help="split the printed parts so that no plate takes longer than H hours (estimated); "
+                        "default: as few plates as fit, balanced by time")
     add_json_argument(p)
     p.set_defaults(func=run)

@@ -435,7 +435,8 @@ def layout(design: Design, d: RollerDims, tape_x_mm: float, bonding_pressed_psi_
         + fit.clearance_mm
     top_station = Station("top", "", 0.0, False, support_pivot, bonding_pivot, comp_pivot, top_guide_y)
     servos = dict(servos)
-    servos["servo_inducer_lower"] = _servo_mount(design, "right", bottom.support_pivot)
+    # the controller's pin-map name (issue 24: one name per servo everywhere)
+    servos["servo_inducer_bottom"] = _servo_mount(design, "right", bottom.support_pivot)
     servos["servo_compensation_lower_left"] = _servo_mount(design, "left", bottom.compensation_pivot)
     servos["servo_compensation_lower_right"] = _servo_mount(design, "right", bottom.compensation_pivot)
     # the frame grows upstream by the offset, and its cheeks reach as far above the nip plane as the base plate

@@ -18,6 +18,7 @@ from pathlib import Path
 
 import numpy as np
 
+from vinedesign.errors import InputError
 from vinedesign.kit import bom, device, instructions, orient, plates, slicer
 from vinedesign.kit.render import render, view_matrix
 from vinedesign.kit.orient import print_pose
@@ -73,21 +74,34 @@ def posed_solids(design, solids: dict) -> dict[str, tuple[np.ndarray, np.ndarray
     return {n: _posed(s, n) for n, s in solids.items()}
 
 
-def plate_files(design, posed: dict) -> tuple[list, dict[str, bytes]]:
-    """The plates (printed parts, quantities honoured) and the fit-test plate, as 3MF bytes."""
+def _volume_area(v: np.ndarray, f: np.ndarray) -> tuple[float, float]:
+    import trimesh
+
+    m = trimesh.Trimesh(v, f, process=False)
+    return float(m.volume), float(m.area)
+
+
+def plate_files(design, posed: dict, max_plate_hours: float | None = None) -> tuple[list, dict[str, bytes]]:
+    """The plates (printed parts, quantities honoured, balanced by estimated time, none over
+    ``max_plate_hours`` unless one part alone is) and the fit-test plate, as 3MF bytes."""
     fit_coupon = device.fit_coupon
     printer = Printer.of(design)
     specs = device.part_specs()
     dev = device.derive(design)
     printed = [(n, specs[n].count(dev), posed[n][0]) for n in specs if n not in device.CAST_PARTS]
-    plate_list = plates.arrange((printer.bed_x_mm, printer.bed_y_mm), printed)
-    out = {pl.filename: plates.plate_3mf(pl, posed, f"{design.source} plate {pl.number}") for pl in plate_list}
+    times = {n: bom.estimate(*_volume_area(*posed[n]), printer)[2] for n, _, _ in printed}
+    limit = None if max_plate_hours is None else max_plate_hours * 3600.0
+    plate_list = plates.arrange((printer.bed_x_mm, printer.bed_y_mm), printed, times, limit)
+    max_deg, layer = printer.max_overhang_deg, printer.layer_height_mm
+    need = {n for n, _, _ in printed if orient.analyse(*posed[n], max_deg, layer).needs_supports}
+    out = {pl.filename: plates.plate_3mf(pl, posed, f"{design.source} plate {pl.number}", printer, need)
+           for pl in plate_list}
     for pl in plate_list:
         out[pl.filename.replace(".3mf", ".png")] = plate_picture(design, pl, posed)
     fit_plate = plates.arrange((printer.bed_x_mm, printer.bed_y_mm),
                                [(fit_coupon.PART, 1, posed[fit_coupon.PART][0]), (fit_coupon.KEY, 1,
                                                                                   posed[fit_coupon.KEY][0])])[0]
-    out[FIT_TEST] = plates.plate_3mf(fit_plate, posed, "fit test")
+    out[FIT_TEST] = plates.plate_3mf(fit_plate, posed, "fit test", printer)
     return plate_list, out
 
 
@@ -106,8 +120,10 @@ def plate_picture(design, plate, posed) -> bytes:
                         f"({p.bed_x_mm:g} x {p.bed_y_mm:g} mm)")
 
 
-def kit_files(design, built, progress=None, sliced: dict | None = None) -> dict[str, bytes]:
-    """Every kit file as bytes. ``built``: the build's parts (``.name``, ``.solid``, ``.spec``)."""
+def kit_files(design, built, progress=None, sliced: dict | None = None,
+              max_plate_hours: float | None = None) -> dict[str, bytes]:
+    """Every kit file as bytes. ``built``: the build's parts (``.name``, ``.solid``, ``.spec``);
+    ``max_plate_hours``: the longest print a plate may take (estimated), or None."""
     import trimesh
 
     fit_coupon = device.fit_coupon
@@ -127,7 +143,7 @@ def kit_files(design, built, progress=None, sliced: dict | None = None) -> dict[
     for n in (fit_coupon.PART, fit_coupon.KEY):
         out[f"{n}.stl"] = meshes[n].export(file_type="stl")
     specs = device.part_specs()
-    plate_list, plate_bytes = plate_files(design, posed)
+    plate_list, plate_bytes = plate_files(design, posed, max_plate_hours)
     out.update(plate_bytes)
     say(f"  {len(plate_list)} print plates for the {printer.name} printer ({printer.bed_x_mm:g} x "
         f"{printer.bed_y_mm:g} mm), fit test plate {time.perf_counter() - t0:.2f} s")
@@ -166,7 +182,12 @@ def kit_files(design, built, progress=None, sliced: dict | None = None) -> dict[
     return out
 
 
-def slice_plates(design, built, out_dir: Path, progress=None) -> dict:
+def _within_bed(r, p: Printer) -> bool:
+    lo, hi = r.extent_min, r.extent_max
+    return lo[0] >= 0 and lo[1] >= 0 and hi[0] <= p.bed_x_mm and hi[1] <= p.bed_y_mm and hi[2] <= p.build_height_mm
+
+
+def slice_plates(design, built, out_dir: Path, progress=None, max_plate_hours: float | None = None) -> dict:
     """Slice every written plate with PrusaSlicer (supports on), then rewrite the BOM and kit.json."""
     from concurrent.futures import ThreadPoolExecutor
 
@@ -181,14 +202,22 @@ def slice_plates(design, built, out_dir: Path, progress=None) -> dict:
         items = next(p["items"] for p in record["plates"] if p["file"] == name)
         supports = any(i.rsplit("_", 1)[0] in needs for i in items)
         t = time.perf_counter()
-        r = slicer.slice_file(out_dir / name, printer, out_dir / name.replace(".3mf", ".gcode"), supports=supports)
-        say(f"  sliced {name} with PrusaSlicer{' (supports)' if supports else ''}: {r.filament_g:.0f} g, "
-            f"{r.time_s / 3600:.1f} h, {time.perf_counter() - t:.0f} s")
+        # the plate is a project: its own settings (supports on only for the parts that need them)
+        r = slicer.slice_file(out_dir / name, None, out_dir / name.replace(".3mf", ".gcode"))
+        if not _within_bed(r, printer):
+            raise InputError(f"--slice: PrusaSlicer's G-code for {name} leaves the bed ({printer.bed_x_mm:g} x "
+                             f"{printer.bed_y_mm:g} mm): extruding moves from {r.extent_min[:2]} to {r.extent_max[:2]}")
+        say(f"  sliced {name} with PrusaSlicer, its own project settings{' (supports)' if supports else ''}: "
+            f"{r.filament_g:.0f} g, {r.time_s / 3600:.1f} h, {time.perf_counter() - t:.0f} s")
         return name, {"filament_g": r.filament_g, "filament_mm": r.filament_mm, "time_s": r.time_s}
 
     with ThreadPoolExecutor(max_workers=2) as pool:
         sliced = dict(pool.map(one, files))
-    again = kit_files(design, built, None, sliced)
+    again = kit_files(design, built, None, sliced, max_plate_hours)
     for name in ("bom.csv", "bom.md", KIT_JSON):
         (out_dir / name).write_bytes(again[name])
+    manifest_path = out_dir / "manifest.json"  # the G-code files join the list of every file written
+    record = json.loads(manifest_path.read_text())
+    record["written"] = sorted(set(record.get("written", [])) | {f.replace(".3mf", ".gcode") for f in files})
+    manifest_path.write_text(json.dumps(record, indent=2))
     return sliced

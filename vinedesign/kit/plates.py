@@ -11,14 +11,18 @@ coordinates (origin at the bed's front-left corner), so a slicer slices it as it
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
 
+from vinedesign.kit import project
 from vinedesign.kit.threemf import Item, write_3mf
 
 SPACING_MM = 6.0
-MARGIN_MM = 5.0
+#: The bed's border left free: the skirt (project.SKIRT_DISTANCE_MM and its line) and the purge
+#: line along the front edge (issue 24: with 5 mm the skirt went to x = -5.1 on a 220 mm bed).
+MARGIN_MM = 8.0
 
 
 @dataclass
@@ -39,40 +43,82 @@ class Plate:
         return f"plate_{self.number}.3mf"
 
 
-def arrange(bed_xy: tuple[float, float], parts: list[tuple[str, int, np.ndarray]]) -> list[Plate]:
-    """Plates for ``parts`` = [(name, quantity, print-pose vertices)] on a bed of ``bed_xy`` (mm)."""
+def _pack(sheet: np.ndarray, todo: list) -> np.ndarray:
+    """Which of ``todo`` = [(name, copy, extent, time)] the packer places on one sheet, and where."""
     from trimesh.path.packing import rectangles_single
 
+    ext = np.array([t[2] + SPACING_MM for t in todo])
+    return rectangles_single(ext, size=sheet, shuffle=False, rotate=True)
+
+
+def _plate(number: int, origin: np.ndarray, todo: list, bounds) -> "Plate":
+    plate = Plate(number)
+    for (name, copy, e, _), b in zip(todo, bounds):
+        lo, hi = np.asarray(b)[0, :2], np.asarray(b)[1, :2]
+        turned = not np.allclose(hi - lo, e + SPACING_MM, atol=1e-6)
+        m = np.eye(4)
+        if turned:
+            m[:2, :2] = [[0.0, -1.0], [1.0, 0.0]]
+        m[:2, 3] = origin + (lo + hi) / 2
+        plate.items.append(Placed(name, copy, m, (float(e[1]), float(e[0])) if turned else (float(e[0]), float(e[1]))))
+    return plate
+
+
+def arrange(bed_xy: tuple[float, float], parts: list[tuple[str, int, np.ndarray]], times_s: dict | None = None,
+            max_plate_s: float | None = None) -> list[Plate]:
+    """Plates for ``parts`` = [(name, quantity, print-pose vertices)] on a bed of ``bed_xy`` (mm).
+
+    Without ``times_s``: largest footprints first, each plate filled before the next. With
+    ``times_s`` (part -> print time of one copy, s) the plates are balanced (issue 24): as few as
+    the first way needs (more if a plate would pass ``max_plate_s``), then the copies, longest first,
+    each put on the plate with the least time so far where it still fits (and keeps the plate under
+    ``max_plate_s``), a new plate where none does -- the longest-processing-time rule of scheduling
+    (Graham 1969: within 4/3 of the best balance when nothing else constrains it)."""
     todo = []
     for name, qty, verts in parts:
         ext = verts[:, :2].max(0) - verts[:, :2].min(0)
-        todo += [(name, i + 1, ext) for i in range(qty)]
+        t = float((times_s or {}).get(name, 0.0))
+        todo += [(name, i + 1, ext, t) for i in range(qty)]
     todo.sort(key=lambda t: (-t[2][0] * t[2][1], t[0], t[1]))
     sheet = np.array(bed_xy, dtype=float) - 2 * MARGIN_MM + SPACING_MM
     origin = np.full(2, MARGIN_MM - SPACING_MM / 2)
-    plates = []
-    while todo:
-        ext = np.array([t[2] + SPACING_MM for t in todo])
-        bounds, consumed = rectangles_single(ext, size=sheet, shuffle=False, rotate=True)
-        if not consumed.any():
-            name, _, e = todo[0]
+    for name, _, e, _ in todo:
+        if not _pack(sheet, [(name, 1, e, 0.0)])[1].all():
             raise ValueError(f"part '{name}' ({e[0]:.1f} x {e[1]:.1f} mm) does not fit on the bed {bed_xy}")
-        plate = Plate(len(plates) + 1)
-        for (name, copy, e), b in zip([t for t, c in zip(todo, consumed) if c], bounds):
-            lo, hi = np.asarray(b)[0, :2], np.asarray(b)[1, :2]
-            turned = not np.allclose(hi - lo, e + SPACING_MM, atol=1e-6)
-            m = np.eye(4)
-            if turned:
-                m[:2, :2] = [[0.0, -1.0], [1.0, 0.0]]
-            m[:2, 3] = origin + (lo + hi) / 2
-            plate.items.append(Placed(name, copy, m, (float(e[1]), float(e[0])) if turned else (float(e[0]),
-                                                                                                    float(e[1]))))
-        plates.append(plate)
-        todo = [t for t, c in zip(todo, consumed) if not c]
+    groups: list[list] = []
+    rest = list(todo)
+    while rest:  # fill each plate before the next
+        _, consumed = _pack(sheet, rest)
+        groups.append([t for t, c in zip(rest, consumed) if c])
+        rest = [t for t, c in zip(rest, consumed) if not c]
+    if times_s is not None:
+        total = sum(t[3] for t in todo)
+        n = max(len(groups), math.ceil(total / max_plate_s) if max_plate_s else 1)
+        bins: list[list] = [[] for _ in range(n)]
+        for item in sorted(todo, key=lambda t: (-t[3], -t[2][0] * t[2][1], t[0], t[1])):
+            for b in sorted(bins, key=lambda b: sum(t[3] for t in b)):
+                over = max_plate_s is not None and b and sum(t[3] for t in b) + item[3] > max_plate_s
+                if not over and _pack(sheet, b + [item])[1].all():
+                    b.append(item)
+                    break
+            else:
+                bins.append([item])
+        groups = [b for b in bins if b]  # in the order each was checked to fit
+    plates = []
+    for g in groups:
+        bounds, consumed = _pack(sheet, g)
+        assert consumed.all()  # every group was packed in this order before
+        plates.append(_plate(len(plates) + 1, origin, g, bounds))
     return plates
 
 
-def plate_3mf(plate: Plate, meshes: dict[str, tuple[np.ndarray, np.ndarray]], title: str) -> bytes:
-    """The plate as 3MF: each copy its own object (print-pose mesh) and build item (its place on the bed)."""
-    items = [Item(f"{p.part}_{p.copy}", *meshes[p.part], p.transform) for p in plate.items]
-    return write_3mf(items, title)
+def plate_3mf(plate: Plate, meshes: dict[str, tuple[np.ndarray, np.ndarray]], title: str, printer=None,
+              supports: frozenset | set = frozenset()) -> bytes:
+    """The plate as 3MF: each copy its own object (print-pose mesh) and build item (its place on the bed).
+
+    With ``printer`` (:class:`~vinedesign.kit.printer.Printer`) the file is a PrusaSlicer project
+    (:mod:`vinedesign.kit.project`) with supports on for the objects of the parts in ``supports``."""
+    items = [Item(f"{p.part}_{p.copy}", *meshes[p.part], p.transform,
+                  settings={"support_material": "1"} if p.part in supports else None) for p in plate.items]
+    config = None if printer is None else project.config_text(project.print_config(printer))
+    return write_3mf(items, title, config)

@@ -26,9 +26,8 @@ from vinedesign.kit.printer import Printer
 EXECUTABLE = "prusa-slicer"
 
 #: Settings that make a slice fast where only "does it slice, and where" is asked (tests): one
-#: perimeter, no infill, no top layers, no skirt, thick layers.
-FAST = ["--fill-density", "0%", "--perimeters", "1", "--top-solid-layers", "0", "--bottom-solid-layers", "1",
-        "--skirts", "0"]
+#: perimeter, no infill, no top layers (the skirt and the purge line stay: they must be on the bed).
+FAST = ["--fill-density", "0%", "--perimeters", "1", "--top-solid-layers", "0", "--bottom-solid-layers", "1"]
 
 
 def find() -> str | None:
@@ -59,16 +58,25 @@ class SliceResult:
     objects: list[str] = field(default_factory=list)
 
 
-def slice_file(model: Path, printer: Printer, out: Path, supports: bool = False, fast: bool = False,
+def slice_file(model: Path, printer: Printer | None, out: Path, supports: bool = False, fast: bool = False,
                layer_height_mm: float | None = None, timeout_s: float = 900.0) -> SliceResult:
-    """Slice ``model`` (3MF or STL) for ``printer`` into ``out`` (G-code); raises InputError on failure."""
+    """Slice ``model`` (3MF or STL) into ``out`` (G-code); raises InputError on failure.
+
+    With ``printer`` the printer's settings are given on the command line; with None the file is a
+    project (:mod:`vinedesign.kit.project`) and is sliced with its own settings (``layer_height_mm``,
+    ``supports`` and ``fast`` still override them). ``supports``: on for every object, PrusaSlicer's
+    automatic detection."""
     exe = find()
     if exe is None:
         raise InputError("--slice: PrusaSlicer ('prusa-slicer') is not installed; install it "
                          "(Debian: apt-get install prusa-slicer) or build without --slice")
-    cmd = [exe, "--export-gcode", "--dont-arrange", "--gcode-label-objects", *printer_args(printer, layer_height_mm)]
+    cmd = [exe, "--export-gcode", "--dont-arrange", "--gcode-label-objects"]
+    if printer is not None:
+        cmd += printer_args(printer, layer_height_mm)
+    elif layer_height_mm:
+        cmd += ["--layer-height", f"{layer_height_mm:g}", "--first-layer-height", f"{layer_height_mm:g}"]
     if supports:
-        cmd.append("--support-material")
+        cmd += ["--support-material", "--support-material-auto"]
     if fast:
         cmd += FAST
     cmd += ["-o", str(out), str(model)]

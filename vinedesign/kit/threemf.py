@@ -38,6 +38,8 @@ class Item:
     triangles: np.ndarray
     transform: np.ndarray
     printable: bool = True
+    #: per-object slicer settings (PrusaSlicer keys), written to Metadata/Slic3r_PE_model.config
+    settings: dict | None = None
 
 
 def _transform_attr(m: np.ndarray) -> str:
@@ -51,8 +53,27 @@ def _mesh_xml(verts: np.ndarray, tris: np.ndarray) -> str:
     return f"   <mesh>\n    <vertices>\n{v}\n    </vertices>\n    <triangles>\n{t}\n    </triangles>\n   </mesh>\n"
 
 
-def write_3mf(items: list[Item], title: str = "") -> bytes:
-    """The 3MF file (bytes) holding ``items``, each its own object and build item."""
+def _model_config(items: list[Item]) -> str:
+    """PrusaSlicer's per-object settings: each object's name and settings, its one volume's triangles."""
+    out = ['<?xml version="1.0" encoding="UTF-8"?>', "<config>"]
+    for i, it in enumerate(items, start=1):
+        out.append(f' <object id="{i}" instances_count="1">')
+        out.append(f'  <metadata type="object" key="name" value={quoteattr(it.name)}/>')
+        for k, v in sorted((it.settings or {}).items()):
+            out.append(f'  <metadata type="object" key={quoteattr(k)} value={quoteattr(str(v))}/>')
+        out.append(f'  <volume firstid="0" lastid="{len(it.triangles) - 1}">')
+        out.append(f'   <metadata type="volume" key="name" value={quoteattr(it.name)}/>')
+        out.append("  </volume>")
+        out.append(" </object>")
+    out.append("</config>")
+    return "\n".join(out) + "\n"
+
+
+def write_3mf(items: list[Item], title: str = "", slicer_config: str | None = None) -> bytes:
+    """The 3MF file (bytes) holding ``items``, each its own object and build item.
+
+    With ``slicer_config`` (the text of PrusaSlicer's ``Slic3r_PE.config``) the file is a PrusaSlicer
+    project: that config and the per-object settings (:func:`_model_config`) go in ``Metadata/``."""
     objects, build = [], []
     for i, it in enumerate(items, start=1):
         objects.append(f'  <object id="{i}" name={quoteattr(it.name)} type="model">\n'
@@ -70,6 +91,9 @@ def write_3mf(items: list[Item], title: str = "") -> bytes:
         z.writestr("[Content_Types].xml", CONTENT_TYPES)
         z.writestr("_rels/.rels", RELS)
         z.writestr("3D/3dmodel.model", model)
+        if slicer_config is not None:
+            z.writestr("Metadata/Slic3r_PE.config", slicer_config)
+            z.writestr("Metadata/Slic3r_PE_model.config", _model_config(items))
     return buf.getvalue()
 
 
