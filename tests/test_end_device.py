@@ -56,7 +56,10 @@ def hole_at(holes, y, z):
 
 
 def centre_and_apothem(hole):
-    c = hole.mean(axis=0)
+    """Centre and apothem of a bore's section (world (y, z)): a round polygon or a teardrop, tip up
+    (issue 24), whose round part has the regular polygon's widest and lowest vertices."""
+    lo, hi = hole.min(0), hole.max(0)
+    c = np.array([(lo[0] + hi[0]) / 2, lo[1] + (hi[0] - lo[0]) / 2])
     a, b = hole, np.roll(hole, -1, axis=0)
     ab = b - a
     t = np.clip(((c - a) * ab).sum(1) / (ab * ab).sum(1), 0, 1)

@@ -56,7 +56,8 @@ def kit(four):
 
 def bottom_of(name: str) -> bool:
     """Whether an instance belongs to the bottom inducer station (the rollers' lower sleeve and gear do not)."""
-    return ("lower_" in name or name.endswith("_lower")) and not name.startswith(("rubber_sleeve", "side_gear"))
+    return ("lower_" in name or name.endswith(("_lower", "_bottom"))) and not name.startswith(("rubber_sleeve",
+                                                                                                  "side_gear"))
 
 
 def test_the_design_file_is_the_reference_with_four_tapes(four, reference):
@@ -151,7 +152,7 @@ def test_pivots_are_coaxial_with_servo_outputs_and_frame_bores_in_both_sets(four
     for station in lay.stations:
         sx = station.suffix
         (left, _), (right, _) = station.sides
-        for arm, servo, pivot in ((f"support_arm_{right}", "servo_inducer" + sx, station.support_pivot),
+        for arm, servo, pivot in ((f"support_arm_{right}", "servo_inducer" + ("_bottom" if sx else ""), station.support_pivot),
                                   (f"compensation_arm_{left}", f"servo_compensation_{left}", station.compensation_pivot),
                                   (f"compensation_arm_{right}", f"servo_compensation_{right}", station.compensation_pivot)):
             out = asm.instance(servo).placement(state("standby"))

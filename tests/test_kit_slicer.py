@@ -5,14 +5,17 @@
 * on each named profile, the largest parts (the two frame pieces and the driven roller, arranged
   for that bed) slice and stay on the bed -- a representative subset: slicing every plate on every
   profile takes several minutes on a 2-core machine;
-* with ``--support-material``, a plate of one of every part the tool says needs no supports gets
-  no support at all, while a part it says needs them gets some.
+* every plate of the reference and the four-tape kit, sliced as the project it is (its embedded
+  settings) with supports forced on, gets no support, stays on the bed with its skirt and purge
+  line, and labels every object; one plate sliced with no command-line setting at all uses the
+  project's settings; a per-object support setting is honoured (issue 24).
 
 Slices that only ask "does it slice, and where" use one perimeter and no infill (slicer.FAST).
 Without PrusaSlicer these tests skip when CI is unset and fail in CI.
 """
 
 import os
+import re
 from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
@@ -20,7 +23,7 @@ import pytest
 
 from vinedesign.build import build_parts
 from vinedesign.device import load_design
-from vinedesign.kit import slicer
+from vinedesign.kit import project, slicer
 from vinedesign.kit.files import kit_files, plate_files, posed_solids
 from vinedesign.kit.plates import arrange, plate_3mf
 from vinedesign.kit.printer import Printer, profile_overrides, profiles
@@ -52,22 +55,91 @@ def default_kit(reference):
     return built, kit_files(reference, built)
 
 
-def test_every_plate_slices_as_laid_out_on_the_default_printer(reference, default_kit, tmp_path):
-    _, files = default_kit
-    p = Printer.of(reference)
-    names = sorted(n for n in files if n.startswith("plate_") and n.endswith(".3mf")) + ["fit_test.3mf"]
-    for n in names:
-        (tmp_path / n).write_bytes(files[n])
+def _support_settings(p: Printer):
+    """What decides where PrusaSlicer puts supports: nozzle, layer height, overhang limit (not the bed)."""
+    return p.nozzle_diameter_mm, p.layer_height_mm, p.max_overhang_deg
 
-    def one(n):
-        return n, slicer.slice_file(tmp_path / n, p, tmp_path / f"{n}.gcode", fast=True, layer_height_mm=0.3)
+
+@pytest.fixture(scope="module")
+def sliced_plates(reference, reference_path, default_kit, tmp_path_factory):
+    """Every plate of the reference and the four-tape kit, sliced once each as the project it is, with
+    supports forced on for every object (PrusaSlicer's automatic detection), fast settings, 0.3 mm layers.
+
+    Slicing at 0.3 mm tells the truth for 0.2 mm: the detection is by the slope against the threshold,
+    and a thicker layer only makes each step of an overhang wider. Every shipped profile has the
+    reference's nozzle, layer and overhang limit (asserted), so these slices stand for all of them."""
+    tmp = tmp_path_factory.mktemp("projects")
+    p = Printer.of(reference)
+    kinds = {_support_settings(Printer.of(load_design(reference_path, profile_overrides(n)))) for n in profiles()}
+    assert kinds == {_support_settings(p)}, "a profile slices differently: slice its plates too"
+    four = load_design(reference_path.parent / "four-tape.toml")
+    kits = {"reference": default_kit[1], "four-tape": kit_files(four, build_parts(four))}
+    jobs = []
+    for design, files in kits.items():
+        for n in sorted(n for n in files if n.startswith("plate_") and n.endswith(".3mf")) + ["fit_test.3mf"]:
+            (tmp / f"{design}-{n}").write_bytes(files[n])
+            jobs.append((design, n, files[n]))
+
+    def one(job):
+        design, n, _ = job
+        f = tmp / f"{design}-{n}"
+        return slicer.slice_file(f, None, f.with_suffix(".gcode"), supports=True, fast=True, layer_height_mm=0.3)
 
     with ThreadPoolExecutor(max_workers=2) as pool:
-        results = dict(pool.map(one, names))
-    for n, r in results.items():
-        assert r.filament_mm > 0 and r.time_s > 0, n
-        assert _on_bed(r, p), (n, r.extent_min, r.extent_max)
-        assert _labels(r, sorted(i["name"] for i in read_items(files[n]))), n
+        return [(d, n, data, r) for (d, n, data), r in zip(jobs, pool.map(one, jobs))], p
+
+
+def test_no_part_gets_supports_on_any_plate_of_either_design(sliced_plates):
+    results, _ = sliced_plates
+    assert {d for d, _, _, _ in results} == {"reference", "four-tape"}
+    for design, n, data, r in results:
+        assert r.support_blocks == 0, (design, n)
+        assert r.filament_mm > 0 and r.time_s > 0, (design, n)
+
+
+def test_every_plate_project_slices_on_the_bed_with_skirt_and_purge(sliced_plates):
+    results, p = sliced_plates
+    for design, n, data, r in results:
+        assert _on_bed(r, p), (design, n, r.extent_min, r.extent_max)  # skirt, purge line and parts
+        assert _labels(r, sorted(i["name"] for i in read_items(data))), (design, n)
+        text = r.gcode.read_text()
+        assert ";TYPE:Skirt" in text and "purge line inside the bed" in text
+        # the purge line runs along the front edge (the start G-code's extruding move)
+        assert f"Y{project.PURGE_Y_MM:g} E" in text
+
+
+def test_a_plate_slices_as_it_is_with_its_own_settings(default_kit, reference, tmp_path):
+    """No command-line setting at all: the fit-test project's printer, print and filament are used."""
+    _, files = default_kit
+    f = tmp_path / "fit_test.3mf"
+    f.write_bytes(files["fit_test.3mf"])
+    r = slicer.slice_file(f, None, tmp_path / "fit_test.gcode")
+    meta = dict(re.findall(r"^; (\w+) = (.*)$", r.gcode.read_text(), flags=re.M))
+    want = project.print_config(Printer.of(reference))
+    for key in ("bed_shape", "layer_height", "perimeters", "fill_density", "skirt_distance", "temperature",
+                "support_material_threshold", "filament_diameter"):
+        assert meta[key] == want[key], key
+    assert _on_bed(r, Printer.of(reference)) and r.support_blocks == 0
+
+
+def test_the_per_object_support_setting_is_honoured(tmp_path):
+    """A T whose cap's ledges need supports: none with the plate's supports off, some when the project
+    turns them on for that object only (Metadata/Slic3r_PE_model.config)."""
+    from vinedesign.kernel import Kernel
+
+    k = Kernel("t", 0.05)
+    t = k.box((10, 10, 10), step="stem").translate((10, 0, 0)).union(
+        k.box((30, 10, 3), step="cap").translate((0, 0, 10)), step="T")
+    v, f = t.arrays()
+    v = v - [15, 5, 0]
+    p = Printer("test", 220, 220, 250, 0.4, 0.3, "PLA", 1.75, 45.0)
+    out = {}
+    for on in (False, True):
+        (plate,) = arrange((220, 220), [("tee", 1, v)])
+        path = tmp_path / f"tee_{on}.3mf"
+        path.write_bytes(plate_3mf(plate, {"tee": (v, f)}, "tee", p, {"tee"} if on else set()))
+        out[on] = slicer.slice_file(path, None, path.with_suffix(".gcode"), fast=True)
+    assert out[False].support_blocks == 0 and out[True].support_blocks > 0
 
 
 def test_the_largest_parts_slice_on_every_named_printer(reference_path, tmp_path):
@@ -92,29 +164,6 @@ def test_the_largest_parts_slice_on_every_named_printer(reference_path, tmp_path
     for name, pl, r, p in results:
         assert _on_bed(r, p), (name, pl.filename, r.extent_min, r.extent_max)
         assert _labels(r, sorted(f"{i.part}_{i.copy}" for i in pl.items))
-
-
-def test_parts_said_to_need_no_supports_get_none(reference, default_kit, tmp_path):
-    import json
-
-    built, files = default_kit
-    report = json.loads(files["kit.json"])
-    free = sorted(n for n, a in report["parts"].items() if not a["needs_supports"] and not a["cast"])
-    assert {"support_arm", "motor_clamp", "coupler_link", "servo_horn_adapter", "fit_coupon"} <= set(free)
-    p = Printer.of(reference)
-    posed = posed_solids(reference, {b.name: b.solid for b in built})
-    (plate,) = arrange((p.bed_x_mm, p.bed_y_mm), [(n, 1, posed[n][0]) for n in free])
-    (tmp_path / "free.3mf").write_bytes(plate_3mf(plate, posed, "no supports"))
-    roller = arrange((p.bed_x_mm, p.bed_y_mm), [("roller_idler", 1, posed["roller_idler"][0])])[0]
-    (tmp_path / "roller.3mf").write_bytes(plate_3mf(roller, posed, "needs supports"))
-
-    def one(n):
-        return slicer.slice_file(tmp_path / n, p, tmp_path / f"{n}.gcode", supports=True, fast=True)
-
-    with ThreadPoolExecutor(max_workers=2) as pool:
-        r_free, r_roller = pool.map(one, ["free.3mf", "roller.3mf"])
-    assert r_free.support_blocks == 0 and r_free.objects == sorted(f"{n}_1" for n in free)
-    assert r_roller.support_blocks > 0  # the check can fail: a part that needs supports gets them
 
 
 def test_read_gcode_times():

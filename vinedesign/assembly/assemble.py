@@ -177,7 +177,9 @@ def assemble(design: Design | Device, built: dict[str, Solid] | None = None) -> 
         add("coupler_link" + sx, "coupler_link", built["coupler_link"], "coupler" + sx, coupler)
 
         # servos on the cheeks, their horn adapters, and the pins they turn (on the station's own pivots)
-        group_of = {"servo_inducer" + sx: "inducer" + sx}
+        # the bottom inducer servo has the controller's name, servo_inducer_bottom (issue 24)
+        inducer_servo = "servo_inducer" + ("_bottom" if sx else "")
+        group_of = {inducer_servo: "inducer" + sx}
         for side, _ in station.sides:
             group_of[f"servo_compensation_{side}"] = f"compensation_{side}"
         adapter_inner_x = {}
@@ -198,7 +200,7 @@ def assemble(design: Design | Device, built: dict[str, Solid] | None = None) -> 
                 built["servo_horn_adapter"], group, move(top_x, py, pz) @ turn)
             adapter_inner_x[name] = top_x + inward * adapter.length_mm
         sy, sz = station.support_pivot
-        right_end = adapter_inner_x["servo_inducer" + sx] + (adapter.pin_depth_mm - 0.5)
+        right_end = adapter_inner_x[inducer_servo] + (adapter.pin_depth_mm - 0.5)
         add("support_pin" + sx, None, vitamins.rod(design, "support_pin" + sx, pin_d, lay.left_cheek_outer_x_mm + 0.5,
                                                    right_end, 0.0, 0.0), "inducer" + sx, move(0, sy, sz))
         by, bz = station.bonding_pivot
