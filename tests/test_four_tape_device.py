@@ -151,8 +151,9 @@ def test_pivots_are_coaxial_with_servo_outputs_and_frame_bores_in_both_sets(four
     left_x = lay.left_cheek_inner_x_mm - lay.cheek_thickness_mm / 2
     for station in lay.stations:
         sx = station.suffix
+        inducer = "servo_inducer" + ("_bottom" if sx else "")
         (left, _), (right, _) = station.sides
-        for arm, servo, pivot in ((f"support_arm_{right}", "servo_inducer" + ("_bottom" if sx else ""), station.support_pivot),
+        for arm, servo, pivot in ((f"support_arm_{right}", inducer, station.support_pivot),
                                   (f"compensation_arm_{left}", f"servo_compensation_{left}", station.compensation_pivot),
                                   (f"compensation_arm_{right}", f"servo_compensation_{right}", station.compensation_pivot)):
             out = asm.instance(servo).placement(state("standby"))
