@@ -5,7 +5,8 @@ import numpy as np
 import pytest
 
 from vinedesign.build import build_parts
-from vinedesign.device import load_design
+from vinedesign.device import derive, load_design
+from vinedesign.kit import orient
 from vinedesign.kernel import Kernel
 from vinedesign.kit.orient import AXES, PRINT_DOWN, analyse, analyse_pose, pose_matrix, rotation_down
 from vinedesign.parts import fit_coupon, printable
@@ -44,16 +45,27 @@ def test_the_declared_pose_is_the_best_axis_pose(reference, solids):
                 (other.needs_supports, -round(other.contact_mm2, 3)), (name, ax)
 
 
-def test_no_part_needs_supports(reference, reference_path, solids):
+def test_no_part_needs_supports_but_the_four_tape_beam(reference, reference_path, solids):
     """Issue 24: the rollers' far shoulder is a cone, the frame's horizontal bores teardrops, its slots peaked."""
     lim, layer = reference.printer.max_overhang_deg, reference.printer.layer_height_mm
     need = {n: round(a.support_mm2, 1) for n, s in solids.items()
             if (a := analyse_pose(*s.arrays(), PRINT_DOWN.get(n, (0, 0, -1)), lim, layer)).needs_supports}
     assert need == {}
     four = load_design(reference_path.parent / "four-tape.toml")
-    need = {b.name for b in build_parts(four) if analyse_pose(*b.solid.arrays(), PRINT_DOWN.get(b.name, (0, 0, -1)),
-                                                              lim, layer).needs_supports}
-    assert need == set()
+    need = {b.name: analyse_pose(*b.solid.arrays(), PRINT_DOWN.get(b.name, (0, 0, -1)), lim, layer)
+            for b in build_parts(four)}
+    need = {n: a for n, a in need.items() if a.needs_supports}
+    # only the four-tape frame's rear piece: the beam across the cheeks' tops is a bridge longer than
+    # MAX_BRIDGE_MM, its underside (less the lower tape guides' holes) the whole support area
+    assert set(need) == {"frame_rear"}
+    lay = derive(four).layout
+    g = derive(four).tape_guide
+    beam_y = g.foot_depth_mm / 2 + four.frame.wall_mm + derive(four).layout.stations[1].tape_guide_y_mm \
+        - lay.frame_y_mm[0]
+    span = lay.right_cheek_inner_x_mm - lay.left_cheek_inner_x_mm
+    assert span > orient.MAX_BRIDGE_MM
+    holes = 4 * np.pi * g.hole_radius_mm ** 2
+    assert need["frame_rear"].support_mm2 == pytest.approx(span * beam_y - holes, rel=0.02)
 
 
 def test_a_teardrop_bore_needs_no_support_where_a_round_one_does():

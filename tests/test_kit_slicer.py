@@ -14,8 +14,12 @@ Slices that only ask "does it slice, and where" use one perimeter and no infill 
 Without PrusaSlicer these tests skip when CI is unset and fail in CI.
 """
 
+import io
+import json
 import os
 import re
+import zipfile
+from xml.sax.saxutils import quoteattr
 from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
@@ -61,7 +65,13 @@ def _support_settings(p: Printer):
 
 
 @pytest.fixture(scope="module")
-def sliced_plates(reference, reference_path, default_kit, tmp_path_factory):
+def kits(reference_path, default_kit):
+    four = load_design(reference_path.parent / "four-tape.toml")
+    return {"reference": default_kit[1], "four-tape": kit_files(four, build_parts(four))}
+
+
+@pytest.fixture(scope="module")
+def sliced_plates(reference, reference_path, kits, tmp_path_factory):
     """Every plate of the reference and the four-tape kit, sliced once each as the project it is, with
     supports forced on for every object (PrusaSlicer's automatic detection), fast settings, 0.3 mm layers.
 
@@ -72,8 +82,6 @@ def sliced_plates(reference, reference_path, default_kit, tmp_path_factory):
     p = Printer.of(reference)
     kinds = {_support_settings(Printer.of(load_design(reference_path, profile_overrides(n)))) for n in profiles()}
     assert kinds == {_support_settings(p)}, "a profile slices differently: slice its plates too"
-    four = load_design(reference_path.parent / "four-tape.toml")
-    kits = {"reference": default_kit[1], "four-tape": kit_files(four, build_parts(four))}
     jobs = []
     for design, files in kits.items():
         for n in sorted(n for n in files if n.startswith("plate_") and n.endswith(".3mf")) + ["fit_test.3mf"]:
@@ -89,12 +97,27 @@ def sliced_plates(reference, reference_path, default_kit, tmp_path_factory):
         return [(d, n, data, r) for (d, n, data), r in zip(jobs, pool.map(one, jobs))], p
 
 
-def test_no_part_gets_supports_on_any_plate_of_either_design(sliced_plates):
+def test_only_the_parts_said_to_need_supports_get_any(sliced_plates, kits):
+    """With supports on for every object, PrusaSlicer puts them exactly under the objects whose parts
+    kit.json says need them: none of the reference; of the four-tape kit only frame_rear (the beam
+    across the cheeks' tops is a bridge longer than orient.MAX_BRIDGE_MM)."""
     results, _ = sliced_plates
     assert {d for d, _, _, _ in results} == {"reference", "four-tape"}
+    need = {d: {n for n, a in json.loads(files["kit.json"])["parts"].items() if a["needs_supports"]}
+            for d, files in kits.items()}
+    assert need == {"reference": set(), "four-tape": {"frame_rear"}}
+    supported = {d: set() for d in kits}
     for design, n, data, r in results:
-        assert r.support_blocks == 0, (design, n)
         assert r.filament_mm > 0 and r.time_s > 0, (design, n)
+        supported[design] |= {o.rsplit("_", 1)[0] for o, k in r.support_by_object.items() if k}
+    assert supported == need
+    # and the project turns supports on for that part only
+    for design, n, data, r in results:
+        with zipfile.ZipFile(io.BytesIO(data)) as z:
+            model = z.read("Metadata/Slic3r_PE_model.config").decode()
+        for i in read_items(data):
+            on = f'value={quoteattr(i["name"])}/>\n  <metadata type="object" key="support_material" value="1"/>'
+            assert (on in model) == (i["name"].rsplit("_", 1)[0] in need[design]), (design, n, i["name"])
 
 
 def test_every_plate_project_slices_on_the_bed_with_skirt_and_purge(sliced_plates):

@@ -155,9 +155,16 @@ def bought_parts(design, asm) -> list[Line]:
                       f"{tube.wall_thickness_mm:g} mm wall", 1, "the vine body", {"flat_width_mm": tube.flat_width_mm}))
     sl = device.sleeve_dims(design)
     vol = math.pi / 4 * (sl.outer_diameter_mm ** 2 - sl.inner_diameter_mm ** 2) * sl.length_mm
-    lines.append(Line("consumable", "casting rubber", f"two-part silicone or urethane, Shore 20-40 A, "
+    lines.append(Line("consumable", "casting rubber", f"two-part platinum silicone, Shore 20-40 A (e.g. Smooth-On "
+                      "Dragon Skin 20: pot life 25 min, cure 4 h; instructions.md), "
                       f"{2 * vol / 1000:.0f} cm^3 for the two sleeves (cast in sleeve_mould_cup/lid)", 2,
                       "rubber_sleeve_upper, rubber_sleeve_lower", {"volume_cm3": round(vol / 1000, 2)}))
+    # issue 24: the glue the instructions name (arms and cranks on their round pins, the marker sheet)
+    lines.append(Line("consumable", "glue", "5-minute two-part epoxy (a few grams) for the arms and cranks on their "
+                      "pins; a glue stick or spray adhesive for the marker sheet", 1,
+                      "wrinkle inducer, tracking marker", {"kind": "epoxy"}))
+    lines.append(Line("consumable", "mould release", "release agent for silicone casting (or petroleum jelly)", 1,
+                      "sleeve_mould_cup, sleeve_mould_lid", {"kind": "release"}))
     mm = asm.device.marker_mount
     lines.append(Line("tracking", "printed marker sheet, `vinedesign track --sheet markers.pdf`",
                       f"ArUco marker {mm.marker_id}, {mm.marker_size_mm:g} mm square with its white border, printed at "

@@ -26,6 +26,7 @@ from vinedesign.kit.printer import Printer, check_fits_printer
 
 KIT_JSON = "kit.json"
 FIT_TEST = "fit_test.3mf"
+WIRING_PNG = "instructions_wiring.png"
 
 
 def _posed(solid, name: str) -> tuple[np.ndarray, np.ndarray]:
@@ -159,10 +160,12 @@ def kit_files(design, built, progress=None, sliced: dict | None = None,
     say(f"  bill of materials: {len(printed_lines)} printed, {len(bought)} bought lines "
         f"{time.perf_counter() - t0:.2f} s")
     step_list = instructions.steps(asm)
-    pics = instructions.step_pictures(asm, step_list)
+    pics = instructions.step_pictures(asm, step_list, bought)
     names = [f"instructions_step_{k}.png" for k in range(1, len(pics) + 1)]
     out.update(dict(zip(names, pics)))
-    out["instructions.md"] = instructions.instructions_md(asm, step_list, bought, names, fit_text(design)).encode()
+    out[WIRING_PNG] = instructions.wiring_picture(design.tape.layers)
+    out["instructions.md"] = instructions.instructions_md(asm, step_list, bought, names, fit_text(design),
+                                                          WIRING_PNG).encode()
     say(f"  assembly instructions: {len(step_list)} steps with pictures, wiring table {time.perf_counter() - t0:.2f} s")
     report = {
         "design_hash": design.hash,

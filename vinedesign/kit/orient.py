@@ -28,8 +28,10 @@ normal is within ``90 - max_overhang_deg`` of straight down and it is above the 
 *horizontal* overhanging region is a bridge -- printable without supports -- when it is held at
 both ends: its boundary is wholly on walls that go down from it (the ceiling of a blind hole), or
 the part of its boundary on such walls comes in two or more separate pieces (a slot's or pocket's
-ceiling). A horizontal ledge held on one side only (a shoulder's underside) needs support, as
-does every sloped overhang steeper than the limit.
+ceiling) -- and spans no more than :data:`MAX_BRIDGE_MM` (twice the farthest point from its
+anchors). A horizontal ledge held on one side only (a shoulder's underside) needs support, as
+does every sloped overhang steeper than the limit and a longer bridge (the four-tape frame's
+beam across the cheeks, issue 24).
 """
 
 from __future__ import annotations
@@ -170,9 +172,35 @@ def _bridged(mesh, horizontal: np.ndarray, tri_z: np.ndarray) -> np.ndarray:
         other_third = np.where(a_in[edge], unshared[edge, 1], unshared[edge, 0])
         down = vz[other_third] < z - _BED_EPS_MM
         anchored = [tuple(e) for e in adj_edges[edge][down].tolist()]
-        if anchored and (not np.any(~down) or _pieces(anchored) >= 2):
+        if anchored and (not np.any(~down) or _pieces(anchored) >= 2) and \
+                _span_mm(mesh, np.asarray(region, dtype=int), anchored) <= MAX_BRIDGE_MM:
             out.extend(int(f) for f in region)
     return np.array(sorted(out), dtype=int)
+
+
+#: The longest bridge printed without supports (mm): PLA and PETG bridge cleanly up to about 50 mm
+#: on a tuned printer (the common FDM guidance); a longer one sags and is supported.
+MAX_BRIDGE_MM = 50.0
+
+
+def _span_mm(mesh, region: np.ndarray, anchored: list[tuple[int, int]]) -> float:
+    """The bridge's span: twice the farthest any point of the region lies from its anchored edges
+    (the region's triangles and the edges sampled every millimetre or so)."""
+    from scipy.spatial import cKDTree
+
+    v = mesh.vertices[:, :2]
+    anchors = []
+    for a, b in anchored:
+        n = max(2, int(np.ceil(np.linalg.norm(v[b] - v[a]))) + 1)
+        anchors.append(v[a] + (v[b] - v[a]) * np.linspace(0, 1, n)[:, None])
+    tri = v[mesh.faces[region]]  # (k, 3, 2)
+    g = np.linspace(0, 1, 9)
+    u, w = np.meshgrid(g, g)
+    keep = (u + w) <= 1
+    bary = np.column_stack([1 - u[keep] - w[keep], u[keep], w[keep]])  # (m, 3)
+    pts = np.einsum("mj,kjd->kmd", bary, tri).reshape(-1, 2)
+    d, _ = cKDTree(np.vstack(anchors)).query(pts)
+    return 2.0 * float(d.max())
 
 
 def _pieces(edges: list[tuple[int, int]]) -> int:

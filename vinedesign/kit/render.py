@@ -26,16 +26,61 @@ def view_matrix(elev_deg: float = 28.0, azim_deg: float = -35.0) -> np.ndarray:
     return np.vstack([right, up, towards])
 
 
+FONT_FILE = "/usr/share/fonts/truetype/dejavu/DejaVuSans.ttf"
+
+
+def font(size: int = 13):
+    """A TrueType font (DejaVu Sans where installed, else Pillow's own scalable font): Pillow's old
+    bitmap default dropped the spaces of a picture's text ("partson"; issue 24)."""
+    from PIL import ImageFont
+
+    try:
+        return ImageFont.truetype(FONT_FILE, size)
+    except OSError:
+        return ImageFont.load_default(size=size)
+
+
+def _callouts(draw, labels, to_px, v, w: int, h: int, fnt) -> None:
+    """Labels in two columns at the picture's sides, each with a leader line to its world point."""
+    if not labels:
+        return
+    pts = to_px(np.array([p for p, _ in labels]) @ v[:2].T)
+    order = np.argsort(pts[:, 1], kind="stable")
+    sides = {"left": [], "right": []}
+    for i in order:
+        sides["left" if pts[i, 0] < w / 2 else "right"].append(i)
+    for side, idx in sides.items():
+        if not idx:
+            continue
+        top, bottom = 40, h - 10
+        step = max(16, (bottom - top) / max(len(idx), 1))
+        for k, i in enumerate(idx):
+            text = labels[i][1]
+            tw = draw.textlength(text, font=fnt)
+            y = min(top + k * step, bottom - 14)
+            x = 6 if side == "left" else w - 6 - tw
+            anchor = (x + tw + 3, y + 7) if side == "left" else (x - 3, y + 7)
+            draw.line([anchor, tuple(pts[i])], fill=(40, 40, 40, 200), width=1)
+            draw.ellipse([pts[i][0] - 3, pts[i][1] - 3, pts[i][0] + 3, pts[i][1] + 3], fill=(40, 40, 40, 255))
+            draw.rectangle([x - 2, y, x + tw + 2, y + 15], fill=(255, 255, 255, 230))
+            draw.text((x, y), text, fill=(0, 0, 0, 255), font=fnt)
+
+
 def render(layers: list[tuple[np.ndarray, np.ndarray, tuple[int, int, int], int]], size=(900, 640),
            view: np.ndarray | None = None, title: str = "", arrows: list[tuple[np.ndarray, np.ndarray]] = (),
-           bounds: tuple[np.ndarray, np.ndarray] | None = None, floor: int = 0) -> bytes:
+           bounds: tuple[np.ndarray, np.ndarray] | None = None, floor: int = 0,
+           labels: list[tuple[np.ndarray, str]] = (), marks: list[np.ndarray] = ()) -> bytes:
     """PNG bytes of ``layers`` = [(vertices (n, 3), triangles (m, 3), rgb, alpha)] in world mm.
 
     ``alpha`` 0-255 blends the layer's front faces; -1 draws it cut away (its far inner walls only).
 
     ``arrows``: (from, to) world points drawn as lines with a head; ``bounds``: the world box to fit
     in the picture (default: every layer); the first ``floor`` layers (a bed) are drawn first, under
-    everything, whatever their depth."""
+    everything, whatever their depth. ``labels``: (world point, text) callouts with leader lines;
+    ``marks``: world points ringed in orange (where a screw or nut goes), drawn over the solids.
+
+    Each triangle is filled and outlined in its own colour, so that neighbouring triangles of a flat
+    face leave no hairline gap between them (issue 24: the edges showed like cracks)."""
     from PIL import Image, ImageDraw
 
     v = view if view is not None else view_matrix()
@@ -92,6 +137,7 @@ def render(layers: list[tuple[np.ndarray, np.ndarray, tuple[int, int, int], int]
             if ink is None:
                 ink = inks[key] = draw._getink(None, tuple(c))[1]
             core.draw_polygon(poly, ink, 1)
+            core.draw_polygon(poly, ink, 0)  # the outline closes the anti-aliasing gap between neighbours
     for a, b in arrows:
         pa, pb = to_px((np.array([a, b]) @ v[:2].T))
         draw.line([tuple(pa), tuple(pb)], fill=(200, 30, 30, 255), width=2)
@@ -102,8 +148,13 @@ def render(layers: list[tuple[np.ndarray, np.ndarray, tuple[int, int, int], int]
             nrm = np.array([-d[1], d[0]])
             head = [tuple(pb), tuple(pb - 10 * d + 5 * nrm), tuple(pb - 10 * d - 5 * nrm)]
             draw.polygon(head, fill=(200, 30, 30, 255))
+    for m in marks:
+        (px_m,) = to_px(np.asarray(m, float)[None, :] @ v[:2].T)
+        draw.ellipse([px_m[0] - 6, px_m[1] - 6, px_m[0] + 6, px_m[1] + 6], outline=(230, 120, 0, 255), width=3)
+    fnt = font(13)
+    _callouts(draw, list(labels), to_px, v, w, h, fnt)
     if title:
-        draw.text((10, 8), title, fill=(0, 0, 0, 255))
+        draw.text((10, 8), title, fill=(0, 0, 0, 255), font=font(16))
     buf = io.BytesIO()
     img.save(buf, format="PNG", optimize=False, compress_level=1)
     return buf.getvalue()

@@ -56,6 +56,8 @@ class SliceResult:
     extent_min: tuple[float, float, float]
     extent_max: tuple[float, float, float]
     objects: list[str] = field(default_factory=list)
+    #: ";TYPE:Support material" blocks per labelled object (its 3MF name)
+    support_by_object: dict = field(default_factory=dict)
 
 
 def slice_file(model: Path, printer: Printer | None, out: Path, supports: bool = False, fast: bool = False,
@@ -135,7 +137,17 @@ def read_gcode(path: Path) -> SliceResult:
             p = np.array([x, y, z])
             lo, hi = np.minimum(lo, p), np.maximum(hi, p)
     objects = sorted(set(re.findall(r"^; printing object (\S+)", text, flags=re.M)))
+    by_object: dict[str, int] = {}
+    current = None
+    for m in re.finditer(r"^(; printing object (\S+)|; stop printing object|;TYPE:Support material\n)", text,
+                         flags=re.M):
+        if m.group(2):
+            current = m.group(2)
+        elif m.group(0).startswith("; stop"):
+            current = None
+        else:
+            by_object[current] = by_object.get(current, 0) + 1
     return SliceResult(path, float(meta.get("filament used [mm]", "nan")), float(meta.get("filament used [cm3]", "nan")),
                        float(meta.get("total filament used [g]", "nan")),
                        _seconds(meta.get("estimated printing time (normal mode)", "")),
-                       text.count(";TYPE:Support material\n"), tuple(lo), tuple(hi), objects)
+                       text.count(";TYPE:Support material\n"), tuple(lo), tuple(hi), objects, by_object)
