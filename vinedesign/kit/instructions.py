@@ -31,6 +31,7 @@ class Step:
     parts: dict  # instance name -> direction it comes from (world unit vector)
     joints: tuple[str, ...] = ()  # BOM fastener joints used
     extra: tuple[str, ...] = ()  # BOM items (by category) not in the assembly (bearings ...)
+    explode: float = 1.0  # times EXPLODE_MM: a dense step is drawn further apart (issue 24)
 
 
 def _side(name: str) -> float:
@@ -70,7 +71,7 @@ def steps(asm) -> list[Step]:
              "screw); let it set before the arms are moved.",
              {"support_arm_left": Z, "support_arm_right": Z, "support_crank": Z, "bonding_arm_left": -Z,
               "bonding_arm_right": -Z, "bonding_crank": -Z, "support_pin": -X, "bonding_pin": -X,
-              "coupler_link": X}),
+              "coupler_link": X}, explode=2.0),
         Step("Compensation arms", "Put each compensation arm on its pin and push the pin into its servo's horn "
              "adapter from inside the frame.",
              {"compensation_arm_left": Z, "compensation_arm_right": Z, "compensation_pin_left": X,
@@ -137,7 +138,7 @@ def step_callouts(asm, step_list: list[Step], bought: list = ()) -> list[list[tu
         calls = []
         for n, d in s.parts.items():
             lo, hi = asm.instance(n).posed(st).bounds
-            calls.append((_short(n), (lo + hi) / 2 + np.asarray(d, float) * EXPLODE_MM, "part"))
+            calls.append((_short(n), (lo + hi) / 2 + np.asarray(d, float) * EXPLODE_MM * s.explode, "part"))
         for b in bought:
             if b.key.get("joint") in s.joints and b.holes:
                 calls.append((f"{b.quantity} x {b.item.split(' (')[0]}", np.asarray(b.holes[0].point, float),
@@ -159,7 +160,7 @@ def step_pictures(asm, step_list: list[Step], bought: list = ()) -> list[bytes]:
     posed = {i.name: i.posed(st).arrays() for i in asm.instances}
     by = {i.name: i for i in asm.instances}
     allv = np.vstack([v for v, _ in posed.values()])
-    lo, hi = allv.min(0) - EXPLODE_MM * 0.6, allv.max(0) + EXPLODE_MM * 0.6
+    lo0, hi0 = allv.min(0), allv.max(0)
     done: list[str] = []
     out = []
     for k, s in enumerate(step_list, start=1):
@@ -172,11 +173,12 @@ def step_pictures(asm, step_list: list[Step], bought: list = ()) -> list[bytes]:
                 layers.append((*posed[n], (150, 150, 150), 255))
         for n, d in s.parts.items():
             v, t = posed[n]
-            off = np.asarray(d, float) * EXPLODE_MM
+            off = np.asarray(d, float) * EXPLODE_MM * s.explode
             layers.append((v + off, t, _colour(by[n]), 255))
             c = (v.min(0) + v.max(0)) / 2
             if np.any(off):
                 arrows.append((c + off * 0.8, c + off * 0.25))
+        lo, hi = lo0 - EXPLODE_MM * 0.6 * s.explode, hi0 + EXPLODE_MM * 0.6 * s.explode
         labels = [(p, text) for text, p, _ in callouts[k - 1]]
         out.append(render(layers, title=f"Step {k}: {s.title}", arrows=arrows, bounds=(lo, hi), floor=len(frames),
                           labels=labels, marks=step_marks(s, bought)))
