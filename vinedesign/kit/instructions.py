@@ -13,12 +13,13 @@ table from the pin map the controller's configuration gets for the design
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
 
 from vinedesign.kit import device
-from vinedesign.kit.render import hex_to_rgb, render
+from vinedesign.kit.render import font, hex_to_rgb, render
 
 EXPLODE_MM = 40.0
 X, Y, Z = np.eye(3)
@@ -226,8 +227,6 @@ SILICONE = {"name": "Smooth-On Dragon Skin 20", "shore": "20A", "pot_life_min": 
 def casting_text(design) -> list[str]:
     """The page for casting the two rubber sleeves in the printed mould."""
     sl = device.sleeve_dims(design)
-    import math
-
     vol = math.pi / 4 * (sl.outer_diameter_mm ** 2 - sl.inner_diameter_mm ** 2) * sl.length_mm / 1000
     si = SILICONE
     return ["## Casting the rubber sleeves", "",
@@ -294,8 +293,6 @@ def wiring_picture(layers: str = "top") -> bytes:
     import io
 
     from PIL import Image, ImageDraw
-
-    from vinedesign.kit.render import font
 
     rows = wiring_rows(layers)
     by = {r[0]: r for r in rows}
