@@ -56,7 +56,8 @@ def kit(four):
 
 def bottom_of(name: str) -> bool:
     """Whether an instance belongs to the bottom inducer station (the rollers' lower sleeve and gear do not)."""
-    return ("lower_" in name or name.endswith("_lower")) and not name.startswith(("rubber_sleeve", "side_gear"))
+    return ("lower_" in name or name.endswith(("_lower", "_bottom"))) and not name.startswith(("rubber_sleeve",
+                                                                                                  "side_gear"))
 
 
 def test_the_design_file_is_the_reference_with_four_tapes(four, reference):
@@ -150,8 +151,9 @@ def test_pivots_are_coaxial_with_servo_outputs_and_frame_bores_in_both_sets(four
     left_x = lay.left_cheek_inner_x_mm - lay.cheek_thickness_mm / 2
     for station in lay.stations:
         sx = station.suffix
+        inducer = "servo_inducer" + ("_bottom" if sx else "")
         (left, _), (right, _) = station.sides
-        for arm, servo, pivot in ((f"support_arm_{right}", "servo_inducer" + sx, station.support_pivot),
+        for arm, servo, pivot in ((f"support_arm_{right}", inducer, station.support_pivot),
                                   (f"compensation_arm_{left}", f"servo_compensation_{left}", station.compensation_pivot),
                                   (f"compensation_arm_{right}", f"servo_compensation_{right}", station.compensation_pivot)):
             out = asm.instance(servo).placement(state("standby"))
@@ -242,7 +244,7 @@ def test_loader_refuses_cheeks_that_cannot_hold_six_servos(capsys):
         load_design(FOUR, [a for a in args if a != "--set"])
     text = str(exc.value)
     assert "compensation_arm.pivot_y_mm = -125" in text and "cannot hold its servos" in text
-    assert "servo_inducer_lower and servo_compensation_lower_right" in text and "valid:" in text
+    assert "servo_inducer_bottom and servo_compensation_lower_right" in text and "valid:" in text
     assert main(["check", str(FOUR)] + args) == 2
     assert "cannot hold its servos" in capsys.readouterr().err
     # the same pivots on the two-tape device: its compensation servo's pocket runs into the

@@ -26,9 +26,8 @@ from vinedesign.kit.printer import Printer
 EXECUTABLE = "prusa-slicer"
 
 #: Settings that make a slice fast where only "does it slice, and where" is asked (tests): one
-#: perimeter, no infill, no top layers, no skirt, thick layers.
-FAST = ["--fill-density", "0%", "--perimeters", "1", "--top-solid-layers", "0", "--bottom-solid-layers", "1",
-        "--skirts", "0"]
+#: perimeter, no infill, no top layers (the skirt and the purge line stay: they must be on the bed).
+FAST = ["--fill-density", "0%", "--perimeters", "1", "--top-solid-layers", "0", "--bottom-solid-layers", "1"]
 
 
 def find() -> str | None:
@@ -57,18 +56,29 @@ class SliceResult:
     extent_min: tuple[float, float, float]
     extent_max: tuple[float, float, float]
     objects: list[str] = field(default_factory=list)
+    #: ";TYPE:Support material" blocks per labelled object (its 3MF name)
+    support_by_object: dict = field(default_factory=dict)
 
 
-def slice_file(model: Path, printer: Printer, out: Path, supports: bool = False, fast: bool = False,
+def slice_file(model: Path, printer: Printer | None, out: Path, supports: bool = False, fast: bool = False,
                layer_height_mm: float | None = None, timeout_s: float = 900.0) -> SliceResult:
-    """Slice ``model`` (3MF or STL) for ``printer`` into ``out`` (G-code); raises InputError on failure."""
+    """Slice ``model`` (3MF or STL) into ``out`` (G-code); raises InputError on failure.
+
+    With ``printer`` the printer's settings are given on the command line; with None the file is a
+    project (:mod:`vinedesign.kit.project`) and is sliced with its own settings (``layer_height_mm``,
+    ``supports`` and ``fast`` still override them). ``supports``: on for every object, PrusaSlicer's
+    automatic detection."""
     exe = find()
     if exe is None:
         raise InputError("--slice: PrusaSlicer ('prusa-slicer') is not installed; install it "
                          "(Debian: apt-get install prusa-slicer) or build without --slice")
-    cmd = [exe, "--export-gcode", "--dont-arrange", "--gcode-label-objects", *printer_args(printer, layer_height_mm)]
+    cmd = [exe, "--export-gcode", "--dont-arrange", "--gcode-label-objects"]
+    if printer is not None:
+        cmd += printer_args(printer, layer_height_mm)
+    elif layer_height_mm:
+        cmd += ["--layer-height", f"{layer_height_mm:g}", "--first-layer-height", f"{layer_height_mm:g}"]
     if supports:
-        cmd.append("--support-material")
+        cmd += ["--support-material", "--support-material-auto"]
     if fast:
         cmd += FAST
     cmd += ["-o", str(out), str(model)]
@@ -127,7 +137,17 @@ def read_gcode(path: Path) -> SliceResult:
             p = np.array([x, y, z])
             lo, hi = np.minimum(lo, p), np.maximum(hi, p)
     objects = sorted(set(re.findall(r"^; printing object (\S+)", text, flags=re.M)))
+    by_object: dict[str, int] = {}
+    current = None
+    for m in re.finditer(r"^(; printing object (\S+)|; stop printing object|;TYPE:Support material\n)", text,
+                         flags=re.M):
+        if m.group(2):
+            current = m.group(2)
+        elif m.group(0).startswith("; stop"):
+            current = None
+        else:
+            by_object[current] = by_object.get(current, 0) + 1
     return SliceResult(path, float(meta.get("filament used [mm]", "nan")), float(meta.get("filament used [cm3]", "nan")),
                        float(meta.get("total filament used [g]", "nan")),
                        _seconds(meta.get("estimated printing time (normal mode)", "")),
-                       text.count(";TYPE:Support material\n"), tuple(lo), tuple(hi), objects)
+                       text.count(";TYPE:Support material\n"), tuple(lo), tuple(hi), objects, by_object)
