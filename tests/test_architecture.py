@@ -35,7 +35,7 @@ LAYERS = [
     ("vinedesign.sweep", "vinedesign.plan", "vinedesign.plan3d", "vinedesign.track"),
     ("vinedesign.controller",),
     ("vinedesign.loop",),
-    ("vinedesign.web", "vinedesign.kit"),
+    ("vinedesign.web", "vinedesign.kit", "vinedesign.optimise"),
     ("vinedesign.commands", "vinedesign.cli", "vinedesign.__main__"),
 ]
 #: Package modules that may be imported inside a function because they pull in a heavy optional

@@ -156,14 +156,18 @@ def _old_build_files(out_dir: Path) -> list[str]:
     return [n for n in names if isinstance(n, str)] + [MANIFEST]
 
 
-def write_build(design: Design, built: list[BuiltPart], out_dir: Path, extra: dict[str, bytes] | None = None) -> Path:
+def write_build(design: Design, built: list[BuiltPart], out_dir: Path, extra: dict[str, bytes] | None = None,
+                mass: dict | None = None) -> Path:
     """Write every STL (binary, mm), the ``extra`` files and the manifest as one transaction; returns the manifest path.
 
-    Files not written by a build (a calibration kept in the folder, say) are kept.
+    Files not written by a build (a calibration kept in the folder, say) are kept. ``mass``: the
+    end-device's mass summary (issue 23, :mod:`vinedesign.kit.mass`), recorded as the manifest's ``mass``.
     """
     blobs = [(b.filename, b.mesh.export(file_type="stl")) for b in built]
     blobs += list((extra or {}).items())
     record = manifest(design, built)
+    if mass is not None:
+        record["mass"] = mass
     record["assembly"] = sorted(extra or {})
     record = json.dumps(record, indent=2).encode("utf-8")
     with transaction(out_dir, "--out", old_owned=_old_build_files) as stage:

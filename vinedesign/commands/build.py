@@ -10,6 +10,7 @@ from vinedesign.commands.common import add_design_arguments, add_json_argument, 
 from vinedesign.device import derive
 from vinedesign.errors import InputError
 from vinedesign.kit.files import kit_files, slice_plates
+from vinedesign.kit.mass import MASS_JSON, mass_files
 from vinedesign.kit.slicer import find as find_slicer
 from vinedesign.parts import PARTS
 
@@ -33,14 +34,19 @@ def run(args) -> int:
     built = build_parts(device, progress=show)
     extra = assembly_files(device, built)
     extra.update(kit_files(design, built, progress=lambda msg: say(msg, flush=True)))  # plates, BOM, instructions
-    path = write_build(design, built, out_dir, extra)
+    mass, blob = mass_files(design, {b.name: b.solid for b in built})  # issue 23: what the end-device weighs
+    extra[MASS_JSON] = blob
+    path = write_build(design, built, out_dir, extra, mass=mass)
+    say(f"end-device on the robot: {mass['on_robot_mass_g']:.0f} g (centre of mass "
+        f"{', '.join(f'{v:.1f}' for v in mass['com_mm'])} mm; tooling {mass['tooling_mass_g']:.0f} g) -> {MASS_JSON}")
     if args.slice:
         slice_plates(design, built, out_dir, progress=lambda msg: say(msg, flush=True))
         say("rewrote bom.csv, bom.md and kit.json with PrusaSlicer's figures")
     seconds = time.perf_counter() - t0
     if args.json:
         print_json({"design_hash": design.hash, "out": str(out_dir), "manifest": str(path),
-                    "files": [b.filename for b in built] + sorted(extra), "seconds": round(seconds, 3)})
+                    "files": [b.filename for b in built] + sorted(extra), "seconds": round(seconds, 3),
+                    "on_robot_mass_g": mass["on_robot_mass_g"], "com_mm": mass["com_mm"]})
     else:
         print(f"wrote {len(built)} STL files, {ASSEMBLY_3MF}, {PREVIEW_PNG}, the kit (plates, bom.md, instructions.md) "
               f"and {path} in {seconds:.2f} s")
