@@ -29,6 +29,7 @@ COMMAND_MODULES = [
     "vinedesign.commands.controller",
     "vinedesign.commands.grow",
     "vinedesign.commands.serve",
+    "vinedesign.commands.optimise",
 ]
 
 
