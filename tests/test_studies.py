@@ -169,3 +169,26 @@ def test_05_variable_fold(tmp_path, reference, calibration):
             assert float(r["length_mm"]) <= float(fixed["length_mm"]) + 1e-6
             assert float(r["mean_error_mm"]) > 0
     assert_png(tmp_path / "variable_fold.png")
+
+
+@pytest.mark.slow
+def test_08_mass(tmp_path):
+    """Study 8 (issue 23): the relaxations only lighten, and the load rows are the model's closed forms."""
+    from vinedesign.model import mass as mm
+
+    run_study("08_mass", tmp_path)
+    costs = rows(tmp_path / "constraint_cost.csv")
+    assert costs and all(float(c["cost_g"]) >= 0.0 for c in costs)
+    assert all(float(c["relaxed_mass_g"]) <= float(c["strict_mass_g"]) for c in costs)
+    load = rows(tmp_path / "load.csv")
+    r = 105.0 / math.pi
+    for row in load:
+        assert float(row["collapse_moment_n_mm"]) == pytest.approx(float(row["pressure_kpa"]) * 1e-3 * math.pi * r ** 3,
+                                                                  abs=0.01)
+        assert float(row["tip_moment_n_mm"]) == pytest.approx(float(row["mass_g"]) * 1e-3 * mm.G_M_S2
+                                                              * float(row["com_behind_tip_mm"]), rel=1e-3)
+    ref = [row for row in load if row["device"] == "reference"]
+    opt = [row for row in load if row["device"] == "optimum"]
+    # lighter reaches at least as far at every pressure
+    assert all(float(o["max_horizontal_reach_mm"]) >= float(f["max_horizontal_reach_mm"]) for o, f in zip(opt, ref))
+    assert_png(tmp_path / "mass.png")

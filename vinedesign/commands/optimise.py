@@ -40,6 +40,8 @@ def add_parser(sub) -> None:
                    + ", ".join(DEFAULT_VARY) + ")")
     p.add_argument("--popsize", default="5", metavar="N", help="population per varied key (default 5)")
     p.add_argument("--maxiter", default="6", metavar="N", help="generations (default 6)")
+    p.add_argument("--refine", default="24", metavar="N", help="designs the pattern search may judge after the "
+                   "evolution (default 24; 0: none)")
     p.add_argument("--seed", default="1", metavar="N", help="random seed (default 1)")
     p.add_argument("--out", default="out/optimise", metavar="DIR", help="output folder (default out/optimise)")
     add_json_argument(p)
@@ -53,13 +55,14 @@ def run(args) -> int:
     popsize = whole_number("--popsize", args.popsize, 2, 50)
     maxiter = whole_number("--maxiter", args.maxiter, 0, 200)
     seed = whole_number("--seed", args.seed, 0, 2 ** 31 - 1)
+    refine = whole_number("--refine", args.refine, 0, 10000)
     bounds = [parse_bound(t, design) for t in (args.vary or DEFAULT_VARY)]
     keys = [b.key for b in bounds]
     if len(set(keys)) != len(keys):
         raise InputError(f"--vary: a key is given twice ({', '.join(keys)}); valid: each key once")
     say = (lambda *a, **k: None) if args.json else print
     say(f"optimising {design.source} for mass at {target:g} +/- {tol:g} deg over {', '.join(keys)}")
-    res = optimise(design, bounds, target, tol, popsize=popsize, maxiter=maxiter, seed=seed,
+    res = optimise(design, bounds, target, tol, popsize=popsize, maxiter=maxiter, seed=seed, refine_budget=refine,
                    progress=lambda m: say(m, flush=True))
     record = write_outputs(res, args.out)
     record["out"] = str(args.out)

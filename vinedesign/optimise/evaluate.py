@@ -91,8 +91,8 @@ def rule_mask(base, columns: Mapping[str, np.ndarray]) -> tuple[np.ndarray, list
 
 
 def evaluate(base, values: Mapping[str, float], target_turn_deg: float | None = None, tolerance_deg: float = 0.5,
-             check_every: bool = False) -> Verdict:
-    """Judge one candidate (module docstring)."""
+             check_every: bool = False, accept_warn: bool = False) -> Verdict:
+    """Judge one candidate (module docstring); ``accept_warn`` lets a check's warning pass (study 8 relaxes it)."""
     t0 = time.perf_counter()
     values = dict(values)
     design_values, settings = split(values)
@@ -118,7 +118,8 @@ def evaluate(base, values: Mapping[str, float], target_turn_deg: float | None = 
     if target_turn_deg is not None and abs(turn - target_turn_deg) > tolerance_deg:
         return done(Verdict(feasible=False, stage="turn", reason=f"planar turn {turn:.2f} deg, wanted "
                             f"{target_turn_deg:g} +/- {tolerance_deg:g}", **base_v))
-    bad = [k for k, c in pred["checks"].items() if c["status"] != "pass"]
+    accepted = ("pass", "warn") if accept_warn else ("pass",)
+    bad = [k for k, c in pred["checks"].items() if c["status"] not in accepted]
     if bad:
         return done(Verdict(feasible=False, stage="checks", reason="; ".join(
             f"{k} check {pred['checks'][k]['status']}: {pred['checks'][k]['summary']}" for k in bad), **base_v))

@@ -19,6 +19,10 @@ key), ``evaluations.csv`` (every design judged), ``pareto.csv`` and ``pareto.png
 planar turn and against torque margin, over the feasible designs), ``optimise.json`` (the
 optimum, its binding constraints, the counts and times).
 
+The evolution's best is then refined by a compass search (:func:`refine`, a small budget of
+designs): the mass falls steadily along most keys up to the constraint that stops it, which a
+pattern search follows more cheaply than more generations do.
+
 Binding constraints (:func:`binding`): for each varied key at the optimum, a step of 2 % of its
 range towards lighter is judged; what stops it (a rule, the turn, a check, the printer, or the
 key's own bound) is what keeps the design from going lighter along that key.
@@ -135,8 +139,8 @@ def _score(v: Verdict, ref_mass: float) -> float:
 
 
 def optimise(base, bounds: Sequence[Bound], target_turn_deg: float, tolerance_deg: float = 0.5, *,
-             popsize: int = 5, maxiter: int = 6, seed: int = 1, progress: Callable[[str], None] | None = None
-             ) -> Result:
+             popsize: int = 5, maxiter: int = 6, seed: int = 1, refine_budget: int = 24,
+             progress: Callable[[str], None] | None = None) -> Result:
     """Minimise the mass on the robot over ``bounds`` at the target turn (module docstring)."""
     if not bounds:
         raise InputError("--vary: nothing to vary; valid: one or more KEY=LO:HI")
@@ -182,6 +186,11 @@ def optimise(base, bounds: Sequence[Bound], target_turn_deg: float, tolerance_de
                            popsize=popsize, maxiter=maxiter, seed=seed, polish=False, tol=0.0,
                            vectorized=True, updating="deferred", x0=x0, init="sobol")
     feasible = sorted((v for v in verdicts if v.feasible), key=lambda v: v.mass_g)
+    if feasible and refine_budget:
+        refined = refine(base, feasible[0], bounds, target_turn_deg, tolerance_deg, refine_budget, cache, verdicts)
+        feasible = sorted((v for v in verdicts if v.feasible), key=lambda v: v.mass_g)
+        if progress:
+            progress(f"  refined by pattern search: {refined.mass_g:.1f} g ({len(verdicts)} designs judged)")
     best, refereed = None, ""
     for v in feasible[:3]:  # the referee: the assembly check in every state
         why = collision_verdict(v.design)
@@ -195,6 +204,43 @@ def optimise(base, bounds: Sequence[Bound], target_turn_deg: float, tolerance_de
     if best is not None:
         res.binding = binding(base, best, bounds, target_turn_deg, tolerance_deg)
     return res
+
+
+def refine(base, start: Verdict, bounds: Sequence[Bound], target_turn_deg: float, tolerance_deg: float,
+           budget: int, cache: dict, verdicts: list, judge: Callable = evaluate) -> Verdict:
+    """A compass (pattern) search from the evolution's best (Torczon 1997): along each key, a step
+    each way; a feasible lighter design is taken; when no key gains, the steps halve. At most
+    ``budget`` new designs; integer keys step by 1 and stop there. ``judge``: :func:`evaluate` or a
+    relaxed copy of it (study 8)."""
+    steps = {b.key: (1.0 if b.integer else 0.1 * (b.hi - b.lo)) for b in bounds}
+    best, spent = start, 0
+    while spent < budget:
+        gained = False
+        for b in bounds:
+            for sign in (-1, 1):
+                x = best.values[b.key] + sign * steps[b.key]
+                x = int(round(x)) if b.integer else round(float(min(max(x, b.lo), b.hi)), 3)
+                if x == best.values[b.key] or x < b.lo or x > b.hi:
+                    continue
+                values = {**best.values, b.key: x}
+                key = tuple(values.values())
+                if key not in cache:
+                    if spent >= budget:
+                        return best
+                    cache[key] = judge(base, values, target_turn_deg, tolerance_deg)
+                    verdicts.append(cache[key])
+                    spent += 1
+                v = cache[key]
+                if v.feasible and v.mass_g < best.mass_g - 1e-9:
+                    best, gained = v, True
+                    break
+        if not gained:
+            for b in bounds:
+                if not b.integer:
+                    steps[b.key] /= 2.0
+            if all(b.integer or steps[b.key] < 1e-3 * (b.hi - b.lo) for b in bounds):
+                return best
+    return best
 
 
 def binding(base, best: Verdict, bounds: Sequence[Bound], target_turn_deg: float, tolerance_deg: float) -> list[dict]:
