@@ -16,7 +16,8 @@ referee); if it collides, the next lightest feasible design is tried.
 
 Outputs (:func:`write_outputs`): ``optimised.toml`` (the design, with a comment on every changed
 key), ``evaluations.csv`` (every design judged), ``pareto.csv`` and ``pareto.png`` (mass against
-planar turn and against torque margin, over the feasible designs), ``optimise.json`` (the
+planar turn and against torque margin, over the feasible designs, and the optimum's keys judged
+again at turns 4 deg either side of the target, :func:`turn_front`), ``optimise.json`` (the
 optimum, its binding constraints, the counts and times).
 
 The evolution's best is then refined by a compass search (:func:`refine`, a small budget of
@@ -70,6 +71,7 @@ class Result:
     screened: int = 0
     binding: list[dict] = field(default_factory=list)
     refereed: str = ""
+    turn_front: list[Verdict] = field(default_factory=list)
 
     @property
     def evaluations(self) -> int:
@@ -203,7 +205,18 @@ def optimise(base, bounds: Sequence[Bound], target_turn_deg: float, tolerance_de
                  time.perf_counter() - t0, screened, refereed=refereed)
     if best is not None:
         res.binding = binding(base, best, bounds, target_turn_deg, tolerance_deg)
+        res.turn_front = turn_front(base, best, target_turn_deg, tolerance_deg)
     return res
+
+
+#: Turns (deg from the target) at which the optimum's keys are judged again for the mass-against-turn front.
+TURN_OFFSETS_DEG = (-4.0, -3.0, -2.0, -1.0, 0.0, 1.0, 2.0, 3.0, 4.0)
+
+
+def turn_front(base, best: Verdict, target_turn_deg: float, tolerance_deg: float) -> list[Verdict]:
+    """The optimum's keys at other turns (the rotation solved for each): the mass a turn costs, and where it
+    stops being feasible. Within the rotation's reach no part changes size, so the mass is flat there."""
+    return [evaluate(base, best.values, target_turn_deg + d, tolerance_deg) for d in TURN_OFFSETS_DEG]
 
 
 def refine(base, start: Verdict, bounds: Sequence[Bound], target_turn_deg: float, tolerance_deg: float,
@@ -344,7 +357,9 @@ def evaluations_csv(res: Result) -> str:
 
 def pareto_rows(res: Result) -> list[dict]:
     feas = [v for v in res.verdicts if v.feasible]
-    rows = []
+    rows = [{"front": "optimum's keys at other turns", "on_robot_mass_g": round(v.mass_g, 3) if v.feasible else "",
+             "planar_turn_angle_deg": round(v.planar_turn_deg, 4), "torque_margin": round(v.torque_margin, 4),
+             "feasible": v.feasible, "stage": v.stage, **v.values} for v in res.turn_front]
     for name, second, maxi in (("turn", "planar_turn_angle_deg", False), ("torque", "torque_margin", True)):
         pts = [(v.mass_g, v.planar_turn_deg if name == "turn" else v.torque_margin) for v in feas]
         for i in pareto(pts, maxi):
@@ -355,7 +370,7 @@ def pareto_rows(res: Result) -> list[dict]:
 
 def pareto_csv(rows: list[dict], keys: list[str]) -> str:
     buf = io.StringIO()
-    cols = ["front", "on_robot_mass_g", "planar_turn_angle_deg", "torque_margin"] + keys
+    cols = ["front", "on_robot_mass_g", "planar_turn_angle_deg", "torque_margin", "feasible", "stage"] + keys
     w = csv.DictWriter(buf, cols, lineterminator="\n", extrasaction="ignore")
     w.writeheader()
     for r in rows:
@@ -380,12 +395,16 @@ def pareto_png(res: Result) -> bytes:
         ax.scatter([get(res.reference)], [res.reference.mass_g], marker="s", c="C3", label="reference")
         if res.best is not None:
             ax.scatter([get(res.best)], [res.best.mass_g], marker="*", s=120, c="C2", label="optimum")
+        if label.startswith("planar") and res.turn_front:
+            ok = [v for v in res.turn_front if v.feasible]
+            ax.plot([v.planar_turn_deg for v in ok], [v.mass_g for v in ok], "^--", c="C1",
+                    label="optimum's keys at other turns")
         ax.set_xlabel(label)
         ax.set_ylabel("mass on the robot (g)")
         ax.grid(alpha=0.3)
     axes[0].legend(fontsize=8)
     fig.suptitle(f"vinedesign optimise: {res.evaluations} designs at {res.target_turn_deg:g} +/- "
-                 f"{res.tolerance_deg:g} deg")
+                 f"{res.tolerance_deg:g} deg (the turn is solved for, so the searched designs share it)")
     fig.tight_layout()
     buf = io.BytesIO()
     fig.savefig(buf, format="png", dpi=100)
