@@ -129,3 +129,27 @@ def test_the_reference_kinks_a_horizontal_tube(report, reference):
     load = report.summary(reference)["load"]
     assert load["tip_moment_n_mm"] > load["collapse_moment_n_mm"]
     assert load["max_horizontal_reach_mm"] == 0.0
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("perimeters, infill", [(3, 0.20), (2, 0.10)])
+def test_plastic_model_against_prusaslicer(tmp_path, built, reference, perimeters, infill):
+    """The motor clamp sliced by PrusaSlicer at the same perimeters and infill: the model within 8 %."""
+    import subprocess
+
+    from vinedesign.kit import slicer
+
+    if slicer.find() is None:
+        pytest.skip("prusa-slicer is not installed (.ci/install-kit.sh)")
+    part = next(b for b in built if b.name == "motor_clamp")
+    stl = tmp_path / "motor_clamp.stl"
+    stl.write_bytes(part.mesh.export(file_type="stl"))
+    p = Printer.of(reference)
+    out = tmp_path / "clamp.gcode"
+    subprocess.run([slicer.find(), "--export-gcode", *slicer.printer_args(p), "--perimeters", str(perimeters),
+                    "--fill-density", f"{round(infill * 100)}%", "--skirts", "0", "-o", str(out), str(stl)],
+                   check=True, capture_output=True, timeout=600)
+    sliced = slicer.read_gcode(out).filament_g
+    model = mm.plastic_volume_mm3(float(part.mesh.volume), float(part.mesh.area), p.nozzle_diameter_mm, perimeters,
+                                  infill) * p.density_g_cm3 / 1000
+    assert model == pytest.approx(sliced, rel=0.08)

@@ -5,8 +5,16 @@ from __future__ import annotations
 import time
 from pathlib import Path
 
+from vinedesign.assembly.mass import PrintSettings
 from vinedesign.build import ASSEMBLY_3MF, PREVIEW_PNG, BuiltPart, assembly_files, build_parts, write_build
-from vinedesign.commands.common import add_design_arguments, add_json_argument, load_design_of, print_json
+from vinedesign.commands.common import (
+    add_design_arguments,
+    add_json_argument,
+    load_design_of,
+    number,
+    print_json,
+    whole_number,
+)
 from vinedesign.device import derive
 from vinedesign.errors import InputError
 from vinedesign.kit.files import kit_files, slice_plates
@@ -18,6 +26,10 @@ from vinedesign.parts import PARTS
 def run(args) -> int:
     design = load_design_of(args)
     device = derive(design)
+    settings = PrintSettings(perimeters=whole_number("--perimeters", args.perimeters, 1, 20),
+                             infill=number("--infill-pct", args.infill_pct, minimum=0.0, valid="0 to 100") / 100.0)
+    if settings.infill > 1.0:
+        raise InputError(f"--infill-pct = {args.infill_pct!r}: is a share of the core; valid: 0 to 100")
     out_dir = Path(args.out)
     if args.slice and find_slicer() is None:
         raise InputError("--slice: PrusaSlicer ('prusa-slicer') is not installed; install it (Debian: "
@@ -34,7 +46,7 @@ def run(args) -> int:
     built = build_parts(device, progress=show)
     extra = assembly_files(device, built)
     extra.update(kit_files(design, built, progress=lambda msg: say(msg, flush=True)))  # plates, BOM, instructions
-    mass, blob = mass_files(design, {b.name: b.solid for b in built})  # issue 23: what the end-device weighs
+    mass, blob = mass_files(design, {b.name: b.solid for b in built}, settings)  # issue 23: what the device weighs
     extra[MASS_JSON] = blob
     path = write_build(design, built, out_dir, extra, mass=mass)
     say(f"end-device on the robot: {mass['on_robot_mass_g']:.0f} g (centre of mass "
@@ -61,5 +73,9 @@ def add_parser(sub) -> None:
     p.add_argument("--out", default="out", metavar="DIR", help="output folder (default: out)")
     p.add_argument("--slice", action="store_true",
                    help="also slice every plate with PrusaSlicer (slow) and take the BOM's filament and time from it")
+    p.add_argument("--perimeters", default="3", metavar="N",
+                   help="perimeters of the printed parts for mass.json (default 3, the kit's estimate's)")
+    p.add_argument("--infill-pct", default="20", metavar="PCT",
+                   help="infill of the printed parts for mass.json (default 20, the kit's estimate's)")
     add_json_argument(p)
     p.set_defaults(func=run)

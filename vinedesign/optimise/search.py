@@ -324,7 +324,9 @@ def optimised_toml(res: Result) -> str:
     prints = {k: v for k, v in best.values.items() if k in PRINT_KEYS}
     if prints:
         lines.append("# print the parts with " + ", ".join(f"{k.split('.')[1]} = {v}" for k, v in prints.items())
-                     + " (not design keys: set them in your slicer; the mass above assumes them)")
+                     + " (not design keys: set them in your slicer; the mass above assumes them, as "
+                     f"`vinedesign build --perimeters {prints.get('print.perimeters', 3)} --infill-pct "
+                     f"{prints.get('print.infill_pct', 20.0):g}` reports it in mass.json)")
     lines.append("")
     bind = {b["key"]: b["binds"] for b in res.binding}
     for section, fields in best.design.as_dict().items():
