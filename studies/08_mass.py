@@ -20,7 +20,9 @@ tube's collapse moment ``p pi r^3`` (Comer and Levy 1963) that limits a horizont
 the sag below it.
 
 Outputs (under ``--out``): ``constraint_cost.csv``, ``load.csv`` (reference and optimum at
-pressures 1-10 kPa: tip moment, collapse moment, reach, sag at 500 mm), ``mass.png``.
+pressures 1-10 kPa: tip moment, collapse moment, reach, sag at 500 mm), ``reach.csv`` (for each
+horizontal reach the least pressure that carries the device there and the hold torque that
+pressure asks of the roller motor), ``mass.png``.
 
 Run: ``python studies/08_mass.py --out out/08 [--small]`` (``--small``: three keys, a tiny
 search; the full run takes about half an hour on a shared 2-core machine).
@@ -81,12 +83,22 @@ def constraint_costs(design, res, small: bool, budget: int) -> list[dict]:
     best = res.best
     # the baseline: the strict constraints, searched on with the same budget, so a cost is the relaxation's alone
     base = refine(design, best, res.bounds, TARGET, TOL, budget, {}, [])
-    for name, key, new_lo, rule, warn_ok in RELAX:
+    relax = list(RELAX)
+    for b in res.binding:  # the rules that stopped a key at the optimum, by name, each relaxed alone
+        if "step_to" in b and b["binds"].startswith("rules"):
+            _, names = ev.rule_mask(design, {k: np.array([float(v)]) for k, v in
+                                             {**best.values, b["key"]: b["step_to"]}.items()})
+            for rule_name in names[0]:
+                item = (f"rule {rule_name}", b["key"], None, rule_name, False)
+                if all(x[3] != rule_name for x in relax):
+                    relax.append(item)
+    for name, key, new_lo, rule, warn_ok in relax:
         if key is not None and key not in best.values:
             continue
         if small and rule is not None:
             continue
-        bounds = [Bound(b.key, new_lo if b.key == key else b.lo, b.hi, b.integer) for b in res.bounds]
+        bounds = [Bound(b.key, new_lo if (b.key == key and new_lo is not None) else b.lo, b.hi, b.integer)
+                  for b in res.bounds]
         judge = partial(ev.evaluate, accept_warn=warn_ok)
         with relaxed(rule):
             cache, verdicts = {}, []
@@ -120,6 +132,31 @@ def load_rows(res) -> list[dict]:
                          if reach >= 500.0 else "",
                          "hold_torque_n_mm": round(float(torque["hold_torque_n_mm"]), 2),
                          "torque_margin": round(float(torque["margin"]), 3)})
+    return rows
+
+
+REACHES_MM = (0.0, 100.0, 200.0, 300.0, 500.0)
+
+
+def reach_rows(res) -> list[dict]:
+    """For each horizontal reach: the least pressure that carries each device there, and the hold torque that
+    pressure asks of the roller motor (the torque check at that pressure)."""
+    rows = []
+    d0 = res.reference.design
+    r = d0.tube.flat_width_mm / np.pi
+    t = d0.tube.wall_thickness_mm
+    w = float(mm.tube_weight_n_per_mm(r, t, mm.density_g_cm3("pvc_film")))
+    for label, v in (("reference", res.reference), ("optimum", res.best)):
+        m, yc, d = v.mass_g, v.mass_summary["com_mm"][1], v.design
+        for L in REACHES_MM:
+            p = float(mm.pressure_for_reach_kpa(m, yc, L, r, w))
+            tq = checks.torque_check(p, d.tube.flat_width_mm, t, d.rollers.centre_distance_mm,
+                                     d.roller_motor.stall_torque_n_mm, d.roller_motor.no_load_speed_rpm,
+                                     d.operation.growth_speed_mm_per_s)
+            rows.append({"device": label, "mass_g": round(m, 2), "reach_mm": L, "pressure_needed_kpa": round(p, 3),
+                         "hold_torque_n_mm": round(float(tq["hold_torque_n_mm"]), 2),
+                         "torque_margin": round(float(tq["margin"]), 3),
+                         "torque_check": checks.status_name(tq["status"])})
     return rows
 
 
@@ -168,12 +205,18 @@ def main(argv=None) -> int:
                    refine_budget=4 if args.small else 60)
     costs = constraint_costs(design, res, args.small, 3 if args.small else 16)
     loads = load_rows(res)
+    reach = reach_rows(res)
     write_csv(out / "constraint_cost.csv", costs)
     write_csv(out / "load.csv", loads)
+    write_csv(out / "reach.csv", reach)
     plot(out, costs, loads)
     print(f"reference {res.reference.mass_g:.1f} g, optimum {res.best.mass_g:.1f} g ({res.saving_pct:.1f} % lighter)")
     for c in costs:
         print(f"  {c['relaxed']:<48} costs {c['cost_g']:7.1f} g")
+    for row in reach:
+        print(f"  {row['device']:<9} reach {row['reach_mm']:5.0f} mm needs {row['pressure_needed_kpa']:6.2f} kPa, "
+              f"hold torque {row['hold_torque_n_mm']:7.1f} N mm (margin {row['torque_margin']:.2f}, "
+              f"{row['torque_check']})")
     return 0
 
 

@@ -115,6 +115,9 @@ def test_load_closed_forms():
     F = 0.1 * mm.G_M_S2
     assert F * (L + 20) + w * L * L / 2 == pytest.approx(mm.collapse_moment_n_mm(p, r), rel=1e-9)
     assert mm.max_reach_mm(100.0, -20.0, p, r, 0.0) == pytest.approx(mm.collapse_moment_n_mm(p, r) / F - 20)
+    # the pressure for a reach is the reach equation inverted
+    p_need = mm.pressure_for_reach_kpa(100.0, -20.0, L, r, w)
+    assert p_need == pytest.approx(p, rel=1e-9)
     # a device that alone kinks the tube has no reach
     assert mm.max_reach_mm(5000.0, -50.0, p, r, w) == 0.0
     # sag: a point load's F L^3 / 3EI, halving E doubles it

@@ -32,6 +32,10 @@ along -z when the robot grows horizontally off the table:
   added);
 * the longest horizontal reach before the tube kinks at its base solves
   ``m g (L + |y_c|) + w L^2 / 2 = M_c`` (:func:`max_reach_mm`);
+* the least pressure that carries the device over a reach ``L`` is the same equation solved for
+  ``p`` (:func:`pressure_for_reach_kpa`); the roller motor's hold torque grows with ``p``
+  (:func:`vinedesign.model.checks.torque_check`), so a lighter device needs less torque to be
+  carried off the table;
 * below wrinkling the tube bends as an Euler-Bernoulli beam of ``EI = E pi r^3 t`` (thin-walled
   circular section), so the tip sag is ``delta = F L^3 / (3 EI) + M_0 L^2 / (2 EI) + w L^4 / (8 EI)``
   with ``F = m g`` and ``M_0 = m g |y_c|`` (:func:`tip_sag_mm`). ``E`` of a plasticised PVC film is
@@ -205,6 +209,16 @@ def max_reach_mm(mass_g, lever_mm, pressure_kpa, radius_mm, tube_n_per_mm=0.0):
         lin = -c / F
     L = np.where(w > 0, quad, lin)
     out = np.maximum(np.where(c >= 0, 0.0, L), 0.0)
+    return float(out) if np.ndim(out) == 0 else out
+
+
+def pressure_for_reach_kpa(mass_g, lever_mm, reach_mm, radius_mm, tube_n_per_mm=0.0):
+    """Least pressure (kPa) at which the tube carries the device horizontally over ``reach_mm`` without
+    collapsing: ``(m g (L + |e|) + w L^2 / 2) / (pi r^3)``, the reach equation solved for ``p``."""
+    L = np.asarray(reach_mm, dtype=float)
+    M = weight_n(mass_g) * (L + np.abs(np.asarray(lever_mm, dtype=float))) + \
+        np.asarray(tube_n_per_mm, dtype=float) * L * L / 2.0
+    out = M / (math.pi * np.asarray(radius_mm, dtype=float) ** 3) / 1e-3
     return float(out) if np.ndim(out) == 0 else out
 
 
