@@ -156,3 +156,11 @@ def test_plastic_model_against_prusaslicer(tmp_path, built, reference, perimeter
     model = mm.plastic_volume_mm3(float(part.mesh.volume), float(part.mesh.area), p.nozzle_diameter_mm, perimeters,
                                   infill) * p.density_g_cm3 / 1000
     assert model == pytest.approx(sliced, rel=0.08)
+
+
+def test_build_refuses_bad_print_settings(tmp_path):
+    from vinedesign.cli import main
+
+    assert main(["build", "--infill-pct", "150", "--out", str(tmp_path / "a"), "--json"]) == 2
+    assert main(["build", "--perimeters", "0", "--out", str(tmp_path / "b"), "--json"]) == 2
+    assert not (tmp_path / "a").exists() and not (tmp_path / "b").exists()
