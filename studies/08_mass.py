@@ -4,8 +4,8 @@ The paper's future work: "reducing the end-device mass through materials optimiz
 component redesign". From the reference at its 22 deg planar turn, ``vinedesign optimise``'s
 search (vinedesign/optimise/search.py) finds the lightest design over KEYS; then each constraint
 that stops it is relaxed alone and the compass search (:func:`vinedesign.optimise.search.refine`)
-continues from the optimum, so the mass the constraint costs is ``m(strict) - m(relaxed)``, both searched on from the optimum
-with the same budget of designs:
+continues from the optimum, so the mass the constraint costs is ``m(strict) - m(relaxed)``, both
+searched on from the optimum with the same budget of designs:
 
 * a material bound vinedesign holds as "what the loads allow" (two perimeters, 10 % infill),
   relaxed to one perimeter and no infill;
@@ -44,7 +44,8 @@ sys.path.insert(0, str(ROOT))
 
 from vinedesign.device import load_design  # noqa: E402
 from vinedesign.device import rules as design_rules  # noqa: E402
-from vinedesign.model import checks, mass as mm  # noqa: E402
+from vinedesign.model import checks  # noqa: E402
+from vinedesign.model import mass as mm  # noqa: E402
 from vinedesign.optimise import evaluate as ev  # noqa: E402
 from vinedesign.optimise.search import Bound, optimise, parse_bound, refine  # noqa: E402
 

@@ -7,13 +7,13 @@ import math
 import numpy as np
 import pytest
 
+from vinedesign.assembly.mass import TOOLING, PrintSettings, _mesh_body
 from vinedesign.build import build_parts
 from vinedesign.errors import InputError
 from vinedesign.kernel import Kernel
 from vinedesign.kit import bom
 from vinedesign.kit.mass import device_mass_with_bom, mass_files
 from vinedesign.kit.printer import Printer
-from vinedesign.assembly.mass import PrintSettings, TOOLING, _mesh_body
 from vinedesign.model import mass as mm
 
 
@@ -96,7 +96,8 @@ def test_more_infill_weighs_more_and_only_the_printed_parts(reference, built, re
     assert dense.by_kind()["bought"] == pytest.approx(report.by_kind()["bought"])
     # at 100 % infill the plastic is the solid volume
     frame = next(b for b in dense.bodies if b.name == "frame_rear")
-    assert frame.mass_g == pytest.approx(frame.detail["volume_mm3"] * Printer.of(reference).density_g_cm3 / 1000, rel=1e-4)
+    rho = Printer.of(reference).density_g_cm3
+    assert frame.mass_g == pytest.approx(frame.detail["volume_mm3"] * rho / 1000, rel=1e-4)
 
 
 def test_mass_summary_for_the_manifest(reference, built):

@@ -236,7 +236,7 @@ def tip_sag_mm(mass_g, lever_mm, length_mm, radius_mm, wall_thickness_mm, youngs
 
 def load_on_tube(mass_g: float, com_y_mm: float, pressure_kpa: float, radius_mm: float, wall_thickness_mm: float,
                  reach_mm: float = 500.0) -> dict:
-    """The end-device's load on the tube, in words and numbers (module docstring); ``reach_mm`` is the sag's cantilever."""
+    """The end-device's load on the tube (module docstring); ``reach_mm`` is the sag's cantilever length."""
     cat = catalogue()
     E = float(cat["film"]["youngs_modulus_mpa"])
     w = float(tube_weight_n_per_mm(radius_mm, wall_thickness_mm, density_g_cm3("pvc_film")))

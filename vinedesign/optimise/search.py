@@ -38,7 +38,7 @@ import math
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Callable, Mapping, Sequence
+from typing import Callable, Sequence
 
 import numpy as np
 from scipy.optimize import differential_evolution
@@ -320,7 +320,8 @@ def optimised_toml(res: Result) -> str:
              f"# on the robot {best.mass_g:.1f} g against the reference's {ref.mass_g:.1f} g "
              f"({res.saving_pct:.1f} % lighter), predicted turn {best.planar_turn_deg:.2f} deg, torque margin "
              f"{best.torque_margin:.2f}; every check passes; {res.refereed}",
-             f"# {res.evaluations} designs judged in {res.seconds:.0f} s (differential evolution, vinedesign/optimise/search.py)"]
+             f"# {res.evaluations} designs judged in {res.seconds:.0f} s (differential evolution and a compass "
+             "search, vinedesign/optimise/search.py)"]
     prints = {k: v for k, v in best.values.items() if k in PRINT_KEYS}
     if prints:
         lines.append("# print the parts with " + ", ".join(f"{k.split('.')[1]} = {v}" for k, v in prints.items())
@@ -442,7 +443,8 @@ def write_outputs(res: Result, out_dir: str | Path) -> dict:
     """Write the outputs (module docstring) as one transaction; returns the summary."""
     record = summary(res)
     rows = pareto_rows(res)
-    files = {"evaluations.csv": evaluations_csv(res).encode(), "pareto.csv": pareto_csv(rows, [b.key for b in res.bounds]).encode(),
+    files = {"evaluations.csv": evaluations_csv(res).encode(),
+             "pareto.csv": pareto_csv(rows, [b.key for b in res.bounds]).encode(),
              "pareto.png": pareto_png(res), "optimise.json": json.dumps(record, indent=2).encode()}
     if res.best is not None:
         files["optimised.toml"] = optimised_toml(res).encode()
