@@ -222,7 +222,8 @@ def turn_front(base, best: Verdict, target_turn_deg: float, tolerance_deg: float
 def refine(base, start: Verdict, bounds: Sequence[Bound], target_turn_deg: float, tolerance_deg: float,
            budget: int, cache: dict, verdicts: list, judge: Callable = evaluate) -> Verdict:
     """A compass (pattern) search from the evolution's best (Torczon 1997): along each key, a step
-    each way; a feasible lighter design is taken; when no key gains, the steps halve. At most
+    each way; a feasible lighter design is taken and that key's step doubles; when no key gains, the
+    steps halve. At most
     ``budget`` new designs; integer keys step by 1 and stop there. ``judge``: :func:`evaluate` or a
     relaxed copy of it (study 8)."""
     steps = {b.key: (1.0 if b.integer else 0.1 * (b.hi - b.lo)) for b in bounds}
@@ -246,6 +247,8 @@ def refine(base, start: Verdict, bounds: Sequence[Bound], target_turn_deg: float
                 v = cache[key]
                 if v.feasible and v.mass_g < best.mass_g - 1e-9:
                     best, gained = v, True
+                    if not b.integer:  # a step that gains is doubled next time along this key (Hooke-Jeeves)
+                        steps[b.key] = min(2.0 * steps[b.key], b.hi - b.lo)
                     break
         if not gained:
             for b in bounds:
