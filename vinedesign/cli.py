@@ -41,6 +41,7 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "controller-sim": ("controller", "run the firmware on a simulated board and print its serial address"),
     "grow": ("grow", "grow to a goal in a closed loop: plan, grow, measure the tip, replan after every wrinkle"),
     "serve": ("serve", "the live design page: change the device in a browser"),
+    "optimise": ("optimise", "search for the lightest end-device at a planar turn, under every rule"),
 }
 #: Every module that registers commands, in the table's order.
 COMMAND_MODULES = list(dict.fromkeys(f"vinedesign.commands.{m}" for m, _ in COMMANDS.values()))

@@ -6,11 +6,20 @@ import math
 import time
 from pathlib import Path
 
+from vinedesign.assembly.mass import PrintSettings
 from vinedesign.build import ASSEMBLY_3MF, PREVIEW_PNG, BuiltPart, assembly_files, build_parts, write_build
-from vinedesign.commands.common import add_design_arguments, add_json_argument, load_design_of, print_json
+from vinedesign.commands.common import (
+    add_design_arguments,
+    add_json_argument,
+    load_design_of,
+    number,
+    print_json,
+    whole_number,
+)
 from vinedesign.device import derive
 from vinedesign.errors import InputError
 from vinedesign.kit.files import kit_files, slice_plates
+from vinedesign.kit.mass import MASS_JSON, mass_files
 from vinedesign.kit.slicer import find as find_slicer
 from vinedesign.output import check_target
 from vinedesign.parts import PARTS
@@ -20,6 +29,10 @@ def run(args) -> int:
     check_target(args.out)  # a file, an overlong name, the current folder: refused before the build
     design = load_design_of(args)
     device = derive(design)
+    settings = PrintSettings(perimeters=whole_number("--perimeters", args.perimeters, 1, 20),
+                             infill=number("--infill-pct", args.infill_pct, minimum=0.0, valid="0 to 100") / 100.0)
+    if settings.infill > 1.0:
+        raise InputError(f"--infill-pct = {args.infill_pct!r}: is a share of the core; valid: 0 to 100")
     out_dir = Path(args.out)
     if args.slice and find_slicer() is None:
         raise InputError("--slice: PrusaSlicer ('prusa-slicer') is not installed; install it (Debian: "
@@ -41,14 +54,19 @@ def run(args) -> int:
     extra = assembly_files(device, built)
     extra.update(kit_files(design, built, progress=lambda msg: say(msg, flush=True),  # plates, BOM, instructions
                            max_plate_hours=hours))
-    path = write_build(design, built, out_dir, extra)
+    mass, blob = mass_files(design, {b.name: b.solid for b in built}, settings)  # issue 23: what the device weighs
+    extra[MASS_JSON] = blob
+    path = write_build(design, built, out_dir, extra, mass=mass)
+    say(f"end-device on the robot: {mass['on_robot_mass_g']:.0f} g (centre of mass "
+        f"{', '.join(f'{v:.1f}' for v in mass['com_mm'])} mm; tooling {mass['tooling_mass_g']:.0f} g) -> {MASS_JSON}")
     if args.slice:
         slice_plates(design, built, out_dir, progress=lambda msg: say(msg, flush=True), max_plate_hours=hours)
         say("rewrote bom.csv, bom.md and kit.json with PrusaSlicer's figures")
     seconds = time.perf_counter() - t0
     if args.json:
         print_json({"design_hash": design.hash, "out": str(out_dir), "manifest": str(path),
-                    "files": [b.filename for b in built] + sorted(extra), "seconds": round(seconds, 3)})
+                    "files": [b.filename for b in built] + sorted(extra), "seconds": round(seconds, 3),
+                    "on_robot_mass_g": mass["on_robot_mass_g"], "com_mm": mass["com_mm"]})
     else:
         print(f"wrote {len(built)} STL files, {ASSEMBLY_3MF}, {PREVIEW_PNG}, the kit (plates, bom.md, instructions.md) "
               f"and {path} in {seconds:.2f} s")
@@ -66,5 +84,9 @@ def add_parser(sub) -> None:
     p.add_argument("--max-plate-hours", type=float, default=None, metavar="H",
                    help="split the printed parts so that no plate takes longer than H hours (estimated); "
                         "default: as few plates as fit, balanced by time")
+    p.add_argument("--perimeters", default="3", metavar="N",
+                   help="perimeters of the printed parts for mass.json (default 3, the kit's estimate's)")
+    p.add_argument("--infill-pct", default="20", metavar="PCT",
+                   help="infill of the printed parts for mass.json (default 20, the kit's estimate's)")
     add_json_argument(p)
     p.set_defaults(func=run)
