@@ -7,14 +7,19 @@ the hash of their inputs (:class:`~vinedesign.web.engine.PartCache`), check repo
 maps. The only request that writes to disk is ``/api/save``, and only a valid design, to a
 ``.toml`` path inside the project folder.
 
-Errors are JSON ``{"error": message, "problems": [...]}``: 400 for a malformed request, 404, 409
-for a file that exists, 413 for a body over :data:`MAX_BODY_BYTES`, 422 for a design (or plan,
-or map) that breaks a rule -- the message is the loader's or planner's own.
+Every request first passes the door of :mod:`vinedesign.web.gate` (Host, Origin, session token,
+JSON content type). Errors are JSON ``{"error": message, "problems": [...]}``: 400 for a
+malformed request (including JSON nested deeper than :data:`MAX_JSON_DEPTH`, a whole number
+beyond 2^53, a string that is not Unicode text), 403 refused by the door, 404, 409 for a file
+that exists, 413 for a body over :data:`MAX_BODY_BYTES`, 415 for a POST that is not JSON, 422
+for a design (or plan, or map) that breaks a rule -- the message is the loader's or planner's
+own -- and 429 when :data:`MAX_PENDING_CHECKS` checks are already waiting for the worker.
 """
 
 from __future__ import annotations
 
 import asyncio
+import contextlib
 import hashlib
 import json
 import math
@@ -22,8 +27,10 @@ import multiprocessing
 import os
 import struct
 import tempfile
+import sys
 import threading
 import time
+import traceback
 from collections import OrderedDict
 from concurrent.futures import Future, ProcessPoolExecutor
 from pathlib import Path
@@ -31,19 +38,33 @@ from typing import Any
 
 from starlette.applications import Starlette
 from starlette.concurrency import run_in_threadpool
+from starlette.middleware import Middleware
 from starlette.requests import Request
 from starlette.responses import FileResponse, JSONResponse, Response
 from starlette.routing import Mount, Route
 from starlette.staticfiles import StaticFiles
 
+from vinedesign.lifetime import worker_init
 from vinedesign.web import engine as E
 from vinedesign.web.controls import controls
+from vinedesign.web.gate import Door, Gate
 
 STATIC = Path(__file__).with_name("static")
 #: Largest request body accepted (a GeoJSON upload is the biggest legitimate one).
 MAX_BODY_BYTES = 2 * 1024 * 1024
 #: Most values one request may carry (the schema has about a hundred keys).
 MAX_VALUES = 500
+#: Deepest nesting of arrays and objects a request may have (a GeoJSON map is about 7 deep).
+MAX_JSON_DEPTH = 32
+#: Largest whole number a request may carry: 2^53, beyond which a double is no longer exact.
+MAX_JSON_INT = 2 ** 53
+#: Longest name of one folder or file in a save path (bytes, as UTF-8; the usual file-system limit).
+MAX_NAME_BYTES = 255
+#: Longest save path (characters).
+MAX_PATH_CHARS = 1024
+#: Most checks waiting for (or running in) the check worker at once; one more gets 429. The page
+#: itself keeps at most one in flight (it asks for the latest values when an answer comes).
+MAX_PENDING_CHECKS = 4
 MAGIC = b"VDS1"
 
 
@@ -58,6 +79,7 @@ class BadRequest(Exception):
 
 
 def _error(status: int, message: str, problems: list | None = None, kind: str = "request") -> JSONResponse:
+    message = message.encode("utf-8", "backslashreplace").decode("utf-8")  # an echoed lone surrogate stays printable
     return JSONResponse({"error": message, "kind": kind, "problems": problems or []}, status_code=status)
 
 
@@ -82,14 +104,66 @@ async def _body(request: Request) -> dict:
     if not raw:
         return {}
     try:
-        data = json.loads(raw)
-    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
-        raise BadRequest(400, f"request body is not JSON ({exc}); valid: a JSON object like "
-                              '{"values": {"wrinkle_inducer.rotation_deg": 15}}')
+        data = json.loads(raw, parse_int=_whole)
+    except RecursionError:
+        raise BadRequest(400, f"request body: JSON nested too deep to read; valid: at most {MAX_JSON_DEPTH} levels "
+                              "of arrays and objects") from None
+    except ValueError as exc:  # JSONDecodeError, UnicodeDecodeError, a number of over 4300 digits
+        raise BadRequest(400, f"request body is not JSON ({str(exc)[:200]}); valid: a JSON object like "
+                              '{"values": {"wrinkle_inducer.rotation_deg": 15}}') from None
+    _check_json(data)
     if not isinstance(data, dict):
         raise BadRequest(400, f"request body is a JSON {type(data).__name__}; valid: a JSON object like "
                               '{"values": {...}}')
     return data
+
+
+class _LongNumber:
+    """A whole number written with more digits than any field takes (refused by :func:`_check_json`,
+    which knows the field; Python's own limit of 4300 digits would not name it)."""
+
+    def __init__(self, digits: int):
+        self.digits = digits
+
+
+def _whole(text: str) -> int | _LongNumber:
+    return int(text) if len(text) <= 20 else _LongNumber(len(text.lstrip("-")))
+
+
+def _check_json(data: Any) -> None:
+    """Refuse what JSON can carry but no field of the API takes: nesting deeper than
+    :data:`MAX_JSON_DEPTH`, whole numbers beyond +-:data:`MAX_JSON_INT`, and strings (or keys) that
+    are not Unicode text (a lone surrogate such as ``"\\ud800"`` cannot be written as UTF-8). The
+    walk is iterative, so the check itself cannot overflow the stack."""
+    stack: list[tuple[Any, str, int]] = [(data, "body", 1)]
+    while stack:
+        v, where, depth = stack.pop()
+        if isinstance(v, (dict, list)):
+            if depth > MAX_JSON_DEPTH:
+                raise BadRequest(400, f"{where}: nested {depth} levels deep; valid: at most {MAX_JSON_DEPTH} levels "
+                                      "of arrays and objects")
+            items = v.items() if isinstance(v, dict) else enumerate(v)
+            for k, x in items:
+                if isinstance(k, str):
+                    _text(k, f"{where}: a key")
+                    name = f"{where}.{k[:60]}" if where != "body" else k[:60]
+                else:
+                    name = f"{where}[{k}]"
+                stack.append((x, name, depth + 1))
+        elif isinstance(v, str):
+            _text(v, where)
+        elif isinstance(v, _LongNumber) or (isinstance(v, int) and not isinstance(v, bool) and abs(v) > MAX_JSON_INT):
+            digits = v.digits if isinstance(v, _LongNumber) else len(str(abs(v)))
+            raise BadRequest(400, f"{where} = a whole number of {digits} digits: too large; valid: a number between "
+                                  f"-{MAX_JSON_INT} and {MAX_JSON_INT} (2^53)")
+
+
+def _text(s: str, where: str) -> None:
+    try:
+        s.encode("utf-8")
+    except UnicodeEncodeError as exc:
+        raise BadRequest(400, f"{where} = {s[:40]!r}: holds {s[exc.start]!r} (a lone surrogate), which is not "
+                              "Unicode text; valid: text that can be written as UTF-8") from None
 
 
 def _values(data: dict) -> dict:
@@ -151,7 +225,11 @@ class DesignServer:
                 return pending
             if self._pool is None:
                 self._pool = ProcessPoolExecutor(max_workers=1, mp_context=multiprocessing.get_context("spawn"),
-                                                 initializer=E.ignore_sigint)
+                                                 initializer=worker_init)
+            if len(self._pending) >= MAX_PENDING_CHECKS:
+                raise BadRequest(429, f"check: {len(self._pending)} checks are already waiting for the check worker; "
+                                      f"valid: at most {MAX_PENDING_CHECKS} at once -- ask again when one is answered "
+                                      "(the page asks for its latest values only)")
             raw = self._pool.submit(E.check_values, design.as_dict())
             out: Future = Future()
             self._pending[design.hash] = out
@@ -209,9 +287,24 @@ class DesignServer:
 
     def save_path(self, text: Any) -> Path:
         if not isinstance(text, str) or not text.strip():
-            raise BadRequest(400, f"path = {text!r}: valid: a file name ending in .toml inside {self.root}")
+            raise BadRequest(400, f"path = {text!r:.80}: valid: a file name ending in .toml inside {self.root}")
+        if "\x00" in text:
+            raise BadRequest(400, f"path = {text!r:.80}: holds a NUL character, which no file name may; valid: e.g. "
+                                  "parts/my-design.toml")
+        if len(text) > MAX_PATH_CHARS:
+            raise BadRequest(400, f"path = {text[:40]!r}... ({len(text)} characters): too long; valid: at most "
+                                  f"{MAX_PATH_CHARS} characters")
+        for name in Path(text).parts:
+            if len(name.encode("utf-8")) > MAX_NAME_BYTES:
+                raise BadRequest(400, f"path = {text[:40]!r}...: the name {name[:20]!r}... is "
+                                      f"{len(name.encode('utf-8'))} bytes long; valid: at most {MAX_NAME_BYTES} bytes "
+                                      "per folder or file name")
         p = Path(text)
-        full = (p if p.is_absolute() else self.root / p).resolve()
+        try:
+            full = (p if p.is_absolute() else self.root / p).resolve()
+        except (OSError, RuntimeError) as exc:  # a symlink loop, a name the file system refuses
+            raise BadRequest(400, f"path = {text!r:.80}: cannot be resolved ({exc}); valid: e.g. "
+                                  "parts/my-design.toml") from None
         if not full.is_relative_to(self.root):
             raise BadRequest(400, f"path = {text!r}: is outside the project folder {self.root}; valid: a path "
                                   "inside it, e.g. parts/my-design.toml")
@@ -241,8 +334,27 @@ def _scene_bytes(scene: dict, have: set[str]) -> bytes:
     return MAGIC + struct.pack("<I", len(head)) + head + b"".join(blobs)
 
 
-def create_app(design_path: str | Path | None = None, root: str | Path | None = None, warm: bool = False) -> Starlette:
-    """The design page application for ``design_path`` (default: the reference design)."""
+def _umask() -> int:
+    """The process's umask (read without changing it where /proc tells it)."""
+    try:
+        for line in Path("/proc/self/status").read_text().splitlines():
+            if line.startswith("Umask:"):
+                return int(line.split()[1], 8)
+    except (OSError, ValueError, IndexError):
+        pass
+    old = os.umask(0o022)
+    os.umask(old)
+    return old
+
+
+def create_app(design_path: str | Path | None = None, root: str | Path | None = None, warm: bool = False,
+               door: Door | None = None) -> Starlette:
+    """The design page application for ``design_path`` (default: the reference design).
+
+    ``door`` is what :class:`vinedesign.web.gate.Gate` lets in (default: a fresh random token,
+    loopback host names, any port until ``door.port`` is set); it is ``app.state.door``."""
+    door = door or Door()
+    file_mode = 0o666 & ~_umask()  # a saved design gets the mode any file the user makes gets
     srv = DesignServer(design_path, root)
     if warm:  # build the served design's parts now, and start its check (and the worker): the first page is quick
         srv.parts.parts(srv.base)
@@ -258,6 +370,10 @@ def create_app(design_path: str | Path | None = None, root: str | Path | None = 
                 return _error(422, str(exc), kind="geometry")
             except E.VineDesignError as exc:
                 return _error(422, str(exc), kind="input")
+            except Exception as exc:  # a bug: a JSON answer, the traceback in the server's log only
+                traceback.print_exc(file=sys.stderr)
+                return _error(500, f"{request.url.path}: the server failed ({type(exc).__name__}); this is a bug in "
+                                   "vinedesign -- please report it with the request", kind="internal")
         return route
 
     async def index(request: Request):
@@ -342,15 +458,29 @@ def create_app(design_path: str | Path | None = None, root: str | Path | None = 
             raise BadRequest(409, f"path = {data.get('path')!r}: the file exists; valid: a new name, or "
                                   "overwrite: true to replace it")
         text = E.design_toml(design, srv.text)
-        fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=path.name + ".", suffix=".tmp")
-        with os.fdopen(fd, "w", encoding="utf-8") as f:
-            f.write(text)
-        os.replace(tmp, path)
+        try:
+            fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=path.name + ".", suffix=".tmp")
+            try:
+                with os.fdopen(fd, "w", encoding="utf-8") as f:
+                    f.write(text)
+                os.chmod(tmp, file_mode)
+                os.replace(tmp, path)
+            except BaseException:
+                with contextlib.suppress(OSError):
+                    os.unlink(tmp)
+                raise
+        except OSError as exc:  # a full disk, a read-only folder, a name the file system refuses
+            raise BadRequest(400, f"path = {data.get('path')!r:.80}: could not be written ({exc.strerror or exc}); "
+                                  "valid: a writable folder of the project with room for the file") from None
         return JSONResponse({"path": str(path.relative_to(srv.root)), "design_hash": design.hash,
                              "bytes": len(text.encode())})
 
     async def not_found(request: Request, exc):
         return _error(404, f"{request.url.path}: no such page or API; valid: / and /api/...")
+
+    async def not_allowed(request: Request, exc):
+        return _error(405, f"{request.method} {request.url.path}: this method is not taken here; valid: GET for / and "
+                           "/api/schema, /api/maps/NAME; POST (JSON) for the other /api/... routes")
 
     routes = [
         Route("/", index),
@@ -368,6 +498,7 @@ def create_app(design_path: str | Path | None = None, root: str | Path | None = 
         Route("/api/save", guarded(save), methods=["POST"]),
         Mount("/static", StaticFiles(directory=STATIC), name="static"),
     ]
-    app = Starlette(routes=routes, exception_handlers={404: not_found})
+    app = Starlette(routes=routes, exception_handlers={404: not_found, 405: not_allowed}, middleware=[Middleware(Gate, door=door)])
     app.state.server = srv
+    app.state.door = door
     return app

@@ -39,6 +39,12 @@ const S = {
   states: [],  // the states the 3D is posed in (the scene's: both stations' cycles with four tapes)
 };
 
+// Every request carries the session token `vinedesign serve` printed in the page's address
+// (?token=...); the server refuses /api requests without it (docs/web.md, security). This shadows
+// the browser's fetch for the whole module, so no request can forget it.
+const TOKEN = new URLSearchParams(location.search).get("token");
+const fetch = (url, init = {}) => window.fetch(url, TOKEN ? { ...init, headers: { ...init.headers, "X-Vinedesign-Token": TOKEN } } : init);
+
 async function post(url, body) {
   const r = await fetch(url, { method: "POST", headers: { "Content-Type": "application/json" }, body: JSON.stringify(body) });
   return r;
