@@ -55,7 +55,7 @@ def start_server(design: str | None) -> tuple[subprocess.Popen, str]:
     t = threading.Thread(target=lambda: line.append(proc.stdout.readline()), daemon=True)
     t.start()
     t.join(60)
-    m = re.search(r"http://\S+/", line[0] if line else "")
+    m = re.search(r"http://\S+/\?token=\S+", line[0] if line else "")
     if not m:
         proc.kill()
         sys.exit(f"vinedesign serve did not start: {proc.stderr.read()}")

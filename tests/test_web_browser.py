@@ -67,7 +67,7 @@ class Served:
         if not self._line or "http://" not in self._line[0]:
             self.proc.kill()
             pytest.fail(f"vinedesign serve printed no address: {self._line} {self.proc.stderr.read()}")
-        url = re.search(r"http://\S+/", self._line[0]).group(0)
+        url = re.search(r"http://\S+/\?token=\S+", self._line[0]).group(0)
         assert url.startswith("http://127.0.0.1:")  # loopback only by default
         return url
 

@@ -8,10 +8,9 @@ tracker (it waits for every process holding its pipe). Two parts close that gap:
 * :func:`stop_on_signals` turns SIGTERM and SIGHUP into :class:`Stopped`, a
   ``KeyboardInterrupt``, inside a long-running command, so they unwind like Ctrl-C: the
   command's ``finally`` stops what it started (and a board is told to stop moving);
-* :func:`exit_with_parent` (and :func:`worker_init`, the web worker's initializer) makes a child
+* :func:`die_with_parent` (and :func:`worker_init`, the web worker's initializer) makes a child
   exit by itself when the process that started it is gone, even after SIGKILL, which no handler
-  sees: a thread polls the parent's pid (the parent-death signal of ``prctl`` follows the parent
-  *thread*, which may end first, so it is not used).
+  sees: the kernel's parent-death signal on Linux, and a thread polling the parent's pid.
 """
 
 from __future__ import annotations
@@ -74,9 +73,41 @@ def exit_with_parent(poll_s: float = PARENT_POLL_S) -> threading.Thread:
     return t
 
 
-def worker_init() -> None:
-    """Initializer of a worker process (the web page's check worker): Ctrl-C reaches the whole
-    process group, and the server stops its workers itself, so SIGINT is ignored; and the worker
-    ends when the server is gone, however it ended."""
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
+def die_with_parent(parent: int) -> None:
+    """End this process when ``parent`` (the pid of the process that started it) is gone: at
+    once if it is gone already; on Linux by the parent-death signal (SIGTERM, sent by the kernel
+    even while this process is busy in C code that holds the GIL, where a Python thread cannot
+    run); everywhere by :func:`exit_with_parent`'s polling thread as well. The parent-death
+    signal follows the thread that started the child: use it for children started by a thread
+    that lives as long as its process (the main thread, an event loop's)."""
+    try:
+        import ctypes
+
+        libc = ctypes.CDLL(None, use_errno=True)
+        PR_SET_PDEATHSIG = 1
+        libc.prctl(PR_SET_PDEATHSIG, int(signal.SIGTERM), 0, 0, 0)
+    except (OSError, AttributeError):  # not Linux: the polling thread alone
+        pass
+    if os.getppid() != parent:
+        os._exit(0)
     exit_with_parent()
+
+
+def worker_init(parent: int) -> None:
+    """Initializer of a worker process (the web page's check worker; ``parent`` is the server's
+    pid): Ctrl-C reaches the whole process group, and the server stops its workers itself, so
+    SIGINT is ignored; and the worker ends when the server is gone, however it ended."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    die_with_parent(parent)
+
+
+def stoppable(command):
+    """A command handler run inside :func:`stop_on_signals` (SIGTERM and SIGHUP end it as Ctrl-C
+    does: its ``finally`` blocks run and the CLI reports "interrupted", exit 130)."""
+
+    def run(*args, **kwargs):
+        with stop_on_signals():
+            return command(*args, **kwargs)
+
+    run.__name__, run.__doc__, run.__wrapped__ = command.__name__, command.__doc__, command
+    return run

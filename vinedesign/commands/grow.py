@@ -25,6 +25,7 @@ from vinedesign.commands.plan import build_problem
 from vinedesign.controller.config import build_config, crc32, dump, load_calibration, validate
 from vinedesign.controller.link import Link
 from vinedesign.errors import InputError, VineDesignError
+from vinedesign.lifetime import stoppable
 from vinedesign.loop.board import LinkBoard, ModelBoard, check_board_design
 from vinedesign.loop.grow import RunLog, grow_loop
 from vinedesign.loop.measure import CameraMeasure, ManualMeasure
@@ -120,6 +121,7 @@ def _measure_source(args, device, world, frames_per: int, seed: int, log):
                          flush=LIVE_FLUSH_FRAMES if live else 0)
 
 
+@stoppable  # SIGTERM / SIGHUP: the board is told to stop, as on Ctrl-C
 def run(args) -> int:
     device = load_device(args)
     problem = build_problem(args, device)

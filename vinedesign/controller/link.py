@@ -21,6 +21,11 @@ from vinedesign.errors import VineDesignError
 
 PROTOCOL_VERSION = 2
 MAX_REPLY_BYTES = 1 << 20
+#: A link waits for each reply at least this many times the slowest reply it has had (a slow
+#: board -- the emulated Pico on a loaded machine -- is given time instead of retries).
+ADAPT_FACTOR = 4.0
+#: ... but never longer than this per attempt (s), unless asked for.
+ADAPT_LIMIT_S = 10.0
 
 # code -> (name, what it means and what to do). Same codes and names as the firmware's table.
 ERRORS: dict[int, tuple[str, str]] = {
@@ -125,7 +130,8 @@ class LinkStats:
 class Link:
     """A session with the firmware over one pyserial port.
 
-    ``timeout_s`` is how long to wait for each reply before retrying the same frame;
+    ``timeout_s`` is how long to wait for each reply before retrying the same frame (at least
+    :data:`ADAPT_FACTOR` times the slowest reply seen so far, up to :data:`ADAPT_LIMIT_S`);
     ``retries`` how many times to retry. Events (``evt`` frames) go to ``on_event``.
     """
 
@@ -140,6 +146,8 @@ class Link:
         self.on_event = on_event
         self.stats = LinkStats()
         self._buf = bytearray()
+        #: The slowest reply so far (s, from the first sending of its frame): see ADAPT_FACTOR.
+        self.slowest_reply_s = 0.0
         try:
             # Non-blocking reads return whatever has arrived; read_line waits with select.
             self.ser = serial_obj or serial.serial_for_url(port, baudrate=baudrate, timeout=0, write_timeout=5)
@@ -244,6 +252,8 @@ class Link:
         self.stats.frames += 1
         self.stats.kinds[kind] = self.stats.kinds.get(kind, 0) + 1
         wait = timeout_s or self.timeout_s
+        wait = max(wait, min(ADAPT_FACTOR * self.slowest_reply_s, ADAPT_LIMIT_S))
+        first_sent = time.monotonic()
         for attempt in range(self.retries + 1):
             if attempt:
                 self.stats.retries += 1
@@ -265,6 +275,7 @@ class Link:
                     break  # the device could not read our frame: send it again
                 if rseq != seq or rargs.pop("c", None) != self.client:
                     continue  # a stale reply from before, or a reply to another client
+                self.slowest_reply_s = max(self.slowest_reply_s, time.monotonic() - first_sent)
                 if rkind == "ok":
                     return rargs
                 raise DeviceError(int(rargs.get("code", 0)), str(rargs.get("msg", "")), rargs.get("name"))

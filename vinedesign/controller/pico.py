@@ -29,7 +29,7 @@ import time
 from pathlib import Path
 from typing import Any
 
-from vinedesign.controller.sim import SimError, firmware_dir, serve_board
+from vinedesign.controller.sim import SimError, check_port_free, firmware_dir, serve_board
 
 FIRMWARE_FILES = ("vine_proto.py", "vine_config.py", "vine_store.py", "vine_robot.py", "main.py")
 UF2_IMAGE = "RPI_PICO-v1.28.0.uf2"
@@ -182,6 +182,7 @@ class PicoBoard:
             return self.address
         d = pico_dir()
         check_images(d)
+        check_port_free(self.port)  # a busy --listen port: exit 6 now, not a node error later
         cmd = node_command() + ["--pico-dir", str(d), "--fs", str(self.flash), "--listen", str(self.port),
                                 "--counts-per-s", str(self.counts_per_s)]
         if self.deploy == "image" or (self.deploy is None and not self.flash.exists()):

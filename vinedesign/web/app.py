@@ -225,7 +225,7 @@ class DesignServer:
                 return pending
             if self._pool is None:
                 self._pool = ProcessPoolExecutor(max_workers=1, mp_context=multiprocessing.get_context("spawn"),
-                                                 initializer=worker_init)
+                                                 initializer=worker_init, initargs=(os.getpid(),))
             if len(self._pending) >= MAX_PENDING_CHECKS:
                 raise BadRequest(429, f"check: {len(self._pending)} checks are already waiting for the check worker; "
                                       f"valid: at most {MAX_PENDING_CHECKS} at once -- ask again when one is answered "
@@ -254,10 +254,19 @@ class DesignServer:
         return out
 
     def close(self) -> None:
-        """Stop the worker process."""
-        if self._pool is not None:
-            self._pool.shutdown(wait=True, cancel_futures=True)
-            self._pool = None
+        """Stop the worker process now: a check still running is dropped, not waited for (its
+        waiters get an error), so a stopped server ends in well under a second."""
+        with self._lock:
+            pool, self._pool = self._pool, None
+        if pool is None:
+            return
+        procs = list((getattr(pool, "_processes", None) or {}).values())
+        pool.shutdown(wait=False, cancel_futures=True)
+        for p in procs:
+            p.terminate()
+        for p in procs:
+            p.join(timeout=10)
+        pool.shutdown(wait=True)
 
     def workspace(self, spec: Any):
         """The map of a plan request: a shipped map's name, or an uploaded GeoJSON object."""
