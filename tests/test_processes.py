@@ -282,3 +282,38 @@ def test_pico_sim_stopped_by_a_signal_leaves_no_emulator(started, tmp_path, sig)
     assert c.stop(sig) == 0, stderr_of(c)
     assert f"stopped by {sig.name}" in stderr_of(c)
     c.assert_nothing_left(sig.name)
+
+
+@pytest.mark.slow
+def test_push_to_the_emulated_pico_needs_no_extra_flags(started, tmp_path):
+    """Issue 20: `push` to `controller-sim --board pico` gave up after 4 hellos of 2 s unless
+    --timeout 10 was given. controller-sim now prints the address only once the emulated firmware
+    has answered a hello, so the push, with the default --timeout, meets a ready board (no timing
+    assumption here beyond the link's own defaults; the wait for the address has no tight limit)."""
+    pytest.importorskip("littlefs")
+    from vinedesign.controller import pico
+
+    try:
+        pico.node_command(), pico.pico_dir()
+    except pico.SimError as exc:
+        if os.environ.get("CI"):
+            raise
+        pytest.skip(str(exc))
+    out = tmp_path / "out"
+    r = subprocess.run([sys.executable, "-m", "vinedesign", "config", "--out", str(out)], cwd=ROOT, env=ENV,
+                       capture_output=True, text=True, timeout=LIMIT_S)
+    assert r.returncode == 0, r.stderr
+    c = started(["controller-sim", "--board", "pico", "--seconds", "900", "--json"])
+    import json
+
+    printed = json.loads(c.first_line())
+    assert printed["address"].startswith("socket://127.0.0.1:") and printed["ready_s"] >= printed["hello_s"] > 0
+    r = subprocess.run([sys.executable, "-m", "vinedesign", "push", str(out), "--port", printed["address"]],
+                       cwd=ROOT, env=ENV, capture_output=True, text=True, timeout=LIMIT_S)
+    assert r.returncode == 0, r.stdout + r.stderr
+    assert r.stdout.splitlines()[-1].startswith("pushed ")
+    r = subprocess.run([sys.executable, "-m", "vinedesign", "status", "--port", printed["address"], "--dir", str(out)],
+                       cwd=ROOT, env=ENV, capture_output=True, text=True, timeout=LIMIT_S)
+    assert r.returncode == 0, r.stdout + r.stderr
+    assert c.stop(signal.SIGTERM) == 0
+    c.assert_nothing_left("SIGTERM")
