@@ -158,13 +158,18 @@ def test_serve_killed_outright_leaves_no_worker(started, tmp_path):
 
 @pytest.mark.slow
 def test_serve_stopped_while_it_builds_the_design(started, tmp_path):
-    """A SIGTERM before the server listens (the design's parts are being built) stops it too."""
-    c = started(["serve", "--port", "0", "--root", str(tmp_path)], cwd=tmp_path)
-    time.sleep(1.5)  # any moment of the start-up will do: the assertion holds for every one
-    rc = c.stop(signal.SIGTERM)
-    assert rc == 0, stderr_of(c)
-    assert "Traceback" not in stderr_of(c)
-    c.assert_nothing_left("SIGTERM during start-up")
+    """A SIGTERM before the server listens stops it too, and leaves nothing: any moment of the
+    start-up will do. Still importing (before the command runs, when nothing is started yet) the
+    signal's default action ends it (-SIGTERM); from the command's start on, it unwinds (exit 0)."""
+    for delay_s in (0.5, 1.5, 3.0):
+        c = started(["serve", "--port", "0", "--root", str(tmp_path)], cwd=tmp_path)
+        time.sleep(delay_s)
+        rc = c.stop(signal.SIGTERM)
+        assert rc in (0, -signal.SIGTERM), stderr_of(c)
+        if rc == 0:
+            assert "vinedesign serve: stopped" in stderr_of(c)
+        assert "Traceback" not in stderr_of(c)
+        c.assert_nothing_left(f"SIGTERM {delay_s} s into the start-up")
 
 
 # -- vinedesign controller-sim (the unix-port board) ----------------------------------------------
