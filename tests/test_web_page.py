@@ -37,7 +37,8 @@ def project(tmp_path_factory, reference_path):
 @pytest.fixture(scope="module")
 def client(project):
     app = create_app(project / "parts" / "two-tape-prototype.toml", project)
-    with TestClient(app) as c:
+    # the page's own requests: addressed to the loopback name, carrying the session token
+    with TestClient(app, base_url="http://127.0.0.1:8000", headers={"X-Vinedesign-Token": app.state.door.token}) as c:
         yield c
     app.state.server.close()
 
