@@ -40,6 +40,12 @@ const S = {
   calibration: null, calibrationName: null, presets: [],
 };
 
+// Every request carries the session token `vinedesign serve` printed in the page's address
+// (?token=...); the server refuses /api requests without it (docs/web.md, security). This shadows
+// the browser's fetch for the whole module, so no request can forget it.
+const TOKEN = new URLSearchParams(location.search).get("token");
+const fetch = (url, init = {}) => window.fetch(url, TOKEN ? { ...init, headers: { ...init.headers, "X-Vinedesign-Token": TOKEN } } : init);
+
 async function post(url, body, signal = undefined) {
   const r = await fetch(url, { method: "POST", headers: { "Content-Type": "application/json" }, body: JSON.stringify(body), signal });
   return r;
