@@ -89,8 +89,17 @@ def format_prediction(r: dict, design) -> str:
         f"(marker_height_mm), {r['marker_mount']['marker_offset_mm']:.2f} mm from the nip line along the growth "
         f"direction (marker_offset_mm; negative: behind); ArUco {r['marker_mount']['marker_id']}, "
         f"{r['marker_mount']['marker_size_mm']:g} mm",
-        "checks:",
     ]
+    ar = r.get("angle_range")
+    if ar and ar["variable"]:
+        lines.append(
+            f"angle range            rotation {ar['rotation_deg'][0]:g}..{ar['rotation_deg'][1]:g} deg "
+            f"(pulse {ar['inducer_pulse_us'][0]:g}..{ar['inducer_pulse_us'][1]:g} us): fold "
+            f"{ar['fold_mm'][0]:.2f}..{ar['fold_mm'][1]:.2f} mm, bend {ar['bend_deg'][0]:.2f}..{ar['bend_deg'][1]:.2f}"
+            f" deg, planar turn {ar['planar_turn_calibrated_deg'][0]:.2f}..{ar['planar_turn_calibrated_deg'][1]:.2f}"
+            f" deg; per {ar['pulse_resolution_us']:g} us of pulse at most {ar['planar_resolution_deg']:.3f} deg "
+            f"planar, {ar['bend_resolution_deg']:.3f} deg bend")
+    lines.append("checks:")
     for name, c in r["checks"].items():
         lines.append(f"  {name:<17} {c['status'].upper():<5} {c['summary']}")
     if "inverse" in r:

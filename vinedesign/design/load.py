@@ -47,6 +47,14 @@ MAX_OVERRIDE_CHARS = 200
 MAX_MAGNITUDE = 1e15
 
 
+def _absent_means(section: str, key: str) -> str | None:
+    """The key an absent optional ``section.key`` reads as (schema ``Field.absent_means``), else None."""
+    for f in SECTIONS.get(section, ()):
+        if f.key == key:
+            return f.absent_means
+    return None
+
+
 class Section:
     """Read-only attribute access to one validated section: ``design.rollers.core_diameter_mm``."""
 
@@ -60,6 +68,9 @@ class Section:
         try:
             return self._values[key]
         except KeyError:
+            other = _absent_means(self._name, key)
+            if other is not None:
+                return self._values[other]
             raise AttributeError(f"design section '{self._name}' has no key '{key}'") from None
 
     def __setattr__(self, key: str, value: Any) -> None:
@@ -91,7 +102,12 @@ class Design:
     def value(self, dotted: str) -> Any:
         """The value of ``"section.key"``."""
         section, _, key = dotted.partition(".")
-        return self._values[section][key]
+        values = self._values[section]
+        if key not in values:
+            other = _absent_means(section, key)
+            if other is not None:
+                return values[other]
+        return values[key]
 
     def section(self, name: str) -> dict[str, Any]:
         """A copy of one section as a plain dict."""
@@ -239,6 +255,8 @@ def parse_design(raw: Mapping[str, Any], source: str | None = None, check: Check
         for f in fields:
             dotted = f"{section}.{f.key}"
             if f.key not in content:
+                if f.absent_means is not None:
+                    continue
                 problems.append(Problem(dotted, None, f"missing ({f.doc})", f.range_text()))
                 continue
             ok, value, rule = _check_value(f, content[f.key])

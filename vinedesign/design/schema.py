@@ -34,6 +34,9 @@ class Field:
     lo_open: bool = False
     hi_open: bool = False
     choices: tuple[str, ...] | None = None
+    #: An optional key: absent, it reads as the value of this other key of its section (and is
+    #: left out of the design hash, so designs without it keep their hash and outputs).
+    absent_means: str | None = None
 
     def range_text(self) -> str:
         """The valid values in words, for error messages."""
@@ -135,7 +138,10 @@ SECTIONS: dict[str, tuple[Field, ...]] = {
               lo=-100.0, hi=100.0),
         _ang("rest_angle_deg", "angle of the support arms to the nip plane in standby", -45.0, 45.0),
         _ang("rotation_deg", "rotation of the support arms from standby to the induced state "
-             "(paper: 15 deg)", 0.0, 90.0, lo_open=True),
+             "(paper: 15 deg); with rotation_min_deg, the largest rotation of the range", 0.0, 90.0, lo_open=True),
+        Field("rotation_min_deg", "float", "optional: the smallest rotation of the range the servo may "
+              "command per wrinkle (variable angle, issue 22); absent means rotation_deg (one fixed angle); "
+              "at most rotation_deg", lo=0.0, hi=90.0, lo_open=True, absent_means="rotation_deg"),
     ),
     "bonding_arm": (
         _len("length_mm", "length of the bonding arm from its pivot axis to its pad", hi=500.0),

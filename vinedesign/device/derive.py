@@ -27,6 +27,7 @@ from typing import Any
 import numpy as np
 
 from vinedesign.design import Design
+from vinedesign.design.schema import SECTIONS
 from vinedesign.device.layout import Layout, layout
 from vinedesign.device.predict import PREDICTION_KEYS, model_arrays
 from vinedesign.model import checks
@@ -163,6 +164,10 @@ class Device:
                          spread_std_deg=calibration.spread_std_deg)
 
 
+#: Optional keys and the key each reads as when absent (schema ``Field.absent_means``).
+_OPTIONAL = {f"{s}.{f.key}": f.absent_means for s, fields in SECTIONS.items() for f in fields if f.absent_means}
+
+
 class _ArraySection:
     __slots__ = ("_name", "_view")
 
@@ -185,6 +190,10 @@ class ArrayDesign:
     def value(self, dotted: str):
         if dotted in self._arrays:
             return self._arrays[dotted]
+        section, _, key = dotted.partition(".")
+        other = _OPTIONAL.get(dotted)
+        if other is not None and key not in self._base.section(section):
+            return self.value(f"{section}.{other}")   # absent: the key it reads as, varied or not
         return self._base.value(dotted)
 
     def __getattr__(self, section: str):

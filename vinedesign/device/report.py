@@ -11,6 +11,7 @@ from vinedesign.design import Design
 from vinedesign.device.derive import Device, derive
 from vinedesign.device.predict import CHECK_NAMES
 from vinedesign.model import checks as _checks
+from vinedesign.model.angle import angle_range
 
 
 def _check_summary(name: str, c: dict) -> str:
@@ -31,6 +32,16 @@ def _check_summary(name: str, c: dict) -> str:
     return (f"the wrinkle cycle advances {c['min_wrinkle_spacing_mm']:.1f} mm after each wrinkle (lifted span "
             f"{c['lifted_span_mm']:.1f} mm, or the fold offset if longer, + fold): the least growth between "
             f"wrinkles (tube diameter {c['tube_diameter_mm']:.1f} mm; arm tip reaches y = {c['max_tip_y_mm']:.1f} mm)")
+
+
+def device_angle_range(dev: Device, tm) -> dict:
+    """The turn-angle range of the inducer's rotation range (:func:`vinedesign.model.angle.angle_range`),
+    with the calibrated planar turns (``planar_turn_calibrated_deg``: nominal x factor)."""
+    lay, link = dev.layout, dev.link
+    r = angle_range(dev.design, lay.support_pivot, lay.bonding_pivot, link.support_crank_mm,
+                    link.bonding_crank_mm).as_dict()
+    r["planar_turn_calibrated_deg"] = [x * tm.factor for x in r["planar_turn_deg"]]
+    return r
 
 
 def predict_design(design: Design | Device, calibration=None) -> dict:
@@ -68,6 +79,7 @@ def predict_design(design: Design | Device, calibration=None) -> dict:
         checks=checks,
         turn_model=tm.as_dict(),
         marker_mount=dev.marker_mount.stated(),
+        angle_range=device_angle_range(dev, tm),
         calibration=None if calibration is None else {
             "source": calibration.source, "design_hash": calibration.design_hash,
             "same_design": calibration.design_hash == dev.hash, "n_turns": calibration.n_turns,

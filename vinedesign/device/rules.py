@@ -337,6 +337,21 @@ def support_arms_tip_up_below_vertical(dev) -> list[Failure]:
 
 
 @rule
+def rotation_range_is_ordered(dev) -> list[Failure]:
+    """The variable-angle range (issue 22): its smallest rotation at most its largest, the arms tipped up at it.
+    Every other inducer rule is checked at the largest rotation and holds over the range below it."""
+    wi = dev.design.wrinkle_inducer
+    lo, hi, rest = _a(wi.rotation_min_deg), _a(wi.rotation_deg), _a(wi.rest_angle_deg)
+    return [Failure("wrinkle_inducer.rotation_min_deg", lo > hi, wi.rotation_min_deg,
+                    "the range's smallest rotation exceeds its largest (rotation_deg = {hi})",
+                    "0 < rotation_min_deg <= {hi}", {"hi": hi}),
+            Failure("wrinkle_inducer.rotation_min_deg", (lo <= hi) & (rest + lo <= 0.0), wi.rotation_min_deg,
+                    "at the smallest rotation the support arms stand at rest_angle_deg + rotation_min_deg = {total} "
+                    "deg: not tipped up, they lift no fold", "rotation_min_deg > {least}",
+                    {"total": rest + lo, "least": -rest})]
+
+
+@rule
 def fold_fits_the_tube(dev) -> list[Failure]:
     wi, tube = dev.design.wrinkle_inducer, dev.design.tube
     D = _a(dev.prediction["fold_length_mm"])
