@@ -20,6 +20,8 @@ from vinedesign.commands.common import add_design_arguments, comma_numbers, load
 from vinedesign.device import Device
 from vinedesign.errors import InputError, VineDesignError
 from vinedesign.plan.geometry import PAPER_PLANAR_ANGLE_DEG, PlanInfeasible, Pose, TurnModel
+from vinedesign.model.angle import planar_levels_deg
+from vinedesign.plan.angles import annotate_angles, plan_with_angles
 from vinedesign.plan.maps import load_map
 from vinedesign.plan.document import plan_document
 from vinedesign.plan.planner import plan
@@ -54,6 +56,10 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
                    help=f"planar turn angle per wrinkle, instead of the design's (the paper's is {PAPER_PLANAR_ANGLE_DEG})")
     p.add_argument("--angles", type=str, default=None, metavar="DEG[,DEG...]",
                    help="extra available turn angles, for designs that vary their fold")
+    p.add_argument("--angle-step", type=str, default=None, metavar="DEG",
+                   help="choose each wrinkle's angle from the design's rotation range (wrinkle_inducer.rotation_min_deg"
+                        "..rotation_deg) on a grid of this step (deg of nominal planar turn); each wrinkle step then "
+                        "carries its rotation_deg")
     p.add_argument("--streak-decrement", type=str, default=None, metavar="DEG",
                    help="with --alpha: decrease of the angle per preceding same-side wrinkle")
     p.add_argument("--spacing", type=str, default=None, metavar="MM",
@@ -202,7 +208,9 @@ def format_text(doc: dict) -> str:
         if step["op"] == "grow":
             lines.append(f"{k:3d}. grow {step['length_mm']:.1f} mm")
         else:
-            lines.append(f"{k:3d}. wrinkle {step['side']} (then the cycle advances "
+            at = (f" at {step['turn_angle_deg']:.2f} deg (rotation {step['rotation_deg']:.3f} deg)"
+                  if "rotation_deg" in step else "")
+            lines.append(f"{k:3d}. wrinkle {step['side']}{at} (then the cycle advances "
                          f"{doc['wrinkle_cycle']['advance_mm']:.1f} mm)")
     tip = doc["tip"]
     clear = "inf (no map)" if doc["min_clearance_mm"] is None else f"{doc['min_clearance_mm']:.1f} mm"
@@ -220,6 +228,21 @@ def format_text(doc: dict) -> str:
     return "\n".join(lines)
 
 
+def _plan_angles(args, problem, wmap, device):
+    """``--angle-step``: a choice of angle per wrinkle over the design's rotation range (vinedesign.plan.angles)."""
+    for flag, given in (("--alpha", args.alpha), ("--angles", args.angles)):
+        if given is not None:
+            raise InputError(f"{flag} = {given!r}: conflicts with --angle-step, which takes the angles from the design's "
+                             "rotation range; valid: one of them")
+    if args.planner != "optimal":
+        raise InputError(f"--planner = {args.planner!r}: --angle-step plans with the optimal planner; valid: optimal")
+    step = _number("--angle-step", args.angle_step, positive=True, valid="> 0 deg, e.g. 1")
+    levels = planar_levels_deg(device.design, step)
+    result = plan_with_angles(problem, levels, wmap)
+    doc = annotate_angles(plan_document(result, device), result.path, problem, device.design, levels)
+    return result, doc
+
+
 def run(args) -> int:
     """Execute ``vinedesign plan``; returns the exit code (0 ok, 1 infeasible goal, 2 bad input)."""
     try:
@@ -229,8 +252,11 @@ def run(args) -> int:
             check_plot_path(args.plot)
         wmap = load_map(args.map) if args.map else None
         # the bar is for a person watching: on a pipe or a log, tqdm would write a line per refresh
-        result = plan(problem, wmap, planner=args.planner, search_options={"progress": sys.stderr.isatty()})
-        doc = plan_document(result, device)
+        if args.angle_step is not None:
+            result, doc = _plan_angles(args, problem, wmap, device)
+        else:
+            result = plan(problem, wmap, planner=args.planner, search_options={"progress": sys.stderr.isatty()})
+            doc = plan_document(result, device)
     except VineDesignError as exc:
         if args.json:
             error = {"reason": getattr(exc, "reason", "bad_input"), "message": str(exc), "exit_code": exc.exit_code}

@@ -1,0 +1,129 @@
+"""Issue 22: the inducer's rotation range, the model per rotation, and the variable-angle planar planner.
+
+The planner is checked against an independent exact enumeration: every side x level sequence
+solved with its own closure LP (vinedesign.plan.geometry.solve_closure_region, one call each).
+"""
+
+from __future__ import annotations
+
+import math
+from itertools import product
+
+import numpy as np
+import pytest
+
+from vinedesign.device import derive, load_design
+from vinedesign.errors import DesignError, InputError
+from vinedesign.model import angle
+from vinedesign.model.fold import fold_length_mm
+from vinedesign.plan.angles import lower_bound_mm, plan_free_space_angles, sequence_angles
+from vinedesign.plan.document import problem_from_device
+from vinedesign.plan.freespace import plan_free_space
+from vinedesign.plan.geometry import LEFT, Pose, body_clear_of_itself, planning_radius_mm, solve_closure_region
+
+RANGE = ["wrinkle_inducer.rotation_min_deg=3"]
+
+
+@pytest.fixture(scope="module")
+def ranged():
+    return load_design(overrides=RANGE)
+
+
+def test_absent_minimum_is_the_fixed_angle_and_keeps_the_hash():
+    ref = load_design()
+    same = load_design(overrides=["wrinkle_inducer.rotation_min_deg=15"])
+    assert ref.wrinkle_inducer.rotation_min_deg == ref.wrinkle_inducer.rotation_deg == 15.0
+    assert "rotation_min_deg" not in ref.section("wrinkle_inducer")
+    assert same.hash != ref.hash   # the hash covers every value given
+    r = angle.angle_range(ref)
+    assert not r.variable and r.planar_turn_deg[0] == r.planar_turn_deg[1] == pytest.approx(derive(ref).nominal_planar_turn_deg)
+
+
+def test_minimum_above_maximum_is_refused_with_the_rule():
+    with pytest.raises(DesignError, match=r"rotation_min_deg = 20.*rotation_deg = 15"):
+        load_design(overrides=["wrinkle_inducer.rotation_min_deg=20"])
+
+
+def test_turn_per_rotation_closed_forms(ranged):
+    rots = np.array([3.0, 7.5, 15.0])
+    D = 70.0 * np.sin(np.radians(rots)) + 0.1
+    assert np.allclose(angle.fold_at_rotation_mm(ranged, rots), D)
+    assert np.allclose(angle.planar_at_rotation_deg(ranged, rots), np.degrees(D * math.pi / 105.0) * math.cos(math.pi / 4))
+    back = angle.rotation_for_planar_deg(ranged, angle.planar_at_rotation_deg(ranged, rots))
+    assert np.allclose(back, rots)
+    assert np.isnan(angle.rotation_for_planar_deg(ranged, 2.0)) and np.isnan(angle.rotation_for_planar_deg(ranged, 30.0))
+    # the derivative against a central difference, and the resolution from 1 us of pulse
+    h = 1e-5
+    num = (angle.planar_at_rotation_deg(ranged, rots + h) - angle.planar_at_rotation_deg(ranged, rots - h)) / (2 * h)
+    assert np.allclose(angle.planar_per_rotation(ranged, rots), num, rtol=1e-6)
+    r = angle.angle_range(ranged)
+    assert r.rotation_per_us_deg == pytest.approx(180.0 / 1900.0)
+    assert r.planar_resolution_deg == pytest.approx(float(num[0]) * 180.0 / 1900.0, rel=1e-6)
+    # pulses: the controller's linear servo model at rest + rotation
+    assert r.inducer_pulse_us == (round(1450.0 + 3.0 * 1900.0 / 180.0, 1), round(1450.0 + 15.0 * 1900.0 / 180.0, 1))
+
+
+def test_levels_cover_the_range_within_half_a_step(ranged):
+    lv = angle.planar_levels_deg(ranged, 1.0)
+    lo, hi = angle.angle_range(ranged).planar_turn_deg
+    assert lv[0] == pytest.approx(lo) and lv[-1] == pytest.approx(hi)
+    assert np.max(np.diff(lv)) <= 1.0 + 1e-12
+    with pytest.raises(InputError, match="angle-step"):
+        angle.planar_levels_deg(ranged, 0.01)
+
+
+def brute_force(problem, levels, max_k):
+    """Every sequence of at most max_k wrinkles, each side x level, one closure LP each."""
+    rho = planning_radius_mm(problem.goal_tolerance_mm)
+    best = (math.inf, None)
+    d = (problem.goal_xy[0] - problem.start.x_mm, problem.goal_xy[1] - problem.start.y_mm)
+    for k in range(max_k + 1):
+        for seq in product(range(2 * len(levels)), repeat=k):
+            codes = np.array([seq], dtype=np.int64).reshape(1, k)
+            left, ang, streak, ok = sequence_angles(problem, levels, codes)
+            heads = problem.start.heading_deg + np.concatenate([[0.0], np.cumsum(np.where(left[0], 1, -1) * ang[0])])
+            lb = [problem.single_mm] if k == 0 else [problem.first_mm] + [problem.spacing_mm] * (k - 1) + [problem.last_mm]
+            lengths = solve_closure_region(d, heads, lb, rho)
+            if lengths is None or not ok[0]:
+                continue
+            pts = np.vstack([[problem.start.x_mm, problem.start.y_mm],
+                             np.cumsum(np.column_stack([lengths * np.cos(np.radians(heads)),
+                                                        lengths * np.sin(np.radians(heads))]), axis=0)
+                             + [problem.start.x_mm, problem.start.y_mm]])
+            if not body_clear_of_itself(pts, problem.body_width_mm, problem.spacing_mm):
+                continue
+            cost = float(np.sum(lengths)) + problem.turn_weight_mm * k + problem.streak_weight_mm * int(streak.sum())
+            if cost < best[0] - 1e-9:
+                best = (cost, seq)
+    return best
+
+
+@pytest.mark.parametrize("goal, weight", [((300.0, 10.0), 500.0), ((900.0, 700.0), 500.0), ((700.0, -900.0), 150.0),
+                                          ((1200.0, 200.0), 40.0)])
+def test_variable_angle_optimum_equals_exact_enumeration(ranged, goal, weight):
+    dev = derive(ranged)
+    problem = problem_from_device(dev, Pose(0.0, 0.0, 0.0), goal, turn_weight_mm=weight)
+    levels = angle.planar_levels_deg(ranged, 6.0)   # 4 levels: 8 signed options
+    path = plan_free_space_angles(problem, levels, exact_sequences=10_000, fixed_incumbent=False)
+    assert path.stats["proven"], path.stats
+    k_max = path.stats["enumerated_turns"]
+    cost, seq = brute_force(problem, levels, k_max)
+    assert path.stats["cost_mm"] == pytest.approx(cost, abs=1e-6)
+    assert path.turns == len(seq)
+    # and no body of more wrinkles can be cheaper: the bound the proof uses
+    assert cost <= lower_bound_mm(problem, k_max + 1) + 1e-9
+    tip = path.points()[-1]
+    assert math.hypot(tip[0] - goal[0], tip[1] - goal[1]) <= problem.goal_tolerance_mm
+
+
+def test_variable_angle_beats_the_fixed_angle_beside_a_straight_run(ranged):
+    """The issue's case: a goal 10 mm to the side of a straight 300 mm run."""
+    dev = derive(ranged)
+    problem = problem_from_device(dev, Pose(0.0, 0.0, 0.0), (300.0, 10.0))
+    fixed = plan_free_space(problem)
+    var = plan_free_space_angles(problem, angle.planar_levels_deg(ranged, 1.0))
+    assert fixed.turns >= 5 and fixed.length_mm > 2000.0
+    assert var.turns <= 2 and var.length_mm < 310.0
+    lv = sequence_angles(problem, angle.planar_levels_deg(ranged, 1.0), np.zeros((1, 0), dtype=np.int64))
+    assert lv[1].shape == (1, 0)
+    assert var.sides[0] == LEFT
