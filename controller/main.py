@@ -448,7 +448,11 @@ class Device:
         if since is not None and since < spacing - self.config[2]["mm_per_count"]:
             raise P.ProtoError(29, "%.1f mm fed since the last wrinkle, %s; grow at least %.1f mm more"
                                % (since, C.spacing_rule(self.config[2], self.robot.wrinkle_tape), spacing - since))
-        self.robot.start("live", [("wrinkle", side)])
+        if "rotation_deg" in args or "inducer_us" in args:
+            ns = C.check_angle(self.config[2], side, args, "wrinkle")
+            self.robot.start("live", [("wrinkle", side, ns)])
+        else:
+            self.robot.start("live", [("wrinkle", side)])
         return {"state": self.state()}
 
     # -- main loop ---------------------------------------------------------------------

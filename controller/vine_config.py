@@ -165,6 +165,15 @@ def check_config(doc):
                 d[side] = {}
                 for st in CYCLE_STATES:
                     d[side][st] = us_to_ns(_num(tab, st + "_us", "servos.%s.%s.%s_us" % (s, side, st), lo, hi))
+            if "induce_range_us" in sv:
+                # variable angle (issue 22): the pulses a wrinkle step may give this inducer servo
+                rng_us = sv["induce_range_us"]
+                if not isinstance(rng_us, list) or len(rng_us) != 2:
+                    _bad("servos.%s.induce_range_us" % s, rng_us, "must be [lowest, highest] pulse", "e.g. [1481.7, 1608.3]")
+                a = _num({"v": rng_us[0]}, "v", "servos.%s.induce_range_us[0]" % s, lo, hi)
+                b = _num({"v": rng_us[1]}, "v", "servos.%s.induce_range_us[1]" % s, a, hi)
+                d["induce_range"] = (a, b)
+                d["safe_us"] = _num(sv, "safe_us", "servos.%s.safe_us" % s, lo, hi)
             duty[s] = d
     tapes = check_tapes(doc.get("tapes", DEFAULT_TAPES), sets)
 
@@ -201,6 +210,15 @@ def check_config(doc):
     ki = _num(motion, "ki_pct_per_mm", "motion.ki_pct_per_mm", 0.0, 100.0)
     period = _int(motion, "control_period_ms", "motion.control_period_ms", 5, 200)
     angle = _num(turn, "planar_turn_angle_deg", "turn.planar_turn_angle_deg", 0.0, 180.0)
+    rot_range = None
+    if "rotation_range_deg" in turn:
+        rr = turn["rotation_range_deg"]
+        if not isinstance(rr, list) or len(rr) != 2:
+            _bad("turn.rotation_range_deg", rr, "must be [smallest, largest] rotation", "e.g. [3, 15]")
+        r_lo = _num({"v": rr[0]}, "v", "turn.rotation_range_deg[0]", 0.0, 90.0, lo_open=True)
+        r_hi = _num({"v": rr[1]}, "v", "turn.rotation_range_deg[1]", r_lo, 90.0)
+        slope = _num(turn, "inducer_us_per_deg", "turn.inducer_us_per_deg", -100.0, 100.0)
+        rot_range = (r_lo, r_hi, slope)
     spacing = _num(turn, "min_wrinkle_spacing_mm", "turn.min_wrinkle_spacing_mm", 0.0, 10000.0)
     max_step = _num(limits, "max_grow_step_mm", "limits.max_grow_step_mm", 0.0, 100000.0, lo_open=True)
     max_len = _num(limits, "max_program_length_mm", "limits.max_program_length_mm", 0.0, 1e6, lo_open=True)
@@ -226,6 +244,7 @@ def check_config(doc):
         "ki_pct_per_mm": ki,
         "control_period_ms": period,
         "planar_turn_angle_deg": angle,
+        "rotation_range": rot_range,
         "min_wrinkle_spacing_mm": spacing,
         "max_grow_step_mm": max_step,
         "max_program_length_mm": max_len,
@@ -288,6 +307,33 @@ def tape_of(st, f, applied):
     return tape
 
 
+#: How far a step's inducer pulse may lie from the one its rotation gives (us): the host rounds
+#: both pulses to 0.1 us; far above float32's error at 3000 us (0.0002 us).
+PULSE_MATCH_US = 0.15
+
+
+def check_angle(applied, tape, st, f):
+    """A wrinkle at a chosen angle (issue 22): ``rotation_deg`` and ``inducer_us`` of step ``st`` ->
+    the inducer's duty (ns) in the induce and bond states. The rotation must lie in
+    ``turn.rotation_range_deg``, the pulse in the tape's inducer servo's ``induce_range_us`` and
+    within :data:`PULSE_MATCH_US` of ``safe_us + rotation x turn.inducer_us_per_deg``."""
+    rr = applied.get("rotation_range")
+    ind = applied["tapes"][tape][0]
+    d = applied["servo_duty_ns"][ind]
+    if rr is None or "induce_range" not in d:
+        _bad(f + ".rotation_deg", st.get("rotation_deg"), "this configuration has one fixed angle "
+             "(no turn.rotation_range_deg)", "a wrinkle step without rotation_deg and inducer_us, or a design "
+             "with wrinkle_inducer.rotation_min_deg")
+    rot = _num(st, "rotation_deg", f + ".rotation_deg", rr[0] - 1e-6, rr[1] + 1e-6)
+    lo, hi = d["induce_range"]
+    us = _num(st, "inducer_us", f + ".inducer_us", lo - 1e-3, hi + 1e-3)
+    want = d["safe_us"] + rot * rr[2]
+    if abs(us - want) > PULSE_MATCH_US:
+        _bad(f + ".inducer_us", us, "is not the pulse of rotation_deg = %g (servos.%s.safe_us + rotation x "
+             "turn.inducer_us_per_deg = %.2f us)" % (rot, ind, want), "%.1f us" % want)
+    return us_to_ns(us)
+
+
 def advance_mm(applied, tape=None):
     """Feed length of the cycle's advance step after a wrinkle on ``tape`` (the cycle's when None), mm."""
     counts = applied["cycle"][-1][2] if tape is None else applied["advance_counts"][tape]
@@ -339,7 +385,10 @@ def check_program(doc, applied):
             adv = advance_mm(applied, side)
             since = adv
             total += adv
-            out.append(("wrinkle", side))
+            if "rotation_deg" in st or "inducer_us" in st:
+                out.append(("wrinkle", side, check_angle(applied, side, st, f)))
+            else:
+                out.append(("wrinkle", side))
         else:
             _bad(f + ".op", op, "unknown step", "'grow' or 'wrinkle'")
     if total > applied["max_program_length_mm"]:
@@ -407,7 +456,8 @@ def program_info(doc, steps, applied):
     prov = prov if isinstance(prov, dict) else {}
     wrinkles = 0
     counts = 0
-    for op, arg in steps:
+    for step in steps:
+        op, arg = step[0], step[1]
         if op == "grow":
             counts += arg
         else:

@@ -96,15 +96,20 @@ class Robot:
             self.dir.value(1 if pct > 0 else 0)
             self.motor.duty_u16(int(pct * 655.35 + 0.5))
 
-    def set_servos(self, tape, state):
+    def set_servos(self, tape, state, induce_ns=None):
         """Every servo to its pulse width for ``state`` of a wrinkle on ``tape``: the tape's inducer
         set's servo and its compensation servo (controller.json ``tapes``) through the tape's table,
-        every other servo (the set's other arm, the other set) in its safe state."""
+        every other servo (the set's other arm, the other set) in its safe state. ``induce_ns``: a
+        wrinkle at a chosen angle, the inducer's duty while it induces and bonds (the bonding arm
+        follows it through the linkage)."""
         ind, comp = self.cfg["tapes"][tape]
         duty = self.cfg["servo_duty_ns"]
         for name, pwm in self.servos.items():
             d = duty[name]
-            pwm.duty_ns(d[tape][state] if name == ind or name == comp else d["safe"])
+            if name == ind and induce_ns is not None and state in ("induce", "bond"):
+                pwm.duty_ns(induce_ns)
+            else:
+                pwm.duty_ns(d[tape][state] if name == ind or name == comp else d["safe"])
 
     def safe(self):
         """Safe state: motor off, every arm retracted."""
@@ -181,8 +186,11 @@ class Robot:
             p["ev"] = "done"
             self.emit(p)
             return
-        op, arg = j["steps"][j["i"]]
+        step = j["steps"][j["i"]]
+        op, arg = step[0], step[1]
         ev = {"ev": "step", "op": op, "arg": arg}
+        if len(step) > 2:
+            ev["inducer_ns"] = step[2]
         ev.update(self.progress())
         self.emit(ev)
         j["moving"] = False
@@ -210,7 +218,8 @@ class Robot:
         state, ms, counts = self.cfg["cycle"][j["phase"]]
         if state == "advance":
             counts = self.cfg["advance_counts"][j["steps"][j["i"]][1]]  # the tape's own advance
-        self.set_servos(j["steps"][j["i"]][1], state)
+        step = j["steps"][j["i"]]
+        self.set_servos(step[1], state, step[2] if len(step) > 2 else None)
         if state == "advance":
             self.wrinkle_count = self.count  # the fold is bonded: the wrinkle is made here
             self.wrinkle_tape = j["steps"][j["i"]][1]

@@ -344,7 +344,9 @@ def _keys(stream):
                 continue
             w = words[0].lower()
             arg = words[1] if len(words) > 1 else None
-            yield {"l": ("wrinkle", "left"), "r": ("wrinkle", "right"), "wrinkle": ("wrinkle", arg), "g": ("grow", arg),
+            # "wrinkle TAPE [ROTATION_DEG]": a chosen angle's rotation (issue 22) travels with the tape
+            yield {"l": ("wrinkle", "left"), "r": ("wrinkle", "right"),
+                   "wrinkle": ("wrinkle", " ".join(words[1:3]) if len(words) > 2 else arg), "g": ("grow", arg),
                    "s": ("stop", None), "q": ("quit", None), "w": ("wait", arg)}.get(w, ("help", None))
 
 
@@ -379,14 +381,26 @@ def cmd_drive(args, stream=None) -> int:
                         say("stopped")
                     elif cmd == "wrinkle":
                         valid = ", ".join(tapes or TOP_TAPES)
+                        arg, _, rot = (arg or "").partition(" ")
+                        arg = arg or None
                         if arg is None:
                             say(f"wrinkle needs a tape: wrinkle TAPE, TAPE one of {valid}")
                         elif tapes is not None and arg not in tapes:
                             say(f"unknown tape {arg!r}: this board's configuration has the tapes {valid}")
                         else:
                             # the top tapes by side, as planar programs name them; the others by tape
-                            lk.request("wrinkle", {"side" if arg in TOP_TAPES else "tape": arg})
-                            say(f"wrinkle {arg}")
+                            req = {"side" if arg in TOP_TAPES else "tape": arg}
+                            if rot:
+                                # the pulse from the board's own configuration, on the host (config.angle_step)
+                                config = lk.request("values", {"doc": "config"})["values"]
+                                try:
+                                    req.update(C.angle_step(config, arg, float(rot), "wrinkle ROTATION_DEG"))
+                                except (InputError, ValueError) as exc:
+                                    say(f"not a rotation for this board: {rot!r} ({exc})")
+                                    continue
+                            lk.request("wrinkle", req)
+                            say(f"wrinkle {arg}" + (f" at rotation {req['rotation_deg']:g} deg "
+                                                    f"({req['inducer_us']:g} us)" if rot else ""))
                     elif cmd == "grow":
                         mm = float(arg) if arg else args.step
                         if not math.isfinite(mm):

@@ -55,6 +55,7 @@ from vinedesign import __version__
 from vinedesign.controller.sim import firmware_dir
 from vinedesign.device import Device, derive
 from vinedesign.errors import InputError, Problem, VineDesignError
+from vinedesign.model.angle import pulse_per_deg_us, rotation_range_deg
 from vinedesign.model.calibration import load_calibration as load_turn_calibration
 from vinedesign.model.cycle import CYCLE_STATES
 from vinedesign.model.turns import SIDES, TurnModel, differences
@@ -262,6 +263,12 @@ def build_config(design: Any, calibration: dict[str, Any] | None = None,
             press = pressed if (side == "right") == (arm == "compensation_left") else standby
             servos[arm][side] = {"compensate_us": press, "induce_us": standby, "bond_us": standby,
                                  "retract_us": standby, "advance_us": standby}
+    rot_lo, rot_hi = rotation_range_deg(design)
+    variable = rot_hi > rot_lo
+    if variable:
+        # issue 22: the pulses a wrinkle at a chosen angle may give the inducer (its range's ends)
+        ends = [pulse("inducer", angles.inducer_standby_deg + r, "wrinkle_inducer.rotation_min_deg") for r in (rot_lo, rot_hi)]
+        servos["inducer"]["induce_range_us"] = sorted(ends)
     layers = design.tape.layers
     tape_names = [t for t, row in TAPE_SERVOS.items() if row[0] == "top" or layers == "both"]
     if layers == "both":
@@ -272,7 +279,10 @@ def build_config(design: Any, calibration: dict[str, Any] | None = None,
             servos[name] = {"safe_us": round(servos[top]["safe_us"] + shift, 1)}
             for tape, top_tape in (("lower_right", "right"), ("lower_left", "left")):
                 servos[name][tape] = {k: round(us + shift, 1) for k, us in servos[top][top_tape].items()}
-            worst = [us for tab in servos[name].values() for us in (tab.values() if isinstance(tab, dict) else [tab])
+            if "induce_range_us" in servos[top]:
+                servos[name]["induce_range_us"] = [round(us + shift, 1) for us in servos[top]["induce_range_us"]]
+            worst = [us for tab in servos[name].values()
+                     for us in (tab.values() if isinstance(tab, dict) else tab if isinstance(tab, list) else [tab])
                      if not lo <= us <= hi]
             if worst:
                 problems.append(Problem(f"calibration.servo_trim_us.{name}", trims.get(name, 0.0),
@@ -339,7 +349,9 @@ def build_config(design: Any, calibration: dict[str, Any] | None = None,
             "ki_pct_per_mm": 2.0,
             "control_period_ms": 20,
         },
-        "turn": {"planar_turn_angle_deg": turn_model.base_deg,
+        "turn": {**({"rotation_range_deg": [rot_lo, rot_hi], "inducer_us_per_deg": pulse_per_deg_us(design)}
+                    if variable else {}),
+                 "planar_turn_angle_deg": turn_model.base_deg,
                  "min_wrinkle_spacing_mm": cycle.min_spacing_mm,
                  "fold_length_mm": fold if math.isfinite(fold) else None,
                  "model": turn_model.as_dict()},
@@ -394,7 +406,15 @@ def build_program(plan: dict[str, Any], config: dict[str, Any], source: str | No
                                         f"{config['provenance'].get('tape_layers', 'top')!r}; controller.json tapes)"))
                 continue
             # the top tapes are written as side (the sides of planar programs), the others as tape
-            out.append({"op": "wrinkle", "side": tape} if tape in SIDES else {"op": "wrinkle", "tape": tape})
+            step = {"op": "wrinkle", "side": tape} if tape in SIDES else {"op": "wrinkle", "tape": tape}
+            if st.get("rotation_deg") is not None:
+                try:
+                    step.update(angle_step(config, tape, st.get("rotation_deg"), f"plan.steps[{i}].rotation_deg"))
+                except InputError as exc:
+                    problems.append(Problem(f"plan.steps[{i}].rotation_deg", st.get("rotation_deg"), str(exc),
+                                            "a rotation in the configuration's turn.rotation_range_deg"))
+                    continue
+            out.append(step)
         else:
             problems.append(Problem(f"plan.steps[{i}].op", op, "unknown step", "'grow' or 'wrinkle'"))
     if problems:
@@ -409,6 +429,26 @@ def build_program(plan: dict[str, Any], config: dict[str, Any], source: str | No
         "turns": plan.get("turns"),
         "steps": out,
     }
+
+
+def angle_step(config: dict[str, Any], tape: str, rotation_deg: Any, field: str = "rotation_deg") -> dict[str, float]:
+    """``{"rotation_deg", "inducer_us"}`` of a wrinkle at a chosen angle on ``tape`` (issue 22), from
+    the configuration alone: ``inducer_us = safe_us + rotation x turn.inducer_us_per_deg`` of the
+    tape's inducer servo (its trim included), rounded to 0.1 us like every pulse of controller.json.
+    InputError when the configuration has one fixed angle or the rotation is out of its range."""
+    turn = config.get("turn", {})
+    rng = turn.get("rotation_range_deg")
+    if rng is None:
+        raise InputError(f"{field} = {rotation_deg!r}: the configuration has one fixed angle (its design has no "
+                         "wrinkle_inducer.rotation_min_deg); valid: a wrinkle without a rotation")
+    if isinstance(rotation_deg, bool) or not isinstance(rotation_deg, (int, float)) or not math.isfinite(rotation_deg) \
+            or not rng[0] - 1e-6 <= rotation_deg <= rng[1] + 1e-6:
+        raise InputError(f"{field} = {rotation_deg!r}: outside the device's rotation range; valid: a number in "
+                         f"[{rng[0]:g}, {rng[1]:g}] deg (turn.rotation_range_deg)")
+    rot = min(max(float(rotation_deg), rng[0]), rng[1])
+    servo = (config.get("tapes") or {}).get(tape, {}).get("inducer_servo", "inducer")
+    us = round(config["servos"][servo]["safe_us"] + rot * turn["inducer_us_per_deg"], 1)
+    return {"rotation_deg": round(rot, 6), "inducer_us": us}
 
 
 def firmware_checks():

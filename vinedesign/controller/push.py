@@ -88,7 +88,10 @@ def expected_apply(doc_name: str, doc: dict[str, Any], config: dict[str, Any] | 
         for name, sv in doc["servos"].items():
             ns[name] = {"safe": round(sv["safe_us"] * 1000)}
             for tape, tab in sv.items():  # one table per tape of the servo's inducer set
-                if tape != "safe_us":
+                if tape == "induce_range_us":   # variable angle: the range as sent, with the safe pulse (us)
+                    ns[name]["induce_range"] = [float(x) for x in tab]
+                    ns[name]["safe_us"] = float(sv["safe_us"])
+                elif tape != "safe_us":
                     ns[name][tape] = {k[:-3]: round(v * 1000) for k, v in tab.items()}
         tapes = doc.get("tapes") or DEFAULT_TAPES
         applied_tapes = {t: [e.get("inducer_servo") or SET_INDUCER[e["set"]], e["compensation_servo"]]
@@ -98,7 +101,9 @@ def expected_apply(doc_name: str, doc: dict[str, Any], config: dict[str, Any] | 
     mpc = config["roller"]["mm_per_count"]
     steps = []
     for st in doc["steps"]:
-        steps.append(["grow", round(st["length_mm"] / mpc)] if st["op"] == "grow" else ["wrinkle", st.get("tape", st.get("side"))])
+        steps.append(["grow", round(st["length_mm"] / mpc)] if st["op"] == "grow" else
+                     ["wrinkle", st.get("tape", st.get("side"))]
+                     + ([round(st["inducer_us"] * 1000)] if "inducer_us" in st else []))
     return {"steps": steps}
 
 
@@ -114,7 +119,8 @@ def check_applied(doc_name: str, doc: dict[str, Any], report: dict[str, Any], co
         if key == "steps":
             g = got.get("steps", [])
             ok = len(g) == len(val) and all(
-                a[0] == b[0] and (a[1] == b[1] if a[0] == "wrinkle" else abs(a[1] - b[1]) <= 1) for a, b in zip(val, g))
+                a[0] == b[0] and (a[1] == b[1] if a[0] == "wrinkle" else abs(a[1] - b[1]) <= 1)
+                and list(a[2:]) == list(b[2:]) for a, b in zip(val, g))
             if not ok:
                 raise DeviceError(18, "verify: the device's program steps differ from the file sent")
         elif got.get(key) != val:

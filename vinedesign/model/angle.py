@@ -45,6 +45,7 @@ from vinedesign.errors import InputError
 from vinedesign.model.fold import fold_length_mm, support_arm_tip_lift_mm
 from vinedesign.model.inverse import rotation_for_fold_deg
 from vinedesign.model.linkage import bonding_rotation_deg_arrays
+from vinedesign.model.turns import same_side_streaks
 from vinedesign.model.turn import bend_angle_deg, bend_for_planar_turn_deg, fold_for_bend_mm, planar_turn_angle_deg
 
 #: The hobby servo's pulse resolution the device states its turn resolution from (us): a
@@ -223,3 +224,18 @@ def planar_levels_deg(design, step_deg: float, count_limit: int = 200) -> tuple[
         raise InputError(f"--angle-step-deg = {step_deg:g}: {n + 1} levels over the range {lo:.3f}..{hi:.3f} deg, "
                          f"more than {count_limit}; valid: a step >= {(hi - lo) / (count_limit - 1):.3g} deg")
     return tuple(float(x) for x in np.linspace(lo, hi, n + 1))
+
+
+def rotation_of_pulse_deg(design, pulse_us, trim_us: float = 0.0):
+    """The commanded rotation (deg) an inducer pulse (us) stands for: the inverse of :func:`inducer_pulse_us`."""
+    v = design.value
+    mid = (v("servo.pulse_min_us") + v("servo.pulse_max_us")) / 2.0
+    return (_a(pulse_us) - trim_us - mid) / pulse_per_deg_us(design) - v("wrinkle_inducer.rest_angle_deg")
+
+
+def turns_of_rotations_deg(design, turn_model, sides, rotations_deg, initial_streak=(None, 0)):
+    """Mean (unsigned) planar turn (deg) of each wrinkle of ``sides`` made at ``rotations_deg``:
+    ``max(0, factor x planar(rotation) - decrement x streak)`` (the module docstring)."""
+    streak = same_side_streaks(list(sides), initial_streak)
+    nominal = planar_at_rotation_deg(design, _a(rotations_deg))
+    return np.maximum(0.0, nominal * turn_model.factor - turn_model.streak_decrement_deg * _a(streak))

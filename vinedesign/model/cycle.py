@@ -242,12 +242,13 @@ class Replay:
 
 def replay(wrinkles_at_fed_mm: Sequence[float], sides: Sequence[str], fed_mm: float, cycle: WrinkleCycle,
            turn_model: TurnModel, start_xy=(0.0, 0.0), start_heading_deg: float = 0.0,
-           initial_streak: tuple[str | None, int] = (None, 0)) -> Replay:
+           initial_streak: tuple[str | None, int] = (None, 0), angles_deg: Sequence[float] | None = None) -> Replay:
     """Rebuild the body from what a board did: the fed length at each wrinkle, and the total fed.
 
     Each bend lands at ``F_k + fold_offset_mm`` (the module docstring) with the turn model's mean
-    angle; bends the feed has not yet carried past the nip (``F_k + offset > fed``) are not in
-    the body yet and are left out.
+    angle, or with ``angles_deg[k]`` when given (a wrinkle at a chosen angle: its mean turn from
+    its commanded rotation, :func:`vinedesign.model.angle.turns_of_rotations_deg`); bends the feed
+    has not yet carried past the nip (``F_k + offset > fed``) are not in the body yet and are left out.
     """
     bends, used_sides = [], []
     for F, side in zip(wrinkles_at_fed_mm, sides):
@@ -256,6 +257,8 @@ def replay(wrinkles_at_fed_mm: Sequence[float], sides: Sequence[str], fed_mm: fl
             bends.append(s)
             used_sides.append(parse_side(side))
     angles = turn_model.angles_deg(used_sides, initial_streak) if used_sides else np.zeros(0)
+    if angles_deg is not None:
+        angles = np.asarray(angles_deg, dtype=float)[: len(used_sides)]
     heading = start_heading_deg
     pts = [np.asarray(start_xy, float)]
     last = 0.0

@@ -1,0 +1,83 @@
+"""Issue 22 end to end: a plan with mixed angles -> config -> push -> run on the simulated board ->
+the board's log replayed through the model (each wrinkle's turn from the pulse the board drove)
+ends within 1 mm of the goal; each wrinkle's pulse is the one the plan's rotation needs.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+
+import pytest
+
+from conftest import cli_json, sets
+
+from vinedesign.cli import main
+from vinedesign.controller.sim import SimBoard
+from vinedesign.device import derive, load_design
+from vinedesign.model.angle import inducer_pulse_us, rotation_of_pulse_deg, turns_of_rotations_deg
+from vinedesign.model.cycle import replay
+from vinedesign.model.turns import TurnModel
+
+FAST = ["operation.growth_speed_mm_per_s=150", "operation.compensate_ms=50", "operation.induce_ms=50",
+        "operation.bond_ms=50", "operation.retract_ms=50", "wrinkle_inducer.rotation_min_deg=3"]
+START, GOAL = "0,0,0", "1000,-1500"
+
+
+def test_mixed_angles_plan_config_and_program(tmp_path):
+    """The host side alone (fast): the plan's rotations become pulses the board's own rules accept."""
+    over = sets(FAST)
+    design = load_design(None, FAST)
+    plan = cli_json(["plan", *over, "--start", START, "--goal", GOAL, "--angle-step", "1", "--json"])
+    rots = [st["rotation_deg"] for st in plan["steps"] if st["op"] == "wrinkle"]
+    assert len(set(round(r, 3) for r in rots)) >= 2, rots   # mixed angles
+    (tmp_path / "plan.json").write_text(json.dumps(plan))
+    cli_json(["config", *over, "--plan", str(tmp_path / "plan.json"), "--out", str(tmp_path / "ctl"), "--json"])
+    program = json.loads((tmp_path / "ctl" / "program.json").read_text())
+    config = json.loads((tmp_path / "ctl" / "controller.json").read_text())
+    steps = [st for st in program["steps"] if st["op"] == "wrinkle"]
+    assert [st["rotation_deg"] for st in steps] == pytest.approx(rots, abs=1e-6)
+    assert [st["inducer_us"] for st in steps] == [float(inducer_pulse_us(design, r)) for r in rots]
+    assert config["turn"]["rotation_range_deg"] == [3.0, 15.0]
+    # a pulse that is not its rotation's, or a rotation out of the range, is refused by the board's rules
+    from vinedesign.controller.config import firmware_checks
+    fw = firmware_checks()
+    applied = fw.check_config(config)
+    fw.check_program(program, applied)
+    bad = json.loads(json.dumps(program))
+    next(st for st in bad["steps"] if st["op"] == "wrinkle")["inducer_us"] += 1.0
+    with pytest.raises(Exception, match="inducer_us"):
+        fw.check_program(bad, applied)
+    bad = json.loads(json.dumps(program))
+    next(st for st in bad["steps"] if st["op"] == "wrinkle")["rotation_deg"] = 16.0
+    with pytest.raises(Exception, match="rotation_deg"):
+        fw.check_program(bad, applied)
+
+
+@pytest.mark.slow
+def test_mixed_angles_run_on_the_board_land_on_the_goal(tmp_path):
+    over = sets(FAST)
+    design = load_design(None, FAST)
+    device = derive(design)
+    plan = cli_json(["plan", *over, "--start", START, "--goal", GOAL, "--angle-step", "1", "--json"])
+    (tmp_path / "plan.json").write_text(json.dumps(plan))
+    cli_json(["config", *over, "--plan", str(tmp_path / "plan.json"), "--out", str(tmp_path / "ctl"), "--json"])
+    full_duty = device.drive.no_load_feed_mm_per_s / device.drive.mm_per_count
+    with SimBoard(counts_per_s=round(full_duty)) as board:
+        port = board.address
+        assert main(["push", str(tmp_path / "ctl"), "--port", port]) == 0
+        log = cli_json(["run", "--port", port, "--json", "--max-seconds", "120"])
+    events = log["events"]
+    wrinkles = [e for e in events if e["ev"] == "step" and e["op"] == "wrinkle"]
+    planned = [st for st in plan["steps"] if st["op"] == "wrinkle"]
+    # each wrinkle's pulse as the board drove it (ns) is the one the plan's rotation needs
+    assert [e["inducer_ns"] for e in wrinkles] == [round(float(inducer_pulse_us(design, st["rotation_deg"])) * 1000)
+                                                   for st in planned]
+    rotations = rotation_of_pulse_deg(design, [e["inducer_ns"] / 1000.0 for e in wrinkles])
+    model = TurnModel.from_dict(plan["turn_model"])
+    sides = [e["arg"] for e in wrinkles]
+    angles = turns_of_rotations_deg(design, model, sides, rotations)
+    body = replay([e["grown_mm"] for e in wrinkles], sides, log["done"]["grown_mm"], device.cycle, model,
+                  start_xy=(0.0, 0.0), start_heading_deg=0.0, angles_deg=angles)
+    gx, gy = (float(v) for v in GOAL.split(","))
+    assert math.dist(body.tip_xy, (gx, gy)) <= 1.0
