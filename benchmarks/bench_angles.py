@@ -1,7 +1,7 @@
 """Benchmark (issue 22): variable-angle plans against fixed-angle plans on random free-space goals.
 
-The reference design with ``wrinkle_inducer.rotation_min_deg`` set (default 3 deg: planar turns
-4.56..22.08 deg) plans each goal twice from the origin heading +x: with the fixed angle
+The reference design with ``wrinkle_inducer.rotation_min_deg`` set (default 5 deg: planar turns
+7.52..22.08 deg) plans each goal twice from the origin heading +x: with the fixed angle
 (:func:`vinedesign.plan.freespace.plan_free_space`) and with a choice of angle per wrinkle on a
 grid of ``--step`` deg (:func:`vinedesign.plan.angles.plan_free_space_angles`). Goals are uniform
 in the disc of radius ``--radius`` mm (default 2 m) outside 300 mm, seeded. Prints the median and
@@ -35,7 +35,7 @@ def main(argv=None) -> int:
     ap.add_argument("--goals", type=int, default=40)
     ap.add_argument("--step", type=float, default=1.0, help="angle grid step, deg of planar turn")
     ap.add_argument("--radius", type=float, default=2000.0)
-    ap.add_argument("--rotation-min", type=float, default=3.0)
+    ap.add_argument("--rotation-min", type=float, default=5.0)
     ap.add_argument("--seed", type=int, default=3)
     args = ap.parse_args(argv)
     design = load_design(overrides=[f"wrinkle_inducer.rotation_min_deg={args.rotation_min}"])

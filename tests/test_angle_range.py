@@ -21,7 +21,7 @@ from vinedesign.plan.document import problem_from_device
 from vinedesign.plan.freespace import plan_free_space
 from vinedesign.plan.geometry import LEFT, Pose, body_clear_of_itself, planning_radius_mm, solve_closure_region
 
-RANGE = ["wrinkle_inducer.rotation_min_deg=3"]
+RANGE = ["wrinkle_inducer.rotation_min_deg=5"]
 
 
 @pytest.fixture(scope="module")
@@ -45,7 +45,7 @@ def test_minimum_above_maximum_is_refused_with_the_rule():
 
 
 def test_turn_per_rotation_closed_forms(ranged):
-    rots = np.array([3.0, 7.5, 15.0])
+    rots = np.array([5.0, 7.5, 15.0])
     D = 70.0 * np.sin(np.radians(rots)) + 0.1
     assert np.allclose(angle.fold_at_rotation_mm(ranged, rots), D)
     assert np.allclose(angle.planar_at_rotation_deg(ranged, rots), np.degrees(D * math.pi / 105.0) * math.cos(math.pi / 4))
@@ -60,7 +60,7 @@ def test_turn_per_rotation_closed_forms(ranged):
     assert r.rotation_per_us_deg == pytest.approx(180.0 / 1900.0)
     assert r.planar_resolution_deg == pytest.approx(float(num[0]) * 180.0 / 1900.0, rel=1e-6)
     # pulses: the controller's linear servo model at rest + rotation
-    assert r.inducer_pulse_us == (round(1450.0 + 3.0 * 1900.0 / 180.0, 1), round(1450.0 + 15.0 * 1900.0 / 180.0, 1))
+    assert r.inducer_pulse_us == (round(1450.0 + 5.0 * 1900.0 / 180.0, 1), round(1450.0 + 15.0 * 1900.0 / 180.0, 1))
 
 
 def test_levels_cover_the_range_within_half_a_step(ranged):
@@ -127,3 +127,14 @@ def test_variable_angle_beats_the_fixed_angle_beside_a_straight_run(ranged):
     lv = sequence_angles(problem, angle.planar_levels_deg(ranged, 1.0), np.zeros((1, 0), dtype=np.int64))
     assert lv[1].shape == (1, 0)
     assert var.sides[0] == LEFT
+
+
+def test_every_rule_is_checked_over_the_range():
+    """At 3 deg the reference's bonding pads would meet the support arms (a rule at that rotation's
+    pose); the range rule names the rotation and the smallest valid minimum, which loads."""
+    with pytest.raises(DesignError, match=r"rotation_min_deg = 3.*at rotation 3 deg.*support_arm_thickness_mm.*>= 5"):
+        load_design(overrides=["wrinkle_inducer.rotation_min_deg=3"])
+    # the same rule fails for the fixed design at that rotation: the range check is that rule, not a new one
+    with pytest.raises(DesignError, match="support_arm_thickness_mm"):
+        load_design(overrides=["wrinkle_inducer.rotation_deg=3"])
+    load_design(overrides=["wrinkle_inducer.rotation_min_deg=5"])

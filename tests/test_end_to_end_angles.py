@@ -20,7 +20,7 @@ from vinedesign.model.cycle import replay
 from vinedesign.model.turns import TurnModel
 
 FAST = ["operation.growth_speed_mm_per_s=150", "operation.compensate_ms=50", "operation.induce_ms=50",
-        "operation.bond_ms=50", "operation.retract_ms=50", "wrinkle_inducer.rotation_min_deg=3"]
+        "operation.bond_ms=50", "operation.retract_ms=50", "wrinkle_inducer.rotation_min_deg=5"]
 START, GOAL = "0,0,0", "1000,-1500"
 
 
@@ -38,7 +38,7 @@ def test_mixed_angles_plan_config_and_program(tmp_path):
     steps = [st for st in program["steps"] if st["op"] == "wrinkle"]
     assert [st["rotation_deg"] for st in steps] == pytest.approx(rots, abs=1e-6)
     assert [st["inducer_us"] for st in steps] == [float(inducer_pulse_us(design, r)) for r in rots]
-    assert config["turn"]["rotation_range_deg"] == [3.0, 15.0]
+    assert config["turn"]["rotation_range_deg"] == [5.0, 15.0]
     # a pulse that is not its rotation's, or a rotation out of the range, is refused by the board's rules
     from vinedesign.controller.config import firmware_checks
     fw = firmware_checks()

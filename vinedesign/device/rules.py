@@ -21,6 +21,7 @@ from typing import Callable
 
 import numpy as np
 
+from vinedesign.device.derive import derive_arrays
 from vinedesign.errors import Problem
 from vinedesign.model import linkage
 from vinedesign.model.checks import roller_clearance_check
@@ -349,6 +350,42 @@ def rotation_range_is_ordered(dev) -> list[Failure]:
                     "at the smallest rotation the support arms stand at rest_angle_deg + rotation_min_deg = {total} "
                     "deg: not tipped up, they lift no fold", "rotation_min_deg > {least}",
                     {"total": rest + lo, "least": -rest})]
+
+
+#: Rotations (evenly over the range, both ends) at which every rule is checked for a variable-angle design.
+RANGE_STEPS = 13
+
+
+@rule
+def rules_hold_over_the_rotation_range(dev) -> list[Failure]:
+    """A variable-angle design (issue 22) must pass every rule at every rotation it may command: the
+    design is derived at :data:`RANGE_STEPS` rotations from rotation_min_deg to rotation_deg (one
+    vectorised device, the sweep's) and each rule evaluated there. Scalar designs only."""
+    wi = dev.design.wrinkle_inducer
+    if getattr(dev.design, "hash", None) is None or not wi.rotation_min_deg < wi.rotation_deg:
+        return []
+    grid = np.linspace(wi.rotation_min_deg, wi.rotation_deg, RANGE_STEPS)
+    sub = derive_arrays({"wrinkle_inducer.rotation_deg": grid}, dev.design)
+    out = []
+    with np.errstate(all="ignore"):
+        for r in RULES:
+            if r is rules_hold_over_the_rotation_range:
+                continue
+            for f in r(sub):
+                bad = np.broadcast_to(np.asarray(f.bad, dtype=bool), grid.shape)
+                if bad.any():
+                    k = int(np.flatnonzero(bad)[0])
+                    worst = float(grid[np.flatnonzero(bad)[-1]])
+                    ok = grid[grid > worst]
+                    msg = f.problem(k)
+                    out.append(Failure(
+                        "wrinkle_inducer.rotation_min_deg", True, wi.rotation_min_deg,
+                        f"at rotation {{at}} deg of the range the rule on {f.key} fails ({msg.rule})",
+                        "rotation_min_deg >= {least} (the smallest checked rotation above every failing one), "
+                        "or a design that passes there", {"at": float(grid[k]),
+                                                          "least": float(ok[0]) if ok.size else float("nan")}))
+                    return out
+    return out
 
 
 @rule
