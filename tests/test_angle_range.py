@@ -138,3 +138,27 @@ def test_every_rule_is_checked_over_the_range():
     with pytest.raises(DesignError, match="support_arm_thickness_mm"):
         load_design(overrides=["wrinkle_inducer.rotation_deg=3"])
     load_design(overrides=["wrinkle_inducer.rotation_min_deg=5"])
+
+
+@pytest.mark.slow
+def test_check_over_the_range_mesh_lift_equals_the_model():
+    """The mesh referee at both ends and the middle: no collision, the fold lift measured on the
+    posed support arm equals the model's at each rotation."""
+    from vinedesign.assembly.check_range import check_range
+    design = load_design(overrides=["wrinkle_inducer.rotation_min_deg=5"])
+    result = check_range(design, 3)
+    assert result["ok"]
+    assert [r["rotation_deg"] for r in result["rotations"]] == [5.0, 10.0, 15.0]
+    for row in result["rotations"]:
+        assert row["support_arm_tip_lift_mm"] == pytest.approx(row["model_tip_lift_mm"], abs=0.01)
+        assert row["model_tip_lift_mm"] == pytest.approx(70.0 * math.sin(math.radians(row["rotation_deg"])))
+        assert row["min_gap_mm"] > 0.0
+
+
+def test_check_range_refuses_a_bad_count():
+    from vinedesign.assembly.check_range import range_rotations_deg
+    design = load_design(overrides=["wrinkle_inducer.rotation_min_deg=5"])
+    for bad in (0, 26, "x", True):
+        with pytest.raises(InputError, match="--range"):
+            range_rotations_deg(design, bad)
+    assert range_rotations_deg(load_design(), 5) == [15.0]

@@ -6,12 +6,22 @@ import argparse
 import json
 
 from vinedesign.assembly import check_assembly, format_report
+from vinedesign.assembly.check_range import check_range, format_range
 from vinedesign.commands.common import add_design_arguments, add_json_argument, load_design_of
 from vinedesign.device import derive
 
 
 def run(args: argparse.Namespace) -> int:
     design = load_design_of(args)
+    if args.range is not None:
+        count = number_or_int(args.range)
+        result = check_range(design, count)
+        if args.json:
+            print(json.dumps(result, indent=2))
+        else:
+            print(f"checking {design.source} (design {design.hash}) over its rotation range")
+            print(format_range(result))
+        return 0 if result["ok"] else 1
     report = check_assembly(design)
     predicted = report_prediction(report, design)
     if args.json:
@@ -22,6 +32,14 @@ def run(args: argparse.Namespace) -> int:
         print(f"checking {design.source} (design {design.hash}) in {len(report.states)} states")
         print(format_report(report, predicted))
     return 0 if report.ok else 1
+
+
+def number_or_int(text: str):
+    """``--range`` as an int, or the text itself (refused with the rule by range_rotations_deg)."""
+    try:
+        return int(text)
+    except ValueError:
+        return text
 
 
 def report_prediction(report, design) -> float:
@@ -37,4 +55,7 @@ def add_parser(sub) -> None:
                                    "collision.")
     add_design_arguments(p, calibration=False)
     add_json_argument(p)
+    p.add_argument("--range", default=None, metavar="N",
+                   help="check the assembly at N rotations over the design's range (wrinkle_inducer.rotation_min_deg"
+                        "..rotation_deg, both ends; issue 22), mesh tip lift beside the model's at each")
     p.set_defaults(func=run)
