@@ -162,3 +162,32 @@ def test_check_range_refuses_a_bad_count():
         with pytest.raises(InputError, match="--range"):
             range_rotations_deg(design, bad)
     assert range_rotations_deg(load_design(), 5) == [15.0]
+
+
+def test_calibration_over_several_rotations_recovers_the_curve():
+    """SYNTHETIC measurements: turns at rotations 6, 10 and 15 deg drawn from factor 0.93, decrement
+    0.6 deg, spread 0.8 deg; the one fit over all rotations recovers them within its standard errors."""
+    from vinedesign.model.calibration import calibrate, parse_measurements
+    design = load_design(overrides=["wrinkle_inducer.rotation_min_deg=5"])
+    rng = np.random.default_rng(11)
+    lines = ["# SYNTHETIC: generated in tests/test_angle_range.py", "sequence_id,turn_index,side,planar_angle_deg,rotation_deg"]
+    for seq in range(30):
+        rot = (6.0, 10.0, 15.0)[seq % 3]
+        nominal = float(angle.planar_at_rotation_deg(design, rot))
+        for k in range(4):
+            side = "L" if seq % 2 == 0 or k < 2 else "R"
+            streak = k if side == "L" else k - 2
+            a = 0.93 * nominal - 0.6 * streak + rng.normal(0.0, 0.8)
+            lines.append(f"s{seq},{k + 1},{side},{a:.4f},{rot:g}")
+    m = parse_measurements("\n".join(lines) + "\n", "synthetic")
+    assert set(np.unique(m.rotation_deg)) == {6.0, 10.0, 15.0}
+    cal = calibrate(m, design, derive(design).nominal_planar_turn_deg)
+    assert abs(cal.factor - 0.93) <= 3 * cal.factor_std
+    assert abs(cal.streak_decrement_deg - 0.6) <= 3 * cal.streak_decrement_std_deg
+    assert abs(cal.spread_deg - 0.8) <= 3 * cal.spread_std_deg
+    # without the column every turn would be taken at the reference rotation: a far worse fit
+    flat = parse_measurements("\n".join(l.rsplit(",", 1)[0] if not l.startswith("#") else l for l in lines) + "\n")
+    assert calibrate(flat, design, derive(design).nominal_planar_turn_deg).spread_deg > 2 * cal.spread_deg
+    bad = parse_measurements  # a rotation out of (0, 90] is refused with its line and column
+    with pytest.raises(InputError, match="line 3, column rotation_deg"):
+        bad("sequence_id,turn_index,side,planar_angle_deg,rotation_deg\n# c\ns,1,L,10,95\n")

@@ -15,7 +15,15 @@ column                 required  meaning
                                  ``side``)
 ``fold_length_mm``     no        the fold measured on that wrinkle, mm; when given, that
                                  turn's nominal angle comes from it instead of from the design
+``rotation_deg``       no        the support-arm rotation the wrinkle was commanded at (a
+                                 variable-angle design, issue 22), deg; when given (and no fold),
+                                 that turn's nominal angle is the design's at that rotation
+                                 (:func:`vinedesign.model.angle.planar_at_rotation_deg`)
 =====================  ========  ==============================================================
+
+With measurements at several rotations the one fit covers the whole curve: the factor scales the
+geometric turn at every rotation, and its standard error is the curve's (the spread is taken to
+be the same at every rotation, an assumption: the paper measured one fold).
 
 The fit (:func:`fit_turn_model`) is ordinary least squares of the model in
 :mod:`vinedesign.model.turns`,
@@ -46,12 +54,13 @@ import scipy.linalg
 
 from vinedesign.errors import InputError, Problem
 from vinedesign.inputs import FileReadError, read_json, read_text
+from vinedesign.model.angle import planar_at_rotation_deg
 from vinedesign.model.turn import bend_angle_deg, planar_turn_angle_deg
 from vinedesign.model.turns import parse_side, same_side_streaks
 from vinedesign.output import write_file_atomic
 
 REQUIRED_COLUMNS = ("sequence_id", "turn_index", "side", "planar_angle_deg")
-OPTIONAL_COLUMNS = ("fold_length_mm",)
+OPTIONAL_COLUMNS = ("fold_length_mm", "rotation_deg")
 CALIBRATION_FORMAT = "vinedesign-calibration"
 CALIBRATION_VERSION = 1
 #: At most this many problems are listed in one error message (the count says how many more).
@@ -93,6 +102,7 @@ class Measurements:
     streak: np.ndarray
     line: np.ndarray
     source: str | None = None
+    rotation_deg: np.ndarray | None = None  # NaN where not given; None for a file without the column
 
     def __len__(self) -> int:
         return len(self.side)
@@ -196,8 +206,20 @@ def parse_measurements(text: str, source: str | None = None) -> Measurements:
                     problems.append(Problem(where("fold_length_mm"), fold_text, "not a number > 0",
                                             "the measured fold length in mm, or an empty cell"))
                     ok = False
+        rot = math.nan
+        if "rotation_deg" in col:
+            rot_text = cell("rotation_deg")
+            if rot_text:
+                try:
+                    rot = float(rot_text)
+                    if not (math.isfinite(rot) and 0.0 < rot <= 90.0):
+                        raise ValueError
+                except ValueError:
+                    problems.append(Problem(where("rotation_deg"), rot_text, "not a number in (0, 90]",
+                                            "the commanded support-arm rotation in deg, or an empty cell"))
+                    ok = False
         if ok:
-            parsed.append((seq, idx, side, ang, fold, lineno))
+            parsed.append((seq, idx, side, ang, fold, lineno, rot))
 
     by_seq: dict[str, list[tuple]] = {}
     for p in parsed:
@@ -227,6 +249,7 @@ def parse_measurements(text: str, source: str | None = None) -> Measurements:
         streak=streak,
         line=np.array([t[5] for t in ordered], dtype=int),
         source=source,
+        rotation_deg=np.array([t[6] for t in ordered], dtype=float) if "rotation_deg" in col else None,
     )
 
 
@@ -327,6 +350,10 @@ def calibrate(measurements: Measurements, design, nominal_design_deg: float) -> 
                                                      design.tube.flat_width_mm),
                                       design.tape.angle_deg, design.model.planar_projection)
     nominal = np.where(np.isnan(fold), nominal_design, from_fold)
+    rot = measurements.rotation_deg
+    if rot is not None:
+        given = ~np.isnan(rot) & np.isnan(fold)
+        nominal = np.where(given, planar_at_rotation_deg(design, np.where(given, rot, 1.0)), nominal)
     cal = fit_turn_model(measurements.planar_angle_deg, nominal, measurements.streak,
                          design_hash=design.hash, nominal_design_deg=nominal_design,
                          measurements=measurements.source, n_sequences=measurements.n_sequences)
