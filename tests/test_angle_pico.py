@@ -28,7 +28,7 @@ def board(tmp_path_factory):
     if MISSING:
         pytest.skip(MISSING)
     trace = tmp_path_factory.mktemp("pico-angle") / "trace.jsonl"
-    b = PicoBoard(deploy="mpremote", trace=trace, counts_per_s=COUNTS_PER_S)
+    b = PicoBoard(deploy="image", trace=trace, counts_per_s=COUNTS_PER_S)
     b.start()
     yield b
     b.stop()
@@ -52,7 +52,7 @@ def test_each_wrinkle_pulse_in_the_trace_is_its_rotation_s(board):
                   {"op": "grow", "length_mm": 9.0}]
     program = C.build_program({"steps": steps}, cfg)
     data = C.dump(program)
-    hello(board)
+    hello(board, timeout_s=1200.0)
     mark = len(board.trace.read_text().splitlines())
     events = []
     with link(board, on_event=events.append) as lk:

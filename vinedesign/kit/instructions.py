@@ -19,6 +19,7 @@ import numpy as np
 
 from vinedesign.kit import device
 from vinedesign.kit.render import hex_to_rgb, render
+from vinedesign.model.angle import inducer_pulse_us, rotation_range_deg, tip_lift_at_rotation_mm
 
 EXPLODE_MM = 40.0
 X, Y, Z = np.eye(3)
@@ -196,4 +197,28 @@ def instructions_md(asm, step_list: list[Step], bought: list, picture_names: lis
               "Power the servos and the motor driver from the 5-6 V supply, never from the Pico, and join the grounds.",
               "", "| signal | GPIO | Pico pin | goes to |", "| --- | --- | ---: | --- |"]
     lines += [f"| `{a}` | {b} | {c} | {e} |" for a, b, c, e in wiring_rows(d.tape.layers)]
+    lines += servo_trim_lines(d, len(step_list) + 2)
     return "\n".join(lines) + "\n"
+
+
+def servo_trim_lines(design, number: int) -> list[str]:
+    """A variable-angle design (issue 22): how to trim the inducer servo over its rotation range,
+    with the tip lift the model expects at each end (vinedesign.model.angle); nothing for a fixed angle."""
+    lo, hi = rotation_range_deg(design)
+    if not hi > lo:
+        return []
+    rows = [(r, float(inducer_pulse_us(design, r)), float(tip_lift_at_rotation_mm(design, r))) for r in (lo, hi)]
+    out = ["", f"## {number}. Trimming the inducer servo over its range", "",
+           f"This design commands any support-arm rotation from {lo:g} to {hi:g} deg per wrinkle. With the tube out, "
+           "drive a wrinkle at each end of the range (`vinedesign drive`, scripted line `wrinkle left ROTATION_DEG`) "
+           "and measure the height of the support-arm tip's top face above the nip plane while the fold is lifted:",
+           "", "| rotation | inducer pulse | expected tip lift |", "| ---: | ---: | ---: |"]
+    out += [f"| {r:g} deg | {us:.1f} us | {lift:.2f} mm |" for r, us, lift in rows]
+    slope = (rows[1][2] - rows[0][2]) / (hi - lo)
+    out += ["", f"If both ends are high (or low) by the same height, the horn sits off by a constant angle: "
+            f"put `servo_trim_us.inducer` in the calibration file ({abs(inducer_pulse_us(design, hi) - inducer_pulse_us(design, hi - 1.0)):.1f} us per "
+            f"degree, about {slope:.2f} mm of lift per degree here; a lift too high needs a trim of the opposite sign to "
+            "the pulse per degree) and export the configuration again. If the two ends are off by different "
+            "heights, the servo's travel is not the datasheet's: set `servo.pulse_min_us`/`pulse_max_us` from it, "
+            "since a trim moves the whole range by one angle."]
+    return out
