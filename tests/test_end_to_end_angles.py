@@ -81,3 +81,26 @@ def test_mixed_angles_run_on_the_board_land_on_the_goal(tmp_path):
                   start_xy=(0.0, 0.0), start_heading_deg=0.0, angles_deg=angles)
     gx, gy = (float(v) for v in GOAL.split(","))
     assert math.dist(body.tip_xy, (gx, gy)) <= 1.0
+
+
+@pytest.mark.slow
+def test_drive_wrinkles_at_a_chosen_rotation(tmp_path):
+    """``drive``'s scripted ``wrinkle TAPE ROTATION_DEG``: the pulse from the board's own configuration;
+    a rotation out of the range gets a message naming the range, and the session goes on."""
+    import io
+
+    from test_controller_cli import NO_LOAD_COUNTS_PER_S, cli, fast
+
+    from vinedesign.commands import controller as command  # noqa: F401  (cli parses its commands)
+
+    design_args = fast(["parts/two-tape-prototype.toml", "--set", "wrinkle_inducer.rotation_min_deg=5"])
+    out = tmp_path / "ctl"
+    assert cli(["config"] + design_args + ["--out", str(out)])[0] == 0
+    design = load_design(None, ["wrinkle_inducer.rotation_min_deg=5"])
+    with SimBoard(counts_per_s=NO_LOAD_COUNTS_PER_S) as board:
+        assert cli(["push", str(out), "--port", board.address])[0] == 0
+        keys = io.StringIO("g 130\nw 20\nwrinkle left 8\nw 20\nwrinkle right 30\nq\n")
+        code, text = cli(["drive", "--port", board.address], stdin=keys)
+    assert code == 0 and "Traceback" not in text, text
+    assert f"wrinkle left at rotation 8 deg ({float(inducer_pulse_us(design, 8.0)):g} us)" in text, text
+    assert "not a rotation for this board: '30'" in text and "[5, 15] deg" in text, text
