@@ -23,9 +23,8 @@ the ``LB`` of the first count not enumerated, and the fixed-angle planner's body
 level's words, :mod:`vinedesign.plan.freespace`) is an incumbent too. The grid's own gap (any
 angle of the range within half a step of a level) is stated, not closed.
 
-Among obstacles (:func:`plan_with_angles`) the grid is thinned to
-:data:`vinedesign.plan.problem.MAX_ANGLE_OPTIONS` levels (both ends kept) and the existing
-search plans with them as angle options: obstacles, the chance constraint and the per-wrinkle
+Among obstacles (:func:`plan_with_angles`) the grid is thinned to :data:`OBSTACLE_LEVELS`
+levels (both ends kept) and the existing search plans with them as angle options: obstacles, the chance constraint and the per-wrinkle
 price as today, but not the whole grid (stated in the plan's stats).
 """
 
@@ -64,6 +63,8 @@ MAX_MOVES = 60
 CHUNK = 65_536
 #: Best sequences kept per wrinkle count for the self-contact check.
 KEEP = 16
+#: Levels the search among obstacles plans with (its word table grows with the cube of their number).
+OBSTACLE_LEVELS = 2
 
 
 def lower_bound_mm(problem, k: int) -> float:
@@ -266,7 +267,7 @@ def _streak_sum(path: GrowthPath, problem) -> int:
     return int(sequence_angles(problem, (1.0,), from_sides)[2].sum())
 
 
-def thin_levels(levels_deg: Sequence[float], count: int = MAX_ANGLE_OPTIONS) -> tuple[float, ...]:
+def thin_levels(levels_deg: Sequence[float], count: int = OBSTACLE_LEVELS) -> tuple[float, ...]:
     """At most ``count`` levels of the grid, evenly spread, both ends kept (the largest first)."""
     lv = sorted(float(x) for x in levels_deg)
     if len(lv) <= count:
@@ -278,10 +279,10 @@ def thin_levels(levels_deg: Sequence[float], count: int = MAX_ANGLE_OPTIONS) -> 
 def plan_with_angles(problem, levels_deg: Sequence[float], wmap=None, **options) -> PlanResult:
     """Plan with a choice of angle per wrinkle: :func:`plan_free_space_angles` in free space; among
     obstacles the search of :func:`vinedesign.plan.planner.plan` with the grid thinned to
-    :data:`MAX_ANGLE_OPTIONS` levels (the largest as the model's nominal, the others as options)."""
+    :data:`OBSTACLE_LEVELS` levels (the largest as the model's nominal, the others as options)."""
     problem.validate()
     if wmap is not None and (wmap.obstacles or wmap.bounds is not None):
-        thin = thin_levels(levels_deg)
+        thin = thin_levels(levels_deg, min(OBSTACLE_LEVELS, MAX_ANGLE_OPTIONS))
         sub = replace(problem, turn_model=replace(problem.turn_model, nominal_deg=thin[0]), angle_options_deg=thin[1:])
         result = plan(sub, wmap)
         result.path.stats.update({"levels": len(thin), "grid_levels": len(tuple(levels_deg)),
