@@ -1,8 +1,10 @@
 """The design file's schema: every section, every key, its type, its unit and its range.
 
-A design file is TOML with exactly these sections and keys. Every key is required (there are
-no hidden defaults: the reference design ``parts/two-tape-prototype.toml`` is where the
-published and default values live, with a comment on each saying which is which). Units are in
+A design file is TOML with exactly these sections and keys. Every key is required but the
+optional ones (``Field.absent_means``: ``wrinkle_inducer.rotation_min_deg``, which absent reads as
+``rotation_deg`` and is left out of the hash), and there are no hidden defaults: the reference
+design ``parts/two-tape-prototype.toml`` is where the published and default values live, with a
+comment on each saying which is which. Units are in
 the key names: ``_mm`` millimetres, ``_deg`` degrees, ``_us`` microseconds, ``_ms``
 milliseconds, ``_pct`` percent, ``_kpa`` kilopascals, ``_n_mm`` newton-millimetres,
 ``_rpm`` revolutions per minute, ``_mm_per_s`` millimetres per second.
