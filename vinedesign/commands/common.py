@@ -10,13 +10,13 @@ from __future__ import annotations
 
 import argparse
 import json
-import math
 import sys
 from typing import Any
 
 from vinedesign.design import Design
 from vinedesign.device import load_design
 from vinedesign.device import Device, derive
+from vinedesign import inputs
 from vinedesign.errors import InputError
 from vinedesign.kit.printer import add_printer_argument
 from vinedesign.model.calibration import Calibration, load_calibration
@@ -70,31 +70,14 @@ def print_json(obj: Any) -> None:
 
 
 def number(option: str, text, *, positive: bool = False, minimum: float | None = None, valid: str = "") -> float:
-    """A finite number from an option's text, or an InputError naming the option, the value and the rule."""
-    try:
-        v = float(text)
-    except (TypeError, ValueError):
-        raise InputError(f"{option} = {text!r}: is not a number; valid: {valid or 'a number'}") from None
-    if not math.isfinite(v) or (positive and v <= 0) or (minimum is not None and v < minimum):
-        rule = "must be positive" if positive else f"must be at least {minimum:g}" if minimum is not None else "must be finite"
-        raise InputError(f"{option} = {text!r}: {rule}; valid: {valid or 'a finite number'}")
-    return v
-
-
-#: Options whose value may start with a minus sign (negative coordinates): ``--start -100,0,90``.
-SIGNED_OPTIONS = ("--start", "--goal")
-
+    """A finite number from an option's text, or an InputError naming the option, the value and the rule
+    (:func:`vinedesign.inputs.number`)."""
+    return inputs.number(option, text, positive=positive, lo=minimum, valid=valid or None)
 
 
 def whole_number(option: str, text, lo: int, hi: int) -> int:
     """A whole number in ``lo..hi`` from an option's text, or an InputError naming the option, the value and the range."""
-    try:
-        v = int(str(text))
-    except ValueError:
-        raise InputError(f"{option} = {text!r}: is not a whole number; valid: {lo}..{hi}") from None
-    if not lo <= v <= hi:
-        raise InputError(f"{option} = {text!r}: is outside {lo}..{hi}; valid: a whole number in {lo}..{hi}")
-    return v
+    return int(inputs.number(option, str(text), lo=lo, hi=hi, whole=True, valid=f"a whole number in {lo}..{hi}"))
 
 
 def comma_numbers(option: str, text, names: tuple[str, ...], counts: tuple[int, ...], example: str,
@@ -109,30 +92,8 @@ def comma_numbers(option: str, text, names: tuple[str, ...], counts: tuple[int, 
                          f"({', '.join(names[:max(counts)])}); {valid}")
     out = []
     for name, part in zip(names, parts):
-        try:
-            v = float(part)
-        except ValueError:
-            raise InputError(f"{option} {name} = {part!r}: is not a number; {valid}") from None
-        if not math.isfinite(v):
-            raise InputError(f"{option} {name} = {part!r}: must be finite; {valid}")
-        out.append(v)
+        out.append(inputs.number(f"{option} {name}", part, valid=valid.removeprefix("valid: ")))
     return out
-
-def join_signed_values(argv: list[str]) -> list[str]:
-    """``--start -100,0,90`` -> ``--start=-100,0,90``, so argparse does not take the value for an option."""
-    out: list[str] = []
-    i = 0
-    while i < len(argv):
-        a = argv[i]
-        nxt = argv[i + 1] if i + 1 < len(argv) else None
-        if a in SIGNED_OPTIONS and nxt is not None and len(nxt) > 1 and nxt[0] == "-" and (nxt[1].isdigit() or nxt[1] == "."):
-            out.append(f"{a}={nxt}")
-            i += 2
-            continue
-        out.append(a)
-        i += 1
-    return out
-
 
 def warn(message: str) -> None:
     print(f"vinedesign: WARNING: {message}", file=sys.stderr)

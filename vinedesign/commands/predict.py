@@ -14,7 +14,6 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from vinedesign.assembly.inverse import checked_inverse_design
 from vinedesign.commands.common import (
     add_design_arguments,
     add_json_argument,
@@ -28,7 +27,7 @@ from vinedesign.model.calibration import calibrate, read_measurements, write_cal
 
 
 def add_parser(subparsers) -> None:
-    p = subparsers.add_parser("predict", help="predict fold, bend and planar turn angle, and run the builder's checks",
+    p = subparsers.add_parser("predict",
                               description="Predict a design's fold length, bend angle, planar turn angle (with its "
                               "spread) and minimum wrinkle spacing, and run the seal, torque, spacing and roller "
                               "clearance checks. Equations and sources: docs/model.md.")
@@ -41,7 +40,7 @@ def add_parser(subparsers) -> None:
                    help="which wrinkle_inducer key --target-planar-turn-deg solves for (default: rotation_deg)")
     p.set_defaults(func=run_predict)
 
-    c = subparsers.add_parser("calibrate", help="fit the turn model to measured turns",
+    c = subparsers.add_parser("calibrate",
                               description="Fit the turn model (factor, same-side streak decrement, spread) to "
                               "measured turns by least squares and write a calibration file. Columns: "
                               "sequence_id, turn_index, side, planar_angle_deg and optionally fold_length_mm.")
@@ -59,6 +58,9 @@ def run_predict(args) -> int:
     calibration = turn_calibration(args)
     result = predict_design(design, calibration)
     if args.target_planar_turn_deg is not None:
+        # deferred: the inverse is refereed by the mesh check, the one part of predict that loads the kernel
+        from vinedesign.assembly.inverse import checked_inverse_design
+
         result["inverse"] = checked_inverse_design(design, args.target_planar_turn_deg, args.solve_for, calibration)
     if args.json:
         print_json(result)
