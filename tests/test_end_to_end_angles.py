@@ -59,7 +59,10 @@ def test_mixed_angles_run_on_the_board_land_on_the_goal(tmp_path):
     over = sets(FAST)
     design = load_design(None, FAST)
     device = derive(design)
-    plan = cli_json(["plan", *over, "--start", START, "--goal", GOAL, "--angle-step", "1", "--json"])
+    # half a millimetre of the 1 mm for the plan: the pulses are rounded to 0.1 us (up to 0.005 deg of
+    # rotation, 0.007 deg of turn: 0.2 mm over this body) and the feed to whole encoder counts
+    plan = cli_json(["plan", *over, "--start", START, "--goal", GOAL, "--angle-step", "1", "--goal-tolerance", "0.5",
+                     "--json"])
     (tmp_path / "plan.json").write_text(json.dumps(plan))
     cli_json(["config", *over, "--plan", str(tmp_path / "plan.json"), "--out", str(tmp_path / "ctl"), "--json"])
     full_duty = device.drive.no_load_feed_mm_per_s / device.drive.mm_per_count
@@ -81,6 +84,7 @@ def test_mixed_angles_run_on_the_board_land_on_the_goal(tmp_path):
                   start_xy=(0.0, 0.0), start_heading_deg=0.0, angles_deg=angles)
     gx, gy = (float(v) for v in GOAL.split(","))
     assert math.dist(body.tip_xy, (gx, gy)) <= 1.0
+    assert math.dist(body.tip_xy, (plan["tip"]["x_mm"], plan["tip"]["y_mm"])) <= 0.5   # what the board added
 
 
 @pytest.mark.slow
