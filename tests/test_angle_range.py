@@ -191,3 +191,14 @@ def test_calibration_over_several_rotations_recovers_the_curve():
     bad = parse_measurements  # a rotation out of (0, 90] is refused with its line and column
     with pytest.raises(InputError, match="line 3, column rotation_deg"):
         bad("sequence_id,turn_index,side,planar_angle_deg,rotation_deg\n# c\ns,1,L,10,95\n")
+
+
+def test_plan_angle_step_refusals_name_the_option(capsys):
+    from vinedesign.cli import main
+    assert main(["plan", "--start", "0,0,0", "--goal", "300,10", "--angle-step", "1"]) == 2
+    assert "one fixed angle" in capsys.readouterr().err
+    ranged_args = ["--set", "wrinkle_inducer.rotation_min_deg=5", "--start", "0,0,0", "--goal", "300,10"]
+    for extra, words in ((["--angle-step", "0"], "must be positive"), (["--angle-step", "0.001"], "levels over the range"),
+                         (["--angle-step", "1", "--angles", "10"], "conflicts with --angle-step")):
+        assert main(["plan", *ranged_args, *extra]) == 2
+        assert words in capsys.readouterr().err

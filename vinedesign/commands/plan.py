@@ -20,7 +20,7 @@ from vinedesign.commands.common import add_design_arguments, comma_numbers, load
 from vinedesign.device import Device
 from vinedesign.errors import InputError, VineDesignError
 from vinedesign.plan.geometry import PAPER_PLANAR_ANGLE_DEG, PlanInfeasible, Pose, TurnModel
-from vinedesign.model.angle import planar_levels_deg
+from vinedesign.model.angle import planar_levels_deg, rotation_range_deg
 from vinedesign.plan.angles import annotate_angles, plan_with_angles
 from vinedesign.plan.maps import load_map
 from vinedesign.plan.document import plan_document
@@ -237,6 +237,11 @@ def _plan_angles(args, problem, wmap, device):
     if args.planner != "optimal":
         raise InputError(f"--planner = {args.planner!r}: --angle-step plans with the optimal planner; valid: optimal")
     step = _number("--angle-step", args.angle_step, positive=True, valid="> 0 deg, e.g. 1")
+    lo, hi = rotation_range_deg(device.design)
+    if not hi > lo:
+        raise InputError(f"--angle-step = {args.angle_step!r}: the design has one fixed angle (wrinkle_inducer."
+                         f"rotation_min_deg absent or equal to rotation_deg = {hi:g}); valid: a design with "
+                         "rotation_min_deg < rotation_deg (e.g. --set wrinkle_inducer.rotation_min_deg=5), or no --angle-step")
     levels = planar_levels_deg(device.design, step)
     result = plan_with_angles(problem, levels, wmap)
     doc = annotate_angles(plan_document(result, device), result.path, problem, device.design, levels)
