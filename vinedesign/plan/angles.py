@@ -76,6 +76,25 @@ def lower_bound_mm(problem, k: int) -> float:
     return max(d, problem.first_mm + (k - 1) * problem.spacing_mm + problem.last_mm) + problem.turn_weight_mm * k
 
 
+def cone_reaches(problem, largest_level_deg: float, k: int) -> bool:
+    """Whether a body of ``k`` wrinkles can point at the goal disc at all (a necessary condition).
+
+    Every segment's heading lies within ``k x largest x factor`` of the start heading (a streak
+    only lowers an angle), and the tip's displacement is a sum of non-negative lengths along those
+    headings, so its direction must lie in that cone; the disc of radius ``rho`` at distance
+    ``d`` widens it by ``asin(rho / d)``. A cone of 180 deg or more reaches every direction."""
+    half = k * largest_level_deg * problem.turn_model.factor
+    if half >= 180.0:
+        return True
+    dx, dy = problem.goal_xy[0] - problem.start.x_mm, problem.goal_xy[1] - problem.start.y_mm
+    d = math.hypot(dx, dy)
+    rho = planning_radius_mm(problem.goal_tolerance_mm)
+    if d <= rho:
+        return True
+    bearing = abs(float(wrap_deg(math.degrees(math.atan2(dy, dx)) - problem.start.heading_deg)))
+    return bearing <= half + math.degrees(math.asin(min(1.0, rho / d))) + 1e-9
+
+
 def sequence_angles(problem, levels_deg: Sequence[float], codes: np.ndarray):
     """Sides and planned angles of signed-level sequences ``codes`` (``(n, K)`` ints; ``c < A`` left at
     level ``c``, else right at level ``c - A``): ``(left, angles_deg, streak, ok)``.
@@ -161,6 +180,10 @@ def plan_free_space_angles(problem, levels_deg: Sequence[float], *, exact_sequen
     best: list[tuple[float, int, tuple, np.ndarray]] = []   # (cost, K, codes, lengths)
     solved, K, proven, bound = 0, 0, False, lower_bound_mm(problem, 0)
     while K <= problem.turn_cap:
+        if not cone_reaches(problem, max(lv), K):
+            K += 1          # no sequence of K wrinkles points at the goal: proven without an LP
+            bound = lower_bound_mm(problem, K)
+            continue
         count = options ** K
         if solved + count > exact_sequences:
             break
