@@ -16,6 +16,7 @@ Layers, each with its equations, assumptions and sources in its docstring and in
 * :mod:`~vinedesign.model.bend3d`: each wrinkle as a 3D rotation toward its tape, body frame without twist;
 * :mod:`~vinedesign.model.calibration`: measured turns in, fitted parameters with standard errors out;
 * :mod:`~vinedesign.model.inverse`: the rotation or arm length for a wanted turn, or the reach;
+* :mod:`~vinedesign.model.angle`: a variable-angle range: fold, bend, turn and pulse per commanded rotation;
 * :mod:`~vinedesign.model.checks`: seal at the nip, roller motor torque, wrinkle spacing;
 * :mod:`~vinedesign.model.nip`: material stacks through the nip and the rubber's compression;
 * :mod:`~vinedesign.model.linkage`: the crank-and-coupler linkage of the inducer servo.
