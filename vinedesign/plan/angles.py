@@ -252,7 +252,12 @@ def _improve(problem, lv, codes, budget: int):
     solved = 1
     for _ in range(MAX_MOVES):
         K = len(cur)
-        moves = [cur[:i] + (c,) + cur[i + 1:] for i in range(K) for c in range(options) if c != cur[i]]
+        # another level on the same side, or the same level on the other side (a side flip with a
+        # level change is two moves): K x A candidates rather than K x 2A
+        A = options // 2
+        moves = [cur[:i] + (c,) + cur[i + 1:] for i in range(K)
+                 for c in list(range((cur[i] // A) * A, (cur[i] // A) * A + A)) + [(cur[i] + A) % options]
+                 if c != cur[i]]
         drops = list(dict.fromkeys(cur[:i] + cur[i + 1:] for i in range(K)))
         cand = []
         for group in (moves, drops):
