@@ -17,15 +17,19 @@ best found: any body of ``K`` wrinkles costs at least
 
 (its length is at least the straight distance and at least its segments' lower bounds), so once
 ``best <= LB(K + 1)`` the best is the optimum over every sequence of the grid, of any length.
-The enumeration is bounded (``max_sequences`` LPs in all, memory ``chunk`` rows at a time);
-when the bound stops it first, the result carries ``optimality_gap = (best - LB) / best`` with
-the ``LB`` of the first count not enumerated, and the fixed-angle planner's body (the largest
-level's words, :mod:`vinedesign.plan.freespace`) is an incumbent too. The grid's own gap (any
-angle of the range within half a step of a level) is stated, not closed.
+A count whose headings cannot point at the goal (:func:`cone_reaches`) is skipped without an
+LP. The enumeration is bounded (``exact_sequences`` LPs, ``chunk`` rows at a time); when the
+bound stops it first, a local search (:func:`_improve`: another level for one wrinkle on its
+side, the other side at its level, or one wrinkle dropped, while the exact cost falls; at most
+``max_sequences`` LPs) starts from the best enumerated body and from the fixed-angle planner's
+body at the largest level (:mod:`vinedesign.plan.freespace`), and the result carries
+``optimality_gap = (best - LB) / best`` with the ``LB`` of the first count not enumerated. The
+grid's own gap (any angle of the range within half a step of a level) is stated, not closed.
 
 Among obstacles (:func:`plan_with_angles`) the grid is thinned to :data:`OBSTACLE_LEVELS`
-levels (both ends kept) and the existing search plans with them as angle options: obstacles, the chance constraint and the per-wrinkle
-price as today, but not the whole grid (stated in the plan's stats).
+levels (both ends kept) and the existing search plans with them as angle options: obstacles,
+the chance constraint and the per-wrinkle price as today, but not the whole grid (stated in the
+plan's stats).
 """
 
 from __future__ import annotations
