@@ -202,3 +202,13 @@ def test_plan_angle_step_refusals_name_the_option(capsys):
                          (["--angle-step", "1", "--angles", "10"], "conflicts with --angle-step")):
         assert main(["plan", *ranged_args, *extra]) == 2
         assert words in capsys.readouterr().err
+
+
+def test_a_count_ruled_out_by_the_heading_cone_has_no_feasible_sequence(ranged):
+    """cone_reaches is a necessary condition: where it says no, the brute force finds no body."""
+    from vinedesign.plan.angles import cone_reaches
+    dev = derive(ranged)
+    problem = problem_from_device(dev, Pose(0.0, 0.0, 0.0), (-200.0, 900.0), turn_weight_mm=0.0)   # 102.5 deg off
+    levels = angle.planar_levels_deg(ranged, 7.0)
+    assert not cone_reaches(problem, max(levels), 4) and cone_reaches(problem, max(levels), 5)
+    assert brute_force(problem, levels, 3)[1] is None

@@ -183,10 +183,16 @@ def plan_free_space_angles(problem, levels_deg: Sequence[float], *, exact_sequen
     options = 2 * len(lv)
     best: list[tuple[float, int, tuple, np.ndarray]] = []   # (cost, K, codes, lengths)
     solved, K, proven, bound = 0, 0, False, lower_bound_mm(problem, 0)
-    while K <= problem.turn_cap:
+    while True:
+        bound = lower_bound_mm(problem, K)
+        if best and best[0][0] <= bound + 1e-9:
+            proven = True   # LB grows with K: no body of K or more wrinkles is cheaper
+            break
+        if K > problem.turn_cap:
+            proven = bool(best)   # every count the query allows was enumerated or ruled out
+            break
         if not cone_reaches(problem, max(lv), K):
-            K += 1          # no sequence of K wrinkles points at the goal: proven without an LP
-            bound = lower_bound_mm(problem, K)
+            K += 1          # no sequence of K wrinkles points at the goal: ruled out without an LP
             continue
         count = options ** K
         if solved + count > exact_sequences:
@@ -210,10 +216,6 @@ def plan_free_space_angles(problem, levels_deg: Sequence[float], *, exact_sequen
                 break
         best.sort(key=lambda c: (round(c[0], 6), c[1]))
         K += 1
-        bound = lower_bound_mm(problem, K)
-        if best and best[0][0] <= bound + 1e-9:
-            proven = True
-            break
     seeds: list[tuple[float, tuple, str]] = [(best[0][0], best[0][2], "enumeration")] if best else []
     if not proven and fixed_incumbent:
         fixed = replace(problem, turn_model=replace(problem.turn_model, nominal_deg=max(lv)), angle_options_deg=())
