@@ -8,7 +8,8 @@ in the disc of radius ``--radius`` mm (default 2 m) outside 300 mm, seeded. Prin
 worst of the wrinkle counts, body lengths, their differences, the planning times and their ratio,
 and how many variable plans were proven optimal over the grid.
 
-Run: ``python benchmarks/bench_angles.py [--goals 40] [--step 1] [--seed 3]``.
+Run: ``python benchmarks/bench_angles.py [--goals 40] [--step 1] [--seed 3] [--bearing 180]``
+(``--bearing 15``: goals nearly ahead, where the fixed angle overshoots).
 """
 
 from __future__ import annotations
@@ -37,6 +38,8 @@ def main(argv=None) -> int:
     ap.add_argument("--radius", type=float, default=2000.0)
     ap.add_argument("--rotation-min", type=float, default=5.0)
     ap.add_argument("--seed", type=int, default=3)
+    ap.add_argument("--bearing", type=float, default=180.0,
+                    help="largest bearing of a goal from the start heading, deg (default 180: the whole annulus)")
     args = ap.parse_args(argv)
     design = load_design(overrides=[f"wrinkle_inducer.rotation_min_deg={args.rotation_min}"])
     dev = derive(design)
@@ -48,7 +51,7 @@ def main(argv=None) -> int:
     plan_free_space(warm), plan_free_space_angles(warm, levels)
     while len(rows) < args.goals:
         r = args.radius * np.sqrt(rng.uniform((300.0 / args.radius) ** 2, 1.0))
-        a = rng.uniform(-np.pi, np.pi)
+        a = np.radians(rng.uniform(-args.bearing, args.bearing))
         goal = (float(r * np.cos(a)), float(r * np.sin(a)))
         p = problem_from_device(dev, Pose(0.0, 0.0, 0.0), goal)
         try:
@@ -64,7 +67,8 @@ def main(argv=None) -> int:
     R = np.array(rows, dtype=float)
     def line(name, x, unit=""):
         print(f"{name:<34} median {np.median(x):9.2f}{unit}   worst {np.max(x):9.2f}{unit}   best {np.min(x):9.2f}{unit}")
-    print(f"{len(rows)} goals within {args.radius:g} mm (seed {args.seed}); {len(levels)} levels "
+    print(f"{len(rows)} goals within {args.radius:g} mm, bearing within {args.bearing:g} deg (seed {args.seed}); "
+          f"{len(levels)} levels "
           f"{levels[0]:.2f}..{levels[-1]:.2f} deg (step <= {args.step:g}); rotation {args.rotation_min:g}..15 deg")
     line("fixed wrinkles", R[:, 0])
     line("variable wrinkles", R[:, 3])
