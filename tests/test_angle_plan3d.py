@@ -64,3 +64,26 @@ def test_variable_bend_3d_optimum_equals_exact_enumeration(setup, goal):
     # and beside the fixed bend: never worse
     fixed = plan_free_space3d(problem)
     assert path.stats["cost_mm"] <= fixed.length_mm + 500.0 * fixed.turns + 1e-6
+
+
+def test_plan3d_angle_step_to_program(tmp_path):
+    """plan3d --angle-step -> config: each wrinkle step's rotation and the pulse it needs."""
+    import json
+
+    from conftest import cli_json
+
+    from vinedesign.model.angle import inducer_pulse_us, rotation_for_bend_deg
+    over = ["--set", "wrinkle_inducer.rotation_min_deg=5"]
+    plan = cli_json(["plan3d", *over, "--start", "0,0,0,0", "--goal", "800,-150,300", "--turn-weight", "500",
+                     "--angle-step", "1", "--json"])
+    wr = [st for st in plan["steps"] if st["op"] == "wrinkle"]
+    assert len({round(st["rotation_deg"], 3) for st in wr}) == 2, wr
+    design = load_design(overrides=["wrinkle_inducer.rotation_min_deg=5"])
+    # uncalibrated (factor 1, no decrement): each bend is its rotation's
+    assert [st["rotation_deg"] for st in wr] == pytest.approx(
+        [float(rotation_for_bend_deg(design, st["bend_deg"])) for st in wr], abs=1e-6)
+    (tmp_path / "plan.json").write_text(json.dumps(plan))
+    cli_json(["config", *over, "--plan", str(tmp_path / "plan.json"), "--out", str(tmp_path / "ctl"), "--json"])
+    program = json.loads((tmp_path / "ctl" / "program.json").read_text())
+    assert [st["inducer_us"] for st in program["steps"] if st["op"] == "wrinkle"] == \
+        [float(inducer_pulse_us(design, st["rotation_deg"])) for st in wr]

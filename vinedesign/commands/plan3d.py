@@ -12,6 +12,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import time
 
 from dataclasses import replace
 
@@ -19,10 +20,12 @@ from vinedesign.commands.common import number as _number
 from vinedesign.commands.common import add_design_arguments, comma_numbers, load_design_of, turn_calibration
 from vinedesign.device import derive
 from vinedesign.errors import InputError
+from vinedesign.model.angle import planar_levels_deg, rotation_range_deg
+from vinedesign.plan3d.angles import annotate_angles3d, plan_free_space3d_angles
 from vinedesign.plan3d.document import plan3d_document
 from vinedesign.plan3d.device import PAPER_BEND_DEG, device_from_design, make_device
 from vinedesign.plan3d.path import DEFAULT_MAX_TURNS_3D, Pose3D, Problem3D
-from vinedesign.plan3d.planner import plan3d
+from vinedesign.plan3d.planner import Plan3DResult, plan3d
 from vinedesign.plan3d.plot import plot_result3d
 from vinedesign.plan3d.scene import Scene, load_scene
 from vinedesign.plan3d.search import DEFAULT_MAX_EXPANSIONS
@@ -65,6 +68,9 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
     p.add_argument("--margin", default="0", metavar="MM", help="extra clearance beyond the body radius")
     p.add_argument("--turn-weight", default="0", metavar="MM", help="cost per wrinkle, in mm of growth")
     p.add_argument("--max-expansions", default=None, metavar="N", help="search effort among obstacles (default 300)")
+    p.add_argument("--angle-step", default=None, metavar="DEG",
+                   help="choose each wrinkle's bend from the design's rotation range on a grid of this step (deg of "
+                        "nominal planar turn; free space only); each wrinkle step then carries its rotation_deg")
     p.add_argument("--json", action="store_true", help="print the program as one JSON object")
     p.add_argument("--plot", metavar="FILE.png", help="draw the body among the obstacles in 3D")
     p.set_defaults(func=run)
@@ -128,7 +134,8 @@ def format_text(result, doc: dict) -> str:
              "program (grows net of the wrinkle cycle's advance):"]
     for k, step in enumerate(doc["steps"], 1):
         lines.append(f"{k:3d}. grow {step['length_mm']:.1f} mm" if step["op"] == "grow" else
-                     f"{k:3d}. wrinkle {step['tape']}")
+                     f"{k:3d}. wrinkle {step['tape']}" + (f" bend {step['bend_deg']:.2f} deg (rotation "
+                                                          f"{step['rotation_deg']:.3f} deg)" if "rotation_deg" in step else ""))
     tip = result.path.points()[-1]
     clear = "inf (no obstacles)" if not math.isfinite(result.min_clearance_mm) else f"{result.min_clearance_mm:.1f} mm"
     lines += [f"length: {result.path.length_mm:.1f} mm", f"turns: {result.path.turns}",
@@ -137,13 +144,37 @@ def format_text(result, doc: dict) -> str:
     return "\n".join(lines)
 
 
+def _plan3d_angles(args, problem, scene, dev, turn_model):
+    """``--angle-step``: a choice of bend per wrinkle over the design's rotation range, free space only."""
+    if turn_model is None:
+        raise InputError(f"--bend = {args.bend!r}: conflicts with --angle-step, which takes the bends from the "
+                         "design's rotation range; valid: one of them")
+    if scene is not None:
+        raise InputError("--angle-step: a choice of bend per wrinkle plans in free space only (no --scene, --box, "
+                         "--mesh); valid: drop the obstacles, or drop --angle-step")
+    lo, hi = rotation_range_deg(dev.design)
+    if not hi > lo:
+        raise InputError(f"--angle-step = {args.angle_step!r}: the design has one fixed angle (no wrinkle_inducer."
+                         "rotation_min_deg below rotation_deg); valid: a design with a rotation range, or no --angle-step")
+    levels = planar_levels_deg(dev.design, _number("--angle-step", args.angle_step, positive=True, valid="> 0 deg, e.g. 1"))
+    t0 = time.perf_counter()
+    path = plan_free_space3d_angles(problem, levels, turn_model, dev.design.tape.angle_deg,
+                                    dev.design.model.planar_projection)
+    result = Plan3DResult(problem, path, (time.perf_counter() - t0) * 1e3, None)
+    doc = annotate_angles3d(plan3d_document(result, dev, turn_model), path, dev.design)
+    return result, doc
+
+
 def run(args) -> int:
     """Execute ``vinedesign plan3d``: 0 planned, 1 infeasible goal, 2 bad input."""
     problem, scene, dev, turn_model = build(args)
     expansions = (DEFAULT_MAX_EXPANSIONS if args.max_expansions is None else
                   _integer("--max-expansions", args.max_expansions, "an integer >= 1 (default 300)"))
-    result = plan3d(problem, scene, max_expansions=max(1, expansions))
-    doc = plan3d_document(result, dev, turn_model)  # refuses a body the wrinkle cycle cannot grow
+    if args.angle_step is not None:
+        result, doc = _plan3d_angles(args, problem, scene, dev, turn_model)
+    else:
+        result = plan3d(problem, scene, max_expansions=max(1, expansions))
+        doc = plan3d_document(result, dev, turn_model)  # refuses a body the wrinkle cycle cannot grow
     print(json.dumps(doc) if args.json else format_text(result, doc))
     if args.plot:
         plot_result3d(result, args.plot)

@@ -24,6 +24,7 @@ import numpy as np
 
 from vinedesign.errors import InputError
 from vinedesign.model import bend3d
+from vinedesign.model.angle import rotation_for_planar_deg
 from vinedesign.plan.geometry import PlanInfeasible
 from vinedesign.plan3d.freespace import _angle_between_deg, _solve_bases, lower_bounds_mm, plan_free_space3d
 from vinedesign.plan3d.path import Path3D, Problem3D, heading_of
@@ -97,7 +98,7 @@ def plan_free_space3d_angles(problem: Problem3D, levels_deg: Sequence[float], tu
     """Cheapest 3D body whose every wrinkle takes a tape and a level of ``levels_deg``, in free space.
 
     ``path.stats``: ``sequences``, ``enumerated_turns``, ``proven``, ``optimality_gap``, ``cost_mm``,
-    ``incumbent`` and ``levels`` (each wrinkle's nominal level, deg). Raises :class:`PlanInfeasible`.
+    ``incumbent`` and ``levels_deg`` (each wrinkle's nominal level, deg). Raises :class:`PlanInfeasible`.
     """
     lv = tuple(float(x) for x in levels_deg)
     if not lv:
@@ -134,9 +135,10 @@ def plan_free_space3d_angles(problem: Problem3D, levels_deg: Sequence[float], tu
                     best = (float(cost[i]), K, tuple(codes[i].tolist()), lengths[i], tape[i], bend[i])
                     break
         K += 1
-    path, cost, origin = None, math.inf, "enumeration"
+    path, cost, origin, levels = None, math.inf, "enumeration", []
     if best is not None:
         path, cost = _path(problem, best[4], best[5], best[3]), best[0]
+        levels = [lv[c // len(dev.names)] for c in best[2]]
     if not proven and fixed_incumbent:
         try:
             fp = plan_free_space3d(problem)
@@ -145,13 +147,13 @@ def plan_free_space3d_angles(problem: Problem3D, levels_deg: Sequence[float], tu
         if fp is not None:
             fcost = fp.length_mm + problem.turn_weight_mm * fp.turns
             if fcost < cost - 1e-9:
-                path, cost, origin = fp, fcost, "fixed"
+                path, cost, origin, levels = fp, fcost, "fixed", [max(lv)] * fp.turns
     if path is None:
         raise PlanInfeasible("no_path", f"no 3D body at the {len(lv)} levels reaches the goal within "
                                         f"{exact_sequences} LPs, and the fixed-angle planner found none")
     gap = 0.0 if proven else max(0.0, (cost - min(bound, cost)) / cost) if cost > 0 else 0.0
     path.stats.update({"sequences": solved, "enumerated_turns": K - 1, "proven": proven, "optimality_gap": gap,
-                       "cost_mm": cost, "incumbent": origin})
+                       "cost_mm": cost, "incumbent": origin, "levels_deg": levels})
     return path
 
 
@@ -160,3 +162,21 @@ def _path(problem: Problem3D, tape, bend, lengths) -> Path3D:
     names = tuple(dev.names[int(j)] for j in tape)
     return Path3D(problem.start, names, tuple(float(b) for b in bend), tuple(float(v) for v in lengths),
                   tuple(dev.psi_of(n) for n in names), "angles3d")
+
+
+def annotate_angles3d(doc: dict, path: Path3D, design) -> dict:
+    """Each wrinkle step of a 3D plan document with ``bend_deg``, ``nominal_turn_deg`` (its level) and
+    ``rotation_deg`` (:func:`vinedesign.model.angle.rotation_for_planar_deg` of the level)."""
+    levels = path.stats["levels_deg"]
+    rots = np.atleast_1d(rotation_for_planar_deg(design, np.array(levels, dtype=float)))
+    if not np.all(np.isfinite(rots)):
+        raise InputError("a planned wrinkle's level is outside the design's rotation range; valid: levels inside it")
+    k = 0
+    for st in doc["steps"]:
+        if st.get("op") == "wrinkle":
+            st.update(bend_deg=round(float(path.bends_deg[k]), 6), nominal_turn_deg=round(float(levels[k]), 6),
+                      rotation_deg=round(float(rots[k]), 6))
+            k += 1
+    doc["angle_levels"] = {k2: v for k2, v in path.stats.items()
+                           if k2 in ("sequences", "enumerated_turns", "proven", "optimality_gap", "incumbent")}
+    return doc
