@@ -9,7 +9,7 @@ worst of the wrinkle counts, body lengths, their differences, the planning times
 and how many variable plans were proven optimal over the grid.
 
 Run: ``python benchmarks/bench_angles.py [--goals 40] [--step 1] [--seed 3] [--bearing 180]``
-(``--bearing 15``: goals nearly ahead, where the fixed angle overshoots).
+(``--bearing 15``: goals nearly ahead, where the fixed angle overshoots; ``--dim 3``: the 3D planners).
 """
 
 from __future__ import annotations
@@ -29,6 +29,10 @@ from vinedesign.plan.angles import plan_free_space_angles  # noqa: E402
 from vinedesign.plan.document import problem_from_device  # noqa: E402
 from vinedesign.plan.freespace import plan_free_space  # noqa: E402
 from vinedesign.plan.geometry import PlanInfeasible, Pose  # noqa: E402
+from vinedesign.plan3d.angles import plan_free_space3d_angles  # noqa: E402
+from vinedesign.plan3d.device import device_from_design  # noqa: E402
+from vinedesign.plan3d.freespace import plan_free_space3d  # noqa: E402
+from vinedesign.plan3d.path import Pose3D, Problem3D  # noqa: E402
 
 
 def main(argv=None) -> int:
@@ -38,12 +42,15 @@ def main(argv=None) -> int:
     ap.add_argument("--radius", type=float, default=2000.0)
     ap.add_argument("--rotation-min", type=float, default=5.0)
     ap.add_argument("--seed", type=int, default=3)
+    ap.add_argument("--dim", type=int, default=2, choices=(2, 3), help="2: planar planners; 3: the 3D ones")
     ap.add_argument("--bearing", type=float, default=180.0,
                     help="largest bearing of a goal from the start heading, deg (default 180: the whole annulus)")
     args = ap.parse_args(argv)
     design = load_design(overrides=[f"wrinkle_inducer.rotation_min_deg={args.rotation_min}"])
     dev = derive(design)
     levels = planar_levels_deg(design, args.step)
+    if args.dim == 3:
+        return bench3d(args, design, dev, levels)
     rng = np.random.default_rng(args.seed)
     rows = []
     # warm both planners' caches once (word tables), as a session would
@@ -84,6 +91,42 @@ def main(argv=None) -> int:
           f"{int(R[:, 6].sum())} of {len(rows)}; gap of the unproven (vs the wrinkle-count bound): median "
           f"{np.median(R[R[:, 6] == 0, 7]) if (R[:, 6] == 0).any() else 0:.3f}")
     print(f"variable never worse: {bool(np.all(R[:, 4] + 500 * R[:, 3] <= R[:, 1] + 500 * R[:, 0] + 1e-6))} (cost)")
+    return 0
+
+
+def bench3d(args, design, dev, levels) -> int:
+    """The 3D planners on random goals in the ball of radius ``--radius`` ahead of the start (x > 300 mm),
+    turn weight 500 mm, top tapes; goals neither planner reaches within its limits are skipped."""
+    dev3, tm = device_from_design(dev), dev.turn_model(None)
+    rng = np.random.default_rng(args.seed)
+    rows, skipped = [], 0
+    while len(rows) < args.goals:
+        g = rng.uniform(-args.radius, args.radius, 3)
+        if np.linalg.norm(g) > args.radius or g[0] < 300.0:
+            continue
+        p = Problem3D(Pose3D(0.0, 0.0, 0.0, 0.0), tuple(float(x) for x in g), dev3, turn_weight_mm=500.0,
+                      first_mm=dev.cycle.first_mm, last_mm=dev.cycle.last_mm).validate()
+        try:
+            t0 = time.perf_counter()
+            f = plan_free_space3d(p)
+            t1 = time.perf_counter()
+            v = plan_free_space3d_angles(p, levels, tm, design.tape.angle_deg, design.model.planar_projection)
+            t2 = time.perf_counter()
+        except PlanInfeasible:
+            skipped += 1
+            continue
+        rows.append((f.turns, f.length_mm, (t1 - t0) * 1e3, v.turns, v.length_mm, (t2 - t1) * 1e3,
+                     bool(v.stats["proven"])))
+    R = np.array(rows, dtype=float)
+    print(f"3D: {len(rows)} goals within {args.radius:g} mm ahead (seed {args.seed}; {skipped} unreachable by a "
+          f"planner skipped); {len(levels)} levels")
+    for name, x, unit in (("fixed wrinkles", R[:, 0], ""), ("variable wrinkles", R[:, 3], ""),
+                          ("wrinkles saved", R[:, 0] - R[:, 3], ""), ("fixed length", R[:, 1], " mm"),
+                          ("variable length", R[:, 4], " mm"), ("length saved", R[:, 1] - R[:, 4], " mm"),
+                          ("fixed planning time", R[:, 2], " ms"), ("variable planning time", R[:, 5], " ms")):
+        print(f"{name:<34} median {np.median(x):9.2f}{unit}   worst {np.max(x):9.2f}{unit}   best {np.min(x):9.2f}{unit}")
+    print(f"total time ratio {R[:, 5].sum() / R[:, 2].sum():.2f}; proven optimal over the grid: {int(R[:, 6].sum())} "
+          f"of {len(rows)}")
     return 0
 
 
