@@ -108,3 +108,38 @@ def test_drive_wrinkles_at_a_chosen_rotation(tmp_path):
     assert code == 0 and "Traceback" not in text, text
     assert f"wrinkle left at rotation 8 deg ({float(inducer_pulse_us(design, 8.0)):g} us)" in text, text
     assert "not a rotation for this board: '30'" in text and "[5, 15] deg" in text, text
+
+
+@pytest.mark.slow
+def test_mixed_bends_3d_run_on_the_board_land_on_the_goal(tmp_path):
+    """plan3d --angle-step -> config -> push -> run on the simulated board -> the log replayed in 3D
+    with each wrinkle's bend from the pulse the board drove ends within 1 mm of the goal."""
+    from vinedesign.model.bend3d import calibrated_bend_deg
+    from vinedesign.model.cycle import replay3d
+    from vinedesign.plan3d.device import device_from_design
+
+    over = sets(FAST)
+    design = load_design(None, FAST)
+    device = derive(design)
+    goal = (800.0, -150.0, 300.0)
+    plan = cli_json(["plan3d", *over, "--start", "0,0,0,0", "--goal", ",".join(f"{v:g}" for v in goal),
+                     "--turn-weight", "500", "--angle-step", "1", "--goal-tolerance", "0.5", "--json"])
+    (tmp_path / "plan.json").write_text(json.dumps(plan))
+    cli_json(["config", *over, "--plan", str(tmp_path / "plan.json"), "--out", str(tmp_path / "ctl"), "--json"])
+    full_duty = device.drive.no_load_feed_mm_per_s / device.drive.mm_per_count
+    with SimBoard(counts_per_s=round(full_duty)) as board:
+        assert main(["push", str(tmp_path / "ctl"), "--port", board.address]) == 0
+        log = cli_json(["run", "--port", board.address, "--json", "--max-seconds", "120"])
+    wrinkles = [e for e in log["events"] if e["ev"] == "step" and e["op"] == "wrinkle"]
+    planned = [st for st in plan["steps"] if st["op"] == "wrinkle"]
+    assert [e["inducer_ns"] for e in wrinkles] == [round(float(inducer_pulse_us(design, st["rotation_deg"])) * 1000)
+                                                   for st in planned]
+    rotations = rotation_of_pulse_deg(design, [e["inducer_ns"] / 1000.0 for e in wrinkles])
+    tapes = [e["arg"] for e in wrinkles]
+    model = device.turn_model(None)
+    bends = calibrated_bend_deg(turns_of_rotations_deg(design, model, tapes, rotations), design.tape.angle_deg,
+                                design.model.planar_projection)
+    dev3 = device_from_design(device)
+    body = replay3d([e["grown_mm"] for e in wrinkles], tapes, log["done"]["grown_mm"], device.cycle,
+                    dict(dev3.tapes), dev3.bend_by_streak_deg, bends_deg=bends)
+    assert math.dist(body.centreline[-1], goal) <= 1.0

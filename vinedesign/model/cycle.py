@@ -300,7 +300,7 @@ class Replay3D:
 def replay3d(wrinkles_at_fed_mm: Sequence[float], tapes: Sequence[str], fed_mm: float, cycle: WrinkleCycle,
              tape_positions_deg: dict, bend_by_streak_deg: Sequence[float], start_xyz=(0.0, 0.0, 0.0),
              start_yaw_deg: float = 0.0, start_pitch_deg: float = 0.0, start_roll_deg: float = 0.0,
-             initial_streak: tuple[str | None, int] = (None, 0)) -> Replay3D:
+             initial_streak: tuple[str | None, int] = (None, 0), bends_deg: Sequence[float] | None = None) -> Replay3D:
     """Rebuild the 3D body from what a board did: the fed length at each wrinkle, its tape, the total fed.
 
     As :func:`replay`, in 3D: each bend lands at ``F_k + fold_offset_of(tape)``; wrinkle ``k`` on tape
@@ -308,7 +308,8 @@ def replay3d(wrinkles_at_fed_mm: Sequence[float], tapes: Sequence[str], fed_mm: 
     ``bend_by_streak_deg[s]`` (``s`` the wrinkles just before it on the same tape, the last entry
     for longer streaks) and turns the frame by :func:`vinedesign.model.bend3d.wrinkle_rotation_body`.
     Bends the feed has not yet carried past the nip are left out. Raises ValueError for a tape
-    with no position.
+    with no position. ``bends_deg``: each wrinkle's own bend (a wrinkle at a chosen angle), instead
+    of the table's.
     """
     bends, used = [], []
     for F, tape in zip(wrinkles_at_fed_mm, tapes):
@@ -321,6 +322,8 @@ def replay3d(wrinkles_at_fed_mm: Sequence[float], tapes: Sequence[str], fed_mm: 
     table = [float(b) for b in bend_by_streak_deg]
     streaks = bend3d.same_tape_streaks(used, initial_streak)
     angles = [table[min(k, len(table) - 1)] for k in streaks]
+    if bends_deg is not None:
+        angles = [float(b) for b in bends_deg][: len(used)]
     psi = [float(tape_positions_deg[t]) for t in used]
     frames = bend3d.frames_along(bend3d.frame_from_pose(start_yaw_deg, start_pitch_deg, start_roll_deg), psi, angles)
     edges = [0.0, *bends, float(fed_mm)]
