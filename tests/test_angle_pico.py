@@ -7,7 +7,6 @@ sees; each wrinkle's must be the one its rotation needs, to the PWM's resolution
 from __future__ import annotations
 
 import copy
-import json
 
 import pytest
 

@@ -15,7 +15,6 @@ import pytest
 from vinedesign.device import derive, load_design
 from vinedesign.errors import DesignError, InputError
 from vinedesign.model import angle
-from vinedesign.model.fold import fold_length_mm
 from vinedesign.plan.angles import lower_bound_mm, plan_free_space_angles, sequence_angles
 from vinedesign.plan.document import problem_from_device
 from vinedesign.plan.freespace import plan_free_space
