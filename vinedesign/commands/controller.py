@@ -275,7 +275,7 @@ def cmd_run(args) -> int:
 
 
 DRIVE_HELP = ("keys: a/left wrinkle left, d/right wrinkle right, z wrinkle lower_left, c wrinkle lower_right "
-              "(four tapes), w/up grow, s/space stop, q quit; scripted lines: l, r, wrinkle TAPE, g [MM], w [S], s, q")
+              "(four tapes), w/up grow, s/space stop, q quit; scripted lines: l, r, wrinkle TAPE [ROTATION_DEG], g [MM], w [S], s, q")
 #: Terminal keys of the wrinkles: the top tapes' on the home row, the bottom set's under them.
 WRINKLE_KEYS = {"a": "left", "d": "right", "z": "lower_left", "c": "lower_right"}
 #: How the help names each wrinkle key (the top tapes have an arrow key too).
@@ -300,7 +300,7 @@ def _drive_help(tapes: list[str] | None) -> str:
     if tapes is None:
         return DRIVE_HELP + "; the board has no configuration yet: push one"
     keys = ", ".join(f"{KEY_LABELS[k]} wrinkle {t}" for k, t in WRINKLE_KEYS.items() if t in tapes)
-    return (f"keys: {keys}, w/up grow, s/space stop, q quit; scripted lines: l, r, wrinkle TAPE, g [MM], w [S], s, q; "
+    return (f"keys: {keys}, w/up grow, s/space stop, q quit; scripted lines: l, r, wrinkle TAPE [ROTATION_DEG], g [MM], w [S], s, q; "
             f"this board's tapes: {', '.join(tapes)}")
 
 
