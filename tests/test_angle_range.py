@@ -211,3 +211,19 @@ def test_a_count_ruled_out_by_the_heading_cone_has_no_feasible_sequence(ranged):
     levels = angle.planar_levels_deg(ranged, 7.0)
     assert not cone_reaches(problem, max(levels), 4) and cone_reaches(problem, max(levels), 5)
     assert brute_force(problem, levels, 3)[1] is None
+
+
+def test_a_sweep_of_rotation_deg_reads_the_absent_minimum_as_each_row_s_rotation():
+    """An absent rotation_min_deg reads as rotation_deg in a sweep's array design too, so a fixed-angle
+    design swept over rotation_deg stays fixed-angle on every row (and breaks no range rule)."""
+    from vinedesign.device.derive import derive_arrays
+    from vinedesign.device.rules import rule_failures
+    grid = np.array([8.0, 11.0, 15.0])
+    dev = derive_arrays({"wrinkle_inducer.rotation_deg": grid}, load_design())
+    assert np.array_equal(dev.design.wrinkle_inducer.rotation_min_deg, grid)
+    bad = [name for name, f in rule_failures(dev) if name == "rotation_range_is_ordered" and np.any(f.bad)]
+    assert bad == []
+    given = derive_arrays({"wrinkle_inducer.rotation_deg": grid}, load_design(overrides=["wrinkle_inducer.rotation_min_deg=10"]))
+    assert np.array_equal(np.broadcast_to(given.design.wrinkle_inducer.rotation_min_deg, grid.shape), [10.0] * 3)
+    ordered = [f for name, f in rule_failures(given) if name == "rotation_range_is_ordered"][0]
+    assert ordered.bad.tolist() == [True, False, False]   # 10 > 8 on the first row only
