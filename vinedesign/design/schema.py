@@ -1,8 +1,10 @@
 """The design file's schema: every section, every key, its type, its unit and its range.
 
-A design file is TOML with exactly these sections and keys. Every key is required (there are
-no hidden defaults: the reference design ``parts/two-tape-prototype.toml`` is where the
-published and default values live, with a comment on each saying which is which). Units are in
+A design file is TOML with exactly these sections and keys. Every key is required but the
+optional ones (``Field.absent_means``: ``wrinkle_inducer.rotation_min_deg``, which absent reads as
+``rotation_deg`` and is left out of the hash), and there are no hidden defaults: the reference
+design ``parts/two-tape-prototype.toml`` is where the published and default values live, with a
+comment on each saying which is which. Units are in
 the key names: ``_mm`` millimetres, ``_deg`` degrees, ``_us`` microseconds, ``_ms``
 milliseconds, ``_pct`` percent, ``_kpa`` kilopascals, ``_n_mm`` newton-millimetres,
 ``_rpm`` revolutions per minute, ``_mm_per_s`` millimetres per second.
@@ -36,6 +38,9 @@ class Field:
     lo_open: bool = False
     hi_open: bool = False
     choices: tuple[str, ...] | None = None
+    #: An optional key: absent, it reads as the value of this other key of its section (and is
+    #: left out of the design hash, so designs without it keep their hash and outputs).
+    absent_means: str | None = None
 
     def range_text(self) -> str:
         """The valid values in words, for error messages."""
@@ -137,7 +142,10 @@ SECTIONS: dict[str, tuple[Field, ...]] = {
               lo=-100.0, hi=100.0),
         _ang("rest_angle_deg", "angle of the support arms to the nip plane in standby", -45.0, 45.0),
         _ang("rotation_deg", "rotation of the support arms from standby to the induced state "
-             "(paper: 15 deg)", 0.0, 90.0, lo_open=True),
+             "(paper: 15 deg); with rotation_min_deg, the largest rotation of the range", 0.0, 90.0, lo_open=True),
+        Field("rotation_min_deg", "float", "optional: the smallest rotation of the range the servo may "
+              "command per wrinkle (variable angle, issue 22); absent means rotation_deg (one fixed angle); "
+              "at most rotation_deg", lo=0.0, hi=90.0, lo_open=True, absent_means="rotation_deg"),
     ),
     "bonding_arm": (
         _len("length_mm", "length of the bonding arm from its pivot axis to its pad", hi=500.0),
