@@ -103,7 +103,7 @@ def test_drive_wrinkles_at_a_chosen_rotation(tmp_path):
     design = load_design(None, ["wrinkle_inducer.rotation_min_deg=5"])
     with SimBoard(counts_per_s=NO_LOAD_COUNTS_PER_S) as board:
         assert cli(["push", str(out), "--port", board.address])[0] == 0
-        keys = io.StringIO("g 130\nw 20\nwrinkle left 8\nw 20\nwrinkle right 30\nq\n")
+        keys = io.StringIO("g 130\nwait 20\nwrinkle left 8\nwait 20\nwrinkle right 30\nq\n")
         code, text = cli(["drive", "--port", board.address], stdin=keys)
     assert code == 0 and "Traceback" not in text, text
     assert f"wrinkle left at rotation 8 deg ({float(inducer_pulse_us(design, 8.0)):g} us)" in text, text
