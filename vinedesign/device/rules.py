@@ -972,4 +972,205 @@ def _servo_pocket_y(design, pivot):
     return _a(pivot[0]) - s.shaft_offset_mm - c, _a(pivot[0]) - s.shaft_offset_mm + s.body_length_mm + c
 
 
-__all__ = ["Failure", "RULES", "check_rules", "rule_failures", "undercut_min_teeth"]
+
+
+# -- buildable: what the kit's build would otherwise refuse (issue 20) ----------------------------
+# The frame joint's nut traps, the printer's bed and build height, and the motor's no-load feed.
+# Each is the same arithmetic as the build step that would fail (vinedesign.parts.frame_split,
+# vinedesign.kit.plates, vinedesign.controller.config), vectorised, so that a design the rules
+# accept builds (tests/test_buildable.py samples the schema's ranges to hold them to that).
+
+#: ISO 4032 hex nuts: nominal diameter -> (across flats, thickness), mm (as vinedesign.parts.frame_split).
+HEX_NUTS_MM = {2.0: (4.0, 1.6), 2.5: (5.0, 2.0), 3.0: (5.5, 2.4), 4.0: (7.0, 3.2), 5.0: (8.0, 4.7), 6.0: (10.0, 5.2)}
+#: Stock lengths of ISO 4762 socket-head screws up to 30 mm (as vinedesign.parts.frame_split).
+SCREW_LENGTHS_MM = (4, 5, 6, 8, 10, 12, 14, 16, 20, 25, 30)
+#: Border (mm) the print plates keep free around the bed's edge (vinedesign.kit.plates.MARGIN_MM).
+BED_MARGIN_MM = 5.0
+
+
+def hex_nut_mm(d):
+    """(across flats, thickness) of the hex nut for screws of diameter ``d`` (arrays): ISO 4032 where
+    listed, else about 1.8 d across flats and 0.8 d thick (rounded to 0.1 mm)."""
+    d = _a(d)
+    af, t = np.round(1.8 * d, 1), np.round(0.8 * d, 1)
+    for k, (a, h) in HEX_NUTS_MM.items():
+        af, t = np.where(d == k, a, af), np.where(d == k, h, t)
+    return af, t
+
+
+def _joint(dev):
+    """The frame joint's sizes that do not depend on the cut (vinedesign.parts.frame_split.frame_joint)."""
+    d, lay = dev.design, dev.layout
+    c, dia = d.print_fit.clearance_mm, d.frame.fastener_diameter_mm
+    af, nut_t = hex_nut_mm(dia)
+    wall = _a(dev.eye_wall_mm)
+    need = 4 * wall + nut_t + 1.0
+    stock = np.asarray(SCREW_LENGTHS_MM, dtype=float)
+    idx = np.searchsorted(stock, need, side="left")
+    length = np.where(idx < len(stock), stock[np.minimum(idx, len(stock) - 1)], np.nan)
+    inset = wall + af / math.sqrt(3.0) + c
+    return {"af": af, "nut_t": nut_t, "wall": wall, "need": need, "length": length, "inset": inset,
+            "cheek_need": inset + _a(dia) / 2 + c}
+
+
+def frame_split_y_mm(dev):
+    """Where the frame is cut into its two printed pieces (mm along y; NaN where no cut clears every
+    feature): the same search as :func:`vinedesign.parts.frame_split.frame_joint`, vectorised --
+    the cut nearest the frame's middle whose joint (head pockets, bores and nut traps) clears every
+    bore, pocket and hole, else one that clears those at the screws' heights."""
+    d, lay = dev.design, dev.layout
+    fr, s = d.frame, d.servo
+    c = d.print_fit.clearance_mm
+    j = _joint(dev)
+    wall = j["wall"]
+    both, left = ("left", "right"), ("left",)
+    boxes = []
+    seat_r = _a(fr.bearing_outer_diameter_mm) / 2 + c + wall
+    for z in (lay.idler_axis_z_mm, lay.driven_axis_z_mm):
+        boxes.append((-seat_r, seat_r, _a(z) - seat_r, _a(z) + seat_r, both))
+    clamp = dev.motor_clamp
+    half_h = _a(clamp.pocket_h_mm) / 2 + clamp.wall_mm + wall
+    boxes.append((-_a(clamp.flange_span_mm) / 2 - wall, _a(clamp.flange_span_mm) / 2 + wall,
+                  _a(lay.driven_axis_z_mm) - half_h, _a(lay.driven_axis_z_mm) + half_h, left))
+    pin_r = _a(lay.pin_diameter_mm) / 2 + c + wall
+    for station in lay.stations:
+        for (y, z), cheeks in ((station.support_pivot, left), (station.bonding_pivot, both)):
+            boxes.append((_a(y) - pin_r, _a(y) + pin_r, _a(z) - pin_r, _a(z) + pin_r, cheeks))
+    over = (_a(s.tab_span_mm) - s.body_length_mm) / 2
+    for mount in lay.servo_mounts.values():
+        py, pz = mount["pivot"]
+        y0 = _a(py) - s.shaft_offset_mm - c
+        y1 = _a(py) - s.shaft_offset_mm + s.body_length_mm + c
+        z0, z1 = _a(pz) - s.body_width_mm / 2 - c, _a(pz) + s.body_width_mm / 2 + c
+        boxes.append((y0 - over - wall, y1 + over + wall, z0 - wall, z1 + wall, (mount["side"],)))
+    mm = dev.marker_mount
+    for y in mm.screw_y_mm:
+        r = mm.pilot_radius_mm + wall
+        boxes.append((_a(y) - r, _a(y) + r, _a(mm.underside_z_mm) - mm.pilot_depth_mm - wall,
+                      _a(mm.underside_z_mm), both))
+    m = _a(fr.fastener_head_diameter_mm)
+    fy0, fy1 = lay.frame_y_mm
+    for y in (_a(fy0) + m, _a(fy1) - m):
+        boxes.append((y - m / 2 - wall, y + m / 2 + wall, _a(lay.frame_z_mm[0]), _a(lay.plate_top_z_mm) + m / 2, both))
+    # the joint's extent along y relative to the cut (FrameJoint.extent_y_mm)
+    grip = 2 * wall
+    head_h = _a(fr.fastener_diameter_mm)
+    lo = -grip - (j["length"] + head_h + 2 * c)
+    hi = np.maximum(-grip + j["length"] + 1.0, grip + j["nut_t"] + 2 * c)
+    half = np.maximum(m / 2, j["af"] / 2) + c + wall
+    zhalf = half - wall
+    zs = (_a(lay.plate_top_z_mm) + half, _a(lay.frame_z_mm[1]) - half)
+    mid = (_a(fy0) + fy1) / 2
+
+    def in_the_way(b):
+        return np.any([(z + zhalf > b[2]) & (z - zhalf < b[3]) for z in zs], axis=0)
+
+    candidates = [mid] + [b[0] - hi - 0.01 for b in boxes] + [b[1] - lo + 0.01 for b in boxes]
+
+    def best(mask_of):
+        out, dist = np.full(np.shape(mid), np.nan), np.full(np.shape(mid), np.inf)
+        for y in candidates:
+            ok = (_a(fy0) + wall < y + lo) & (y + hi < _a(fy1) - wall)
+            for b in boxes:
+                ok = ok & (~mask_of(b) | (y + hi <= b[0]) | (y + lo >= b[1]))
+            # nearest the middle; on a tie the smaller y (min over (|y - mid|, y) in frame_joint)
+            better = ok & ((np.abs(y - mid) < dist) | ((np.abs(y - mid) == dist) & (y < out)))
+            out, dist = np.where(better, y, out), np.where(better, np.abs(y - mid), dist)
+        return out
+
+    first = best(lambda b: np.ones(np.shape(mid), dtype=bool))
+    second = best(in_the_way)
+    return np.where(np.isfinite(first), first, second)
+
+
+@rule
+def frame_joint_fits_the_cheeks(dev) -> list[Failure]:
+    """The frame's two pieces are joined by screws along y in the cheeks, each with a nut trap a wall
+    from the cheek's inner face: the cheek must hold the nut's corner, a wall and half the screw."""
+    d, lay, j = dev.design, dev.layout, _joint(dev)
+    cheek = _a(lay.cheek_thickness_mm)
+    dia = d.frame.fastener_diameter_mm
+    return [
+        Failure("frame.wall_mm", cheek < j["cheek_need"], d.frame.wall_mm,
+                "the frame's cheeks are {cheek} mm thick (the largest of frame.wall_mm, frame.bearing_width_mm + "
+                "print_fit.min_wall_mm and the servo's depth below its tabs with its spline): too thin for the frame "
+                "joint's M{d} nut trap and a wall, which need {need} mm",
+                "frame.wall_mm >= {need} (or a smaller frame.fastener_diameter_mm)",
+                {"cheek": cheek, "d": dia, "need": j["cheek_need"]}),
+        Failure("frame.fastener_diameter_mm", ~np.isfinite(j["length"]), dia,
+                "the frame joint needs a screw of {need} mm (two grips, the nut and 1 mm), longer than the stock "
+                "lengths up to 30 mm", "a smaller frame.fastener_diameter_mm or print_fit.min_wall_mm",
+                {"need": j["need"]}),
+        Failure("wrinkle_inducer.pivot_y_mm", ~np.isfinite(frame_split_y_mm(dev)),
+                d.wrinkle_inducer.pivot_y_mm,
+                "no cut across the frame for its two printed pieces clears every bore, pocket and hole",
+                "the servos and pivots further apart along y", {}),
+    ]
+
+
+def printed_sizes_mm(dev) -> dict:
+    """{part: (footprint side, other footprint side, height)} in its print pose (mm) of the printed parts
+    that set what bed a design needs: the frame's two pieces on their base plate, the rollers on
+    their end, the sleeve mould's cup and lid, the side gears and the marker mount on their faces.
+    (The smaller parts -- arms, cranks, links, clamps, guides, the fit coupon -- the property test
+    builds and checks against the same bed.)"""
+    lay, d = dev.layout, dev.design
+    split = frame_split_y_mm(dev)
+    fy0, fy1 = lay.frame_y_mm
+    wide = _a(lay.right_cheek_outer_x_mm) - lay.left_cheek_outer_x_mm
+    tall = _a(lay.frame_z_mm[1]) - lay.frame_z_mm[0]
+    r, mo, g, mm = dev.roller, dev.mould, dev.gear, dev.marker_mount
+    roller_d = np.maximum(r.shoulder_diameter_mm, r.core_diameter_mm)
+    cup_d = 2 * (_a(mo.well_outer_radius_mm) + mo.wall_mm)
+    return {
+        "frame_front": (wide, _a(fy1) - split, tall),
+        "frame_rear": (wide, split - _a(fy0), tall),
+        "roller_driven": (roller_d, roller_d, _a(r.seat_length_mm) + 2 * r.shoulder_width_mm + r.hub_length_mm),
+        "sleeve_mould_cup": (cup_d, cup_d, _a(mo.well_depth_mm) + mo.wall_mm),
+        "side_gear": (2 * _a(g.tip_radius_mm), 2 * _a(g.tip_radius_mm), d.rollers.gear_face_width_mm),
+        "marker_mount": (_a(mm.plate_x_mm[1]) - mm.plate_x_mm[0], _a(mm.plate_y_mm[1]) - mm.plate_y_mm[0],
+                         mm.plate_thickness_mm),
+    }
+
+
+@rule
+def printed_parts_fit_the_printer(dev) -> list[Failure]:
+    """Every printed part, in its print pose, fits the bed less the plates' border (turned a quarter turn
+    if that fits) and the build height: what ``build`` lays out on its plates (vinedesign.kit.plates)."""
+    p = dev.design.printer
+    bx, by = _a(p.bed_x_mm) - 2 * BED_MARGIN_MM, _a(p.bed_y_mm) - 2 * BED_MARGIN_MM
+    out = []
+    for name, (a, b, h) in printed_sizes_mm(dev).items():
+        big, small = np.maximum(a, b), np.minimum(a, b)
+        flat = ~(((a <= bx) & (b <= by)) | ((b <= bx) & (a <= by)))
+        # the bed side too short: the longer one if the part's long side exceeds it, else the shorter one
+        key_x = np.where(big > np.maximum(bx, by), bx >= by, bx < by)
+        args = {"a": big, "b": small, "h": h, "bx": p.bed_x_mm, "by": p.bed_y_mm, "m": BED_MARGIN_MM,
+                "ux": big + 2 * BED_MARGIN_MM, "uy": small + 2 * BED_MARGIN_MM, "H": p.build_height_mm}
+        rule_text = (f"part '{name}' is {{a}} x {{b}} x {{h}} mm in its print pose; the plates keep a {{m}} mm "
+                     "border, so it does not fit the bed of printer.bed_x_mm x printer.bed_y_mm = {bx} x {by} mm")
+        valid = "a bed of at least {ux} x {uy} mm (--printer NAME), or a smaller part"
+        out.append(Failure("printer.bed_x_mm", flat & key_x, p.bed_x_mm, rule_text, valid, args))
+        out.append(Failure("printer.bed_y_mm", flat & ~key_x, p.bed_y_mm, rule_text, valid, args))
+        out.append(Failure("printer.build_height_mm", _a(h) > p.build_height_mm, p.build_height_mm,
+                           f"part '{name}' stands {{h}} mm tall in its print pose, more than the printer's build "
+                           "height ({H} mm)", "printer.build_height_mm >= {h} (--printer NAME), or a smaller part",
+                           args))
+    return out
+
+
+@rule
+def growth_speed_below_no_load_feed(dev) -> list[Failure]:
+    """The roller motor must feed the tube faster at no load than the growth speed asked of it (the
+    controller's feedforward is the speed's share of the no-load feed, vinedesign.controller.config)."""
+    op, m = dev.design.operation, dev.design.roller_motor
+    feed = _a(m.no_load_speed_rpm) / 60.0 * 2.0 * math.pi * _a(dev.drive.rolling_radius_mm)
+    return [Failure("operation.growth_speed_mm_per_s", _a(op.growth_speed_mm_per_s) >= feed,
+                    op.growth_speed_mm_per_s,
+                    "faster than the roller motor's no-load feed {feed} mm/s (roller_motor.no_load_speed_rpm = {rpm} "
+                    "at the rolling radius {r} mm)", "growth_speed_mm_per_s < {feed}",
+                    {"feed": feed, "rpm": m.no_load_speed_rpm, "r": dev.drive.rolling_radius_mm})]
+
+
+__all__ = ["BED_MARGIN_MM", "Failure", "RULES", "check_rules", "frame_split_y_mm", "hex_nut_mm", "printed_sizes_mm",
+           "rule_failures", "undercut_min_teeth"]

@@ -15,10 +15,12 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from vinedesign.device.rules import BED_MARGIN_MM
+from vinedesign.errors import InputError
 from vinedesign.kit.threemf import Item, write_3mf
 
 SPACING_MM = 6.0
-MARGIN_MM = 5.0
+MARGIN_MM = BED_MARGIN_MM
 
 
 @dataclass
@@ -56,7 +58,11 @@ def arrange(bed_xy: tuple[float, float], parts: list[tuple[str, int, np.ndarray]
         bounds, consumed = rectangles_single(ext, size=sheet, shuffle=False, rotate=True)
         if not consumed.any():
             name, _, e = todo[0]
-            raise ValueError(f"part '{name}' ({e[0]:.1f} x {e[1]:.1f} mm) does not fit on the bed {bed_xy}")
+            # the design rule printed_parts_fit_the_printer refuses such a design at load; this is the last guard
+            raise InputError(f"printer.bed_x_mm = {bed_xy[0]:g}: part '{name}' ({e[0]:.1f} x {e[1]:.1f} mm in its "
+                             f"print pose) does not fit on the {bed_xy[0]:g} x {bed_xy[1]:g} mm bed less the plates' "
+                             f"{MARGIN_MM:g} mm border; valid: a bed of at least {e.max() + 2 * MARGIN_MM:.1f} x "
+                             f"{e.min() + 2 * MARGIN_MM:.1f} mm (--printer NAME)")
         plate = Plate(len(plates) + 1)
         for (name, copy, e), b in zip([t for t, c in zip(todo, consumed) if c], bounds):
             lo, hi = np.asarray(b)[0, :2], np.asarray(b)[1, :2]
