@@ -11,6 +11,7 @@ import time
 
 import pytest
 
+from vinedesign.document_hash import seal
 from vinedesign.commands import controller as command
 from vinedesign.controller.sim import SimBoard
 from vinedesign.device import derive, load_design
@@ -59,9 +60,9 @@ def device_of(design_args):
 def plan_doc(device, segments_mm, sides):
     """A plan bound to the device's design and turn model, as `vinedesign plan --json` writes it:
     its steps are the board program of the segments and feed exactly its length."""
-    return {"steps": device.cycle.program_steps(segments_mm, sides), "length_mm": float(sum(segments_mm)),
-            "turns": len(sides), "segments_mm": list(segments_mm), "design_hash": device.hash,
-            "turn_model": device.turn_model().as_dict(), "wrinkle_cycle": device.cycle.as_dict()}
+    return seal({"steps": device.cycle.program_steps(segments_mm, sides), "length_mm": float(sum(segments_mm)),
+                 "turns": len(sides), "segments_mm": list(segments_mm), "design_hash": device.hash,
+                 "turn_model": device.turn_model().as_dict(), "wrinkle_cycle": device.cycle.as_dict()})
 
 
 def test_config_push_status_run(tmp_path, board):
@@ -102,7 +103,9 @@ def test_config_refuses_a_plan_for_another_design_unless_allowed(tmp_path, capsy
         out = tmp_path / f"ctl-{name}"
         assert main(["config"] + design_args + ["--plan", str(path), "--out", str(out)]) == 2
         err = capsys.readouterr().err
-        assert "made for another design or turn model" in err and "--allow-mismatch" in err, err
+        # a plan made by hand has no content hash: refused for that first (vinedesign.document_hash)
+        why = "not as 'vinedesign plan' or 'plan3d' wrote it" if name == "unbound" else "made for another design"
+        assert why in err and "--allow-mismatch" in err, err
         assert "Traceback" not in err and not out.exists()
     # the plan made for this design passes; an unbound one only with --allow-mismatch, loudly
     good = tmp_path / "good.json"
@@ -125,7 +128,7 @@ def test_drive_with_scripted_keys(tmp_path, board):
     cfg = json.loads((out / "controller.json").read_text())
     assert cfg["turn"]["min_wrinkle_spacing_mm"] == pytest.approx(cfg["wrinkle_cycle"][4]["advance_mm"], abs=1e-6)
     cfg["turn"]["min_wrinkle_spacing_mm"] = cfg["wrinkle_cycle"][4]["advance_mm"] + 50.0
-    (out / "controller.json").write_bytes(C.dump(cfg))
+    (out / "controller.json").write_bytes(C.dump(seal(cfg)))  # made by hand on purpose: sealed again
     assert cli(["push", str(out), "--port", board.address])[0] == 0
     keys = io.StringIO("g 100\nw 20\nr\nw 20\nl\ns\nwrinkle lower_left\nq\n")
     code, text = cli(["drive", "--port", board.address], stdin=keys)
@@ -166,8 +169,8 @@ def bound_plan(steps, overrides=()):
     """A plan document for the reference design (with ``overrides``), bound to it as 'vinedesign plan' binds
     its plans: the design hash, the turn model, and the length its board program feeds."""
     dev = derive(load_design("parts/two-tape-prototype.toml", list(overrides)))
-    return {"steps": steps, "length_mm": dev.cycle.fed_mm(steps), "turns": sum(st["op"] == "wrinkle" for st in steps),
-            "design_hash": dev.hash, "turn_model": dev.turn_model().as_dict()}
+    return seal({"steps": steps, "length_mm": dev.cycle.fed_mm(steps), "turns": sum(st["op"] == "wrinkle" for st in steps),
+                 "design_hash": dev.hash, "turn_model": dev.turn_model().as_dict()})
 
 
 def test_an_unchanged_design_and_plan_export_byte_identical_files(tmp_path):

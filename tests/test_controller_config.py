@@ -10,6 +10,7 @@ from pathlib import Path
 import jsonschema
 import pytest
 
+from vinedesign.document_hash import seal
 from vinedesign.controller import config as C
 from vinedesign.device import load_design
 from vinedesign.device import derive, predict_design
@@ -31,9 +32,9 @@ def plan_for(design, segments_mm, sides):
     """A plan as `vinedesign plan --json` writes it for this design: bound to its hash and turn model,
     its steps the board program of the body's segments (they feed exactly its length)."""
     dev = derive(design)
-    return {"steps": dev.cycle.program_steps(segments_mm, sides), "length_mm": float(sum(segments_mm)),
-            "turns": len(sides), "segments_mm": list(segments_mm), "design_hash": dev.hash,
-            "turn_model": dev.turn_model().as_dict(), "wrinkle_cycle": dev.cycle.as_dict()}
+    return seal({"steps": dev.cycle.program_steps(segments_mm, sides), "length_mm": float(sum(segments_mm)),
+                 "turns": len(sides), "segments_mm": list(segments_mm), "design_hash": dev.hash,
+                 "turn_model": dev.turn_model().as_dict(), "wrinkle_cycle": dev.cycle.as_dict()})
 
 
 def spaced(cfg, extra_mm):
@@ -134,7 +135,7 @@ def test_calibration_trims_and_measured_feed(tmp_path, design):
 
 BAD = [
     # (design overrides, pins, words in the message)
-    (["operation.growth_speed_mm_per_s=500"], {}, "no-load feed"),
+    # a growth speed above the motor's no-load feed is a design rule now (tests/test_buildable.py)
     ([], {"motor_pwm": 3}, "shares PWM slice 1"),
     ([], {"motor_pwm": 18}, "slice 1"),  # GP18 is slice 1 too (n and n+16 share)
     ([], {"servo_compensation_right": 20}, "the same output as pins.servo_compensation_left"),
@@ -212,8 +213,8 @@ def test_firmware_rules_are_the_ones_checked_on_the_host(cfg):
 
 def _plan3d_for(design, segments_mm, tapes):
     dev = derive(design)
-    return {"steps": dev.cycle.program_steps_tapes(segments_mm, tapes), "length_mm": float(sum(segments_mm)),
-            "turns": len(tapes), "design_hash": dev.hash, "turn_model": dev.turn_model().as_dict()}
+    return seal({"steps": dev.cycle.program_steps_tapes(segments_mm, tapes), "length_mm": float(sum(segments_mm)),
+                 "turns": len(tapes), "design_hash": dev.hash, "turn_model": dev.turn_model().as_dict()})
 
 
 def test_four_tape_configuration_names_each_tape_with_its_set_and_servos(tmp_path):

@@ -129,11 +129,19 @@ def blind_run_note(plan) -> str | None:
 
 
 def cmd_push(args) -> int:
+    where = Path(args.dir)
+    if where.is_file():
+        folder = where.parent if str(where.parent) else Path(".")
+        hint = (f"vinedesign config DESIGN --plan {where} --out {folder}, then vinedesign push {folder}"
+                if where.name not in P.DOC_FILES.values() else f"vinedesign push {folder}")
+        raise InputError(f"DIR = {args.dir}: a file, but push takes the folder that 'vinedesign config --out' wrote "
+                         f"(controller.json and program.json); valid: {hint}")
     docs = P.read_local(args.dir)
     if not docs:
         raise InputError(f"{args.dir}: no controller.json or program.json; write them with vinedesign config --out {args.dir}")
     if args.only:
         docs = {k: v for k, v in docs.items() if k == args.only}
+    check_sealed(docs, args.dir, args.allow_mismatch)
     check_pair(docs, args.dir, args.allow_mismatch)
     with _link(args) as lk:
         res = P.push(lk, docs, progress=(lambda s: None) if args.json else (lambda s: print(s)))
@@ -143,6 +151,21 @@ def cmd_push(args) -> int:
         return 0
     print(f"pushed {res.payload_bytes} bytes in {res.seconds:.2f} s ({res.frames} frames, {res.link_bytes} bytes on the link)")
     return 0
+
+
+def check_sealed(docs: dict[str, bytes], where, allow_mismatch: bool) -> None:
+    """Refuse to push a document edited after 'vinedesign config' wrote it (its content hash,
+    vinedesign.document_hash), unless ``allow_mismatch`` (then warn loudly)."""
+    bad = P.edited_documents(docs)
+    if not bad:
+        return
+    msg = (f"{where}: " + "; ".join(f"{P.DOC_FILES[n]} is not as 'vinedesign config' wrote it: {why}"
+                                    for n, why in sorted(bad.items()))
+           + f"; valid: write them again with vinedesign config DESIGN [--plan PLAN.json] --out {where}, "
+             "or --allow-mismatch to push documents made by hand")
+    if not allow_mismatch:
+        raise C.MismatchError(msg)
+    print(f"vinedesign: WARNING (--allow-mismatch): {msg}", file=sys.stderr)
 
 
 def check_pair(docs: dict[str, bytes], where, allow_mismatch: bool) -> None:
@@ -200,7 +223,11 @@ def status_lines(info: dict[str, Any]) -> list[str]:
         if same is None:
             continue
         local = info["local_crc"][name]
-        lines.append(f"local {name}: crc {local:08x} " + ("matches the device" if same else "DIFFERS from the device"))
+        line = f"local {name}: crc {local:08x} " + ("matches the device" if same else "DIFFERS from the device")
+        why = (info.get("local_edited") or {}).get(name)
+        if why:
+            line += f"; the file is not as 'vinedesign config' wrote it ({why})"
+        lines.append(line)
     return lines
 
 
@@ -439,7 +466,8 @@ def add_parser(sub) -> None:
     p.add_argument("--only", choices=["config", "program"], help="push one document only")
     _port_args(p)
     p.add_argument("--allow-mismatch", action="store_true",
-                   help="push a program made for another design or turn model than the configuration (warns loudly)")
+                   help="push a program made for another design or turn model than the configuration, or "
+                        "documents edited after 'vinedesign config' wrote them (warns loudly)")
     p.add_argument("--json", action="store_true", help="print what was pushed as one JSON object")
     p.set_defaults(func=cmd_push)
 

@@ -54,7 +54,9 @@ from typing import Any
 from vinedesign import __version__
 from vinedesign.controller.sim import firmware_dir
 from vinedesign.device import Device, derive
+from vinedesign.document_hash import edited, seal
 from vinedesign.errors import InputError, Problem, VineDesignError
+from vinedesign.model.binding import PLAN_KEYS, TURN_MODEL_KEYS, changed_keys
 from vinedesign.model.calibration import load_calibration as load_turn_calibration
 from vinedesign.model.cycle import CYCLE_STATES
 from vinedesign.model.turns import SIDES, TurnModel, differences
@@ -195,11 +197,22 @@ class MismatchError(VineDesignError):
 
 
 def check_binding(what: str, source: str | None, design_hash: str | None, turn_model: dict | None,
-                  device: Device, expected: TurnModel, allow_mismatch: bool) -> None:
-    """Refuse (or, with ``allow_mismatch``, warn loudly about) a ``what`` made for another design or turn model."""
+                  device: Device, expected: TurnModel, allow_mismatch: bool, design_keys: Any = None,
+                  required: tuple[str, ...] = ()) -> None:
+    """Refuse (or, with ``allow_mismatch``, warn loudly about) a ``what`` made for another design or turn model.
+
+    An artifact that records ``design_keys`` (the values of the design keys it depends on,
+    :mod:`vinedesign.model.binding`; ``required`` those it must record) is bound to those keys:
+    any other key may change (the printer, the fit clearance). One without them (written before
+    issue 20, or by hand) is bound to the whole design by its hash."""
     diffs = []
-    if design_hash != device.hash:
-        diffs.append(f"design hash {design_hash!r}, not this design's {device.hash!r}")
+    if design_keys is not None:
+        changed = changed_keys(design_keys, device.design, required)
+        if changed:
+            diffs.append("the design keys it depends on changed (" + "; ".join(changed) + ")")
+    elif design_hash != device.hash:
+        diffs.append(f"design hash {design_hash!r}, not this design's {device.hash!r} (it records no design_keys, "
+                     "so it is bound to the whole design)")
     if turn_model is not None:
         try:
             theirs = TurnModel.from_dict(turn_model)
@@ -235,7 +248,7 @@ def build_config(design: Any, calibration: dict[str, Any] | None = None,
     turn_cal = (calibration or {}).get("_turn")
     if turn_cal is not None:
         check_binding("--calibration", turn_cal.source, turn_cal.design_hash, None, dev, dev.turn_model(turn_cal),
-                      allow_mismatch)
+                      allow_mismatch, getattr(turn_cal, "design_keys", None), TURN_MODEL_KEYS)
     angles = dev.servos
 
     def pulse(servo: str, angle: float, key: str) -> float:
@@ -309,7 +322,7 @@ def build_config(design: Any, calibration: dict[str, Any] | None = None,
     cal_prov = None
     if calibration:
         cal_prov = {"source": calibration["_source"], "crc32": calibration["_crc32"]}
-    return {
+    return seal({
         "schema": CONFIG_SCHEMA,
         "schema_version": CONFIG_SCHEMA_VERSION,
         "provenance": {
@@ -344,7 +357,7 @@ def build_config(design: Any, calibration: dict[str, Any] | None = None,
                  "fold_length_mm": fold if math.isfinite(fold) else None,
                  "model": turn_model.as_dict()},
         "limits": dict(DEFAULT_LIMITS),
-    }
+    })
 
 
 def plan_hash(plan: dict[str, Any]) -> str:
@@ -399,7 +412,7 @@ def build_program(plan: dict[str, Any], config: dict[str, Any], source: str | No
             problems.append(Problem(f"plan.steps[{i}].op", op, "unknown step", "'grow' or 'wrinkle'"))
     if problems:
         raise ConfigError(problems, "plan")
-    return {
+    return seal({
         "schema": PROGRAM_SCHEMA,
         "schema_version": PROGRAM_SCHEMA_VERSION,
         "provenance": {"design_hash": config["provenance"]["design_hash"], "plan_source": source,
@@ -408,7 +421,7 @@ def build_program(plan: dict[str, Any], config: dict[str, Any], source: str | No
         "length_mm": plan.get("length_mm"),
         "turns": plan.get("turns"),
         "steps": out,
-    }
+    })
 
 
 def firmware_checks():
@@ -475,8 +488,23 @@ def check_plan(plan: Any, device: Device, turn_model: TurnModel, source: str | N
     """Refuse a plan made for another design or turn model, or one whose program does not feed its length."""
     if not isinstance(plan, dict):
         raise ConfigError([Problem("plan", type(plan).__name__, "must be a JSON object", "a file written by 'vinedesign plan --json'")], "plan")
+    why = edited(plan)
+    if why is not None:
+        msg = (f"--plan {source}: the plan is not as 'vinedesign plan' or 'plan3d' wrote it: {why}; valid: plan it "
+               f"again ('vinedesign plan DESIGN --start ... --goal ... --json > {source}', or plan3d), or pass "
+               "--allow-mismatch to use a plan made by hand (docs/planning.md, \"Documents and their hashes\")")
+        if not allow_mismatch:
+            raise MismatchError(msg)
+        print(f"vinedesign: WARNING (--allow-mismatch): {msg}", file=sys.stderr)
     check_binding("--plan", source, plan.get("design_hash"), plan.get("turn_model") or {"nominal_deg": float("nan")},
-                  device, turn_model, allow_mismatch)
+                  device, turn_model, allow_mismatch, plan.get("design_keys"), PLAN_KEYS)
+    cycle = plan.get("wrinkle_cycle")
+    if plan.get("design_keys") is not None and cycle != json.loads(json.dumps(device.cycle.as_dict())):
+        msg = (f"--plan {source}: it was netted of another wrinkle cycle than this design's ({cycle!r}, not "
+               f"{device.cycle.as_dict()!r}); valid: plan it again for this design, or --allow-mismatch")
+        if not allow_mismatch:
+            raise MismatchError(msg)
+        print(f"vinedesign: WARNING (--allow-mismatch): {msg}", file=sys.stderr)
     length = plan.get("length_mm")
     steps = plan.get("steps")
     if isinstance(length, (int, float)) and isinstance(steps, list) and all(isinstance(st, dict) for st in steps):

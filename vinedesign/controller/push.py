@@ -22,6 +22,7 @@ from pathlib import Path
 from typing import Any, Callable
 
 from vinedesign.controller.link import DeviceError, Link, crc32
+from vinedesign.document_hash import edited
 
 CHUNK = 288  # raw bytes per data frame: 384 base64 characters
 DOC_FILES = {"config": "controller.json", "program": "program.json"}
@@ -132,6 +133,22 @@ def read_local(directory: str | Path) -> dict[str, bytes]:
     return out
 
 
+def edited_documents(docs: dict[str, bytes]) -> dict[str, str]:
+    """``{document: why}`` for each local document that is not as ``vinedesign config`` wrote it: its
+    content hash (:mod:`vinedesign.document_hash`) missing or not matching its content. A document
+    that is not JSON is left to :func:`check_local`."""
+    out = {}
+    for name, data in docs.items():
+        try:
+            doc = json.loads(data)
+        except (UnicodeDecodeError, json.JSONDecodeError):
+            continue
+        why = edited(doc)
+        if why is not None:
+            out[name] = why
+    return out
+
+
 def check_local(doc_name: str, data: bytes, hello: dict[str, Any]) -> dict[str, Any]:
     """Parse a local document and refuse it before sending when the device cannot take it."""
     try:
@@ -235,11 +252,14 @@ def _push(link: Link, docs: dict[str, bytes], chunk: int, say: Callable[[str], N
 
 
 def status(link: Link, directory: str | Path | None = None) -> dict[str, Any]:
-    """The device's greeting plus, for each local document, whether the device runs it."""
+    """The device's greeting plus, for each local document, whether the device runs it: ``match``
+    compares the CRC-32 of the file's bytes with the CRC the board keeps of the document it holds
+    (byte for byte), ``local_edited`` names the local documents edited after they were written."""
     info = link.hello()
     if directory is not None:
         local = read_local(directory)
         info["match"] = {name: (crc32(local[name]) == info.get(f"{name}_crc")) if name in local else None
                          for name in DOC_FILES}
         info["local_crc"] = {name: crc32(data) for name, data in local.items()}
+        info["local_edited"] = edited_documents(local)
     return info

@@ -38,7 +38,7 @@ import csv
 import io
 import json
 import math
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
@@ -46,6 +46,7 @@ import scipy.linalg
 
 from vinedesign.errors import InputError, Problem
 from vinedesign.inputs import FileReadError, read_json, read_text
+from vinedesign.model.binding import TURN_MODEL_KEYS, bound_values
 from vinedesign.model.turn import bend_angle_deg, planar_turn_angle_deg
 from vinedesign.model.turns import parse_side, same_side_streaks
 from vinedesign.output import write_file_atomic
@@ -255,6 +256,9 @@ class Calibration:
     design_hash: str | None = None
     measurements: str | None = None
     covariance: tuple[tuple[float, float], tuple[float, float]] | None = None
+    #: the values of the design keys the turn model reads (vinedesign.model.binding.TURN_MODEL_KEYS), by
+    #: which ``config`` binds the calibration to the fold geometry rather than to the whole design
+    design_keys: dict | None = field(default=None, hash=False)
     source: str | None = field(default=None, compare=False)
 
     def as_dict(self) -> dict:
@@ -331,7 +335,7 @@ def calibrate(measurements: Measurements, design, nominal_design_deg: float) -> 
                          design_hash=design.hash, nominal_design_deg=nominal_design,
                          measurements=measurements.source, n_sequences=measurements.n_sequences)
     check_fit(cal, limit)
-    return cal
+    return replace(cal, design_keys=bound_values(design, TURN_MODEL_KEYS))
 
 
 #: A fitted factor must exceed this many standard errors above zero to count as a measured turn.
@@ -444,6 +448,7 @@ def load_calibration(path: str | Path) -> Calibration:
         nominal_deg=num("nominal_deg", optional=True),
         design_hash=raw.get("design_hash"), measurements=raw.get("measurements"),
         covariance=cov_t, source=source,
+        design_keys=raw.get("design_keys") if isinstance(raw.get("design_keys"), dict) else None,
     )
 
 

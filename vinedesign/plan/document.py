@@ -3,14 +3,17 @@ the design it was made for.
 
 The query's defaults come from the design's derived device (:func:`problem_from_device`): its
 turn model, its wrinkle cycle's spacing and least first and last growth, its body width. The
-document (:func:`plan_document`) carries the design hash, the turn model (with its id) and the
-wrinkle cycle; its ``steps`` are the board program of
+document (:func:`plan_document`) carries the design hash, the turn model (with its id), the
+wrinkle cycle and its own content hash (:mod:`vinedesign.document_hash`, which ``config --plan``
+verifies); its ``steps`` are the board program of
 :meth:`vinedesign.model.cycle.WrinkleCycle.program_steps`, which feeds exactly ``length_mm``.
 """
 
 from __future__ import annotations
 
 from vinedesign.device import Device
+from vinedesign.document_hash import seal
+from vinedesign.model.binding import PLAN_KEYS, bound_values
 from vinedesign.errors import InputError
 from vinedesign.plan.geometry import Pose
 from vinedesign.plan.problem import PlanProblem
@@ -59,11 +62,12 @@ def plan_document(result, device: Device) -> dict:
         "format": PLAN_FORMAT,
         "version": PLAN_VERSION,
         "design_hash": device.hash,
+        "design_keys": bound_values(device.design, PLAN_KEYS),
         "turn_model": result.problem.turn_model.as_dict(),
         "wrinkle_cycle": cycle.as_dict(),
         "steps": steps,
         "segments_mm": [round(float(v), 6) for v in path.lengths_mm],
     })
-    return doc
+    return seal(doc)
 
 

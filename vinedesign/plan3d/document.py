@@ -5,7 +5,7 @@ bound to the design it was made for and netted of the wrinkle cycle (as the plan
 The document carries the design hash, the turn model (None when ``--bend`` replaced it, so
 ``config`` refuses the plan without ``--allow-mismatch``), the wrinkle cycle, the device's tapes
 (``tape_layers``, ``tape_positions_deg``) and the bend per same-tape streak the plan used
-(``bend_by_streak_deg``); ``segments_mm`` are the body's straight segments and ``steps`` the
+(``bend_by_streak_deg``) and its own content hash (:mod:`vinedesign.document_hash`); ``segments_mm`` are the body's straight segments and ``steps`` the
 board program of :meth:`vinedesign.model.cycle.WrinkleCycle.program_steps_tapes`: the grows are
 net of the advance the firmware feeds after each wrinkle, so the program feeds exactly
 ``length_mm`` and the tip ends where the plan says. :func:`replay_plan3d` turns a board's log
@@ -17,6 +17,8 @@ from __future__ import annotations
 from typing import Sequence
 
 from vinedesign.device import Device
+from vinedesign.document_hash import seal
+from vinedesign.model.binding import PLAN_KEYS, bound_values
 from vinedesign.model.cycle import Replay3D, WrinkleCycle, replay3d
 from vinedesign.plan.document import netted_program
 
@@ -39,6 +41,7 @@ def plan3d_document(result, dev: Device, turn_model=None) -> dict:
         "format": PLAN3D_FORMAT,
         "version": PLAN3D_VERSION,
         "design_hash": dev.hash,
+        "design_keys": bound_values(dev.design, PLAN_KEYS),
         "turn_model": None if turn_model is None else turn_model.as_dict(),
         "wrinkle_cycle": cycle.as_dict(),
         "tape_layers": dev.design.tape.layers,
@@ -48,7 +51,7 @@ def plan3d_document(result, dev: Device, turn_model=None) -> dict:
         "steps": steps,
         "segments_mm": [round(float(v), 6) for v in path.lengths_mm],
     })
-    return doc
+    return seal(doc)
 
 
 def replay_plan3d(plan: dict, wrinkles_at_fed_mm: Sequence[float], tapes: Sequence[str], fed_mm: float,

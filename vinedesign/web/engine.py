@@ -49,6 +49,7 @@ from vinedesign.kit.orient import print_pose
 from vinedesign.parts import PARTS
 from vinedesign.plan import Pose
 from vinedesign.plan import plan as run_plan
+from vinedesign.document_hash import seal
 from vinedesign.plan.document import plan_document, problem_from_device
 from vinedesign.plan.maps import load_map, map_to_geojson, parse_map, shipped_maps
 
@@ -438,4 +439,4 @@ def plan(design: Design, wmap, start: tuple[float, float, float], goal: tuple[fl
     out = plan_document(result, dev)
     out["body_width_mm"] = problem.body_width_mm
     out["spacing_mm"] = problem.spacing_mm
-    return out
+    return seal(out)  # the hash covers the two fields added here
