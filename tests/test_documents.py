@@ -1,0 +1,166 @@
+"""Documents carry content hashes and are bound to the design keys they read (issue 20).
+
+An edited plan (a wrinkle's side flipped, two grows swapped, a grow and ``length_mm`` both
+lengthened, the centreline replaced) is refused by ``config --plan``; an edited program.json by
+``push``; ``status --dir`` says which local file was edited. A plan and a calibration stay valid
+when only keys they do not read change (the printer, the fit clearance) and are refused naming
+the keys that changed otherwise."""
+
+from __future__ import annotations
+
+import contextlib
+import copy
+import hashlib
+import io
+import json
+
+import pytest
+
+from vinedesign.cli import main
+from vinedesign.controller.sim import SimBoard
+from vinedesign.design.schema import SECTIONS
+from vinedesign.device import derive, load_design
+from vinedesign.document_hash import HASH_FIELD, content_hash, edited, seal
+from vinedesign.model.binding import PLAN_KEYS, TURN_MODEL_KEYS
+
+DESIGN = "parts/two-tape-prototype.toml"
+
+
+def test_the_content_hash_is_sha256_of_the_sorted_compact_json_without_it():
+    doc = {"b": [1, 2.5, "x"], "a": {"z": None, "y": True}, HASH_FIELD: "stale"}
+    text = '{"a":{"y":true,"z":null},"b":[1,2.5,"x"]}'  # written out by hand: sorted keys, no spaces
+    assert content_hash(doc) == hashlib.sha256(text.encode()).hexdigest()
+    sealed = seal(doc)
+    assert edited(sealed) is None and edited(json.loads(json.dumps(sealed, indent=3))) is None
+    assert "no content_sha256" in edited({"a": 1})
+    sealed["b"][1] = 2.6
+    assert "edited after it was written" in edited(sealed)
+
+
+@pytest.fixture(scope="module")
+def plan_file(tmp_path_factory):
+    d = tmp_path_factory.mktemp("plan")
+    path = d / "plan.json"
+    buf = io.StringIO()
+    with contextlib.redirect_stdout(buf):
+        rc = main(["plan", DESIGN, "--start", "0,0,90", "--goal", "100,400", "--json"])
+    assert rc == 0
+    path.write_text(buf.getvalue())
+    return path
+
+
+def _edits(doc):
+    grows = [i for i, s in enumerate(doc["steps"]) if s["op"] == "grow"]
+    wrinkle = next(i for i, s in enumerate(doc["steps"]) if s["op"] == "wrinkle")
+    flipped = copy.deepcopy(doc)
+    flipped["steps"][wrinkle]["side"] = {"left": "right", "right": "left"}[flipped["steps"][wrinkle]["side"]]
+    swapped = copy.deepcopy(doc)
+    a, b = grows[0], grows[1]
+    swapped["steps"][a]["length_mm"], swapped["steps"][b]["length_mm"] = \
+        doc["steps"][b]["length_mm"], doc["steps"][a]["length_mm"]
+    longer = copy.deepcopy(doc)
+    longer["steps"][grows[0]]["length_mm"] += 1000.0
+    longer["length_mm"] += 1000.0
+    moved = copy.deepcopy(doc)
+    moved["centreline"] = [[0.0, 0.0], [0.0, 500.0]]
+    return {"flipped": flipped, "swapped": swapped, "longer": longer, "centreline": moved}
+
+
+def test_config_refuses_every_edited_plan_and_says_how_to_plan_again(plan_file, tmp_path, capsys):
+    doc = json.loads(plan_file.read_text())
+    assert edited(doc) is None and doc["design_keys"] == {k: derive(load_design(DESIGN)).design.value(k)
+                                                           for k in PLAN_KEYS}
+    assert main(["config", DESIGN, "--plan", str(plan_file), "--out", str(tmp_path / "ok")]) == 0
+    capsys.readouterr()
+    for name, bad in _edits(doc).items():
+        p = tmp_path / f"{name}.json"
+        p.write_text(json.dumps(bad))
+        out = tmp_path / f"out-{name}"
+        assert main(["config", DESIGN, "--plan", str(p), "--out", str(out)]) == 2, name
+        err = capsys.readouterr().err
+        assert "edited after it was written" in err and "vinedesign plan" in err and "Traceback" not in err, err
+        assert not out.exists()
+    # made by hand on purpose: --allow-mismatch takes it, warning loudly
+    p = tmp_path / "flipped.json"
+    assert main(["config", DESIGN, "--plan", str(p), "--out", str(tmp_path / "hand"), "--allow-mismatch"]) == 0
+    assert "WARNING (--allow-mismatch)" in capsys.readouterr().err
+
+
+def test_a_plan_survives_a_change_of_printer_or_clearance_and_names_the_keys_that_matter(plan_file, tmp_path,
+                                                                                         capsys):
+    for extra in (["--printer", "prusa-mini"], ["--set", "print_fit.clearance_mm=0.3"]):
+        assert main(["config", DESIGN, *extra, "--plan", str(plan_file), "--out", str(tmp_path / extra[-1])]) == 0
+    capsys.readouterr()
+    assert main(["config", DESIGN, "--set", "wrinkle_inducer.rotation_deg=20", "--plan", str(plan_file),
+                 "--out", str(tmp_path / "rot")]) == 2
+    err = capsys.readouterr().err
+    assert "wrinkle_inducer.rotation_deg: 15.0 -> 20.0" in err and "print_fit" not in err, err
+
+
+def test_a_calibration_survives_a_change_of_printer_or_clearance(tmp_path, capsys):
+    cal = tmp_path / "cal.json"
+    assert main(["calibrate", "--measurements", "studies/data/synthetic-turns.csv", "--out", str(cal)]) == 0
+    assert set(json.loads(cal.read_text())["design_keys"]) == set(TURN_MODEL_KEYS)
+    for extra in (["--printer", "prusa-mini"], ["--set", "print_fit.clearance_mm=0.3"]):
+        assert main(["config", DESIGN, *extra, "--calibration", str(cal), "--out", str(tmp_path / extra[-1])]) == 0
+    capsys.readouterr()
+    assert main(["config", DESIGN, "--set", "tube.flat_width_mm=110", "--calibration", str(cal),
+                 "--out", str(tmp_path / "wide")]) == 2
+    assert "tube.flat_width_mm: 105.0 -> 110.0" in capsys.readouterr().err
+
+
+def test_keys_outside_the_binding_leave_the_turn_model_and_the_wrinkle_cycle_alone():
+    """An independent check of PLAN_KEYS on the reference design: every other numeric key, moved by 2 %
+    where the design stays valid, gives the same turn model id and the same wrinkle cycle."""
+    from vinedesign.errors import DesignError
+
+    base = derive(load_design(DESIGN))
+    tried = 0
+    for sec, fields in SECTIONS.items():
+        for f in fields:
+            key = f"{sec}.{f.key}"
+            if key in PLAN_KEYS or f.kind != "float":
+                continue
+            v = base.design.value(key)
+            try:
+                dev = derive(load_design(DESIGN, [f"{key}={v * 1.02 if v else 0.01}"]))
+            except DesignError:
+                continue
+            tried += 1
+            assert dev.turn_model().id == base.turn_model().id, key
+            assert dev.cycle.as_dict() == base.cycle.as_dict(), key
+    assert tried > 40
+
+
+def _config_dir(tmp_path, plan_file, capsys):
+    out = tmp_path / "ctl"
+    assert main(["config", DESIGN, "--plan", str(plan_file), "--out", str(out)]) == 0
+    capsys.readouterr()
+    return out
+
+
+def test_push_refuses_an_edited_program_and_status_compares_bytes(plan_file, tmp_path, capsys):
+    out = _config_dir(tmp_path, plan_file, capsys)
+    prog = json.loads((out / "program.json").read_text())
+    assert edited(prog) is None and edited(json.loads((out / "controller.json").read_text())) is None
+    with SimBoard() as board:
+        assert main(["push", str(out), "--port", board.address]) == 0
+        assert main(["status", "--port", board.address, "--dir", str(out)]) == 0
+        assert capsys.readouterr().out.count("matches the device") == 2
+        first = next(s for s in prog["steps"] if s["op"] == "grow")
+        first["length_mm"] = 5000.0
+        (out / "program.json").write_text(json.dumps(prog, indent=1) + "\n")
+        assert main(["push", str(out), "--port", board.address]) == 2
+        err = capsys.readouterr().err
+        assert "program.json is not as 'vinedesign config' wrote it" in err and "vinedesign config" in err, err
+        assert main(["status", "--port", board.address, "--dir", str(out)]) == 1
+        text = capsys.readouterr().out
+        assert "local program: crc" in text and "DIFFERS from the device" in text
+        assert "not as 'vinedesign config' wrote it" in text
+
+
+def test_push_given_a_plan_file_names_the_folder_and_the_config_step(plan_file, capsys):
+    assert main(["push", str(plan_file), "--port", "socket://127.0.0.1:1"]) == 2
+    err = capsys.readouterr().err
+    assert f"vinedesign config DESIGN --plan {plan_file} --out {plan_file.parent}" in err
+    assert f"--out {plan_file}" not in err
