@@ -14,6 +14,8 @@ import hashlib
 import io
 import json
 
+import time
+
 import pytest
 
 from vinedesign.cli import main
@@ -164,3 +166,72 @@ def test_push_given_a_plan_file_names_the_folder_and_the_config_step(plan_file, 
     err = capsys.readouterr().err
     assert f"vinedesign config DESIGN --plan {plan_file} --out {plan_file.parent}" in err
     assert f"--out {plan_file}" not in err
+
+
+# -- a push whose connection is cut at the commit: the outcome is learnt, not guessed ---------------
+
+from vinedesign.controller import push as P  # noqa: E402
+from vinedesign.controller.link import FrameError, Link, LinkError, crc32, decode_frame, encode_frame  # noqa: E402
+
+
+class CommitCut(Link):
+    """A link cut at its ``commit`` frame: sent first (``send``) or not, then the connection closes and the
+    read fails as a reset connection does; ``stop`` also switches the board off."""
+
+    send, stop, board = True, False, None
+
+    def request(self, kind, args=None, timeout_s=None):
+        if kind == "commit":
+            if self.send:
+                self.seq += 1
+                self.send_raw(encode_frame(self.seq, kind, dict(args or {}, c=self.client)))
+                deadline = time.monotonic() + 60.0
+                while time.monotonic() < deadline:  # the board's reply arrives: it has committed
+                    line = self.read_line(deadline)
+                    try:
+                        if line is not None and decode_frame(line)[0] == self.seq:
+                            break
+                    except FrameError:
+                        continue
+            self.close()
+            if self.stop:
+                self.board.stop()
+            raise LinkError(f"read from {self.port} failed: [Errno 104] Connection reset by peer")
+        return super().request(kind, args, timeout_s)
+
+
+def _docs(out):
+    return {"config": (out / "controller.json").read_bytes(), "program": (out / "program.json").read_bytes()}
+
+
+def test_a_cut_at_the_commit_reconnects_and_reports_what_the_board_holds(plan_file, tmp_path, capsys):
+    new = _docs(_config_dir(tmp_path, plan_file, capsys))
+    with SimBoard() as board:
+        # the commit reached the board: the push learns that and succeeds
+        lk = CommitCut(board.address, timeout_s=2.0)
+        said = []
+        res = P.push(lk, new, progress=said.append)
+        assert res.crcs == {n: crc32(b) for n, b in new.items()}
+        assert any("reconnected: the board holds the new pair" in s for s in said)
+        with Link(board.address) as check:
+            st = check.hello()
+        assert (st["config_crc"], st["program_crc"]) == (crc32(new["config"]), crc32(new["program"]))
+    with SimBoard() as board:
+        # the commit never left: the board kept its (empty) pair, and the message says so
+        lk = CommitCut(board.address, timeout_s=2.0)
+        lk.send = False
+        with pytest.raises(LinkError) as e:
+            P.push(lk, new)
+        assert "Connection reset by peer" in str(e.value) and "the board kept its previous pair" in str(e.value)
+        assert "push again" in str(e.value)
+    board = SimBoard()
+    board.start()
+    try:
+        # the board is gone after the commit: the outcome is unknown, and the message says what to run
+        lk = CommitCut(board.address, timeout_s=2.0)
+        lk.stop, lk.board = True, board
+        with pytest.raises(LinkError) as e:
+            P.push(lk, new)
+        assert "is unknown" in str(e.value) and "vinedesign status --port" in str(e.value)
+    finally:
+        board.stop()

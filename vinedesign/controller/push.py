@@ -21,7 +21,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Callable
 
-from vinedesign.controller.link import DeviceError, Link, crc32
+from vinedesign.controller.link import DeviceError, Link, LinkError, crc32
 from vinedesign.document_hash import edited
 
 CHUNK = 288  # raw bytes per data frame: 384 base64 characters
@@ -234,21 +234,70 @@ def _push(link: Link, docs: dict[str, bytes], chunk: int, say: Callable[[str], N
             check_applied(name, parsed[name], report, config_doc)
         say(f"verified {DOC_FILES[name]}: the device applies the values sent")
     crcs = {name: crc32(docs[name]) for name in order}
-    link.request("commit", {"docs": crcs}, timeout_s=max(link.timeout_s, 5.0))
-    for name in order:
-        back = readback(link, name)
-        if back != docs[name]:
-            raise DeviceError(15, f"readback of {DOC_FILES[name]} differs from the file sent "
-                                  f"(device {crc32(back):08x}, local {crcs[name]:08x})")
-        res.crcs[name] = crcs[name]
+    try:
+        link.request("commit", {"docs": crcs}, timeout_s=max(link.timeout_s, 5.0))
+        checked = link
+    except LinkError as exc:
+        # the commit may or may not have reached the board: reconnect and ask (as MAVLink's mission
+        # upload does), so that the outcome is known, not guessed
+        checked = learn_outcome(link, crcs, exc)
+        say(f"the connection was cut during the commit ({exc}); reconnected: the board holds the new pair")
+    try:
+        for name in order:
+            back = readback(checked, name)
+            if back != docs[name]:
+                raise DeviceError(15, f"readback of {DOC_FILES[name]} differs from the file sent "
+                                      f"(device {crc32(back):08x}, local {crcs[name]:08x})")
+            res.crcs[name] = crcs[name]
+    except LinkError as exc:
+        checked = learn_outcome(checked, crcs, exc)
+        res.crcs.update(crcs)
+        say(f"the connection was cut during the readback ({exc}); reconnected: the board holds the new pair")
     say("committed " + " and ".join(f"{DOC_FILES[n]} crc {crcs[n]:08x}" for n in order)
         + " in one step, read back identical")
-    link.release()
+    checked.release()
+    if checked is not link:
+        checked.close()
     res.payload_bytes = sum(len(b) for b in docs.values())
     res.seconds = time.perf_counter() - t0
     res.frames = link.stats.frames - frames0
     res.link_bytes = link.stats.bytes_sent + link.stats.bytes_received - bytes0
     return res
+
+
+def learn_outcome(link: Link, crcs: dict[str, int], cut: LinkError) -> Link:
+    """After a cut at or after the commit: reconnect (a new link to the same port, the same client id,
+    so the board's lease is still ours) and read the CRCs of the pair the board holds. Returns the new
+    link when the board holds the new pair (the push succeeded); raises :class:`LinkError` saying the
+    board kept its previous pair (nothing changed: push again) or, when the board does not answer,
+    that the outcome is unknown and what to run to learn it."""
+    link.close()
+    want = {name: f"{c:08x}" for name, c in crcs.items()}
+    try:
+        again = Link(link.port, baudrate=getattr(link.ser, "baudrate", 115200) or 115200,
+                     timeout_s=link.timeout_s, retries=link.retries, client=link.client)
+    except LinkError:
+        again = None
+    info = None
+    if again is not None:
+        try:
+            info = again.hello()
+        except (LinkError, DeviceError):
+            again.close()
+    if info is None:
+        raise LinkError(f"{cut}; the connection was cut after the commit was sent and the board does not answer, so "
+                        f"whether it holds the new pair ({', '.join(f'{DOC_FILES[n]} crc {c}' for n, c in want.items())})"
+                        f" is unknown; valid: reconnect the board and run 'vinedesign status --port {link.port} --dir "
+                        "DIR', which compares its CRCs with DIR's files, then push again if they differ") from None
+    held = {name: info.get(f"{name}_crc") for name in crcs}
+    if all(held[n] == crcs[n] for n in crcs):
+        return again
+    again.release()
+    again.close()
+    raise LinkError(f"{cut}; the connection was cut before the commit took effect: reconnected, the board kept its "
+                    "previous pair (" + ", ".join(f"{DOC_FILES[n]} crc " + ("none" if held[n] is None else
+                                                                           f"{held[n]:08x}") for n in crcs)
+                    + "), nothing changed; valid: push again") from None
 
 
 def status(link: Link, directory: str | Path | None = None) -> dict[str, Any]:
