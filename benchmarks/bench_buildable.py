@@ -122,7 +122,9 @@ def main() -> int:
         v, why = verdict(raw, not a.no_check)
         counts[v] += 1
         if v == "fails":
-            print(f"FAILS #{i} {changed}: {why}")
+            print(f"FAILS #{i} {changed}: {why}", flush=True)
+        if (i + 1) % 50 == 0:
+            print(f"  {i + 1} designs: {counts}", flush=True)
     acc = counts["builds"] + counts["fails"]
     print(f"{a.designs} designs sampled (seed {a.seed}): {acc} accepted ({100 * acc / a.designs:.1f} %), "
           f"{counts['builds']} of them build and pass check ({100 * counts['builds'] / max(acc, 1):.1f} %), "

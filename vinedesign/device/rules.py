@@ -1172,5 +1172,20 @@ def growth_speed_below_no_load_feed(dev) -> list[Failure]:
                     {"feed": feed, "rpm": m.no_load_speed_rpm, "r": dev.drive.rolling_radius_mm})]
 
 
+@rule
+def support_crank_pin_clears_the_horn_adapter(dev) -> list[Failure]:
+    """The support crank sits on the support-arm pin beside the inducer servo's horn adapter; its crank
+    pin (at the crank's tip, standing out of the plate towards the adapter) must pass outside the
+    adapter's radius with the fit clearance. (Found by the sampled-design property test: a 5.4 mm crank
+    on the reference design overlaps the adapter by 0.025 mm^3 in every state.)"""
+    link, c = dev.link, dev.design.print_fit.clearance_mm
+    need = _a(dev.horn_adapter.radius_mm) + link.pin_radius_mm + c
+    return [Failure("bonding_arm.support_crank_mm", _a(link.support_crank_mm) < need, link.support_crank_mm,
+                    "the support crank's pin (radius {pin} mm, at the crank's tip) would run into the inducer "
+                    "servo's horn adapter (radius {r} mm) on the same pin",
+                    "support_crank_mm >= {need}", {"pin": link.pin_radius_mm, "r": dev.horn_adapter.radius_mm,
+                                                   "need": need})]
+
+
 __all__ = ["BED_MARGIN_MM", "Failure", "RULES", "check_rules", "frame_split_y_mm", "hex_nut_mm", "printed_sizes_mm",
            "rule_failures", "undercut_min_teeth"]
