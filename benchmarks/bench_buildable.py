@@ -127,7 +127,8 @@ def main() -> int:
             print(f"  {i + 1} designs: {counts}", flush=True)
     acc = counts["builds"] + counts["fails"]
     print(f"{a.designs} designs sampled (seed {a.seed}): {acc} accepted ({100 * acc / a.designs:.1f} %), "
-          f"{counts['builds']} of them build and pass check ({100 * counts['builds'] / max(acc, 1):.1f} %), "
+          f"{counts['builds']} of them build{'' if a.no_check else ' and pass check'} "
+          f"({100 * counts['builds'] / max(acc, 1):.1f} %), "
           f"{counts['fails']} fail; {time.perf_counter() - t0:.0f} s")
     return 0 if counts["fails"] == 0 else 1
 
