@@ -61,7 +61,8 @@ def test_build_refuses_a_printer_too_small_and_writes_nothing(reference_path, tm
                  "--set", "printer.bed_y_mm=120"])
     err = capsys.readouterr().err
     assert code == 2
-    assert "part 'frame_rear' is 147.0 x 141.8 x 83.5 mm in its print pose" in err
+    # refused when the design loads (the rule printed_parts_fit_the_printer), before anything is built
+    assert "part 'frame_rear' is 147 x 141.81 x 83.5 mm in its print pose" in err
     assert "printer.bed_x_mm = 120.0" in err and "Traceback" not in err
     assert not out.exists()
 
