@@ -16,6 +16,7 @@ import json
 
 import time
 
+import numpy as np
 import pytest
 
 from vinedesign.cli import main
@@ -112,26 +113,38 @@ def test_a_calibration_survives_a_change_of_printer_or_clearance(tmp_path, capsy
 
 
 def test_keys_outside_the_binding_leave_the_turn_model_and_the_wrinkle_cycle_alone():
-    """An independent check of PLAN_KEYS on the reference design: every other numeric key, moved by 2 %
-    where the design stays valid, gives the same turn model id and the same wrinkle cycle."""
-    from vinedesign.errors import DesignError
+    """An independent check of PLAN_KEYS: on a grid whose row i moves the i-th other numeric key by 2 %
+    (one array derivation; a rule may refuse the row, the model's arithmetic still holds), the nominal
+    turn angle, the advance and the fold offset are the reference design's in every row, while moving a
+    bound key changes them."""
+    from vinedesign.device import derive_arrays
 
-    base = derive(load_design(DESIGN))
-    tried = 0
-    for sec, fields in SECTIONS.items():
-        for f in fields:
-            key = f"{sec}.{f.key}"
-            if key in PLAN_KEYS or f.kind != "float":
-                continue
-            v = base.design.value(key)
-            try:
-                dev = derive(load_design(DESIGN, [f"{key}={v * 1.02 if v else 0.01}"]))
-            except DesignError:
-                continue
-            tried += 1
-            assert dev.turn_model().id == base.turn_model().id, key
-            assert dev.cycle.as_dict() == base.cycle.as_dict(), key
-    assert tried > 40
+    base = load_design(DESIGN)
+    keys = [f"{s}.{f.key}" for s, fields in SECTIONS.items() for f in fields
+            if f.kind == "float" and f"{s}.{f.key}" not in PLAN_KEYS]
+    n = len(keys)
+
+    def grid(moved):
+        arrays = {}
+        for i, k in enumerate(moved):
+            col = np.full(len(moved), float(base.value(k)))
+            col[i] = col[i] * 1.02 if col[i] else 0.01
+            arrays[k] = col
+        return derive_arrays(arrays, base)
+
+    ref = derive(base)
+    dev = grid(keys)
+    for name in ("nominal_planar_turn_angle_deg", "advance_mm", "fold_offset_mm"):
+        got = np.broadcast_to(np.asarray(dev.prediction[name], dtype=float), (n,))
+        assert np.array_equal(got, np.full(n, ref.prediction[name])), [keys[i] for i in np.flatnonzero(got != ref.prediction[name])]
+    bound = [k for k in PLAN_KEYS if k in ("wrinkle_inducer.rotation_deg", "bonding_arm.pivot_y_mm",
+                                           "tube.flat_width_mm")]
+    moved = grid(bound)
+    changed = np.zeros(len(bound), dtype=bool)
+    for name in ("nominal_planar_turn_angle_deg", "advance_mm", "fold_offset_mm"):
+        changed |= np.broadcast_to(np.asarray(moved.prediction[name], dtype=float), (len(bound),)) != ref.prediction[name]
+    assert changed.all(), bound
+    assert n > 60
 
 
 def _config_dir(tmp_path, plan_file, capsys):
