@@ -77,7 +77,7 @@ def test_the_sweep_gives_the_same_verdict_as_the_loader():
 def test_the_rules_frame_cut_is_the_kernel_layers():
     from vinedesign.device import derive
     from vinedesign.device.rules import frame_split_y_mm
-    from vinedesign.parts.frame_split import frame_joint
+    from vinedesign.sizes.frame_split import frame_joint
 
     for sets in ([], ["frame.wall_mm=8"], ["tape.layers=both", "tape.angle_deg=45"], ["servo.body_length_mm=30"]):
         try:

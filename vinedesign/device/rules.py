@@ -25,6 +25,7 @@ from vinedesign.errors import Problem
 from vinedesign.model import linkage
 from vinedesign.model.checks import roller_clearance_check
 from vinedesign.model.fold import max_fold_length_mm
+from vinedesign.sizes.frame_split import HEX_NUTS, SCREW_LENGTHS_MM
 
 #: Fractions of the inducer stroke at which the linkage is solved to check it never locks.
 LINKAGE_STEPS = 8
@@ -976,14 +977,10 @@ def _servo_pocket_y(design, pivot):
 
 # -- buildable: what the kit's build would otherwise refuse (issue 20) ----------------------------
 # The frame joint's nut traps, the printer's bed and build height, and the motor's no-load feed.
-# Each is the same arithmetic as the build step that would fail (vinedesign.parts.frame_split,
+# Each is the same arithmetic as the build step that would fail (vinedesign.sizes.frame_split,
 # vinedesign.kit.plates, vinedesign.controller.config), vectorised, so that a design the rules
 # accept builds (tests/test_buildable.py samples the schema's ranges to hold them to that).
 
-#: ISO 4032 hex nuts: nominal diameter -> (across flats, thickness), mm (as vinedesign.parts.frame_split).
-HEX_NUTS_MM = {2.0: (4.0, 1.6), 2.5: (5.0, 2.0), 3.0: (5.5, 2.4), 4.0: (7.0, 3.2), 5.0: (8.0, 4.7), 6.0: (10.0, 5.2)}
-#: Stock lengths of ISO 4762 socket-head screws up to 30 mm (as vinedesign.parts.frame_split).
-SCREW_LENGTHS_MM = (4, 5, 6, 8, 10, 12, 14, 16, 20, 25, 30)
 #: Border (mm) the print plates keep free around the bed's edge (vinedesign.kit.plates.MARGIN_MM).
 BED_MARGIN_MM = 5.0
 
@@ -993,13 +990,13 @@ def hex_nut_mm(d):
     listed, else about 1.8 d across flats and 0.8 d thick (rounded to 0.1 mm)."""
     d = _a(d)
     af, t = np.round(1.8 * d, 1), np.round(0.8 * d, 1)
-    for k, (a, h) in HEX_NUTS_MM.items():
+    for k, (a, h) in HEX_NUTS.items():
         af, t = np.where(d == k, a, af), np.where(d == k, h, t)
     return af, t
 
 
 def _joint(dev):
-    """The frame joint's sizes that do not depend on the cut (vinedesign.parts.frame_split.frame_joint)."""
+    """The frame joint's sizes that do not depend on the cut (vinedesign.sizes.frame_split.frame_joint)."""
     d, lay = dev.design, dev.layout
     c, dia = d.print_fit.clearance_mm, d.frame.fastener_diameter_mm
     af, nut_t = hex_nut_mm(dia)
@@ -1015,7 +1012,7 @@ def _joint(dev):
 
 def frame_split_y_mm(dev):
     """Where the frame is cut into its two printed pieces (mm along y; NaN where no cut clears every
-    feature): the same search as :func:`vinedesign.parts.frame_split.frame_joint`, vectorised --
+    feature): the same search as :func:`vinedesign.sizes.frame_split.frame_joint`, vectorised --
     the cut nearest the frame's middle whose joint (head pockets, bores and nut traps) clears every
     bore, pocket and hole, else one that clears those at the screws' heights."""
     d, lay = dev.design, dev.layout
