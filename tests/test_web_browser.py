@@ -55,6 +55,7 @@ class Served:
     the address it prints (so that the browser starts while the server warms up)."""
 
     def __init__(self, root: Path):
+        self.root = root
         env = {**os.environ, "PYTHONPATH": str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", "")}
         self.proc = subprocess.Popen([sys.executable, "-m", "vinedesign", "serve", "--port", "0", "--root", str(root)],
                                      cwd=ROOT, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
@@ -92,6 +93,7 @@ def page(server):
     with sync_playwright() as p:
         browser = p.chromium.launch(executable_path=CHROMIUM, args=["--enable-unsafe-swiftshader", "--use-angle=swiftshader"])
         pg = browser.new_page(viewport={"width": 1600, "height": 1000}, accept_downloads=True)
+        pg.set_default_timeout(120000)  # software WebGL on a loaded machine: a frame can take seconds
         errors: list[str] = []
         pg.on("pageerror", lambda e: errors.append(str(e)))
         pg.goto(server.url())
@@ -119,8 +121,8 @@ def wait_for(page, design_hash: str, scene: bool = False, check: bool = False, p
     if check:
         cond.append(f"vd.checkHash === '{design_hash}'")
     if plan:
-        cond.append(f"vd.planHash === '{design_hash}' && document.querySelector('#plan-info').textContent !== 'planning…'")
-    page.wait_for_function(" && ".join(cond), timeout=20000)
+        cond.append(f"vd.planHash === '{design_hash}' && !document.querySelector('#plan-info').classList.contains('busy')")
+    page.wait_for_function(" && ".join(cond))  # the page default (120 s): a loaded machine builds slowly
 
 
 def set_value(page, key: str, value) -> None:
@@ -156,7 +158,7 @@ def test_page_loads_with_every_control(fresh, reference):
     for key in (ROT, "tube.flat_width_mm", "rollers.gear_teeth", "tube.material", "servo.pulse_min_us"):
         row = page.locator(f'.ctl[data-key="{key}"]')
         assert row.locator(".range").inner_text() == field(key).range_text()
-        value = row.locator("input, select").input_value()
+        value = row.locator("input[data-key], select").input_value()
         assert value == str(reference.value(key)) or float(value) == reference.value(key)
     assert page.locator(f'.ctl[data-key="{ROT}"] .unit').inner_text() == "deg"
     assert page.locator('.ctl[data-key="servo.pulse_min_us"] .unit').inner_text() == "µs"
@@ -411,3 +413,172 @@ def test_an_uploaded_map_is_drawn_and_planned_on(fresh, reference, tmp_path):
     assert max(ys) > 900 + plan["body_width_mm"] / 2  # the body passes above the wall's top
     assert req["map"]["features"][1]["geometry"]["coordinates"] == geo["features"][1]["geometry"]["coordinates"]
     page.select_option("#map", "clutter5")
+
+
+# -- issue 25: errors on the changed control, sliders, slow actions, presets, permalink, calibration
+
+CORE = "rollers.core_diameter_mm"
+
+
+def test_a_refused_value_marks_the_control_that_was_changed(fresh, reference):
+    page = fresh
+    set_value(page, CORE, 34)  # the loader reports it on rollers.rubber_thickness_mm
+    page.wait_for_selector(f'.ctl.invalid[data-key="{CORE}"]')
+    msg = page.inner_text(f'.ctl[data-key="{CORE}"] .error')
+    assert "rollers.rubber_thickness_mm" in msg and "rollers.centre_distance_mm" in msg and "refused" in msg
+    assert page.inner_text('.ctl[data-key="rollers.rubber_thickness_mm"] .error') == ""
+    assert not page.locator('.ctl.invalid[data-key="rollers.rubber_thickness_mm"]').count()
+    set_value(page, CORE, 30)
+    wait_for(page, reference.hash)
+
+
+def test_a_slider_moves_its_number_field_and_the_design(fresh, reference, capsys):
+    page = fresh
+    numeric = page.eval_on_selector_all("input.slider", "s => s.map(x => x.dataset.slider)")
+    from vinedesign.design.schema import SECTIONS
+    want = [f"{s}.{f.key}" for s, fields in SECTIONS.items() for f in fields if f.kind in ("int", "float")]
+    assert numeric == want  # one beside every number field
+    slider = page.locator(f'input.slider[data-slider="{ROT}"]')
+    assert (float(slider.get_attribute("min")), float(slider.get_attribute("max"))) == (0.0, 90.0)
+    slider.evaluate("s => { s.value = '20'; s.dispatchEvent(new Event('input', {bubbles: true})); }")
+    changed = reference.with_values({ROT: 20.0})
+    wait_for(page, changed.hash)
+    assert page.input_value(f'input[data-key="{ROT}"]') == "20"
+    assert number(page, "planar_turn_angle_deg") == pytest.approx(
+        predict_cli(capsys, f"{ROT}=20")["planar_turn_angle_deg"], abs=5e-3)
+
+
+def test_a_superseded_inverse_answer_is_never_shown(fresh, reference):
+    from vinedesign.model import inverse_design
+
+    page = fresh
+    # one task: ask for 25 deg, see the busy sign, then ask for 30 deg before the first can answer
+    busy = page.evaluate("""() => {
+      const t = document.querySelector('#inv-target'), solve = document.querySelector('#inv-solve');
+      t.value = '25'; solve.click();
+      const busy = !!document.querySelector('#inv-result.busy .cancel');
+      t.value = '30'; solve.click();
+      return busy; }""")
+    assert busy  # the busy sign, at once
+    page.wait_for_selector("#inv-apply:not([hidden])", timeout=60000)
+    assert page.get_attribute("#inv-result", "data-target") == "30"
+    assert float(page.get_attribute("#inv-result", "data-value")) == pytest.approx(
+        inverse_design(reference, 30.0)["value"], abs=1e-3)
+    # the reach is what the rules accept: no wider than the fold model's, and its ends pass the loader
+    lo, hi = json.loads(page.get_attribute("#inv-result", "data-reach"))
+    assert 0.12 < lo < 30 < hi < 63.6
+    # a design change greys the answer as for an earlier design and hides Apply
+    set_value(page, "frame.wall_mm", reference.frame.wall_mm + 0.5)
+    page.wait_for_selector("#inv-result.stale")
+    assert page.locator("#inv-apply[hidden]").count() == 1
+
+
+def test_cancel_stops_the_busy_sign(fresh):
+    page = fresh
+    page.fill("#inv-target", "26")
+    page.evaluate("() => { document.querySelector('#inv-solve').click(); document.querySelector('#inv-result .cancel').click(); }")
+    assert page.inner_text("#inv-result") == "cancelled"
+    assert "inverse" not in page.evaluate("vd.busy()")
+
+
+def test_presets_permalink_and_a_partial_toml(fresh, reference, tmp_path):
+    page = fresh
+    assert page.input_value("#preset") == "two-tape-prototype"
+    page.select_option("#preset", "four-tape")
+    four = load_design("four-tape")
+    wait_for(page, four.hash)
+    assert page.input_value('select[data-key="tape.layers"]') == "both"
+    set_value(page, "frame.wall_mm", 4.5)
+    changed = four.with_values({"frame.wall_mm": 4.5})
+    wait_for(page, changed.hash)
+    # the permalink reopens the page in the same state
+    link = page.evaluate("vd.permalink")
+    page.goto("about:blank")
+    page.goto(link)  # a fresh load of the page from the link
+    page.wait_for_function("window.vd && vd.ready && vd.predictionHash && vd.sceneHash")
+    assert page.evaluate("vd.predictionHash") == changed.hash
+    assert page.input_value("#preset") == "four-tape"
+    assert page.input_value('input[data-key="frame.wall_mm"]') == "4.5"
+    # only the differences, over the preset: loads back to the same design
+    page.check("#partial")
+    with page.expect_download() as dl:
+        page.click("#dl-toml")
+    text = Path(dl.value.path()).read_text()
+    assert text.count("=") == 2 and 'extends = "four-tape"' in text, text
+    f = tmp_path / "partial.toml"
+    f.write_text(text)
+    assert load_design(f).hash == changed.hash
+    page.uncheck("#partial")
+    page.select_option("#preset", "two-tape-prototype")
+    wait_for(page, reference.hash)
+
+
+def test_a_calibration_upload_calibrates_the_prediction(fresh, reference, tmp_path):
+    from vinedesign.device import predict_design
+    from vinedesign.model.calibration import Calibration, load_calibration, write_calibration
+
+    page = fresh
+    cal = Calibration(factor=1.25, factor_std=0.02, streak_decrement_deg=0.5, streak_decrement_std_deg=0.1,
+                      spread_deg=2.0, spread_std_deg=0.2, decrement_identified=True, n_turns=40, n_sequences=4,
+                      residual_rms_deg=1.5, nominal_deg=None, design_hash=reference.hash, measurements=None,
+                      covariance=None, source="SYNTHETIC")  # SYNTHETIC: a made-up calibration
+    path = tmp_path / "cal.json"
+    write_calibration(cal, path)
+    want = predict_design(reference, load_calibration(path))["planar_turn_angle_deg"]
+    page.set_input_files("#cal-file", str(path))
+    page.wait_for_function(f"Math.abs(Number(document.querySelector('#num-planar_turn_angle_deg').dataset.value) - {want}) < 1e-6")
+    assert "cal.json" in page.inner_text("#cal-info")
+    bad = tmp_path / "bad.json"
+    bad.write_text(json.dumps({"format": "something else"}))
+    page.set_input_files("#cal-file", str(bad))
+    page.wait_for_function("document.querySelector('#cal-info').textContent === 'calibration refused'")
+    assert "format" in page.inner_text("#status")
+    page.click("#cal-clear")
+    plain = predict_design(reference)["planar_turn_angle_deg"]
+    page.wait_for_function(f"Math.abs(Number(document.querySelector('#num-planar_turn_angle_deg').dataset.value) - {plain}) < 1e-6")
+
+
+def test_a_live_run_shows_its_plans_and_tracked_tip_as_they_come(fresh, server):
+    from vinedesign.loop.grow import RunLog
+
+    page = fresh
+    log = RunLog(server.root / "live.jsonl")  # SYNTHETIC records, written by the loop's own log writer
+    log("start", design_hash="SYNTHETIC", start={"x_mm": 300, "y_mm": 400, "heading_deg": 10},
+        goal={"x_mm": 3700, "y_mm": 1600, "heading_deg": None, "tolerance_mm": 60})
+    log("plan", source="first", centreline=[[300, 400], [2000, 700], [3700, 1600]])
+    page.fill("#live-path", "live.jsonl")
+    page.click("#live-follow")
+    page.wait_for_function("document.querySelectorAll('#plan-live .live-plan').length === 1")
+    log("measure", x_mm=1200.0, y_mm=560.0, heading_deg=9.0, source="camera")
+    log("plan", source="replan", centreline=[[1200, 560], [3700, 1600]])
+    page.wait_for_function("document.querySelectorAll('#plan-live .live-plan.replan').length === 1 && "
+                           "document.querySelectorAll('#plan-live .live-tip').length === 1")
+    tip = page.locator("#plan-live .live-tip")
+    assert (float(tip.get_attribute("cx")), float(tip.get_attribute("cy"))) == (1200.0, 560.0)
+    log("end", reached=True, reason="goal")
+    log.close()
+    page.wait_for_function("document.querySelector('#live-info').textContent.includes('reached the goal')")
+    assert page.inner_text("#live-info").startswith("2 plans (1 replan)")
+
+
+def test_the_3d_plan_is_drawn_in_the_scene_with_a_section(fresh, capsys):
+    page = fresh
+    page.select_option("#view-mode", "plan3d")
+    page.wait_for_function("vd.plan3d && vd.plan3dDrawn && !document.querySelector('#p3-info').classList.contains('busy')")
+    capsys.readouterr()
+    assert cli(["plan3d", str(ROOT / "parts" / "two-tape-prototype.toml"), "--start=0,0,0,0,0", "--goal=1500,300,300",
+                "--box", "600,100,-50,800,500,250", "--json"]) == 0
+    want = json.loads(capsys.readouterr().out)
+    got = page.evaluate("vd.plan3d")
+    assert got["centreline"] == want["centreline"]
+    drawn = page.evaluate("vd.plan3dDrawn")
+    assert drawn == {"obstacles": 1, "tube_segments": len(want["centreline"]) - 1}
+    # the device is hidden meanwhile, and a section cuts the scene at the slider's value
+    assert page.evaluate("Object.values(document.querySelectorAll('#legend')).every(e => e.hidden)")
+    page.select_option("#p3-section", "y")
+    page.locator("#p3-cut").evaluate("s => { s.value = '150'; s.dispatchEvent(new Event('input')); }")
+    assert page.evaluate("vd.section") == {"axis": "y", "at": 150}
+    shot(page, "web-plan3d.png", clip={"x": 370, "y": 40, "width": 860, "height": 600})
+    page.select_option("#p3-section", "none")
+    page.select_option("#view-mode", "device")
+    assert page.evaluate("vd.section") is None

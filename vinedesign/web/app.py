@@ -37,6 +37,12 @@ from starlette.routing import Mount, Route
 from starlette.staticfiles import StaticFiles
 
 from vinedesign.web import engine as E
+from vinedesign.web.blame import attribute
+from vinedesign.web.calib import calibration_from_upload
+from vinedesign.web.live import read_log
+from vinedesign.web.plan3d import DEFAULTS as PLAN3D_DEFAULTS
+from vinedesign.web.plan3d import plan3d_query
+from vinedesign.web.presets import partial_toml, preset_values
 from vinedesign.web.controls import controls
 
 STATIC = Path(__file__).with_name("static")
@@ -126,8 +132,26 @@ class DesignServer:
         self._checks: OrderedDict[str, dict] = OrderedDict()
         self._maps: OrderedDict[str, Any] = OrderedDict()
         self._lock = threading.Lock()
+        self._presets: list[dict] | None = None
 
     # -- helpers ---------------------------------------------------------------------------
+    @property
+    def presets(self) -> list[dict]:
+        """The shipped designs, as changes from the served one (computed once)."""
+        if self._presets is None:
+            self._presets = preset_values(self.base)
+        return self._presets
+
+    def toml(self, design, preset: Any) -> str:
+        """The design's TOML: a partial file over ``preset`` (a shipped design's name), or the served
+        file with the changed values written in place."""
+        if preset is None:
+            return E.design_toml(design, self.text)
+        if not isinstance(preset, str):
+            raise BadRequest(400, f"preset = {json.dumps(preset)[:80]}: valid: a shipped design's name "
+                                  f"({', '.join(p['name'] for p in self.presets)}) or null")
+        return partial_toml(design, preset)
+
     def design(self, values: dict):
         try:
             return E.design_with(self.base, values)
@@ -241,11 +265,23 @@ def _scene_bytes(scene: dict, have: set[str]) -> bytes:
     return MAGIC + struct.pack("<I", len(head)) + head + b"".join(blobs)
 
 
+def _warm(srv: DesignServer) -> None:
+    """Build the served design's parts into the cache (a part that cannot be built is reported by
+    the first /api/scene, which builds it again, with the kernel's message)."""
+    try:
+        srv.parts.parts(srv.base)
+    except E.VineDesignError:
+        pass
+
+
 def create_app(design_path: str | Path | None = None, root: str | Path | None = None, warm: bool = False) -> Starlette:
     """The design page application for ``design_path`` (default: the reference design)."""
     srv = DesignServer(design_path, root)
-    if warm:  # build the served design's parts now, and start its check (and the worker): the first page is quick
-        srv.parts.parts(srv.base)
+    if warm:  # build the served design's parts, and start its check (and the worker), while the page loads:
+        # the server answers at once (the page, its controls and the prediction need no part); the
+        # first /api/scene waits on the part cache's lock for this build rather than starting another
+        srv.warming = threading.Thread(target=_warm, args=(srv,), name="warm-parts", daemon=True)
+        srv.warming.start()
         srv.check_future(srv.base)
 
     def guarded(handler):
@@ -268,13 +304,21 @@ def create_app(design_path: str | Path | None = None, root: str | Path | None = 
             "design_source": srv.base.source, "design_hash": srv.base.hash,
             "sections": controls(srv.base), "states": E.states(srv.base), "maps": E.map_names(),
             "plan_defaults": {"map": "clutter5", "start": [300, 400, 10], "goal": [3700, 1600]},
-            "max_body_bytes": MAX_BODY_BYTES, "root": str(srv.root),
+            "max_body_bytes": MAX_BODY_BYTES, "root": str(srv.root), "presets": srv.presets, "plan3d_defaults": PLAN3D_DEFAULTS,
         })
 
     async def evaluate(request: Request):
         data = await _body(request)
-        design = srv.design(_values(data))
-        return JSONResponse({"design_hash": design.hash, "prediction": E.predict(design)})
+        values = _values(data)
+        try:
+            design = srv.design(values)
+        except BadRequest as exc:  # each problem on the control the user changed, if the change caused it
+            if exc.kind == "design":
+                exc.problems = attribute(srv.base, values, exc.problems, data.get("changed"), data.get("previous"))
+            raise
+        cal = data.get("calibration")
+        cal = calibration_from_upload(cal, str(data.get("calibration_name", "uploaded calibration"))[:80]) if cal else None
+        return JSONResponse({"design_hash": design.hash, "prediction": E.predict(design, cal)})
 
     async def scene(request: Request):
         data = await _body(request)
@@ -299,7 +343,7 @@ def create_app(design_path: str | Path | None = None, root: str | Path | None = 
         if isinstance(target, bool) or not isinstance(target, (int, float)) or not math.isfinite(target):
             raise BadRequest(400, f"target_planar_turn_deg = {json.dumps(target)}: must be a finite number of "
                                   "degrees; valid: e.g. 25")
-        return JSONResponse(E.inverse(design, float(target)))
+        return JSONResponse(await run_in_threadpool(E.inverse, design, float(target)))
 
     async def map_get(request: Request):
         _, geojson = E.shipped_map(request.path_params["name"])
@@ -319,8 +363,9 @@ def create_app(design_path: str | Path | None = None, root: str | Path | None = 
         return Response(data, media_type=media, headers={"Content-Disposition": f'attachment; filename="{name}"'})
 
     async def download_toml(request: Request):
-        design = srv.design(_values(await _body(request)))
-        return attachment(E.design_toml(design, srv.text).encode(), f"design-{design.hash}.toml",
+        data = await _body(request)
+        design = srv.design(_values(data))
+        return attachment(srv.toml(design, data.get("preset")).encode(), f"design-{design.hash}.toml",
                           "application/toml")
 
     async def download_build(request: Request):
@@ -341,13 +386,26 @@ def create_app(design_path: str | Path | None = None, root: str | Path | None = 
         if path.exists() and data.get("overwrite") is not True:
             raise BadRequest(409, f"path = {data.get('path')!r}: the file exists; valid: a new name, or "
                                   "overwrite: true to replace it")
-        text = E.design_toml(design, srv.text)
+        text = srv.toml(design, data.get("preset"))
         fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=path.name + ".", suffix=".tmp")
         with os.fdopen(fd, "w", encoding="utf-8") as f:
             f.write(text)
         os.replace(tmp, path)
         return JSONResponse({"path": str(path.relative_to(srv.root)), "design_hash": design.hash,
                              "bytes": len(text.encode())})
+
+    async def plan3d(request: Request):
+        data = await _body(request)
+        design = srv.design(_values(data))
+        return JSONResponse(await run_in_threadpool(plan3d_query, design, data))
+
+    async def live(request: Request):
+        q = request.query_params
+        try:
+            offset = int(q.get("offset", "0"))
+        except ValueError:
+            raise BadRequest(400, f"offset = {q.get('offset')!r}: valid: a whole number of bytes >= 0")
+        return JSONResponse(await run_in_threadpool(read_log, srv.root, q.get("path"), offset))
 
     async def not_found(request: Request, exc):
         return _error(404, f"{request.url.path}: no such page or API; valid: / and /api/...")
@@ -366,6 +424,8 @@ def create_app(design_path: str | Path | None = None, root: str | Path | None = 
         Route("/api/download/build.zip", guarded(download_build), methods=["POST"]),
         Route("/api/download/controller.zip", guarded(download_controller), methods=["POST"]),
         Route("/api/save", guarded(save), methods=["POST"]),
+        Route("/api/live", guarded(live)),
+        Route("/api/plan3d", guarded(plan3d), methods=["POST"]),
         Mount("/static", StaticFiles(directory=STATIC), name="static"),
     ]
     app = Starlette(routes=routes, exception_handlers={404: not_found})
