@@ -21,6 +21,7 @@ import trimesh
 from vinedesign.device import derive
 from vinedesign.errors import InputError
 from vinedesign.plan3d.device import device_from_design
+from vinedesign.document_hash import seal
 from vinedesign.plan3d.document import plan3d_document
 from vinedesign.plan3d.path import DEFAULT_MAX_TURNS_3D, Pose3D, Problem3D
 from vinedesign.plan3d.planner import plan3d
@@ -90,4 +91,4 @@ def plan3d_query(design: Design, data: dict) -> dict:
     doc = plan3d_document(result, dev, dev.turn_model())
     doc["obstacles"] = drawn
     doc["body_radius_mm"] = problem.device.body_radius_mm
-    return doc
+    return seal(doc)  # the content hash covers the two fields added here (vinedesign.document_hash)
