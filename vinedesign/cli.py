@@ -20,6 +20,7 @@ import sys
 
 from vinedesign import __version__
 from vinedesign.errors import VineDesignError
+from vinedesign.inputs import split_value_message
 
 #: name -> (module under vinedesign.commands, one-line help), in the order of the work:
 #: design -> parts / model -> plan -> controller -> closed loop -> page.
@@ -81,7 +82,12 @@ def make_parser(only: str | None = ALL) -> argparse.ArgumentParser:
 
 
 def join_signed_values(argv: list[str]) -> list[str]:
-    """``--start -100,0,90`` -> ``--start=-100,0,90``, so argparse does not take the value for an option."""
+    """``--start -100,0,90`` -> ``--start=-100,0,90``, so argparse does not take the value for an option.
+    A value the shell split at its spaces (``--start 0, 0, 90``) is a usage error saying how to write it."""
+    said = split_value_message(argv)
+    if said:
+        print(f"vinedesign: error: {said}", file=sys.stderr)
+        raise SystemExit(2)
     out: list[str] = []
     i = 0
     while i < len(argv):
