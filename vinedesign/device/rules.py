@@ -981,8 +981,9 @@ def _servo_pocket_y(design, pivot):
 # vinedesign.kit.plates, vinedesign.controller.config), vectorised, so that a design the rules
 # accept builds (tests/test_buildable.py samples the schema's ranges to hold them to that).
 
-#: Border (mm) the print plates keep free around the bed's edge (vinedesign.kit.plates.MARGIN_MM).
-BED_MARGIN_MM = 5.0
+#: Border (mm) the print plates keep free around the bed's edge (vinedesign.kit.plates.MARGIN_MM reads it):
+#: the skirt and the purge line (issue 24).
+BED_MARGIN_MM = 8.0
 
 
 def hex_nut_mm(d):
