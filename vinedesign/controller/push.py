@@ -21,7 +21,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Callable
 
-from vinedesign.controller.link import DeviceError, Link, crc32
+from vinedesign.controller.link import DeviceError, Link, LinkError, crc32
+from vinedesign.document_hash import edited
 
 CHUNK = 288  # raw bytes per data frame: 384 base64 characters
 DOC_FILES = {"config": "controller.json", "program": "program.json"}
@@ -138,6 +139,22 @@ def read_local(directory: str | Path) -> dict[str, bytes]:
     return out
 
 
+def edited_documents(docs: dict[str, bytes]) -> dict[str, str]:
+    """``{document: why}`` for each local document that is not as ``vinedesign config`` wrote it: its
+    content hash (:mod:`vinedesign.document_hash`) missing or not matching its content. A document
+    that is not JSON is left to :func:`check_local`."""
+    out = {}
+    for name, data in docs.items():
+        try:
+            doc = json.loads(data)
+        except (UnicodeDecodeError, json.JSONDecodeError):
+            continue
+        why = edited(doc)
+        if why is not None:
+            out[name] = why
+    return out
+
+
 def check_local(doc_name: str, data: bytes, hello: dict[str, Any]) -> dict[str, Any]:
     """Parse a local document and refuse it before sending when the device cannot take it."""
     try:
@@ -223,16 +240,30 @@ def _push(link: Link, docs: dict[str, bytes], chunk: int, say: Callable[[str], N
             check_applied(name, parsed[name], report, config_doc)
         say(f"verified {DOC_FILES[name]}: the device applies the values sent")
     crcs = {name: crc32(docs[name]) for name in order}
-    link.request("commit", {"docs": crcs}, timeout_s=max(link.timeout_s, 5.0))
-    for name in order:
-        back = readback(link, name)
-        if back != docs[name]:
-            raise DeviceError(15, f"readback of {DOC_FILES[name]} differs from the file sent "
-                                  f"(device {crc32(back):08x}, local {crcs[name]:08x})")
-        res.crcs[name] = crcs[name]
+    try:
+        link.request("commit", {"docs": crcs}, timeout_s=max(link.timeout_s, 5.0))
+        checked = link
+    except LinkError as exc:
+        # the commit may or may not have reached the board: reconnect and ask (as MAVLink's mission
+        # upload does), so that the outcome is known, not guessed
+        checked = learn_outcome(link, crcs, exc)
+        say(f"the connection was cut during the commit ({exc}); reconnected: the board holds the new pair")
+    try:
+        for name in order:
+            back = readback(checked, name)
+            if back != docs[name]:
+                raise DeviceError(15, f"readback of {DOC_FILES[name]} differs from the file sent "
+                                      f"(device {crc32(back):08x}, local {crcs[name]:08x})")
+            res.crcs[name] = crcs[name]
+    except LinkError as exc:
+        checked = learn_outcome(checked, crcs, exc)
+        res.crcs.update(crcs)
+        say(f"the connection was cut during the readback ({exc}); reconnected: the board holds the new pair")
     say("committed " + " and ".join(f"{DOC_FILES[n]} crc {crcs[n]:08x}" for n in order)
         + " in one step, read back identical")
-    link.release()
+    checked.release()
+    if checked is not link:
+        checked.close()
     res.payload_bytes = sum(len(b) for b in docs.values())
     res.seconds = time.perf_counter() - t0
     res.frames = link.stats.frames - frames0
@@ -240,12 +271,50 @@ def _push(link: Link, docs: dict[str, bytes], chunk: int, say: Callable[[str], N
     return res
 
 
+def learn_outcome(link: Link, crcs: dict[str, int], cut: LinkError) -> Link:
+    """After a cut at or after the commit: reconnect (a new link to the same port, the same client id,
+    so the board's lease is still ours) and read the CRCs of the pair the board holds. Returns the new
+    link when the board holds the new pair (the push succeeded); raises :class:`LinkError` saying the
+    board kept its previous pair (nothing changed: push again) or, when the board does not answer,
+    that the outcome is unknown and what to run to learn it."""
+    link.close()
+    want = {name: f"{c:08x}" for name, c in crcs.items()}
+    try:
+        again = Link(link.port, baudrate=getattr(link.ser, "baudrate", 115200) or 115200,
+                     timeout_s=link.timeout_s, retries=link.retries, client=link.client)
+    except LinkError:
+        again = None
+    info = None
+    if again is not None:
+        try:
+            info = again.hello()
+        except (LinkError, DeviceError):
+            again.close()
+    if info is None:
+        raise LinkError(f"{cut}; the connection was cut after the commit was sent and the board does not answer, so "
+                        f"whether it holds the new pair ({', '.join(f'{DOC_FILES[n]} crc {c}' for n, c in want.items())})"
+                        f" is unknown; valid: reconnect the board and run 'vinedesign status --port {link.port} --dir "
+                        "DIR', which compares its CRCs with DIR's files, then push again if they differ") from None
+    held = {name: info.get(f"{name}_crc") for name in crcs}
+    if all(held[n] == crcs[n] for n in crcs):
+        return again
+    again.release()
+    again.close()
+    raise LinkError(f"{cut}; the connection was cut before the commit took effect: reconnected, the board kept its "
+                    "previous pair (" + ", ".join(f"{DOC_FILES[n]} crc " + ("none" if held[n] is None else
+                                                                           f"{held[n]:08x}") for n in crcs)
+                    + "), nothing changed; valid: push again") from None
+
+
 def status(link: Link, directory: str | Path | None = None) -> dict[str, Any]:
-    """The device's greeting plus, for each local document, whether the device runs it."""
+    """The device's greeting plus, for each local document, whether the device runs it: ``match``
+    compares the CRC-32 of the file's bytes with the CRC the board keeps of the document it holds
+    (byte for byte), ``local_edited`` names the local documents edited after they were written."""
     info = link.hello()
     if directory is not None:
         local = read_local(directory)
         info["match"] = {name: (crc32(local[name]) == info.get(f"{name}_crc")) if name in local else None
                          for name in DOC_FILES}
         info["local_crc"] = {name: crc32(data) for name, data in local.items()}
+        info["local_edited"] = edited_documents(local)
     return info

@@ -16,13 +16,16 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from vinedesign.device.rules import BED_MARGIN_MM
+from vinedesign.errors import InputError
 from vinedesign.kit import project
 from vinedesign.kit.threemf import Item, write_3mf
 
 SPACING_MM = 6.0
 #: The bed's border left free: the skirt (project.SKIRT_DISTANCE_MM and its line) and the purge
 #: line along the front edge (issue 24: with 5 mm the skirt went to x = -5.1 on a 220 mm bed).
-MARGIN_MM = 8.0
+#: The design rule printed_parts_fit_the_printer reads the same number (vinedesign.device.rules).
+MARGIN_MM = BED_MARGIN_MM
 
 
 @dataclass
@@ -84,7 +87,11 @@ def arrange(bed_xy: tuple[float, float], parts: list[tuple[str, int, np.ndarray]
     origin = np.full(2, MARGIN_MM - SPACING_MM / 2)
     for name, _, e, _ in todo:
         if not _pack(sheet, [(name, 1, e, 0.0)])[1].all():
-            raise ValueError(f"part '{name}' ({e[0]:.1f} x {e[1]:.1f} mm) does not fit on the bed {bed_xy}")
+            # the design rule printed_parts_fit_the_printer refuses such a design at load; this is the last guard
+            raise InputError(f"printer.bed_x_mm = {bed_xy[0]:g}: part '{name}' ({e[0]:.1f} x {e[1]:.1f} mm in its "
+                             f"print pose) does not fit on the {bed_xy[0]:g} x {bed_xy[1]:g} mm bed less the plates' "
+                             f"{MARGIN_MM:g} mm border; valid: a bed of at least {max(e) + 2 * MARGIN_MM:.1f} x "
+                             f"{min(e) + 2 * MARGIN_MM:.1f} mm (--printer NAME)")
     groups: list[list] = []
     rest = list(todo)
     while rest:  # fill each plate before the next
