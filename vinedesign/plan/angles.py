@@ -41,6 +41,7 @@ from typing import Sequence
 
 import numpy as np
 
+from vinedesign.document_hash import seal
 from vinedesign.errors import InputError
 from vinedesign.model.angle import rotation_for_planar_deg
 from vinedesign.plan.freespace import plan_free_space
@@ -358,4 +359,4 @@ def annotate_angles(doc: dict, path: GrowthPath, problem, design, levels_deg: Se
                            "stats": {k2: v for k2, v in path.stats.items()
                                      if k2 in ("sequences", "enumerated_turns", "optimality_gap", "proven",
                                                "incumbent", "levels", "note")}}
-    return doc
+    return seal(doc)  # the annotations are part of the document: seal it again (issue 20)

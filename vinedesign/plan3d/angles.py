@@ -22,6 +22,7 @@ from typing import Sequence
 
 import numpy as np
 
+from vinedesign.document_hash import seal
 from vinedesign.errors import InputError
 from vinedesign.model import bend3d
 from vinedesign.model.angle import rotation_for_planar_deg
@@ -179,4 +180,4 @@ def annotate_angles3d(doc: dict, path: Path3D, design) -> dict:
             k += 1
     doc["angle_levels"] = {k2: v for k2, v in path.stats.items()
                            if k2 in ("sequences", "enumerated_turns", "proven", "optimality_gap", "incumbent")}
-    return doc
+    return seal(doc)  # the annotations are part of the document: seal it again (issue 20)
