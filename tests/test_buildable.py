@@ -98,9 +98,6 @@ def _run(n, seed, check):
     return out
 
 
-@pytest.mark.xfail(reason="after merging issue 24 (kit), vinedesign.kit.plates.arrange's 'assert consumed.all()' fails on "
-                          "a sampled accepted design (a group packed once does not pack again in its new order): "
-                          "a kit packer bug this test found at 23:35, not yet fixed", strict=False)
 def test_sampled_designs_that_the_rules_accept_build():
     """A fast sample: 24 designs across the ranges; every accepted one builds and lays out on its plates."""
     r = _run(24, 7, check=False)

@@ -93,10 +93,12 @@ def arrange(bed_xy: tuple[float, float], parts: list[tuple[str, int, np.ndarray]
                              f"{MARGIN_MM:g} mm border; valid: a bed of at least {max(e) + 2 * MARGIN_MM:.1f} x "
                              f"{min(e) + 2 * MARGIN_MM:.1f} mm (--printer NAME)")
     groups: list[list] = []
+    packed: list = []  # each group's places, from the packing that chose it
     rest = list(todo)
     while rest:  # fill each plate before the next
-        _, consumed = _pack(sheet, rest)
+        bounds, consumed = _pack(sheet, rest)
         groups.append([t for t, c in zip(rest, consumed) if c])
+        packed.append(bounds)
         rest = [t for t, c in zip(rest, consumed) if not c]
     if times_s is not None:
         total = sum(t[3] for t in todo)
@@ -111,12 +113,15 @@ def arrange(bed_xy: tuple[float, float], parts: list[tuple[str, int, np.ndarray]
             else:
                 bins.append([item])
         groups = [b for b in bins if b]  # in the order each was checked to fit
-    plates = []
-    for g in groups:
-        bounds, consumed = _pack(sheet, g)
-        assert consumed.all()  # every group was packed in this order before
-        plates.append(_plate(len(plates) + 1, origin, g, bounds))
-    return plates
+        packed = []
+        for g in groups:
+            bounds, consumed = _pack(sheet, g)  # the same list, in the same order, that was checked to fit
+            if not consumed.all():
+                raise RuntimeError(f"plate packing: a group checked to fit no longer does ({len(g)} parts)")
+            packed.append(bounds)
+    # without times the places are those of the packing that filled the plate: a subset packed again
+    # may land otherwise (the packer's choices depend on the parts it could not place)
+    return [_plate(i + 1, origin, g, bounds) for i, (g, bounds) in enumerate(zip(groups, packed))]
 
 
 def plate_3mf(plate: Plate, meshes: dict[str, tuple[np.ndarray, np.ndarray]], title: str, printer=None,
