@@ -106,6 +106,7 @@ def test_sampled_designs_that_the_rules_accept_build():
 
 
 @pytest.mark.slow
+@pytest.mark.soak  # about half an hour: run with python -m pytest -m soak (benchmarks/bench_buildable.py prints the shares)
 def test_500_sampled_designs_that_the_rules_accept_build_and_pass_check():
     r = _run(500, 20, check=True)
     assert r["fails"] == [], r["fails"]

@@ -1113,7 +1113,10 @@ def frame_split_y_mm(dev):
     mid = (_a(fy0) + fy1) / 2
 
     def in_the_way(b):
-        return np.any([(z + zhalf > b[2]) & (z - zhalf < b[3]) for z in zs], axis=0)
+        hit = np.zeros(np.shape(mid), dtype=bool)
+        for z in zs:  # broadcast: on sweep grids some boxes are arrays and some scalars
+            hit = hit | ((z + zhalf > b[2]) & (z - zhalf < b[3]))
+        return hit
 
     candidates = [mid] + [b[0] - hi - 0.01 for b in boxes] + [b[1] - lo + 0.01 for b in boxes]
 
