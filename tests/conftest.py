@@ -52,9 +52,30 @@ def reference_raw() -> dict:
 
 #: Tests left out of the fast loop (``-m "not slow"``) because they are heavy, beside those marked
 #: ``slow`` in their own files (real-time boards, the emulated Pico, the README sessions, PrusaSlicer,
-#: the browser): the 30 slowest of the fast loop in a run of it on this 2-core machine (the full
-#: suite, which CI runs, keeps them all). ``module::test`` covers every parametrisation.
+#: the browser): the 30 slowest of the fast loop in a run of it on this 2-core machine, then those
+#: over 4 s in a second run (the full suite, which CI runs, keeps them all). ``module::test`` covers
+#: every parametrisation.
 HEAVY = {
+    "test_buildable.py::test_sampled_designs_that_the_rules_accept_build",
+    "test_controller_cli.py::test_drive_wrinkles_every_tape_of_a_four_tape_board",
+    "test_controller_cli.py::test_run_after_a_drive_wrinkle",
+    "test_controller_firmware.py::test_full_program_run_matches_the_program",
+    "test_controller_firmware.py::test_fuzz_thousands_of_random_lines_always_get_a_numbered_error_or_ok",
+    "test_controller_firmware.py::test_live_commands_follow_the_program_rules",
+    "test_controller_transactions.py::test_a_program_starts_from_the_tube_as_it_is",
+    "test_design_presets.py::test_partial_files_work_in_commands",
+    "test_end_device.py::test_reference_passes_the_check",
+    "test_four_tape_device.py::test_bom_lists_six_servos_four_tape_guides_and_the_lower_pins",
+    "test_four_tape_device.py::test_build_writes_single_watertight_shells_for_four_tapes",
+    "test_four_tape_device.py::test_check_text_columns_align_over_both_cycles",
+    "test_four_tape_device.py::test_the_two_tape_design_is_unchanged",
+    "test_inverse_checked.py::test_a_reachable_turn_is_proposed_with_a_design_that_passes_the_check",
+    "test_kit_project.py::test_the_manifest_lists_every_file_the_build_writes",
+    "test_output_transaction.py::test_sigkill_at_random_moments",
+    "test_plan3d.py::test_free_space_planner_matches_exhaustive_enumeration",
+    "test_processes.py::test_serve_stopped_by_a_signal_leaves_no_worker",
+    "test_property_designs.py::test_the_drawn_space_is_mostly_buildable",
+    "test_sweep.py::test_csv_values_equal_the_model_for_valid_rows",
     "test_acceptance.py::test_an_accepted_design_builds_and_clears_and_a_refused_one_names_a_key",
     "test_architecture.py::test_an_installed_package_exports_a_configuration",
     "test_cli_fuzz.py::test_cli_fuzz",
