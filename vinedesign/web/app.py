@@ -19,14 +19,12 @@ own -- and 429 when :data:`MAX_PENDING_CHECKS` checks are already waiting for th
 from __future__ import annotations
 
 import asyncio
-import contextlib
 import hashlib
 import json
 import math
 import multiprocessing
 import os
 import struct
-import tempfile
 import sys
 import threading
 import time
@@ -44,7 +42,10 @@ from starlette.responses import FileResponse, JSONResponse, Response
 from starlette.routing import Mount, Route
 from starlette.staticfiles import StaticFiles
 
+from vinedesign import inputs
+from vinedesign.errors import InputError
 from vinedesign.lifetime import worker_init
+from vinedesign.output import write_file_atomic
 from vinedesign.web import engine as E
 from vinedesign.web.blame import attribute
 from vinedesign.web.calib import calibration_from_upload
@@ -183,13 +184,15 @@ def _values(data: dict) -> dict:
 
 
 def _numbers(name: str, v: Any, lengths: tuple[int, ...], example: str) -> tuple[float, ...]:
-    ok = isinstance(v, list) and len(v) in lengths and all(
-        isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x) for x in v)
-    if not ok:
-        want = " or ".join(str(n) for n in lengths)
-        raise BadRequest(400, f"{name} = {json.dumps(v)[:80]}: must be a list of {want} finite numbers "
-                              f"(mm, heading deg CCW from +x); valid: e.g. {example}")
-    return tuple(float(x) for x in v)
+    want = " or ".join(str(n) for n in lengths)
+
+    def refused(*_) -> BadRequest:
+        return BadRequest(400, f"{name} = {json.dumps(v)[:80]}: must be a list of {want} finite numbers "
+                               f"(mm, heading deg CCW from +x); valid: e.g. {example}")
+
+    if not (isinstance(v, list) and len(v) in lengths):
+        raise refused()
+    return tuple(inputs.number(name, x, text_ok=False, fail=refused) for x in v)  # the one number validator
 
 
 class DesignServer:
@@ -367,19 +370,6 @@ def _scene_bytes(scene: dict, have: set[str]) -> bytes:
     return MAGIC + struct.pack("<I", len(head)) + head + b"".join(blobs)
 
 
-def _umask() -> int:
-    """The process's umask (read without changing it where /proc tells it)."""
-    try:
-        for line in Path("/proc/self/status").read_text().splitlines():
-            if line.startswith("Umask:"):
-                return int(line.split()[1], 8)
-    except (OSError, ValueError, IndexError):
-        pass
-    old = os.umask(0o022)
-    os.umask(old)
-    return old
-
-
 def _warm(srv: DesignServer) -> None:
     """Build the served design's parts into the cache (a part that cannot be built is reported by
     the first /api/scene, which builds it again, with the kernel's message)."""
@@ -396,7 +386,6 @@ def create_app(design_path: str | Path | None = None, root: str | Path | None = 
     ``door`` is what :class:`vinedesign.web.gate.Gate` lets in (default: a fresh random token,
     loopback host names, any port until ``door.port`` is set); it is ``app.state.door``."""
     door = door or Door()
-    file_mode = 0o666 & ~_umask()  # a saved design gets the mode any file the user makes gets
     srv = DesignServer(design_path, root)
     if warm:  # build the served design's parts, and start its check (and the worker), while the page loads:
         # the server answers at once (the page, its controls and the prediction need no part); the
@@ -512,20 +501,10 @@ def create_app(design_path: str | Path | None = None, root: str | Path | None = 
             raise BadRequest(409, f"path = {data.get('path')!r}: the file exists; valid: a new name, or "
                                   "overwrite: true to replace it")
         text = srv.toml(design, data.get("preset"))
-        try:
-            fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=path.name + ".", suffix=".tmp")
-            try:
-                with os.fdopen(fd, "w", encoding="utf-8") as f:
-                    f.write(text)
-                os.chmod(tmp, file_mode)
-                os.replace(tmp, path)
-            except BaseException:
-                with contextlib.suppress(OSError):
-                    os.unlink(tmp)
-                raise
-        except OSError as exc:  # a full disk, a read-only folder, a name the file system refuses
-            raise BadRequest(400, f"path = {data.get('path')!r:.80}: could not be written ({exc.strerror or exc}); "
-                                  "valid: a writable folder of the project with room for the file") from None
+        try:  # the one atomic writer; the file gets the mode any file the user makes gets (the umask's)
+            write_file_atomic(path, text.encode("utf-8"), "path")
+        except InputError as exc:  # a full disk, a read-only folder, a name the file system refuses
+            raise BadRequest(400, f"{exc}".replace(str(path), repr(data.get("path"))[:80])) from None
         return JSONResponse({"path": str(path.relative_to(srv.root)), "design_hash": design.hash,
                              "bytes": len(text.encode())})
 
