@@ -80,7 +80,7 @@ def verdict(raw: dict, run_check: bool = True) -> tuple[str, str]:
     from vinedesign.kit import device as kit_device
     from vinedesign.kit import plates
     from vinedesign.kit.files import posed_solids
-    from vinedesign.kit.printer import Printer, check_fits_printer
+    from vinedesign.exchange.printer import Printer, check_fits_printer
     from vinedesign.sizes.frame_split import frame_joint
 
     try:

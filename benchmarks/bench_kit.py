@@ -30,7 +30,7 @@ def main() -> None:
     args = ap.parse_args()
     overrides = []
     if args.printer:
-        from vinedesign.kit.printer import profile_overrides
+        from vinedesign.exchange.printer import profile_overrides
 
         overrides = profile_overrides(args.printer)
     design = load_design(ROOT / "parts" / "two-tape-prototype.toml", overrides)

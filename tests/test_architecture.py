@@ -27,7 +27,7 @@ PACKAGE = Path(__file__).resolve().parents[1] / "vinedesign"
 LAYERS = [
     ("vinedesign", "vinedesign.errors", "vinedesign.limits", "vinedesign.contract", "vinedesign.kernel", "vinedesign.inputs",
      "vinedesign.output",
-     "vinedesign.kit.render", "vinedesign.kit.threemf", "vinedesign.kit.orient", "vinedesign.kit.printer"),
+     "vinedesign.exchange"),
     ("vinedesign.design",),
     ("vinedesign.model",),
     ("vinedesign.sizes",),

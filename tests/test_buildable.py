@@ -18,7 +18,7 @@ import pytest
 
 from vinedesign.cli import main
 from vinedesign.device import derive_arrays, load_design
-from vinedesign.device.rules import check_rules, rule_failures
+from vinedesign.device.rules import rule_failures
 from vinedesign.errors import DesignError
 
 ROOT = Path(__file__).resolve().parents[1]

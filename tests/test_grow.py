@@ -18,7 +18,6 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-import shapely.geometry as sg
 
 from conftest import QUICK_DRIVE, sets
 

@@ -11,7 +11,6 @@ import pytest
 
 from vinedesign.cli import main
 from vinedesign.device import derive, load_design
-from vinedesign.errors import DesignError
 from vinedesign.inputs import LIMITS, MAX_DEPTH, check_toml_text, parse_json, FileReadError
 from vinedesign.model.calibration import (
     MeasurementError,

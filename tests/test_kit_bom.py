@@ -11,10 +11,9 @@ import pytest
 from vinedesign.assembly import assemble, state
 from vinedesign.device import derive
 from vinedesign.assembly.export import assembly_3mf
-from vinedesign.kernel import Kernel
 from vinedesign.kit import bom
-from vinedesign.kit.printer import Printer
-from vinedesign.kit.threemf import read_items
+from vinedesign.exchange.printer import Printer
+from vinedesign.exchange.threemf import read_items
 from vinedesign.parts import PARTS, printable
 
 
@@ -86,7 +85,6 @@ def test_every_hole_in_the_frame_clamp_and_tape_guides_has_a_bom_line(reference,
         found |= {("xL" if x < 0 else "xR", h) for x in x_planes for h in round_holes(s, "x", x)}
         found |= {("y", h) for y in (j.split_y_mm - 1.5, j.split_y_mm + 1.5) for h in round_holes(s, "y", y)}
         found |= {("z", h) for h in round_holes(s, "z", lay.frame_z_mm[0] + lay.plate_thickness_mm / 2)}
-    from vinedesign.sizes.motor_clamp import motor_clamp_dims
 
     clamp = derive(reference).motor_clamp
     found |= {("xL", h) for h in round_holes(posed["motor_clamp"], "x", lay.left_cheek_outer_x_mm - clamp.wall_mm / 2)}

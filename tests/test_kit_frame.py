@@ -7,8 +7,8 @@ import pytest
 from vinedesign.assembly import STATES, assemble, check_assembly, state
 from vinedesign.device import derive
 from vinedesign.kernel import Kernel, signed_area
-from vinedesign.kit.orient import analyse_pose
-from vinedesign.kit.printer import Printer, profiles
+from vinedesign.exchange.orient import analyse_pose
+from vinedesign.exchange.printer import Printer, profiles
 from vinedesign.parts import frame, frame_split, printable
 
 

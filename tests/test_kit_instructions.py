@@ -91,7 +91,7 @@ def test_pictures_text_keeps_its_spaces():
     """The pictures' font is a TrueType one: a space has a width (Pillow's old bitmap font had none)."""
     from PIL import Image, ImageDraw
 
-    from vinedesign.kit.render import font
+    from vinedesign.exchange.render import font
 
     d = ImageDraw.Draw(Image.new("RGB", (10, 10)))
     f = font(13)

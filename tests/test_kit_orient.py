@@ -6,9 +6,9 @@ import pytest
 
 from vinedesign.build import build_parts
 from vinedesign.device import derive, load_design
-from vinedesign.kit import orient
+from vinedesign.exchange import orient
 from vinedesign.kernel import Kernel
-from vinedesign.kit.orient import AXES, PRINT_DOWN, analyse, analyse_pose, pose_matrix, rotation_down
+from vinedesign.exchange.orient import AXES, PRINT_DOWN, analyse, analyse_pose, pose_matrix, rotation_down
 from vinedesign.parts import fit_coupon, printable
 
 

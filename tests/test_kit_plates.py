@@ -9,8 +9,8 @@ from vinedesign.assembly.export import assembly_3mf
 from vinedesign.build import build_parts
 from vinedesign.device import load_design
 from vinedesign.kit.files import kit_files, plate_files, posed_solids
-from vinedesign.kit.printer import profile_overrides, profiles
-from vinedesign.kit.threemf import read_items
+from vinedesign.exchange.printer import profile_overrides, profiles
+from vinedesign.exchange.threemf import read_items
 from vinedesign.parts import PARTS
 
 

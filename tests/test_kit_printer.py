@@ -5,7 +5,7 @@ import pytest
 from vinedesign.cli import main, make_parser
 from vinedesign.device import load_design
 from vinedesign.errors import DesignError
-from vinedesign.kit.printer import PROFILE_KEYS, Printer, fit_problems, profile_overrides, profiles
+from vinedesign.exchange.printer import PROFILE_KEYS, Printer, fit_problems, profile_overrides, profiles
 
 
 def test_every_profile_is_a_valid_printer(reference_path):

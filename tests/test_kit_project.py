@@ -15,8 +15,8 @@ from vinedesign.cli import main
 from vinedesign.device import load_design
 from vinedesign.kit import bom, instructions, plates, project
 from vinedesign.kit.files import plate_files, posed_solids
-from vinedesign.kit.printer import Printer
-from vinedesign.kit.threemf import read_items
+from vinedesign.exchange.printer import Printer
+from vinedesign.exchange.threemf import read_items
 
 
 @pytest.fixture(scope="module")

@@ -28,10 +28,10 @@ import pytest
 from vinedesign.build import build_parts
 from vinedesign.device import load_design
 from vinedesign.kit import project, slicer
-from vinedesign.kit.files import kit_files, plate_files, posed_solids
+from vinedesign.kit.files import kit_files, posed_solids
 from vinedesign.kit.plates import arrange, plate_3mf
-from vinedesign.kit.printer import Printer, profile_overrides, profiles
-from vinedesign.kit.threemf import read_items
+from vinedesign.exchange.printer import Printer, profile_overrides, profiles
+from vinedesign.exchange.threemf import read_items
 
 #: Real-time boards, emulators, external tools: outside the fast loop (python -m pytest -m "not slow").
 pytestmark = pytest.mark.slow

@@ -11,7 +11,6 @@ from __future__ import annotations
 import io
 import json
 import os
-import sys
 import time
 from pathlib import Path
 
@@ -25,7 +24,7 @@ from vinedesign.commands import controller as controller_cmd
 from vinedesign.inputs import split_value_message
 from vinedesign.design.schema import field
 from vinedesign.errors import DesignError, InputError, Problem
-from vinedesign.kit.printer import Printer, fit_problems
+from vinedesign.exchange.printer import Printer, fit_problems
 from vinedesign.model import bend3d
 from vinedesign.model.calibration import MeasurementError, parse_measurements
 from vinedesign.plan.maps import parse_map

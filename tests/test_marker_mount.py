@@ -15,7 +15,7 @@ from vinedesign.device.rules import marker_mount_pilots_clear_the_cheek_bores
 from vinedesign.errors import DesignError
 from vinedesign.kernel import Kernel, circumscribed_radius, signed_area, to_trimesh
 from vinedesign.kit import bom, instructions
-from vinedesign.kit.orient import analyse_pose, PRINT_DOWN
+from vinedesign.exchange.orient import analyse_pose, PRINT_DOWN
 from vinedesign.parts import marker_mount
 from vinedesign.sizes.frame_split import SCREW_LENGTHS_MM, frame_joint
 

@@ -13,7 +13,7 @@ from vinedesign.errors import InputError
 from vinedesign.kernel import Kernel
 from vinedesign.kit import bom
 from vinedesign.kit.mass import device_mass_with_bom, mass_files
-from vinedesign.kit.printer import Printer
+from vinedesign.exchange.printer import Printer
 from vinedesign.model import mass as mm
 
 

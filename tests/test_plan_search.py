@@ -6,7 +6,7 @@ from dataclasses import replace
 import numpy as np
 import pytest
 from hypothesis import HealthCheck, given, settings, strategies as st
-from shapely.geometry import LineString, Point
+from shapely.geometry import LineString
 
 from vinedesign.errors import InputError
 from vinedesign.plan import PlanInfeasible, PlanProblem, Pose, plan

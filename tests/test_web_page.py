@@ -5,7 +5,6 @@ loader accepts, presets served and partial designs saved."""
 from __future__ import annotations
 
 import os
-import tomllib
 
 import pytest
 
@@ -16,8 +15,7 @@ except ImportError:  # pragma: no cover - depends on the machine
         raise
     pytest.skip("the web extra is not installed (pip install -e '.[dev]')", allow_module_level=True)
 
-from vinedesign.design import PACKAGED_REFERENCE_DESIGN, presets  # noqa: E402
-from vinedesign.device import load_design  # noqa: E402
+from vinedesign.design import PACKAGED_REFERENCE_DESIGN  # noqa: E402
 from vinedesign.errors import DesignError  # noqa: E402
 from vinedesign.web.app import create_app  # noqa: E402
 from vinedesign.web.blame import keys_named  # noqa: E402

@@ -26,7 +26,7 @@ from vinedesign.design import Design
 from vinedesign.device import Device, derive
 from vinedesign.errors import GeometryError
 from vinedesign.kernel import Solid, check_printable, to_trimesh
-from vinedesign.kit.orient import print_pose
+from vinedesign.exchange.orient import print_pose
 from vinedesign.output import transaction
 from vinedesign.parts import PART_KEYS, PARTS, PartSpec
 
@@ -58,7 +58,7 @@ def build_part(spec: PartSpec, design: Design | Device) -> BuiltPart:
         check_printable(spec.name, mesh)
     except GeometryError as exc:
         raise exc.with_keys(PART_KEYS.get(spec.name, ())) from None
-    # STL files are written in their print pose (vinedesign.kit.orient, issue 11)
+    # STL files are written in their print pose (vinedesign.exchange.orient, issue 11)
     mesh.apply_transform(print_pose(spec.name, mesh.vertices))
     return BuiltPart(spec, solid, mesh, time.perf_counter() - t0)
 

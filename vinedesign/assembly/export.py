@@ -9,8 +9,8 @@ from PIL import Image
 
 from vinedesign.assembly.assemble import Assembly
 from vinedesign.device.layout import State, state
-from vinedesign.kit.render import hex_to_rgb, render
-from vinedesign.kit.threemf import Item, write_3mf
+from vinedesign.exchange.render import hex_to_rgb, render
+from vinedesign.exchange.threemf import Item, write_3mf
 from vinedesign.parts import KINDS, kind_of
 
 #: colour by kind of part (each part's spec names its kind, :data:`vinedesign.parts.KINDS`; bought parts grey)

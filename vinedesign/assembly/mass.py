@@ -31,7 +31,7 @@ from vinedesign.assembly.assemble import Assembly, assemble
 from vinedesign.device import Device, derive
 from vinedesign.device.layout import state
 from vinedesign.kernel import Solid, to_trimesh
-from vinedesign.kit.printer import Printer
+from vinedesign.exchange.printer import Printer
 from vinedesign.model import mass as mm
 from vinedesign.parts import PARTS
 

@@ -18,7 +18,7 @@ from vinedesign.device import load_design
 from vinedesign.device import Device, derive
 from vinedesign import inputs
 from vinedesign.errors import InputError
-from vinedesign.kit.printer import add_printer_argument
+from vinedesign.exchange.printer import add_printer_argument
 from vinedesign.model.calibration import Calibration, load_calibration
 
 #: Exit codes of every command (the README's table is made from this).

@@ -224,9 +224,9 @@ SECTIONS: dict[str, tuple[Field, ...]] = {
              "circle's resolution (at least vinedesign.limits.MIN_CHORD_ERROR_MM: finer ones only cost time)",
              MIN_CHORD_ERROR_MM, 1.0, lo_open=False),
     ),
-    # issue 11 (kit): the printer the parts are printed on; profiles in vinedesign/kit/printers.toml
+    # issue 11 (kit): the printer the parts are printed on; profiles in vinedesign/exchange/printers.toml
     "printer": (
-        _str("name", "printer profile label (vinedesign/kit/printers.toml; --printer NAME sets this whole section)"),
+        _str("name", "printer profile label (vinedesign/exchange/printers.toml; --printer NAME sets this whole section)"),
         _len("bed_x_mm", "usable bed width (x)", hi=2000.0),
         _len("bed_y_mm", "usable bed depth (y)", hi=2000.0),
         _len("build_height_mm", "largest printable height (z)", hi=2000.0),

@@ -1050,7 +1050,7 @@ def hex_nut_mm(d):
 
 def _joint(dev):
     """The frame joint's sizes that do not depend on the cut (vinedesign.sizes.frame_split.frame_joint)."""
-    d, lay = dev.design, dev.layout
+    d = dev.design
     c, dia = d.print_fit.clearance_mm, d.frame.fastener_diameter_mm
     af, nut_t = hex_nut_mm(dia)
     wall = _a(dev.eye_wall_mm)

@@ -29,7 +29,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from vinedesign.kit import device
-from vinedesign.kit.printer import Printer
+from vinedesign.exchange.printer import Printer
 
 SHELL_LINES = 3
 INFILL = 0.20
@@ -89,7 +89,6 @@ def bought_parts(design, asm) -> list[Line]:
     fr, fit, s, m, r = design.frame, design.print_fit, design.servo, design.roller_motor, design.rollers
     c = fit.clearance_mm
     d_f = fr.fastener_diameter_mm
-    hole_r = d_f / 2 + c
     lines: list[Line] = []
     servos = [i for i in asm.instances if i.part is None and i.name.startswith("servo_")]
     lines.append(Line("actuator", f"servo {s.model}", f"{s.body_length_mm:g} x {s.body_width_mm:g} x "

@@ -19,10 +19,11 @@ from pathlib import Path
 import numpy as np
 
 from vinedesign.errors import InputError
-from vinedesign.kit import bom, device, instructions, orient, plates, slicer
-from vinedesign.kit.render import render, view_matrix
-from vinedesign.kit.orient import print_pose
-from vinedesign.kit.printer import Printer, check_fits_printer
+from vinedesign.exchange import orient
+from vinedesign.kit import bom, device, instructions, plates, slicer
+from vinedesign.exchange.render import render, view_matrix
+from vinedesign.exchange.orient import print_pose
+from vinedesign.exchange.printer import Printer, check_fits_printer
 
 KIT_JSON = "kit.json"
 FIT_TEST = "fit_test.3mf"

@@ -19,7 +19,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from vinedesign.kit import device
-from vinedesign.kit.render import font, hex_to_rgb, render
+from vinedesign.exchange.render import font, hex_to_rgb, render
 from vinedesign.model.angle import inducer_pulse_us, rotation_range_deg, tip_lift_at_rotation_mm
 
 EXPLODE_MM = 40.0

@@ -1,6 +1,6 @@
 """Print plates: every printed part, as many as the device needs, arranged on beds of the printer.
 
-Each part stands in its print pose (:mod:`vinedesign.kit.orient`: on z = 0, footprint centred on
+Each part stands in its print pose (:mod:`vinedesign.exchange.orient`: on z = 0, footprint centred on
 the origin). Footprints grown by ``SPACING_MM`` are packed onto the bed less a ``MARGIN_MM`` border
 with trimesh's rectangle packer (a binary space partition, largest footprints first, turned a
 quarter turn about z where that packs better); what does not fit goes on the next plate. A plate
@@ -19,7 +19,7 @@ import numpy as np
 from vinedesign.device.rules import BED_MARGIN_MM
 from vinedesign.errors import InputError
 from vinedesign.kit import project
-from vinedesign.kit.threemf import Item, write_3mf
+from vinedesign.exchange.threemf import Item, write_3mf
 
 SPACING_MM = 6.0
 #: The bed's border left free: the skirt (project.SKIRT_DISTANCE_MM and its line) and the purge
@@ -128,7 +128,7 @@ def plate_3mf(plate: Plate, meshes: dict[str, tuple[np.ndarray, np.ndarray]], ti
               supports: frozenset | set = frozenset()) -> bytes:
     """The plate as 3MF: each copy its own object (print-pose mesh) and build item (its place on the bed).
 
-    With ``printer`` (:class:`~vinedesign.kit.printer.Printer`) the file is a PrusaSlicer project
+    With ``printer`` (:class:`~vinedesign.exchange.printer.Printer`) the file is a PrusaSlicer project
     (:mod:`vinedesign.kit.project`) with supports on for the objects of the parts in ``supports``."""
     items = [Item(f"{p.part}_{p.copy}", *meshes[p.part], p.transform,
                   settings={"support_material": "1"} if p.part in supports else None) for p in plate.items]

@@ -13,7 +13,7 @@ PrusaSlicer's default, so the file sets only what the kit decides:
   gyroid infill, one skirt loop ``SKIRT_DISTANCE_MM`` from the parts, no brim; supports off for
   the plate, with PrusaSlicer's automatic detection set to the design's overhang limit
   (threshold = 90 - ``max_overhang_deg``, PrusaSlicer measuring from the horizontal), and *on* for
-  each object whose part needs them (:func:`vinedesign.kit.orient.analyse`: the per-object
+  each object whose part needs them (:func:`vinedesign.exchange.orient.analyse`: the per-object
   ``support_material`` key). No part of the reference or the four-tape design needs any: with
   supports on for the whole plate PrusaSlicer generates none (``tests/test_kit_slicer.py``);
 * the filament: diameter, density, and temperatures for the material (the makers' usual
@@ -25,7 +25,7 @@ skirt's distance plus its line and the purge line's place, so the whole G-code s
 
 from __future__ import annotations
 
-from vinedesign.kit.printer import Printer
+from vinedesign.exchange.printer import Printer
 
 PERIMETERS = 3
 INFILL_PERCENT = 20

@@ -21,7 +21,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from vinedesign.errors import InputError
-from vinedesign.kit.printer import Printer
+from vinedesign.exchange.printer import Printer
 
 EXECUTABLE = "prusa-slicer"
 

@@ -35,7 +35,7 @@ from vinedesign.device import derive, derive_arrays, predict_design
 from vinedesign.device.rules import rule_failures
 from vinedesign.errors import DesignError, GeometryError, InputError
 from vinedesign.kit.mass import device_mass_with_bom
-from vinedesign.kit.printer import Printer, fit_problems
+from vinedesign.exchange.printer import Printer, fit_problems
 from vinedesign.model.inverse import inverse_design
 
 #: Material choices that are not design keys: every printed part's perimeters and infill (percent).

@@ -46,7 +46,7 @@ from vinedesign.errors import DesignError, GeometryError, InputError, Problem, V
 from vinedesign.kernel import check_printable, to_trimesh
 from vinedesign.kit.files import kit_files
 from vinedesign.model.inverse import OutOfReachError
-from vinedesign.kit.orient import print_pose
+from vinedesign.exchange.orient import print_pose
 from vinedesign.parts import KINDS, PARTS, kind_of
 from vinedesign.plan import Pose
 from vinedesign.plan import plan as run_plan

@@ -15,7 +15,6 @@ import io
 import math
 from typing import Any
 
-import numpy as np
 import trimesh
 
 from vinedesign.device import derive

@@ -2,13 +2,13 @@
 
 The design's ``[printer]`` section (:mod:`vinedesign.design.schema`) says the bed (x, y), the
 build height, the nozzle, the layer height, the filament and the steepest overhang the printer
-makes without supports. ``vinedesign/kit/printers.toml`` holds named profiles of widely used
+makes without supports. ``vinedesign/exchange/printers.toml`` holds named profiles of widely used
 printers; ``--printer NAME`` on any command that reads a design expands to one ``--set
 printer.KEY=VALUE`` per key of the profile, in the place it stands on the command line (so a
 later ``--set printer.*`` still wins).
 
 The bed-fit check (:func:`check_fits_printer`) runs on the built parts in their print pose
-(:mod:`vinedesign.kit.orient`): it needs the meshes, so it runs where parts are built
+(:mod:`vinedesign.exchange.orient`): it needs the meshes, so it runs where parts are built
 (``vinedesign build``, ``vinedesign check``), not in the pure-math loader that sweeps call
 thousands of times. A part that does not fit is a design error (exit 2) naming the part, its
 size and the bed.

@@ -135,7 +135,7 @@ def analyse(verts: np.ndarray, faces: np.ndarray, max_overhang_deg: float, first
     mesh = trimesh.Trimesh(vertices=verts, faces=faces, process=False)
     normals, areas = mesh.face_normals, mesh.area_faces
     tri_z = verts[faces][:, :, 2]
-    zmin, zmax = tri_z.min(1), tri_z.max(1)
+    zmax = tri_z.max(1)
     down = normals[:, 2]
     on_bed = (down < -_HORIZONTAL) & (zmax < _BED_EPS_MM)
     limit = np.cos(np.radians(90.0 - max_overhang_deg))  # n_z below -limit: steeper than allowed
