@@ -88,7 +88,6 @@ def bought_parts(design, asm) -> list[Line]:
     lay = asm.layout
     fr, fit, s, m, r = design.frame, design.print_fit, design.servo, design.roller_motor, design.rollers
     c = fit.clearance_mm
-    d_f = fr.fastener_diameter_mm
     lines: list[Line] = []
     servos = [i for i in asm.instances if i.part is None and i.name.startswith("servo_")]
     lines.append(Line("actuator", f"servo {s.model}", f"{s.body_length_mm:g} x {s.body_width_mm:g} x "
