@@ -21,6 +21,7 @@ import trimesh
 from vinedesign import limits
 from vinedesign.cli import main
 from vinedesign.commands import controller as controller_cmd
+from vinedesign.controller import session
 from vinedesign.inputs import split_value_message
 from vinedesign.design.schema import field
 from vinedesign.errors import DesignError, InputError, Problem
@@ -335,7 +336,7 @@ def test_a_pose_split_by_spaces_says_how_to_write_it(capsys):
 
 # ---------------------------------------------------------------- drive's scripts
 def test_drive_script_keys_mean_what_the_keys_mean():
-    keys = list(controller_cmd._keys(io.StringIO("w\nw 35\na\nd\nz\nc\nwait 5\ng 10\ns\nq\n")))
+    keys = list(session.keys(io.StringIO("w\nw 35\na\nd\nz\nc\nwait 5\ng 10\ns\nq\n")))
     assert keys == [("grow", None), ("grow", "35"), ("wrinkle", "left"), ("wrinkle", "right"),
                     ("wrinkle", "lower_left"), ("wrinkle", "lower_right"), ("wait", "5"), ("grow", "10"),
                     ("stop", None), ("quit", None)]
@@ -360,7 +361,7 @@ class _SilentLink:
 def test_a_wait_that_runs_out_names_the_script_not_an_option_drive_lacks():
     lk = _SilentLink()
     with pytest.raises(InputError) as e:
-        controller_cmd._follow(lk, [], 0.05, out=lambda *a: None, limit_name="the script's 'wait 0.05'")
+        session.follow(lk, [], 0.05, out=lambda *a: None, limit_name="the script's 'wait 0.05'")
     assert "the script's 'wait 0.05'" in str(e.value) and "--max-seconds" not in str(e.value)
     assert lk.requests[-1] == "stop"  # the robot was stopped
 
