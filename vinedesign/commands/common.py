@@ -24,12 +24,13 @@ from vinedesign.model.calibration import Calibration, load_calibration
 #: Exit codes of every command (the README's table is made from this).
 EXIT_CODES = {
     0: "success",
-    1: "the answer is no: a collision in `check`, no plan to the goal, a board state that differs from DIR in `status`",
+    1: "the answer is no: a collision in `check`, no plan to the goal, a board state that differs from DIR in `status`; "
+       "`controller-sim` stopped at `--seconds` while a host was still connected",
     2: "bad input: a design, option or file that breaks a rule (the message names the key, the value, the rule and what is valid)",
     3: "a part's geometry failed in the mesh kernel (the message names the part and the step)",
     4: "the link to the board failed (no port, no reply, a broken frame)",
     5: "the board refused a command (a numbered device error)",
-    6: "the simulated board could not start",
+    6: "the simulated board could not start (e.g. `controller-sim --listen` on a port in use), or its firmware ended",
     130: "interrupted (Ctrl-C)",
 }
 

@@ -30,6 +30,7 @@ import threading
 import time
 import traceback
 from collections import OrderedDict
+import concurrent.futures.process
 from concurrent.futures import Future, ProcessPoolExecutor
 from pathlib import Path
 from typing import Any
@@ -205,6 +206,7 @@ class DesignServer:
         self.text = path.read_text(encoding="utf-8") if path and path.exists() else None
         self.parts = E.PartCache()
         self._pool: ProcessPoolExecutor | None = None
+        self._closed = False
         self._pending: dict[str, Future] = {}
         self._checks: OrderedDict[str, dict] = OrderedDict()
         self._maps: OrderedDict[str, Any] = OrderedDict()
@@ -250,6 +252,8 @@ class DesignServer:
             pending = self._pending.get(design.hash)
             if pending is not None:
                 return pending
+            if self._closed:  # stopping: no new worker (a warm start's check may ask after close())
+                raise BadRequest(503, "check: the server is stopping; valid: ask again after it restarts")
             if self._pool is None:
                 self._pool = ProcessPoolExecutor(max_workers=1, mp_context=multiprocessing.get_context("spawn"),
                                                  initializer=worker_init, initargs=(os.getpid(),))
@@ -284,7 +288,7 @@ class DesignServer:
         """Stop the worker process now: a check still running is dropped, not waited for (its
         waiters get an error), so a stopped server ends in well under a second."""
         with self._lock:
-            pool, self._pool = self._pool, None
+            pool, self._pool, self._closed = self._pool, None, True
         if pool is None:
             return
         procs = list((getattr(pool, "_processes", None) or {}).values())
@@ -294,6 +298,12 @@ class DesignServer:
         for p in procs:
             p.join(timeout=10)
         pool.shutdown(wait=True)
+        # the executor's manager thread has closed its wake-up pipe; drop it from the interpreter's
+        # exit hook's table, which would otherwise write to the closed pipe at exit (a stray
+        # "Exception ignored ... Bad file descriptor" after a stop)
+        thread = getattr(pool, "_executor_manager_thread", None)
+        if thread is not None:
+            concurrent.futures.process._threads_wakeups.pop(thread, None)
 
     def workspace(self, spec: Any):
         """The map of a plan request: a shipped map's name, or an uploaded GeoJSON object."""

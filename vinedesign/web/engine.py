@@ -45,6 +45,7 @@ from vinedesign.device import Device, derive, design_from_dict, load_design, pre
 from vinedesign.errors import DesignError, GeometryError, InputError, Problem, VineDesignError
 from vinedesign.kernel import check_printable, to_trimesh
 from vinedesign.kit.files import kit_files
+from vinedesign.kit.mass import MASS_JSON, mass_files
 from vinedesign.model.inverse import OutOfReachError
 from vinedesign.exchange.orient import print_pose
 from vinedesign.parts import KINDS, PARTS, kind_of
@@ -395,8 +396,9 @@ def build_files(design: Design, cache: PartCache) -> dict[str, bytes]:
              for spec in PARTS]
     files = assembly_files(design, built)
     files.update(kit_files(design, built))  # plates, BOM, instructions: as `vinedesign build` writes them
+    mass, files[MASS_JSON] = mass_files(design, {b.name: b.solid for b in built})  # and what the device weighs
     with tempfile.TemporaryDirectory(prefix="vinedesign-web-") as tmp:
-        write_build(design, built, Path(tmp), files)
+        write_build(design, built, Path(tmp), files, mass=mass)
         return {p.name: p.read_bytes() for p in sorted(Path(tmp).iterdir())}
 
 
