@@ -161,7 +161,8 @@ def test_the_printed_address_sets_the_cookie_and_the_page_works_with_it(app, pro
                          headers={"Origin": BASE, "Content-Type": "application/json; charset=utf-8"})
         assert r.status_code == 200, r.text
     mode = stat.S_IMODE((project / "parts" / "saved.toml").stat().st_mode)
-    umask = webapp._umask()
+    umask = os.umask(0o022)  # the process's umask, read and put back
+    os.umask(umask)
     assert mode == 0o666 & ~umask and mode != 0o600
 
 
